@@ -1,0 +1,66 @@
+"""``gbnn-mission plan-grid MAP``: plan complete coverage of a grid map with GBNN."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from gbnn_mission.cli.common import cell_arg, write_json
+from gbnn_mission.errors import ParameterError
+from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.planner.gbnn import GBNNPlanner
+from gbnn_mission.planner.params import GBNNParams
+
+
+def register(sub) -> None:
+    p = sub.add_parser("plan-grid", help="plan coverage of a grid map (.map text format)",
+                       description="Plan complete coverage of a grid map with the GBNN planner.")
+    p.add_argument("map", help="grid map file ('.' free, '#' obstacle, 'S' start; first row on top)")
+    p.add_argument("--start", type=cell_arg, help="start cell X,Y (default: the map's S)")
+    p.add_argument("--report", metavar="FILE.json", help="write the JSON report here")
+    p.add_argument("--png", metavar="FILE.png", help="draw the map and the path")
+    p.add_argument("--activity-png", metavar="FILE.png", help="draw the activity landscape")
+    p.add_argument("--activity-step", type=int, metavar="N",
+                   help="draw the landscape after N moves instead of at the end")
+    p.add_argument("--no-templates", action="store_true", help="do not use the Fig. 3 templates")
+    d = GBNNParams()
+    p.add_argument("--beta", type=float, default=d.beta, help=f"gain of g, Eq. 2 (default {d.beta})")
+    p.add_argument("--alpha", type=float, default=d.alpha, help=f"weight decay, Eq. 3 (default {d.alpha})")
+    p.add_argument("--E", dest="E", type=float, default=d.E, help=f"external input, Eq. 4 (default {d.E})")
+    p.add_argument("--c", dest="c", type=float, default=d.c, help=f"turn weight, Eq. 5 (default {d.c})")
+    p.add_argument("--json", action="store_true", help="print the report (without the path) as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    params = GBNNParams(beta=args.beta, alpha=args.alpha, E=args.E, c=args.c)
+    grid = GridMap.from_file(args.map)
+    if args.start is not None:
+        grid = grid.with_start(args.start)
+    if args.activity_step is not None and args.activity_step < 0:
+        raise ParameterError(f"--activity-step {args.activity_step} must be >= 0")
+    planner = GBNNPlanner(grid, params=params, use_templates=not args.no_templates)
+    result = planner.run(snapshot_step=args.activity_step)
+    report = {"map": grid.name, "width": grid.width, "height": grid.height,
+              "start": list(result.path[0].tolist()), **result.to_report()}
+    if args.report:
+        write_json(args.report, report)
+    if args.png or args.activity_png:
+        from gbnn_mission.report import gridplot  # matplotlib only when a picture is asked for
+        if args.png:
+            gridplot.plot_path(result, args.png, title=grid.name)
+        if args.activity_png:
+            gridplot.plot_activity(result, args.activity_png, title=grid.name)
+    m = result.metrics()
+    if args.json:
+        brief = {k: v for k, v in report.items() if k not in ("path", "move_kinds", "unreachable")}
+        json.dump(brief, sys.stdout, indent=1)
+        print()
+    else:
+        print(f"{grid.name}: {m['covered_cells']}/{m['reachable_cells']} cells covered "
+              f"({100 * m['coverage_rate']:.2f}%), {m['total_steps']} steps, "
+              f"{m['overlap_steps']} overlapping ({100 * m['overlap_rate']:.2f}%), {m['turns']} turns, "
+              f"{m['deadlocks']} deadlocks, {m['unreachable_cells']} unreachable, "
+              f"{1000 * m['planning_seconds']:.1f} ms")
+    return 0

@@ -1,0 +1,164 @@
+"""Moves on the grid: the 8-neighbourhood, the no-corner-cutting rule, reachability, geodesics.
+
+Neighbours are numbered as in the paper's Fig. 3, clockwise from the bottom-left (index 0 here is
+the paper's cell 1): bottom-left, left, top-left, top, top-right, right, bottom-right, bottom.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+Cell = tuple[int, int]
+
+#: (dx, dy) of the paper's neighbours 1..8 (index 0..7), clockwise from the bottom-left.
+NEIGHBOURS: tuple[tuple[int, int], ...] = (
+    (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1),
+)
+
+
+def move_allowed(passable: np.ndarray, cell: Cell, d: tuple[int, int]) -> bool:
+    """True if the vehicle may move from ``cell`` by ``d`` on ``passable[y, x]``.
+
+    The target must be inside and passable; a diagonal move also needs both cells it cuts past to
+    be passable (no corner cutting: a real vehicle's leg would clip the obstacle's corner).
+    """
+    h, w = passable.shape
+    x, y = cell
+    nx, ny = x + d[0], y + d[1]
+    if not (0 <= nx < w and 0 <= ny < h) or not passable[ny, nx]:
+        return False
+    if d[0] != 0 and d[1] != 0:
+        return bool(passable[y, nx]) and bool(passable[ny, x])
+    return True
+
+
+def allowed_neighbours(passable: np.ndarray, cell: Cell) -> list[tuple[int, Cell]]:
+    """(index, cell) of every neighbour the vehicle may move to, in the paper's order."""
+    x, y = cell
+    return [
+        (k, (x + d[0], y + d[1]))
+        for k, d in enumerate(NEIGHBOURS)
+        if move_allowed(passable, cell, d)
+    ]
+
+
+def reachable_mask(passable: np.ndarray, start: Cell) -> np.ndarray:
+    """Cells reachable from ``start`` by allowed moves (8-connected, no corner cutting)."""
+    h, w = passable.shape
+    seen = np.zeros((h, w), dtype=bool)
+    if not (0 <= start[0] < w and 0 <= start[1] < h) or not passable[start[1], start[0]]:
+        return seen
+    # Vectorised flood fill: grow by one allowed move per round until nothing changes.
+    p = passable
+    seen[start[1], start[0]] = True
+    frontier = seen.copy()
+    while frontier.any():
+        grown = _dilate_allowed(frontier, p) & ~seen
+        seen |= grown
+        frontier = grown
+    return seen
+
+
+def _dilate_allowed(mask: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Cells one allowed move away from ``mask`` (targets must be passable)."""
+    out = np.zeros_like(mask)
+    # orthogonal moves
+    out[1:, :] |= mask[:-1, :]   # up   (y+1)
+    out[:-1, :] |= mask[1:, :]   # down (y-1)
+    out[:, 1:] |= mask[:, :-1]   # right
+    out[:, :-1] |= mask[:, 1:]   # left
+    # diagonal moves need both side cells passable: side cells of a move from (x, y) to
+    # (x+dx, y+dy) are (x+dx, y) and (x, y+dy).
+    # up-right: from [y, x] to [y+1, x+1], sides [y, x+1], [y+1, x]
+    m = mask[:-1, :-1] & p[:-1, 1:] & p[1:, :-1]
+    out[1:, 1:] |= m
+    # up-left: from [y, x] to [y+1, x-1], sides [y, x-1], [y+1, x]
+    m = mask[:-1, 1:] & p[:-1, :-1] & p[1:, 1:]
+    out[1:, :-1] |= m
+    # down-right: from [y, x] to [y-1, x+1], sides [y, x+1], [y-1, x]
+    m = mask[1:, :-1] & p[1:, 1:] & p[:-1, :-1]
+    out[:-1, 1:] |= m
+    # down-left: from [y, x] to [y-1, x-1], sides [y, x-1], [y-1, x]
+    m = mask[1:, 1:] & p[1:, :-1] & p[:-1, 1:]
+    out[:-1, :-1] |= m
+    return out & p
+
+
+def geodesic_path(passable: np.ndarray, start: Cell, targets: np.ndarray) -> list[Cell] | None:
+    """Shortest allowed-move path from ``start`` to the nearest cell where ``targets`` is True.
+
+    Breadth-first search, every move costing one step (the step count the paper's metrics use).
+    Neighbours are expanded in the paper's order, so the result is deterministic.
+    Returns the cells after ``start`` up to and including the target, or None if none is reachable.
+    """
+    h, w = passable.shape
+    sx, sy = start
+    if targets[sy, sx]:
+        return []
+    parent = np.full(h * w, -1, dtype=np.int64)
+    start_i = sy * w + sx
+    parent[start_i] = start_i
+    queue: deque[int] = deque([start_i])
+    while queue:
+        i = queue.popleft()
+        cell = (i % w, i // w)
+        for d in NEIGHBOURS:
+            if not move_allowed(passable, cell, d):
+                continue
+            j = (cell[1] + d[1]) * w + cell[0] + d[0]
+            if parent[j] != -1:
+                continue
+            parent[j] = i
+            if targets[j // w, j % w]:
+                path = []
+                while j != start_i:
+                    path.append((j % w, j // w))
+                    j = int(parent[j])
+                return path[::-1]
+            queue.append(j)
+    return None
+
+
+def shortest_path_dag(passable: np.ndarray, start: Cell, targets: np.ndarray):
+    """Every cell on some shortest allowed-move path from ``start`` to its nearest target cells.
+
+    Breadth-first from ``start`` until the first layer holding a target (depth D), then back from
+    those targets layer by layer. Returns ``(depth, on_path)``: a dict cell -> depth for the cells
+    on shortest paths (start at 0, the nearest targets at D), or None if no target is reachable.
+    """
+    h, w = passable.shape
+    if targets[start[1], start[0]]:
+        return {start: 0}
+    layers: list[list[Cell]] = [[start]]
+    depth = {start: 0}
+    found: list[Cell] = []
+    while layers[-1] and not found:
+        nxt: list[Cell] = []
+        for cell in layers[-1]:
+            for d in NEIGHBOURS:
+                if not move_allowed(passable, cell, d):
+                    continue
+                n = (cell[0] + d[0], cell[1] + d[1])
+                if n in depth:
+                    continue
+                depth[n] = len(layers)
+                nxt.append(n)
+                if targets[n[1], n[0]]:
+                    found.append(n)
+        layers.append(nxt)
+    if not found:
+        return None
+    on = {c: depth[c] for c in found}
+    frontier = found
+    for k in range(len(layers) - 2, -1, -1):
+        prev = []
+        for cell in frontier:
+            for d in NEIGHBOURS:
+                n = (cell[0] + d[0], cell[1] + d[1])
+                if depth.get(n) == k and n not in on and move_allowed(passable, cell, d):
+                    on[n] = k
+                    prev.append(n)
+        frontier = prev
+    return on

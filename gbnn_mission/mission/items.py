@@ -1,0 +1,108 @@
+"""Mission items: the MAVLink MISSION_ITEM_INT fields, as values that cross stage boundaries.
+
+A :class:`Mission` holds the items in upload order, item 0 being home (ArduPilot ignores the
+uploaded home and keeps its own; we write the launch point there). Frames and commands are
+pymavlink's generated enums (``mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT``), never bare numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.errors import MissionError
+
+MISSION_TYPE = mavlink.MAV_MISSION_TYPE_MISSION
+
+
+def deg_to_e7(deg: float) -> int:
+    """Degrees to MAVLink's int32 1e-7 degrees (rounded to nearest)."""
+    return int(round(deg * 1e7))
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One MISSION_ITEM_INT. ``x``/``y`` are latitude/longitude in 1e-7 degrees for global frames
+    (the MAVLink int encoding), ``z`` is metres (negative = below the surface in the relative frame).
+    """
+
+    seq: int
+    frame: int
+    command: int
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+    current: int = 0
+    autocontinue: int = 1
+    mission_type: int = MISSION_TYPE
+
+    @property
+    def lat(self) -> float:
+        return self.x / 1e7
+
+    @property
+    def lon(self) -> float:
+        return self.y / 1e7
+
+    @property
+    def is_nav(self) -> bool:
+        """True for navigation commands that have a position (waypoint, land, loiter, RTL...)."""
+        return self.command < mavlink.MAV_CMD_NAV_LAST
+
+    @property
+    def has_position(self) -> bool:
+        return bool(self.is_nav and self.command != mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH and (self.x or self.y))
+
+    def with_seq(self, seq: int) -> "MissionItem":
+        return replace(self, seq=seq)
+
+    @classmethod
+    def waypoint(cls, seq: int, lat: float, lon: float, z: float, *,
+                 frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                 acceptance_radius: float = 0.0, hold_s: float = 0.0) -> "MissionItem":
+        """A MAV_CMD_NAV_WAYPOINT; param4 (yaw) 0: ArduSub reads back NaN yaw as 0 anyway."""
+        for name, v in (("latitude", lat), ("longitude", lon), ("z", z)):
+            if not math.isfinite(v):
+                raise MissionError(f"waypoint {seq}: {name} {v!r} is not a finite number")
+        return cls(seq=seq, frame=frame, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                   param1=hold_s, param2=acceptance_radius, x=deg_to_e7(lat), y=deg_to_e7(lon), z=z)
+
+
+@dataclass(frozen=True)
+class Mission:
+    """Items in upload order, item 0 home; seq numbers are 0..N-1.
+
+    Raises :class:`MissionError` if the seq numbers are not contiguous from 0.
+    """
+
+    items: tuple[MissionItem, ...]
+    name: str = "mission"
+    meta: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        items = tuple(self.items)
+        object.__setattr__(self, "items", items)
+        for i, it in enumerate(items):
+            if it.seq != i:
+                raise MissionError(f"{self.name}: item {i} has seq {it.seq}; seq must run 0..{len(items) - 1}")
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    @property
+    def home(self) -> MissionItem | None:
+        return self.items[0] if self.items else None
+
+    @classmethod
+    def from_items(cls, items, *, name: str = "mission", meta: dict | None = None) -> "Mission":
+        """Renumber ``items`` 0..N-1 (and set ``current`` on item 0 only: MAVSDK's rule)."""
+        out = []
+        for i, it in enumerate(items):
+            out.append(replace(it, seq=i, current=1 if i == 0 else 0))
+        return cls(tuple(out), name=name, meta=dict(meta or {}))
