@@ -92,8 +92,8 @@ class CoveragePlanner:
         return not (0 <= x < w and 0 <= y < h) or self.state[y, x] == OBSTACLE
 
     def remaining(self) -> int:
-        """Reachable cells still uncovered."""
-        return int(np.count_nonzero(self.state == UNCOVERED))
+        """Reachable cells still uncovered (kept as a count: O(1) per move)."""
+        return self._uncovered
 
     @property
     def done(self) -> bool:
@@ -106,6 +106,7 @@ class CoveragePlanner:
         reach = reachable_mask(st != OBSTACLE, self.position)
         st[(st == UNCOVERED) & ~reach] = UNREACHABLE
         self._reachable = reach
+        self._uncovered = int(np.count_nonzero(st == UNCOVERED))
 
     # -- dynamic environment (Sec. 3.2) ------------------------------------------------------
 
@@ -191,6 +192,8 @@ class CoveragePlanner:
         if st == OBSTACLE:  # never: every candidate is an allowed move
             raise PlanningError(f"internal error: move into obstacle cell {cell}")
         overlap = st == COVERED
+        if st == UNCOVERED:
+            self._uncovered -= 1
         px, py = self.position
         self.heading = (x - px, y - py)
         self.position = cell
