@@ -201,12 +201,9 @@ class CoveragePlanner:
         self.path.append(cell)
         self.kinds.append(kind)
         self.overlaps.append(bool(overlap))
-        if self._escape is not None:
-            esc = self._escape
-            esc["steps"] += 1
-            esc["overlap"] += int(overlap)
-            if not overlap:
-                self._close_escape()
+        if self._escape is not None:  # escape moves only ever go over covered cells
+            self._escape["steps"] += 1
+            self._escape["overlap"] += int(overlap)
         self._after_move(cell)
         return Move(cell, kind, bool(overlap))
 
@@ -226,7 +223,7 @@ class CoveragePlanner:
                 if t is not None:
                     return t, "template"
             self._pending = None
-            return self._rule_move(pos, cands), "rule"
+            return self._rule_move(pos, uncovered), "rule"
         self._pending = None
         if self._escape is None:
             self._escape = {"cell": pos, "step": len(self.kinds), "kind": "landscape", "steps": 0,
@@ -255,7 +252,14 @@ class CoveragePlanner:
         return (pos[0] + move[0], pos[1] + move[1])
 
     def _rule_move(self, pos: Cell, cands) -> Cell:
-        """Eq. 5 over the allowed neighbours."""
+        """Eq. 5 over the allowed uncovered neighbours.
+
+        The paper takes the argmax over all free neighbours; at its parameters an uncovered one
+        always wins (activity 1 + c y >= 1 > beta sum(W) + c, see GBNNParams.choice_is_local), so
+        restricting to them changes nothing there, and for parameters where it would (c large)
+        it keeps the planner from circling over covered cells: the landscape is consulted at
+        deadlocks, where no uncovered neighbour exists.
+        """
         act = self.activity_at
         best = rule.choose(
             ((k, NEIGHBOURS[k], act(c)) for k, c in cands),

@@ -32,13 +32,14 @@ class GBNNParams:
 
     def __post_init__(self) -> None:
         checks = [
-            ("beta", self.beta, 0.0 < self.beta <= 1.0, "a gain in (0, 1]; the paper uses 0.7"),
-            ("alpha", self.alpha, self.alpha > 0.0, "a positive decay; the paper uses 2"),
-            ("E", self.E, self.E >= 1.0, "at least 1 so uncovered cells saturate; the paper uses 100"),
-            ("c", self.c, self.c >= 0.0, "a non-negative turn weight; the paper uses 0.5"),
+            ("beta", self.beta, lambda v: 0.0 < v <= 1.0, "a gain in (0, 1]; the paper uses 0.7"),
+            ("alpha", self.alpha, lambda v: v > 0.0, "a positive decay; the paper uses 2"),
+            ("E", self.E, lambda v: v >= 1.0, "at least 1 so uncovered cells saturate; the paper uses 100"),
+            ("c", self.c, lambda v: v >= 0.0, "a non-negative turn weight; the paper uses 0.5"),
         ]
         for name, value, ok, hint in checks:
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or not ok:
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not number or not math.isfinite(value) or not ok(value):
                 raise ParameterError(f"parameter {name}={value!r} is invalid: it must be {hint}")
         if not isinstance(self.radius, int) or isinstance(self.radius, bool) or not 1 <= self.radius <= 3:
             raise ParameterError(
