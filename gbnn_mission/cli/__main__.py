@@ -1,0 +1,5 @@
+import sys
+
+from gbnn_mission.cli import main
+
+sys.exit(main())
