@@ -1,0 +1,39 @@
+"""What the map exports and pictures draw, in WGS84 lon/lat: survey, grown obstacles, track and
+waypoints. Built by the pipeline from the survey grid and the missions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from shapely.geometry.base import BaseGeometry
+
+from gbnn_mission.mission.items import Mission
+
+
+@dataclass(frozen=True)
+class Keepout:
+    """An obstacle grown by its clearance (lon/lat polygon) and the label of its source."""
+
+    geometry: BaseGeometry
+    label: str
+    clearance_m: float
+
+
+@dataclass(frozen=True)
+class MapLayers:
+    """Layers of a planned survey. ``track`` is (lon, lat) pairs: launch point, then every
+    waypoint of every part in order; ``missions`` are the parts."""
+
+    name: str
+    survey: BaseGeometry
+    keepouts: tuple[Keepout, ...]
+    track: tuple[tuple[float, float], ...]
+    missions: tuple[Mission, ...]
+    epsg: int | None = None
+
+    def waypoint_rows(self):
+        """(part, seq, command, lat, lon, z) of every item that has a position (home excluded)."""
+        for part, m in enumerate(self.missions, start=1):
+            for it in m.items[1:]:
+                if it.has_position:
+                    yield part, it.seq, it.command, it.lat, it.lon, it.z

@@ -1,0 +1,124 @@
+"""QGroundControl ``.plan`` files (JSON): mission SimpleItems, plannedHomePosition, geoFence and
+rallyPoints. QGC writes positions [lat, lon(, alt)]; item 0 (home) is ``plannedHomePosition``, not
+an item. MAVSDK's importer refuses a plan without the geoFence and rallyPoints sections."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.errors import InputError, MissionError
+from gbnn_mission.mission.items import Mission, MissionItem, deg_to_e7
+
+
+@dataclass(frozen=True)
+class PlanFence:
+    """Fence and rally points, lat/lon degrees. Polygons are lists of (lat, lon) without the
+    closing vertex; circles are (lat, lon, radius_m)."""
+
+    inclusion: tuple = ()
+    exclusion: tuple = ()
+    circles: tuple = ()
+    rally: tuple = ()   # (lat, lon, alt)
+
+
+def _p(v: float):
+    return None if math.isnan(v) else float(v)  # QGC writes NaN params as null
+
+
+def render_plan(mission: Mission, fence: PlanFence = PlanFence(), *,
+                cruise_speed: float = 1.0) -> str:
+    """The mission (item 0 = home) and fence as .plan JSON text."""
+    if not mission.items:
+        raise MissionError(f"{mission.name}: a .plan needs at least the home item")
+    home = mission.items[0]
+    items = [{
+        "type": "SimpleItem", "autoContinue": bool(it.autocontinue), "command": int(it.command),
+        "doJumpId": it.seq, "frame": int(it.frame),
+        "params": [_p(it.param1), _p(it.param2), _p(it.param3), _p(it.param4),
+                   it.x / 1e7, it.y / 1e7, float(it.z)],
+    } for it in mission.items[1:]]
+    doc = {
+        "fileType": "Plan", "version": 1, "groundStation": "gbnn-mission",
+        "mission": {
+            "version": 2, "firmwareType": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            "vehicleType": mavlink.MAV_TYPE_SUBMARINE, "cruiseSpeed": cruise_speed,
+            "hoverSpeed": cruise_speed, "plannedHomePosition": [home.x / 1e7, home.y / 1e7, float(home.z)],
+            "items": items,
+        },
+        "geoFence": {
+            "version": 2,
+            "polygons": [{"inclusion": inc, "version": 1, "polygon": [[lat, lon] for lat, lon in poly]}
+                         for inc, polys in ((True, fence.inclusion), (False, fence.exclusion))
+                         for poly in polys],
+            "circles": [{"inclusion": False, "version": 1,
+                         "circle": {"center": [lat, lon], "radius": r}} for lat, lon, r in fence.circles],
+        },
+        "rallyPoints": {"version": 2, "points": [[lat, lon, alt] for lat, lon, alt in fence.rally]},
+    }
+    return json.dumps(doc, indent=1, allow_nan=False) + "\n"
+
+
+def read_plan(path: str | Path) -> Mission:
+    """Read a .plan's mission: item 0 from ``plannedHomePosition``, then the SimpleItems.
+    Raises :class:`InputError` (unreadable, not JSON) or :class:`MissionError` (bad content)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError as err:
+        raise InputError(f"{path}: no such file") from err
+    except (UnicodeDecodeError, OSError) as err:
+        raise InputError(f"{path}: cannot read as text ({err})") from err
+    return parse_plan(text, name=str(path))
+
+
+def parse_plan(text: str, *, name: str = "<plan>") -> Mission:
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise InputError(f"{name}: invalid JSON at line {err.lineno}, column {err.colno} "
+                         f"({err.msg})") from err
+    if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
+        raise MissionError(f"{name}: not a QGroundControl plan (\"fileType\" is not \"Plan\")")
+    mis = doc.get("mission")
+    if not isinstance(mis, dict) or not isinstance(mis.get("items"), list):
+        raise MissionError(f"{name}: no \"mission\" with an \"items\" list")
+    home = _position(mis.get("plannedHomePosition"), f"{name}: plannedHomePosition")
+    items = [MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                         x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=home[2])]
+    for i, it in enumerate(mis["items"]):
+        where = f"{name}, mission item {i}"
+        if not isinstance(it, dict) or it.get("type") != "SimpleItem":
+            kind = it.get("type") if isinstance(it, dict) else type(it).__name__
+            raise MissionError(f"{where}: {kind!r} items are not supported (only SimpleItem); "
+                               "in QGroundControl convert survey patterns to waypoints first")
+        params = it.get("params")
+        cmd, frame = it.get("command"), it.get("frame")
+        if not (isinstance(params, list) and len(params) == 7):
+            raise MissionError(f"{where}: \"params\" must be a list of 7 values")
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in (cmd, frame)):
+            raise MissionError(f"{where}: \"command\" and \"frame\" must be non-negative integers")
+        vals = [math.nan if v is None else v for v in params]
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+            raise MissionError(f"{where}: params {params!r} must be numbers (or null)")
+        lat, lon, z = _position(vals[4:7], where)
+        items.append(MissionItem(seq=0, frame=frame, command=cmd, param1=float(vals[0]),
+                                 param2=float(vals[1]), param3=float(vals[2]), param4=float(vals[3]),
+                                 x=deg_to_e7(lat), y=deg_to_e7(lon), z=z,
+                                 autocontinue=1 if it.get("autoContinue", True) else 0))
+    return Mission.from_items(items, name=name, meta={"source": name})
+
+
+def _position(v, where: str) -> tuple[float, float, float]:
+    if not (isinstance(v, list) and len(v) == 3
+            and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
+        raise MissionError(f"{where}: expected [lat, lon, alt] numbers, got {v!r}")
+    lat, lon, z = (float(c) for c in v)
+    if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(z)
+            and abs(lat) <= 90 and abs(lon) <= 180):
+        raise MissionError(f"{where}: [lat, lon, alt] {v!r} out of range (lat -90..90, lon -180..180)")
+    return lat, lon, z

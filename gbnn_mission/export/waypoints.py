@@ -1,0 +1,82 @@
+"""QGC WPL 110 ``.waypoints`` files (Mission Planner, MAVProxy, QGroundControl).
+
+One header line ``QGC WPL 110``, then one row per item, row 0 home, 12 tab-separated columns:
+seq, current, frame, command, param1..4, latitude, longitude, altitude, autocontinue.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from gbnn_mission.errors import InputError, MissionError
+from gbnn_mission.mission.items import Mission, MissionItem, deg_to_e7
+
+HEADER = "QGC WPL 110"
+
+
+def _num(v: float) -> str:
+    return "nan" if math.isnan(v) else format(float(v), ".9g")
+
+
+def render_waypoints(mission: Mission) -> str:
+    """The mission as QGC WPL 110 text (lat/lon to the 1e-7 degree of MISSION_ITEM_INT)."""
+    lines = [HEADER]
+    for it in mission.items:
+        lines.append("\t".join([
+            str(it.seq), str(it.current), str(it.frame), str(it.command),
+            _num(it.param1), _num(it.param2), _num(it.param3), _num(it.param4),
+            f"{it.x / 1e7:.7f}", f"{it.y / 1e7:.7f}", _num(it.z), str(it.autocontinue)]))
+    return "\n".join(lines) + "\n"
+
+
+def read_waypoints(path: str | Path) -> Mission:
+    """Read a QGC WPL 110 file. Raises :class:`InputError` (unreadable) or :class:`MissionError`
+    naming the line that is wrong."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError as err:
+        raise InputError(f"{path}: no such file") from err
+    except (UnicodeDecodeError, OSError) as err:
+        raise InputError(f"{path}: cannot read as text ({err})") from err
+    return parse_waypoints(text, name=str(path))
+
+
+def parse_waypoints(text: str, *, name: str = "<waypoints>") -> Mission:
+    lines = text.splitlines()
+    if not lines or lines[0].strip() != HEADER:
+        got = lines[0].strip()[:40] if lines else ""
+        raise MissionError(f"{name}: first line is {got!r}, not {HEADER!r}; not a QGC WPL 110 "
+                           "waypoints file")
+    items = []
+    for lineno, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        cols = line.split("\t") if "\t" in line else line.split()
+        if len(cols) != 12:
+            raise MissionError(f"{name}, line {lineno}: {len(cols)} columns, expected 12 (seq, "
+                               "current, frame, command, param1-4, lat, lon, alt, autocontinue)")
+        try:
+            seq, cur, frame, cmd = (int(c) for c in cols[:4])
+            p1, p2, p3, p4, lat, lon, z = (float(c) for c in cols[4:11])
+            auto = int(cols[11])
+        except ValueError as err:
+            raise MissionError(f"{name}, line {lineno}: not a number ({err})") from None
+        if not (0 <= frame <= 255 and 0 <= cmd <= 65535 and cur in (0, 1) and auto in (0, 1)):
+            raise MissionError(f"{name}, line {lineno}: frame {frame} / command {cmd} / current "
+                               f"{cur} / autocontinue {auto} out of range")
+        if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90 and abs(lon) <= 180):
+            raise MissionError(f"{name}, line {lineno}: latitude {lat!r} / longitude {lon!r} out "
+                               "of range (lat -90..90, lon -180..180)")
+        if not math.isfinite(z):
+            raise MissionError(f"{name}, line {lineno}: altitude {z!r} is not a finite number")
+        items.append(MissionItem(seq=seq, frame=frame, command=cmd, param1=p1, param2=p2,
+                                 param3=p3, param4=p4, x=deg_to_e7(lat), y=deg_to_e7(lon), z=z,
+                                 current=cur, autocontinue=auto))
+    if not items:
+        raise MissionError(f"{name}: no items after the header (a mission needs at least home)")
+    try:
+        return Mission(tuple(items), name=name, meta={"source": name})
+    except MissionError as err:
+        raise MissionError(f"{err}; renumber the rows 0, 1, 2, ...") from err

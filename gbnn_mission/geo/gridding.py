@@ -1,0 +1,272 @@
+"""Gridding a survey in UTM: the SurveyGrid value and :func:`grid_survey`.
+
+A cell is navigable when its centre is inside the survey area and its square does not touch any
+obstacle (or island) grown by its clearance. Orthogonal legs between navigable neighbours then
+stay inside the two squares, and diagonal legs (the planner never cuts corners) inside four, so
+they are clear of every grown obstacle. Legs near the survey's outer boundary are checked one by
+one, and a cell whose leg to a neighbour would leave the survey is dropped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from pyproj import CRS, Transformer
+from shapely.geometry import LineString, Point
+from shapely.geometry.base import BaseGeometry
+
+from gbnn_mission.errors import GeometryError, ParameterError
+from gbnn_mission.geo.frame import LaneFrame, long_axis_bearing
+from gbnn_mission.geo.survey import Survey
+from gbnn_mission.geo.utm import resolve_crs
+from gbnn_mission.grid.gridmap import GridMap
+
+#: Default refusal threshold: the faithful planner keeps several float arrays per cell.
+MAX_CELLS = 20_000_000
+#: Centres must be this far inside the survey (m), so that 1e-7 degree rounding keeps them inside.
+_INSET_M = 0.05
+
+
+@dataclass(frozen=True)
+class Keepout:
+    """An obstacle or island grown by its clearance, in projected metres."""
+
+    geometry: BaseGeometry
+    label: str
+    clearance_m: float
+    #: the obstacle as given (lon/lat), None for an island of the survey
+    source: BaseGeometry | None = None
+
+
+@dataclass(frozen=True)
+class SurveyGrid:
+    """A survey laid on a grid of square cells in a rotated lane frame of a metric CRS.
+
+    ``navigable[y, x]`` is cell (x, y); lanes run along y. Geometries are in projected metres.
+    """
+
+    survey: Survey
+    crs: CRS
+    cell_size: float
+    frame: LaneFrame
+    navigable: np.ndarray
+    area_m: BaseGeometry
+    keepouts: tuple[Keepout, ...]
+    _to_m: Transformer = field(repr=False, compare=False)
+    _to_ll: Transformer = field(repr=False, compare=False)
+
+    @property
+    def width(self) -> int:
+        return int(self.navigable.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.navigable.shape[0])
+
+    @property
+    def lane_angle_deg(self) -> float:
+        return self.frame.lane_angle_deg
+
+    @property
+    def epsg(self) -> int | None:
+        return self.crs.to_epsg()
+
+    def grid_map(self, start=None) -> GridMap:
+        """The planner's map (``free`` = navigable)."""
+        return GridMap(self.navigable, start=start, name=self.survey.name)
+
+    # -- transforms (built once, reused) -----------------------------------------------------
+
+    def lonlat_to_metres(self, lon, lat) -> tuple[np.ndarray, np.ndarray]:
+        e, n = self._to_m.transform(np.asarray(lon, float), np.asarray(lat, float))
+        return np.asarray(e), np.asarray(n)
+
+    def metres_to_lonlat(self, e, n) -> tuple[np.ndarray, np.ndarray]:
+        lon, lat = self._to_ll.transform(np.asarray(e, float), np.asarray(n, float))
+        return np.asarray(lon), np.asarray(lat)
+
+    def cell_to_metres(self, cells) -> np.ndarray:
+        """(N, 2) cells (x, y) -> (N, 2) projected metres (E, N) of their centres."""
+        c = np.asarray(cells, float).reshape(-1, 2)
+        e, n = self.frame.from_grid((c[:, 0] + 0.5) * self.cell_size, (c[:, 1] + 0.5) * self.cell_size)
+        return np.column_stack([e, n])
+
+    def cell_to_lonlat(self, cells) -> np.ndarray:
+        """(N, 2) cells (x, y) -> (N, 2) lon, lat of their centres."""
+        m = self.cell_to_metres(cells)
+        return np.column_stack(self.metres_to_lonlat(m[:, 0], m[:, 1]))
+
+    def lonlat_to_cell(self, lon: float, lat: float) -> tuple[int, int]:
+        """The cell (x, y) containing (lon, lat); it may be outside the grid."""
+        e, n = self.lonlat_to_metres(lon, lat)
+        u, v = self.frame.to_grid(e, n)
+        return (int(math.floor(float(u) / self.cell_size)), int(math.floor(float(v) / self.cell_size)))
+
+    def geometry_to_metres(self, geom: BaseGeometry) -> BaseGeometry:
+        return shapely.transform(geom, lambda c: np.column_stack(self.lonlat_to_metres(c[:, 0], c[:, 1])))
+
+    def geometry_to_lonlat(self, geom: BaseGeometry) -> BaseGeometry:
+        return shapely.transform(geom, lambda c: np.column_stack(self.metres_to_lonlat(c[:, 0], c[:, 1])))
+
+    # -- obstacles ---------------------------------------------------------------------------
+
+    def blocked_cells(self, geometry_lonlat: BaseGeometry, clearance_m: float = 0.0) -> np.ndarray:
+        """Mask [y, x] of the cells whose square touches ``geometry_lonlat`` grown by
+        ``clearance_m``: what a new obstacle takes away (for replanning)."""
+        if not math.isfinite(clearance_m) or clearance_m < 0:
+            raise ParameterError(f"clearance {clearance_m!r} must be a finite number >= 0 metres")
+        grown = _grow(self.geometry_to_metres(geometry_lonlat), clearance_m)
+        return touching_cells(self.frame.geometry_to_grid(grown), self.cell_size, self.navigable.shape)
+
+    def keepout_union_m(self) -> BaseGeometry:
+        return shapely.union_all([k.geometry for k in self.keepouts])
+
+
+def _grow(geom: BaseGeometry, clearance: float) -> BaseGeometry:
+    return geom.buffer(clearance, quad_segs=16) if clearance > 0 else geom
+
+
+def touching_cells(geom_grid: BaseGeometry, s: float, shape) -> np.ndarray:
+    """Mask [y, x] of cells whose closed square [x s, (x+1) s] x [y s, (y+1) s] touches
+    ``geom_grid`` (grid-frame metres)."""
+    h, w = shape
+    out = np.zeros((h, w), dtype=bool)
+    parts = shapely.get_parts(geom_grid)
+    for part in parts:
+        if part.is_empty:
+            continue
+        minx, miny, maxx, maxy = part.bounds
+        x0, x1 = max(0, int(math.floor(minx / s)) - 1), min(w - 1, int(math.floor(maxx / s)) + 1)
+        y0, y1 = max(0, int(math.floor(miny / s)) - 1), min(h - 1, int(math.floor(maxy / s)) + 1)
+        if x0 > x1 or y0 > y1:
+            continue
+        shapely.prepare(part)
+        xs = np.arange(x0, x1 + 1)
+        for ys in np.array_split(np.arange(y0, y1 + 1), max(1, (y1 - y0 + 1) * len(xs) // 200_000)):
+            gx, gy = np.meshgrid(xs, ys)
+            boxes = shapely.box(gx * s, gy * s, (gx + 1) * s, (gy + 1) * s)
+            out[gy, gx] |= shapely.intersects(part, boxes)
+    return out
+
+
+def grid_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "auto",
+                crs: str | int | None = None, max_cells: int = MAX_CELLS) -> SurveyGrid:
+    """Lay ``survey`` on a grid of ``cell_size`` metre cells (the lane spacing).
+
+    Args:
+        survey: area and obstacles in lon/lat.
+        cell_size: cell side in metres (> 0): the sensor swath.
+        lane_angle: lane bearing in degrees clockwise from grid north, or ``"auto"`` (the long
+            axis of the survey's minimum rotated rectangle: fewest turns).
+        crs: metric CRS override (``"EPSG:32632"``); default the survey's UTM zone.
+        max_cells: refuse grids larger than this, before allocating anything.
+
+    Raises:
+        ParameterError: bad cell size / angle / CRS, or a grid too big (with a suggestion).
+        GeometryError: nothing navigable left once obstacles are grown by their clearance.
+    """
+    if not isinstance(cell_size, (int, float)) or not math.isfinite(cell_size) or cell_size <= 0:
+        raise ParameterError(f"--cell-size {cell_size!r} must be a positive number of metres "
+                             "(the lane spacing, e.g. 4)")
+    s = float(cell_size)
+    lon0, lat0 = survey.representative_lonlat
+    metric = resolve_crs(crs, lon0, lat0)
+    to_m = Transformer.from_crs(CRS.from_epsg(4326), metric, always_xy=True)
+    to_ll = Transformer.from_crs(metric, CRS.from_epsg(4326), always_xy=True)
+
+    def proj(g):
+        return shapely.transform(g, lambda c: np.column_stack(to_m.transform(c[:, 0], c[:, 1])))
+
+    area = proj(survey.area)
+    if not area.is_valid:
+        raise GeometryError(f"{survey.name}: the survey polygon is invalid once projected to "
+                            f"EPSG:{metric.to_epsg()}: {shapely.is_valid_reason(area)}")
+    keepouts = [Keepout(_grow(proj(o.geometry), o.clearance_m), o.label, o.clearance_m, o.geometry)
+                for o in survey.obstacles]
+    for k, hole in enumerate(_holes(area)):
+        keepouts.append(Keepout(_grow(hole, survey.clearance_m), f"{survey.name}, island {k}",
+                                survey.clearance_m))
+    keepout = shapely.union_all([k.geometry for k in keepouts]) if keepouts else None
+    water = area.difference(keepout) if keepout is not None else area
+    if water.is_empty or water.area < s * s:
+        raise GeometryError(f"{survey.name}: the survey is empty once the obstacles are grown by "
+                            "their clearance; lower --clearance / buffer_m or check the layers")
+
+    angle = _lane_angle(lane_angle, area)
+    rot = LaneFrame(0.0, 0.0, angle)
+    minu, minv, maxu, maxv = rot.geometry_to_grid(area).bounds
+    o_e, o_n = rot.from_grid(minu, minv)
+    frame = LaneFrame(float(o_e), float(o_n), angle)
+    w, h = max(1, math.ceil((maxu - minu) / s)), max(1, math.ceil((maxv - minv) / s))
+    if w * h > max_cells:
+        suggest = math.ceil(s * math.sqrt(w * h / max_cells) * 10) / 10
+        raise ParameterError(
+            f"--cell-size {s:g} m would make a {w} x {h} grid ({w * h:,} cells), more than the "
+            f"{max_cells:,} this machine is allowed to plan; use --cell-size {suggest:g} or larger")
+
+    area_g = frame.geometry_to_grid(area).buffer(-_INSET_M)
+    shapely.prepare(area_g)
+    nav = np.zeros((h, w), dtype=bool)
+    xs = (np.arange(w) + 0.5) * s
+    for rows in np.array_split(np.arange(h), max(1, h * w // 1_000_000)):
+        gx, gy = np.meshgrid(xs, (rows + 0.5) * s)
+        nav[rows] = shapely.contains_xy(area_g, gx, gy)
+    if keepout is not None:
+        nav &= ~touching_cells(frame.geometry_to_grid(keepout), s, nav.shape)
+    _drop_legs_leaving(nav, area_g, s)
+    if not nav.any():
+        raise GeometryError(f"{survey.name}: no cell of {s:g} m fits in the survey clear of the "
+                            "grown obstacles; use a smaller --cell-size")
+    nav.setflags(write=False)
+    return SurveyGrid(survey, metric, s, frame, nav, area, tuple(keepouts), to_m, to_ll)
+
+
+def _holes(area: BaseGeometry) -> list[BaseGeometry]:
+    return [shapely.Polygon(r) for p in shapely.get_parts(area) for r in p.interiors]
+
+
+def _lane_angle(lane_angle, area) -> float:
+    if isinstance(lane_angle, str):
+        if lane_angle.strip().lower() != "auto":
+            try:
+                lane_angle = float(lane_angle)
+            except ValueError:
+                raise ParameterError(f"--lane-angle {lane_angle!r} must be degrees or 'auto'") from None
+        else:
+            return round(long_axis_bearing(area), 2)
+    if not math.isfinite(lane_angle):
+        raise ParameterError(f"--lane-angle {lane_angle!r} must be a finite number of degrees")
+    return float(lane_angle) % 180.0
+
+
+# Orthogonal moves, and diagonal moves with the two cells they pass (no corner cutting).
+_LEGS = ((1, 0), (0, 1), (1, 1), (1, -1))
+
+
+def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float) -> None:
+    """Drop navigable cells whose leg to a navigable neighbour leaves ``area_g`` (only cells
+    near the boundary can have one: within s/sqrt(2) of it)."""
+    boundary = area_g.boundary
+    shapely.prepare(boundary)
+    h, w = nav.shape
+    for _ in range(8):
+        ys, xs = np.nonzero(nav)
+        near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
+        changed = False
+        for x, y in zip(xs[near], ys[near]):
+            for dx, dy in _LEGS:
+                for sx in (1, -1):
+                    nx, ny = x + sx * dx, y + sx * dy
+                    if not (0 <= nx < w and 0 <= ny < h) or not nav[ny, nx] or not nav[y, x]:
+                        continue
+                    if dx and dy and not (nav[y, nx] and nav[ny, x]):
+                        continue
+                    leg = LineString([((x + .5) * s, (y + .5) * s), ((nx + .5) * s, (ny + .5) * s)])
+                    if not area_g.covers(leg):
+                        nav[y, x] = False
+                        changed = True
+        if not changed:
+            return

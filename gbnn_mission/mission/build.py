@@ -1,0 +1,157 @@
+"""Cell path -> ArduSub mission items (see ../shared/spec/ardusub.md).
+
+Straight runs of cells merge into single legs: only turning points become waypoints. Item 0 is
+home (ArduSub ignores the uploaded one; we write the launch point). Depth is
+``MAV_FRAME_GLOBAL_RELATIVE_ALT_INT`` with z = -depth (ArduSub skips a positive z at run time);
+``altitude`` (above the seabed) uses the terrain frame with z >= 0, which needs a rangefinder.
+A mission longer than ``max_items`` (home included; a board holds 655) is split into parts that
+each start where the last ended; the vehicle holds at the end of a part until the next upload.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.errors import MissionError, ParameterError
+from gbnn_mission.mission.items import Mission, MissionItem, deg_to_e7
+
+ENDS = ("surface", "rtl", "loiter")
+ARDUSUB_MAX_ITEMS = 655
+DEFAULT_DEPTH_M = 2.0
+
+
+@dataclass(frozen=True)
+class MissionOptions:
+    """How the path becomes items. Give ``depth`` (m below the surface) or ``altitude`` (m above
+    the seabed), not both; neither means ``DEFAULT_DEPTH_M``."""
+
+    depth: float | None = None
+    altitude: float | None = None
+    speed: float | None = None
+    acceptance_radius: float = 0.0
+    end: str = "surface"
+    max_items: int = ARDUSUB_MAX_ITEMS
+    split: bool = True
+    terrain_frame: int = mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+    name: str = "mission"
+
+    def __post_init__(self) -> None:
+        if self.depth is not None and self.altitude is not None:
+            raise ParameterError("give --depth (below the surface) or --altitude (above the "
+                                 "seabed), not both")
+        if self.depth is not None and (not math.isfinite(self.depth) or self.depth < 0):
+            raise ParameterError(
+                f"--depth {self.depth!r} would put the waypoints above the surface (z = "
+                f"{-self.depth:+g} m, which ArduSub skips: 'Alt above home must be negative'); "
+                "depth is metres below the surface, e.g. --depth 3")
+        if self.altitude is not None and (not math.isfinite(self.altitude) or self.altitude <= 0):
+            raise ParameterError(f"--altitude {self.altitude!r} must be > 0 metres above the seabed")
+        if self.speed is not None and (not math.isfinite(self.speed) or self.speed <= 0):
+            raise ParameterError(f"--speed {self.speed!r} must be > 0 m/s")
+        if not math.isfinite(self.acceptance_radius) or self.acceptance_radius < 0:
+            raise ParameterError(f"--acceptance-radius {self.acceptance_radius!r} must be >= 0 m")
+        if self.end not in ENDS:
+            raise ParameterError(f"--end {self.end!r} must be one of {', '.join(ENDS)}")
+        if self.max_items < self._overhead + 2:
+            raise ParameterError(f"--max-items {self.max_items} is too small: a part needs home, "
+                                 f"{'a speed item, ' if self.speed else ''}two waypoints and the "
+                                 f"end item ({self._overhead + 2} items)")
+        if self.terrain_frame not in (mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                                      mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT):
+            raise ParameterError("terrain_frame must be MAV_FRAME_GLOBAL_TERRAIN_ALT(_INT)")
+
+    @property
+    def _overhead(self) -> int:
+        return 1 + (1 if self.speed else 0) + 1  # home, speed, end
+
+    @property
+    def frame(self) -> int:
+        return self.terrain_frame if self.altitude is not None else \
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+    @property
+    def z(self) -> float:
+        if self.altitude is not None:
+            return float(self.altitude)
+        return -float(self.depth if self.depth is not None else DEFAULT_DEPTH_M)
+
+
+def turning_points(path) -> np.ndarray:
+    """Indices of the path's first cell, every cell where the heading changes, and the last.
+
+    >>> turning_points([(0, 0), (0, 1), (0, 2), (1, 2), (1, 1)]).tolist()
+    [0, 2, 3, 4]
+    """
+    p = np.asarray(path).reshape(-1, 2)
+    if len(p) <= 2:
+        return np.arange(len(p))
+    d = np.diff(p, axis=0)
+    turn = np.flatnonzero(np.any(d[1:] != d[:-1], axis=1)) + 1
+    return np.concatenate([[0], turn, [len(p) - 1]])
+
+
+def build_mission(path_cells, survey_grid, options: MissionOptions = MissionOptions(), *,
+                  launch_latlon: tuple[float, float] | None = None) -> list[Mission]:
+    """The mission parts for a cell path on ``survey_grid`` (any object with ``cell_to_lonlat``).
+
+    Returns one Mission per part (one unless it had to be split). Raises :class:`MissionError`
+    if the path is empty or the mission exceeds ``max_items`` with ``split=False``.
+    """
+    cells = np.asarray(path_cells).reshape(-1, 2)
+    if len(cells) == 0:
+        raise MissionError(f"{options.name}: the path is empty; nothing to turn into a mission")
+    ll = survey_grid.cell_to_lonlat(cells[turning_points(cells)])
+    wps = [(float(lat), float(lon)) for lon, lat in ll]
+    home = launch_latlon if launch_latlon is not None else wps[0]
+    return split_waypoints(wps, home, options)
+
+
+def split_waypoints(wps: list[tuple[float, float]], home: tuple[float, float],
+                    options: MissionOptions) -> list[Mission]:
+    """(lat, lon) waypoints -> mission parts under ``options.max_items`` each."""
+    per_part = options.max_items - options._overhead + 1  # waypoints, when the end item is absent
+    total = len(wps) + options._overhead
+    if total > options.max_items and not options.split:
+        raise MissionError(
+            f"{options.name}: the mission needs {total} items (home included) but --max-items is "
+            f"{options.max_items}; allow splitting into parts (drop --no-split), use a larger "
+            "--cell-size, or raise --max-items if the board holds more")
+    chunks, i = [], 0
+    while True:
+        rest = wps[i:]
+        if len(rest) + options._overhead <= options.max_items:
+            chunks.append((rest, True))
+            break
+        chunks.append((rest[:per_part], False))
+        i += per_part - 1  # the next part starts where this one ended
+    return [_part(ch, home, options, last, k, len(chunks)) for k, (ch, last) in enumerate(chunks)]
+
+
+def _part(wps, home, o: MissionOptions, last: bool, k: int, n: int) -> Mission:
+    items = [MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                         x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=0.0)]
+    if o.speed:
+        items.append(MissionItem(seq=0, frame=mavlink.MAV_FRAME_MISSION,
+                                 command=mavlink.MAV_CMD_DO_CHANGE_SPEED,
+                                 param1=mavlink.SPEED_TYPE_GROUNDSPEED, param2=float(o.speed),
+                                 param3=-1.0))
+    items += [MissionItem.waypoint(0, lat, lon, o.z, frame=o.frame,
+                                   acceptance_radius=o.acceptance_radius) for lat, lon in wps]
+    if last:
+        lat, lon = wps[-1]
+        if o.end == "surface":
+            items.append(MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                     command=mavlink.MAV_CMD_NAV_LAND, x=deg_to_e7(lat),
+                                     y=deg_to_e7(lon), z=0.0))
+        elif o.end == "rtl":
+            items.append(MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                     command=mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH))
+        else:
+            items.append(MissionItem(seq=0, frame=o.frame, command=mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+                                     x=deg_to_e7(lat), y=deg_to_e7(lon), z=o.z))
+    name = o.name if n == 1 else f"{o.name} part {k + 1} of {n}"
+    return Mission.from_items(items, name=name, meta={"part": k + 1, "parts": n})
