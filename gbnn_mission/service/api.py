@@ -1,0 +1,115 @@
+"""The service's HTTP API (FastAPI), and the page that shows the survey live.
+
+    GET    /                       the live map page (no CDN: everything is inline)
+    GET    /api/status             state, coverage, vehicle, mission version, last events
+    GET    /api/mission            the mission on the vehicle (items) and its planned cell path
+    GET    /api/mission.geojson    the planned remainder as GeoJSON
+    GET    /api/covered.geojson    covered cells (row runs merged into rectangles)
+    GET    /api/track.geojson      the vehicle's track
+    GET    /api/survey.geojson     the survey area and the grown obstacles
+    GET    /api/obstacles.geojson  the dynamic obstacles
+    POST   /api/obstacles          body: a GeoJSON obstacle layer -> 202 {"ids": [...]}
+    DELETE /api/obstacles/{id}     -> 202, or 404 for an unknown id
+
+Bound to a loopback address by default. Off loopback a bearer token is required on every
+request (the config refuses to start without one). Request bodies are capped at
+``max_body_bytes`` (413 beyond). Nothing in a request names a file path: obstacle ids are
+checked against a tame alphabet and only ever used as keys.
+"""
+
+from __future__ import annotations
+
+import hmac
+from importlib import resources
+
+from fastapi import FastAPI, Request
+from fastapi.responses import HTMLResponse, JSONResponse
+
+from gbnn_mission.errors import InputError
+from gbnn_mission.service.obstacles import check_id
+
+
+def _error(status: int, msg: str) -> JSONResponse:
+    return JSONResponse({"error": msg}, status_code=status)
+
+
+def create_app(service, *, token: str | None, max_body_bytes: int) -> FastAPI:
+    """The ASGI app serving ``service`` (a :class:`gbnn_mission.service.runner.Service`)."""
+    app = FastAPI(title="gbnn-mission replanning service", docs_url=None, redoc_url=None)
+
+    @app.middleware("http")
+    async def guard(request: Request, call_next):
+        if token is not None:
+            auth = request.headers.get("authorization", "")
+            given = auth[7:] if auth.lower().startswith("bearer ") else ""
+            if not hmac.compare_digest(given.encode(), token.encode()):
+                return JSONResponse({"error": "missing or wrong bearer token"}, status_code=401,
+                                    headers={"WWW-Authenticate": "Bearer"})
+        if request.method in ("POST", "PUT", "PATCH"):
+            length = request.headers.get("content-length")
+            if length is not None and (not length.isdigit() or int(length) > max_body_bytes):
+                return _error(413, f"request body over {max_body_bytes} bytes")
+            body = b""
+            async for chunk in request.stream():
+                body += chunk
+                if len(body) > max_body_bytes:
+                    return _error(413, f"request body over {max_body_bytes} bytes")
+            request.state.body = body
+        return await call_next(request)
+
+    @app.get("/", response_class=HTMLResponse)
+    def page():
+        return (resources.files("gbnn_mission") / "static" / "service.html").read_text()
+
+    @app.get("/api/status")
+    def status():
+        return service.status()
+
+    @app.get("/api/mission")
+    def mission():
+        return service.mission_json()
+
+    @app.get("/api/mission.geojson")
+    def mission_geojson():
+        return service.mission_geojson()
+
+    @app.get("/api/covered.geojson")
+    def covered():
+        return service.covered_geojson()
+
+    @app.get("/api/track.geojson")
+    def track():
+        return service.track_geojson()
+
+    @app.get("/api/survey.geojson")
+    def survey():
+        return service.survey_geojson()
+
+    @app.get("/api/obstacles.geojson")
+    def obstacles():
+        return service.obstacles_geojson()
+
+    @app.post("/api/obstacles", status_code=202)
+    def post_obstacles(request: Request):
+        body = getattr(request.state, "body", b"")
+        try:
+            text = body.decode("utf-8")
+        except UnicodeDecodeError:
+            return _error(400, "request body is not UTF-8 text; send a GeoJSON obstacle layer")
+        try:
+            ids = service.add_obstacles(text, source="api")
+        except InputError as err:
+            return _error(422, str(err))
+        return {"ids": ids}
+
+    @app.delete("/api/obstacles/{oid}", status_code=202)
+    def delete_obstacle(oid: str):
+        try:
+            oid = check_id(oid)
+        except InputError as err:
+            return _error(400, str(err))
+        if not service.remove_obstacle(oid):
+            return _error(404, f"no obstacle with id {oid!r}")
+        return {"removed": oid}
+
+    return app

@@ -1,0 +1,126 @@
+"""Replan the rest of a survey from where the vehicle is, keeping what it has covered.
+
+Pure computation: map + covered cells + vehicle position in, cell path and mission parts out.
+The safe hand-over to the vehicle is :mod:`gbnn_mission.service.handoff`'s job.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.grid.moves import reachable_mask
+from gbnn_mission.mission.build import MissionOptions, build_mission
+from gbnn_mission.mission.items import Mission
+
+#: the 8 headings, for snapping the vehicle's heading into the grid
+_DIRS = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
+
+
+@dataclass(frozen=True)
+class Replan:
+    """The outcome of a replan.
+
+    Attributes:
+        path: (N, 2) cells from the start cell; empty when nothing reachable is left to cover.
+        missions: the mission parts for ``path`` (empty when ``path`` is).
+        start_cell: where the plan starts (the vehicle's cell, or the nearest navigable one).
+        vehicle_blocked: the vehicle's own cell is not navigable (inside a clearance, or off the grid).
+        remaining_cells: navigable cells still uncovered and reachable from the start.
+        unreachable_cells: navigable uncovered cells that cannot be reached.
+        planning_seconds: time in the planner.
+    """
+
+    path: np.ndarray
+    missions: list[Mission]
+    start_cell: tuple[int, int] | None
+    vehicle_blocked: bool
+    remaining_cells: int
+    unreachable_cells: int
+    planning_seconds: float
+
+    @property
+    def done(self) -> bool:
+        return self.remaining_cells == 0
+
+
+def snap_heading(grid_heading_rad: float | None):
+    """A heading angle in the grid frame (radians from +x, counter-clockwise) -> a grid move."""
+    if grid_heading_rad is None or not math.isfinite(grid_heading_rad):
+        return None
+    k = int(round(grid_heading_rad / (math.pi / 4))) % 8
+    return _DIRS[k]
+
+
+def nearest_free(free: np.ndarray, u: float, v: float) -> tuple[int, int] | None:
+    """The free cell whose centre is nearest to grid position (u, v)."""
+    ys, xs = np.nonzero(free)
+    if len(xs) == 0:
+        return None
+    d2 = (xs + 0.5 - u) ** 2 + (ys + 0.5 - v) ** 2
+    i = int(np.argmin(d2))
+    return (int(xs[i]), int(ys[i]))
+
+
+def plan_remaining(free: np.ndarray, covered: np.ndarray, u: float, v: float, *, heading=None):
+    """Cell path covering the uncovered reachable cells of ``free`` from grid position (u, v).
+
+    Returns (path, start_cell, vehicle_blocked, remaining, unreachable, seconds).
+    """
+    h, w = free.shape
+    cell = (int(math.floor(u)), int(math.floor(v)))
+    blocked = not (0 <= cell[0] < w and 0 <= cell[1] < h and free[cell[1], cell[0]])
+    if blocked:
+        cell = nearest_free(free, u, v)
+    todo = free & ~covered
+    if cell is None:
+        return np.zeros((0, 2), np.int64), None, True, 0, int(todo.sum()), 0.0
+    reach = reachable_mask(free, cell)
+    remaining = int(np.count_nonzero(todo & reach & ~_one(cell, free.shape)))
+    unreachable = int(np.count_nonzero(todo & ~reach))
+    if remaining == 0:
+        return np.zeros((0, 2), np.int64), cell, blocked, 0, unreachable, 0.0
+    t0 = time.perf_counter()
+    result = _planner(GridMap(free, name="remaining"), cell, covered & free, heading)
+    return result.path, cell, blocked, remaining, unreachable, time.perf_counter() - t0
+
+
+def _one(cell, shape) -> np.ndarray:
+    m = np.zeros(shape, dtype=bool)
+    m[cell[1], cell[0]] = True
+    return m
+
+
+def _planner(grid: GridMap, start, covered, heading):
+    """The planner call, in one place: the fast mode when the package has it."""
+    try:
+        from gbnn_mission.planner import plan  # the fast mode (issue 6), when present
+    except ImportError:
+        plan = None
+    if plan is not None:
+        return plan(grid, start=start, covered=covered, heading=heading)
+    from gbnn_mission.planner.gbnn import GBNNPlanner
+    return GBNNPlanner(grid, start=start, covered=covered, heading=heading).run()
+
+
+def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: float, *,
+           options: MissionOptions, home_latlon: tuple[float, float], heading_deg: float | None = None) -> Replan:
+    """Replan from the vehicle at (lon, lat) with compass heading ``heading_deg``."""
+    e, n = survey_grid.lonlat_to_metres(lon, lat)
+    gu, gv = survey_grid.frame.to_grid(e, n)
+    s = survey_grid.cell_size
+    u, v = float(gu) / s, float(gv) / s
+    grid_heading = None
+    if heading_deg is not None:
+        # compass bearing -> a unit step in E/N -> the same step in the grid frame
+        b = math.radians(heading_deg)
+        e2, n2 = survey_grid.frame.to_grid(e + math.sin(b), n + math.cos(b))
+        grid_heading = math.atan2(float(n2) - float(gv), float(e2) - float(gu))
+    path, cell, blocked, remaining, unreachable, secs = plan_remaining(
+        free, covered, u, v, heading=snap_heading(grid_heading))
+    missions = build_mission(path, survey_grid, options, launch_latlon=home_latlon) if len(path) > 1 else []
+    return Replan(path, missions, cell, blocked, remaining, unreachable, secs)

@@ -1,0 +1,46 @@
+import pytest
+
+from gbnn_mission.errors import InputError
+from gbnn_mission.service.config import ServiceConfig
+
+BASE = {"survey": {"file": "s.geojson", "cell_size_m": 4}, "vehicle": {"connect": "tcpout://127.0.0.1:5760"}}
+
+
+def test_paths_are_relative_to_the_config(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text('[survey]\nfile = "s.geojson"\ncell_size_m = 4\nobstacles = ["o.geojson"]\n'
+                 '[vehicle]\nconnect = "tcpout://127.0.0.1:5760"\n[service]\nstate_dir = "st"\n')
+    cfg = ServiceConfig.from_file(f)
+    assert cfg.survey.file == tmp_path / "s.geojson"
+    assert cfg.survey.obstacles == [tmp_path / "o.geojson"]
+    assert cfg.service.state_dir == tmp_path / "st"
+    assert cfg.service.host == "127.0.0.1" and cfg.service.loopback and cfg.service.token is None
+
+
+@pytest.mark.parametrize("patch, words", [
+    ({"survey": {"file": "s", "cell_size_m": 0}}, "survey.cell_size_m"),
+    ({"survey": {"file": "s", "cell_size_m": 4, "typo": 1}}, "survey.typo"),
+    ({"service": {"host": "0.0.0.0"}}, "requires a token"),
+    ({"service": {"host": "0.0.0.0", "token": "short"}}, "at least 16"),
+    ({"service": {"host": "my.host"}}, "not an IP address"),
+    ({"mission": {"depth_m": 3, "altitude_m": 2}}, "not both"),
+    ({"mission": {"end": "fly"}}, "mission.end"),
+    ({"vehicle": {}}, "vehicle.connect"),
+])
+def test_bad_configs_name_the_key(patch, words):
+    with pytest.raises(InputError, match=words):
+        ServiceConfig.from_dict({**BASE, **patch})
+
+
+def test_token_allows_other_addresses():
+    cfg = ServiceConfig.from_dict({**BASE, "service": {"host": "0.0.0.0", "token": "x" * 20}})
+    assert not cfg.service.loopback
+
+
+def test_unreadable_and_invalid_toml(tmp_path):
+    with pytest.raises(InputError, match="no such config"):
+        ServiceConfig.from_file(tmp_path / "none.toml")
+    f = tmp_path / "bad.toml"
+    f.write_text("[survey\n")
+    with pytest.raises(InputError, match="not valid TOML"):
+        ServiceConfig.from_file(f)
