@@ -1,0 +1,99 @@
+"""``gbnn-mission plan SURVEY``: a geo-referenced survey to ArduSub mission files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from gbnn_mission.errors import ExportError
+from gbnn_mission.export import check_extensions, render_outputs
+from gbnn_mission.export.files import write_all
+from gbnn_mission.geo.gridding import MAX_CELLS
+from gbnn_mission.geo.launch import parse_latlon
+from gbnn_mission.geo.survey import Survey
+from gbnn_mission.mission.build import ARDUSUB_MAX_ITEMS, ENDS, MissionOptions
+from gbnn_mission.pipeline import plan_survey
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "plan", help="plan a survey (GeoJSON/KML/.plan) into ArduSub mission files",
+        description="Grid a lon/lat survey in UTM, plan GBNN coverage and write mission files "
+                    "(format by extension: .waypoints, .plan, .geojson, .kml).")
+    p.add_argument("survey", help="survey area: .geojson/.json, .kml, or a QGC .plan geoFence")
+    p.add_argument("--obstacles", nargs="+", action="extend", default=[], metavar="FILE",
+                   help="obstacle layers (GeoJSON or KML); a feature's buffer_m is its clearance")
+    p.add_argument("--clearance", type=float, default=0.0, metavar="M",
+                   help="clearance for obstacles without buffer_m, and around islands (default 0)")
+    p.add_argument("--cell-size", type=float, required=True, metavar="M",
+                   help="cell size = lane spacing (the sensor swath), metres")
+    p.add_argument("--lane-angle", default="auto", metavar="DEG|auto",
+                   help="lane bearing, degrees clockwise from grid north; auto = fewest turns")
+    p.add_argument("--crs", metavar="EPSG:NNNN", help="metric CRS to grid in (default: UTM zone)")
+    p.add_argument("--start", metavar="LAT,LON", help="launch point (default: a survey corner)")
+    z = p.add_mutually_exclusive_group()
+    z.add_argument("--depth", type=float, metavar="M", help="depth below the surface (default 2)")
+    z.add_argument("--altitude", type=float, metavar="M",
+                   help="altitude above the seabed (terrain frame; needs a rangefinder)")
+    p.add_argument("--speed", type=float, metavar="M/S", help="add a DO_CHANGE_SPEED item")
+    p.add_argument("--acceptance-radius", type=float, default=0.0, metavar="M",
+                   help="waypoint param2 (0: the vehicle's WPNAV_RADIUS)")
+    p.add_argument("--end", choices=ENDS, default="surface", help="what to do at the end")
+    p.add_argument("--max-items", type=int, default=ARDUSUB_MAX_ITEMS, metavar="N",
+                   help=f"items per mission part, home included (default {ARDUSUB_MAX_ITEMS})")
+    p.add_argument("--no-split", action="store_true", help="refuse a mission longer than --max-items")
+    p.add_argument("--max-cells", type=int, default=MAX_CELLS, metavar="N",
+                   help=f"refuse grids with more cells (default {MAX_CELLS:,})")
+    p.add_argument("--out", nargs="+", action="extend", required=True, metavar="FILE",
+                   help="outputs; parts of a split mission get .partK before the extension")
+    p.add_argument("--report", metavar="FILE.json", help="write the JSON report")
+    p.add_argument("--png", metavar="FILE.png", help="draw the plan in metres")
+    p.add_argument("--html", metavar="FILE.html", help="interactive map, works offline")
+    p.add_argument("--json", action="store_true", help="print the report (without lists) as JSON")
+    p.set_defaults(func=run)
+
+
+def _check_side_outputs(args) -> None:
+    for opt, path, ext in (("--report", args.report, ".json"), ("--png", args.png, ".png"),
+                           ("--html", args.html, ".html")):
+        if path is not None and Path(path).suffix.lower() != ext:
+            raise ExportError(f"{opt} {path}: expected a {ext} file name")
+
+
+def run(args: argparse.Namespace) -> int:
+    check_extensions(args.out)   # before any work: a typo must not cost a planning run
+    _check_side_outputs(args)
+    options = MissionOptions(depth=args.depth, altitude=args.altitude, speed=args.speed,
+                             acceptance_radius=args.acceptance_radius, end=args.end,
+                             max_items=args.max_items, split=not args.no_split,
+                             name=Path(args.survey).stem)
+    start = parse_latlon(args.start) if args.start else None
+    survey = Survey.from_file(args.survey, obstacles=args.obstacles, clearance=args.clearance)
+    plan = plan_survey(survey, cell_size=args.cell_size, lane_angle=args.lane_angle, crs=args.crs,
+                       start_latlon=start, options=options, max_cells=args.max_cells)
+    files: dict[Path, str | bytes] = dict(render_outputs(args.out, plan.layers, plan.fence,
+                                                         cruise_speed=plan.report["speed_m_s"]))
+    if args.report:
+        files[Path(args.report)] = json.dumps(plan.report, indent=1, allow_nan=False) + "\n"
+    if args.png or args.html:
+        from gbnn_mission.report import mapplot  # matplotlib only when a picture is asked for
+        if args.png:
+            files[Path(args.png)] = mapplot.render_png(plan.layers)
+        if args.html:
+            files[Path(args.html)] = mapplot.render_html(plan.layers)
+    written = write_all(files)
+    r = plan.report
+    if args.json:
+        print(json.dumps({k: v for k, v in r.items() if k != "unreachable"}, indent=1))
+    else:
+        print(f"{r['survey']}: {r['crs']}, {r['grid_width']}x{r['grid_height']} cells of "
+              f"{r['cell_size_m']:g} m, lanes at {r['lane_angle_deg']:g} deg; covered "
+              f"{r['covered_cells']}/{r['navigable_cells']} navigable cells "
+              f"({100 * r['navigable_coverage_rate']:.2f}%), {100 * r['coverage_rate']:.1f}% of "
+              f"the survey area; {r['unreachable_cells']} unreachable; {r['waypoint_count']} "
+              f"waypoints in {r['mission_parts']} part(s); {r['path_length_m']:.0f} m, about "
+              f"{r['estimated_duration_s'] / 60:.0f} min")
+        for p in written:
+            print(f"  wrote {p}")
+    return 0
