@@ -30,15 +30,23 @@ class Deadlock:
     step: int          # index of the move that left the deadlock cell
     kind: str          # "landscape" or "geodesic" (geodesic if the fallback was needed at all)
     steps: int         # moves of the escape, up to and including the first uncovered cell
-    overlap_steps: int  # moves of the escape into covered cells
+    overlap_steps: int  # moves of the escape into covered cells (stays included)
     turns: int
+    stays: int = 0     # moves of the escape that stayed in the same cell (BNN only; Table 3)
 
 
 def count_turns(path: np.ndarray) -> int:
-    """Changes of heading along a path of cells (Table 4's turns)."""
+    """Changes of heading along a path of cells (Table 4's turns).
+
+    A stay (a "move" to the same cell, BNN's deadlock wait) has no heading: it is skipped, so
+    moving on in the same direction after a wait is no turn.
+    """
     if len(path) < 3:
         return 0
     d = np.diff(path, axis=0)
+    d = d[np.any(d != 0, axis=1)]
+    if len(d) < 2:
+        return 0
     return int(np.count_nonzero(np.any(d[1:] != d[:-1], axis=1)))
 
 
@@ -92,6 +100,13 @@ class PlanResult:
     def overlap_steps(self) -> int:
         return int(sum(self.overlaps))
 
+    @property
+    def stay_steps(self) -> int:
+        """Moves that stayed in the same cell (BNN's deadlock waits; 0 for GBNN)."""
+        if len(self.path) < 2:
+            return 0
+        return int(np.count_nonzero(np.all(self.path[1:] == self.path[:-1], axis=1)))
+
     def metrics(self) -> dict:
         """Table 4's rows, as the report carries them."""
         total = self.total_steps
@@ -113,6 +128,7 @@ class PlanResult:
             "turns": count_turns(self.path),
             "escape_turns": int(sum(d.turns for d in self.deadlocks)),
             "deadlocks": len(self.deadlocks),
+            "stays": self.stay_steps,
             "escapes": esc,
             "template_moves": int(sum(k == "template" for k in self.kinds)),
             "planning_seconds": self.planning_seconds,
@@ -124,7 +140,7 @@ class PlanResult:
         rep["params"] = dict(self.params)
         rep["deadlock_table"] = [
             {"cell": list(d.cell), "step": d.step, "escape": d.kind, "steps": d.steps,
-             "overlap_steps": d.overlap_steps, "turns": d.turns}
+             "overlap_steps": d.overlap_steps, "turns": d.turns, "stays": d.stays}
             for d in self.deadlocks
         ]
         rep["path"] = self.path.tolist()

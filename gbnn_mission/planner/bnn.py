@@ -1,0 +1,242 @@
+"""The BNN baseline of the seed paper's Sec. 3.3: Yang & Luo's shunting network (IEEE T-SMC-B, 2004).
+
+Each cell holds a neuron whose activity follows Grossberg's shunting equation (Yang & Luo's Eq. 1-3,
+the seed paper's ref. 13)::
+
+    dx_i/dt = -A x_i + (B - x_i) ([I_i]^+ + sum_j w_ij [x_j]^+) - (D + x_i) [I_i]^-     (S1)
+    w_ij = mu / |i - j|   over the 8 neighbours (|i - j| = 1 or sqrt 2, both < R = 2)  (S2)
+    I_i = +E uncovered, -E obstacle, 0 covered   (as GBNN's Eq. 4)                     (S3)
+
+with the seed paper's parameters A = 20, mu = 0.7, B = D = 1, R = 2, E = 100 (Sec. 3.3).
+
+Integration (the scheme and step are ours; neither paper states one). With the excitation
+``S_e = [I]^+ + sum w [x]^+`` and inhibition ``S_i = [I]^-`` frozen over a step of length ``h``,
+(S1) is linear in x_i, ``dx/dt = -lam x + B S_e - D S_i`` with ``lam = A + S_e + S_i``, and is
+solved exactly: ``x <- x_inf + (x - x_inf) exp(-lam h)``, ``x_inf = (B S_e - D S_i) / lam``
+(exponential Euler). Each update is a convex combination of x and x_inf, both in [-D, B], so the
+activity stays in [-D, B] for any h: the scheme cannot blow up, unlike forward Euler, which needs
+h < 2 / (A + E) ~ 0.017 here. Its equilibria are those of (S1) exactly (they reproduce Table 2's
++-0.8333 = +-E / (A + E)); the only error is the explicit lateral term, O(h). The default h is
+0.005 (lam h <= 0.63); halving it or doubling it changes paper-like-30's step count by < 0.5%.
+
+The vehicle makes one move per ``move_time`` of network time, default 0.05 = 1/A, the passive
+decay's time constant (ten steps of h). Neither paper gives a figure, and the number of stays
+scales with 1/move_time: docs/bnn.md measures the sensitivity.
+Next cell: the base class's Fig. 3 templates and Eq. 5 rule while an uncovered neighbour exists.
+At a deadlock (none uncovered), Yang & Luo's behaviour as the seed paper describes it (Sec. 3.3,
+Table 2): the vehicle STAYS in its cell while the cell's own activity is at least that of every
+allowed neighbour, and each stay is a step (an overlapping one, Table 3); once a neighbour's
+activity is larger it moves to the largest one, and may meet a new deadlock on the way (the
+paper's (10,22) after (11,21)), which gets its own record. Stays are bounded: where the landscape
+is flat around the vehicle (underflowed to 0, so it can never point a way out), after
+``max_stays`` stays at one cell, or after ``max_escape_moves`` moves of one escape, the escape
+falls back to a shortest point-to-point path to the nearest uncovered cell, recorded as a
+"geodesic" escape in the metrics. (Elsewhere a stay always ends: with I = 0 a covered cell relaxes
+to x_inf = B S / (A + S) with S <= sum w * max_j x_j = 4.78 max_j x_j, and x_inf < max_j x_j since
+sum w = 4.78 < A = 20, so the cell's own activity falls below its largest neighbour's.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gbnn_mission.errors import ParameterError, PlanningError
+from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.grid.moves import NEIGHBOURS, geodesic_path
+from gbnn_mission.planner import rule
+from gbnn_mission.planner.base import CoveragePlanner
+from gbnn_mission.planner.landscape import UNCOVERED, UNDERFLOW, external_input
+
+Cell = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class BNNParams:
+    """Parameters of the shunting network (S1-S3) and of the planner around it.
+
+    Attributes:
+        A: passive decay rate; B, D: upper and lower activity bounds; mu: lateral gain (S2);
+            E: external input (S3). Paper Sec. 3.3: 20, 1, 1, 0.7, 100.
+        c: turn weight of the Eq. 5 rule (as GBNN's, 0.5).
+        dt: integration step h of the exponential-Euler scheme (network time).
+        move_time: network time per vehicle move (a stay included); a multiple of ``dt``.
+        warmup: network time integrated from rest before the first move.
+        max_stays: stays at one deadlock cell before falling back to a point-to-point path.
+        max_escape_moves: moves of one escape before the same fallback (0: 4 * (width + height)).
+    """
+
+    A: float = 20.0
+    B: float = 1.0
+    D: float = 1.0
+    mu: float = 0.7
+    E: float = 100.0
+    c: float = 0.5
+    dt: float = 0.005
+    move_time: float = 0.05
+    warmup: float = 0.05
+    max_stays: int = 1000
+    max_escape_moves: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("A", "B", "D", "mu", "E", "dt", "move_time"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ParameterError(f"BNN parameter {name}={v!r} is invalid: it must be a positive number")
+        if not (isinstance(self.c, (int, float)) and math.isfinite(self.c) and self.c >= 0):
+            raise ParameterError(f"BNN parameter c={self.c!r} is invalid: it must be >= 0 (paper: 0.5)")
+        if not (math.isfinite(self.warmup) and self.warmup >= 0):
+            raise ParameterError(f"BNN parameter warmup={self.warmup!r} is invalid: it must be >= 0")
+        if self.substeps < 1 or abs(self.substeps * self.dt - self.move_time) > 1e-9 * self.move_time:
+            raise ParameterError(
+                f"BNN move_time={self.move_time} must be a whole multiple of dt={self.dt}")
+        for name in ("max_stays", "max_escape_moves"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ParameterError(f"BNN parameter {name}={v!r} is invalid: it must be an integer >= 0")
+
+    @property
+    def substeps(self) -> int:
+        return int(round(self.move_time / self.dt))
+
+    def weights(self) -> list[tuple[int, int, float]]:
+        """The lateral connections (dx, dy, w) of (S2): mu for the 4 sides, mu / sqrt 2 corners."""
+        return [(dx, dy, self.mu / math.hypot(dx, dy)) for dx, dy in NEIGHBOURS]
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+class ShuntingNetwork:
+    """The activity array ``x[y, x]`` of (S1) and its exponential-Euler integration."""
+
+    def __init__(self, shape: tuple[int, int], params: BNNParams):
+        self.params = params
+        self.x = np.zeros(shape)
+        self._w = params.weights()
+        self._pad = np.zeros((shape[0] + 2, shape[1] + 2))
+
+    def lateral(self) -> np.ndarray:
+        """sum_j w_ij [x_j]^+ for every cell; cells outside the map have no neuron."""
+        h, w = self.x.shape
+        pad = self._pad
+        np.maximum(self.x, 0.0, out=pad[1:h + 1, 1:w + 1])
+        s = np.zeros((h, w))
+        for dx, dy, wt in self._w:
+            s += wt * pad[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+        return s
+
+    def step(self, I: np.ndarray, h: float) -> None:
+        """One exponential-Euler step of length ``h`` (module doc) with external input ``I``."""
+        p = self.params
+        s_e = np.maximum(I, 0.0) + self.lateral()
+        s_i = np.maximum(-I, 0.0)
+        lam = p.A + s_e + s_i
+        x_inf = (p.B * s_e - p.D * s_i) / lam
+        x = x_inf + (self.x - x_inf) * np.exp(-lam * h)
+        x[np.abs(x) < UNDERFLOW] = 0.0  # no denormals (see landscape.UNDERFLOW)
+        self.x = x
+
+    def advance(self, I: np.ndarray, duration: float) -> None:
+        """Integrate for ``duration`` of network time in steps of ``params.dt``."""
+        for _ in range(int(round(duration / self.params.dt))):
+            self.step(I, self.params.dt)
+
+
+class BNNPlanner(CoveragePlanner):
+    """Yang & Luo's BNN coverage planner with the seed paper's deadlock waits (module doc).
+
+    >>> from gbnn_mission.grid.gridmap import GridMap
+    >>> r = BNNPlanner(GridMap.from_text("S..\\n...\\n...")).run()
+    >>> r.metrics()["coverage_rate"], r.total_steps, r.stay_steps
+    (1.0, 8, 0)
+    """
+
+    algorithm = "bnn"
+
+    def __init__(self, grid: GridMap, *, params: BNNParams | None = None, **kw):
+        self.params = params or BNNParams()
+        self.c = self.params.c
+        super().__init__(grid, **kw)
+        self.net = ShuntingNetwork(self.state.shape, self.params)
+        self._I = external_input(self.state, self.params.E)
+        self.net.advance(self._I, self.params.warmup)
+
+    def _on_map_changed(self) -> None:
+        self._I = external_input(self.state, self.params.E)
+
+    def _after_move(self, cell: Cell) -> None:
+        self._I[cell[1], cell[0]] = 0.0
+        self.net.advance(self._I, self.params.move_time)
+
+    def activity_at(self, cell: Cell) -> float:
+        return float(self.net.x[cell[1], cell[0]])
+
+    def activity_copy(self) -> np.ndarray:
+        return self.net.x.copy()
+
+    def params_dict(self) -> dict:
+        return {**self.params.as_dict(), "templates": self.use_templates}
+
+    def _apply(self, cell: Cell, kind: str):
+        heading = self.heading
+        move = super()._apply(cell, kind)
+        if cell == self.path[-2]:
+            self.heading = heading  # a stay has no direction: keep the one the vehicle had
+        return move
+
+    def _close_escape(self) -> None:
+        stays = self._escape.get("stays", 0)
+        super()._close_escape()
+        self.deadlocks[-1] = replace(self.deadlocks[-1], stays=stays)
+
+    def _open_escape(self, pos: Cell) -> dict:
+        # Same record as CoveragePlanner._choose opens, for a deadlock met during an escape.
+        self._escape = {"cell": pos, "step": len(self.kinds), "kind": "landscape", "steps": 0,
+                        "overlap": 0, "start_index": len(self.path) - 1, "visited": {pos},
+                        "path": None}
+        return self._escape
+
+    def _deadlock_move(self, pos: Cell, cands) -> tuple[Cell, str]:
+        esc = self._escape
+        if esc["path"]:  # a point-to-point fallback in progress
+            return esc["path"].pop(0), "geodesic"
+        x = self.net.x
+        best = max(((x[c[1], c[0]], rule.turn_term(self.heading, NEIGHBOURS[k]), -k, c)
+                    for k, c in cands), default=None)
+        if best is None:
+            raise PlanningError(f"internal error: deadlock cell {pos} has no allowed neighbour")
+        here = x[pos[1], pos[0]]
+        if best[0] <= 0.0:  # flat landscape: it cannot tell a direction (nor ever will)
+            return self._fallback(pos)
+        if here >= best[0]:
+            if pos != esc["cell"]:  # a new deadlock met while escaping
+                self._close_escape()
+                esc = self._open_escape(pos)
+            if esc.get("stays", 0) >= self.params.max_stays:
+                return self._fallback(pos)
+            esc["stays"] = esc.get("stays", 0) + 1
+            return pos, "landscape"
+        esc["moves"] = esc.get("moves", 0) + 1
+        limit = self.params.max_escape_moves or 4 * sum(self.shape)
+        if esc["moves"] > limit:
+            return self._fallback(pos)
+        return best[3], "landscape"
+
+    def _fallback(self, pos: Cell) -> tuple[Cell, str]:
+        esc = self._escape
+        route = geodesic_path(self.passable, pos, self.state == UNCOVERED)
+        if not route:
+            raise PlanningError(f"internal error: no path from {pos} to an uncovered cell")
+        esc["kind"] = "geodesic"
+        esc["path"] = route[1:]
+        return route[0], "geodesic"
+
+
+def plan_grid(grid: GridMap, *, start: Cell | None = None, params: BNNParams | None = None,
+              use_templates: bool = True, snapshot_step: int | None = None, **kw):
+    """Plan complete coverage of ``grid`` with BNN; returns a :class:`PlanResult`."""
+    planner = BNNPlanner(grid, start=start, params=params, use_templates=use_templates, **kw)
+    return planner.run(snapshot_step=snapshot_step)
