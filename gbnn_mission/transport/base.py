@@ -1,0 +1,390 @@
+"""The one small interface both transports implement, and the logic they share.
+
+A transport connects to one vehicle, keeps a ground-station HEARTBEAT going in the background
+(ArduSub's GCS failsafe disarms after 5 s without one), tracks the vehicle's state from what it
+streams, and does the mission work: upload (always verified by read-back), download, clear,
+partial write, set-current, arm, mode, start. Every wait is bounded; every failure raises
+:class:`TransportError` with the call and the MAVLink result, and after a failed write the
+transport downloads what is on the vehicle into ``on_vehicle`` (ArduPilot uploads are not atomic).
+"""
+
+from __future__ import annotations
+
+import enum
+import threading
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field, replace
+from typing import Callable, Sequence
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.errors import TransportError
+from gbnn_mission.mission.items import MISSION_TYPE, Mission, MissionItem
+from gbnn_mission.transport.verify import differences
+
+ProgressFn = Callable[[int, int], None]
+
+
+class ArduSubMode(enum.IntEnum):
+    """ArduSub's custom modes (pymavlink's SUB_MODE_* values)."""
+    STABILIZE = mavlink.SUB_MODE_STABILIZE
+    ACRO = mavlink.SUB_MODE_ACRO
+    ALT_HOLD = mavlink.SUB_MODE_ALT_HOLD
+    AUTO = mavlink.SUB_MODE_AUTO
+    GUIDED = mavlink.SUB_MODE_GUIDED
+    CIRCLE = mavlink.SUB_MODE_CIRCLE
+    SURFACE = mavlink.SUB_MODE_SURFACE
+    POSHOLD = mavlink.SUB_MODE_POSHOLD
+    MANUAL = mavlink.SUB_MODE_MANUAL
+
+
+def enum_name(enum_type: str, value: int) -> str:
+    """``MAV_MISSION_NO_SPACE`` for (``"MAV_MISSION_RESULT"``, 4); the number if unknown."""
+    entry = mavlink.enums.get(enum_type, {}).get(value)
+    return entry.name if entry is not None else f"{enum_type}({value})"
+
+
+@dataclass(frozen=True)
+class VehicleStatus:
+    """What the vehicle last said about itself (``None``: not heard yet).
+
+    ``z`` is metres relative to home (negative below the surface); ``mission_total`` excludes home;
+    ``mission_state`` is a MISSION_STATE value (3 active, 5 complete).
+    """
+    armed: bool | None = None
+    mode: int | None = None
+    lat: float | None = None
+    lon: float | None = None
+    z: float | None = None
+    heading_deg: float | None = None
+    mission_seq: int | None = None
+    mission_total: int | None = None
+    mission_state: int | None = None
+    home: tuple[float, float, float] | None = None
+    updated: float = 0.0
+    texts: tuple[str, ...] = field(default=(), repr=False)
+
+    @property
+    def mode_name(self) -> str:
+        try:
+            return ArduSubMode(self.mode).name
+        except ValueError:
+            return str(self.mode)
+
+
+class RawFailure(Exception):
+    """A mission transfer failed below the shared logic; ``result`` is the MAVLink/MAVSDK name."""
+
+    def __init__(self, result: str, detail: str = ""):
+        super().__init__(detail or result)
+        self.result, self.detail = result, detail
+
+
+#: Results worth another attempt: the link lost or doubled something. A vehicle's refusal is final.
+RETRYABLE = {"TIMEOUT", "MAV_MISSION_OPERATION_CANCELLED", "MAV_MISSION_INVALID_SEQUENCE", "MISMATCH",
+             "CANCELLED", "TRANSFER_CANCELLED", "INVALID_SEQUENCE", "PROTOCOL_ERROR", "NO_SYSTEM", "BUSY",
+             "UNKNOWN", "MAV_MISSION_DENIED", "DENIED"}
+
+
+class MissionTransport(ABC):
+    """Talk to one ArduSub vehicle. Use as a context manager, or call :meth:`close`.
+
+    Options (keyword-only, shared by both transports): ``attempts`` (whole-transfer attempts on a
+    lossy link, default 4), ``command_timeout`` (s per COMMAND_LONG try, 1.0), ``command_retries``
+    (5), ``readback_timeout`` (s for the download after a failure: over the vehicle's 8 s upload
+    timeout, default 12), ``heartbeat_hz`` (2; at speed-up N keep it above N/5).
+    """
+
+    name = "base"
+
+    def __init__(self, *, attempts: int = 4, command_timeout: float = 1.0, command_retries: int = 5,
+                 readback_timeout: float = 12.0, heartbeat_hz: float = 2.0, target_system: int = 1,
+                 target_component: int = 1):
+        self.attempts, self.command_timeout, self.command_retries = attempts, command_timeout, command_retries
+        self.readback_timeout, self.heartbeat_hz = readback_timeout, heartbeat_hz
+        self.target_system, self.target_component = target_system, target_component
+        self._cv = threading.Condition()
+        self._status = VehicleStatus()
+        self._reached: list[int] = []
+        self._texts: list[str] = []
+        self._acks: list[tuple[int, int]] = []
+        self._closed = threading.Event()
+        self._hb_thread: threading.Thread | None = None
+
+    # -- implementation hooks ------------------------------------------------------------------
+    @abstractmethod
+    def _send_mission(self, items: list[MissionItem], progress: ProgressFn | None) -> None:
+        """Upload ``items`` (seq 0..N-1); raise :class:`RawFailure` on failure."""
+
+    @abstractmethod
+    def _fetch_mission(self, timeout: float) -> list[MissionItem]:
+        """Download the stored mission (item 0 home); raise :class:`RawFailure` on failure."""
+
+    @abstractmethod
+    def _clear_mission(self) -> None:
+        """MISSION_CLEAR_ALL; raise :class:`RawFailure` on failure."""
+
+    @abstractmethod
+    def _send_partial(self, start: int, items: list[MissionItem]) -> None:
+        """MISSION_WRITE_PARTIAL_LIST for seq start..start+len-1; raise :class:`RawFailure`."""
+
+    @abstractmethod
+    def _send_command_long(self, command: int, params: Sequence[float]) -> None:
+        """Send one COMMAND_LONG to the vehicle (the ACK arrives through :meth:`_on_message`)."""
+
+    @abstractmethod
+    def _send_heartbeat(self) -> None:
+        """Send one ground-station HEARTBEAT."""
+
+    @abstractmethod
+    def _close_link(self) -> None:
+        """Release the connection."""
+
+    # -- messages from the vehicle -------------------------------------------------------------
+    def _on_message(self, name: str, f: dict) -> None:
+        """Feed one message from the vehicle (fields by MAVLink name) into the tracked state."""
+        s = self._status
+        with self._cv:
+            if name == "HEARTBEAT":
+                s = replace(s, armed=bool(f["base_mode"] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED), mode=f["custom_mode"])
+            elif name == "GLOBAL_POSITION_INT":
+                s = replace(s, lat=f["lat"] / 1e7, lon=f["lon"] / 1e7, z=f["relative_alt"] / 1000,
+                            heading_deg=f["hdg"] / 100 if f["hdg"] != 65535 else None)
+            elif name == "MISSION_CURRENT":
+                s = replace(s, mission_seq=f["seq"], mission_total=f.get("total"), mission_state=f.get("mission_state"))
+            elif name == "HOME_POSITION":
+                s = replace(s, home=(f["latitude"] / 1e7, f["longitude"] / 1e7, f["altitude"] / 1000))
+            elif name == "MISSION_ITEM_REACHED":
+                self._reached.append(f["seq"])
+            elif name == "STATUSTEXT":
+                text = f["text"]
+                text = text.decode(errors="replace") if isinstance(text, (bytes, bytearray)) else str(text)
+                self._texts.append(text.rstrip("\x00"))
+                s = replace(s, texts=tuple(self._texts[-10:]))
+            elif name == "COMMAND_ACK":
+                self._acks.append((f["command"], f["result"]))
+            else:
+                return
+            self._status = replace(s, updated=time.monotonic())
+            self._cv.notify_all()
+
+    # -- state ---------------------------------------------------------------------------------
+    def status(self) -> VehicleStatus:
+        """The vehicle's last reported state."""
+        with self._cv:
+            return self._status
+
+    def reached(self) -> list[int]:
+        """Every MISSION_ITEM_REACHED seq received since connecting, in order. Not proof of
+        progress on its own: a disarmed ArduSub in AUTO reports all remaining items at once."""
+        with self._cv:
+            return list(self._reached)
+
+    def statustexts(self) -> list[str]:
+        with self._cv:
+            return list(self._texts)
+
+    def wait_status(self, predicate: Callable[[VehicleStatus], bool], timeout: float) -> VehicleStatus:
+        """Wait (bounded) until ``predicate(status)``; raises TransportError(result="TIMEOUT")."""
+        end = time.monotonic() + timeout
+        with self._cv:
+            while not predicate(self._status):
+                left = end - time.monotonic()
+                if left <= 0:
+                    raise TransportError(f"vehicle state did not reach the expected condition within {timeout} s "
+                                         f"(last: {self._status})", call="wait_status", result="TIMEOUT")
+                self._cv.wait(left)
+            return self._status
+
+    # -- heartbeat -----------------------------------------------------------------------------
+    def _start_heartbeat(self) -> None:
+        def beat() -> None:
+            period = 1.0 / self.heartbeat_hz
+            while not self._closed.wait(period):
+                try:
+                    self._send_heartbeat()
+                except (OSError, TransportError):
+                    if self._closed.is_set():
+                        return
+        self._send_heartbeat()
+        self._hb_thread = threading.Thread(target=beat, name=f"{self.name}-heartbeat", daemon=True)
+        self._hb_thread.start()
+
+    def close(self) -> None:
+        """Stop the heartbeat and release the link (idempotent)."""
+        if self._closed.is_set():
+            return
+        self._closed.set()
+        if self._hb_thread is not None:
+            self._hb_thread.join(2.0)
+        self._close_link()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- mission -------------------------------------------------------------------------------
+    @staticmethod
+    def prepare(mission: Mission) -> list[MissionItem]:
+        """MAVSDK's rules, applied for both transports: seq 0..N-1, current only on item 0, one type."""
+        if not len(mission):
+            raise TransportError(f"{mission.name}: nothing to upload (no items; item 0 must be home)",
+                                 call="upload", result="NO_MISSION_AVAILABLE")
+        return [replace(it, seq=i, current=1 if i == 0 else 0, mission_type=MISSION_TYPE)
+                for i, it in enumerate(mission.items)]
+
+    def download(self) -> Mission:
+        """The mission stored on the vehicle (item 0 is its home)."""
+        try:
+            items = self._fetch_mission(self.readback_timeout)
+        except RawFailure as f:
+            raise TransportError(f"download failed: {f.result} {f.detail}".strip(), call="download",
+                                 result=f.result) from f
+        return Mission.from_items(items, name="on-vehicle")
+
+    def _after_failure(self) -> tuple[Mission | None, str]:
+        try:
+            on = self.download()
+            return on, f"the vehicle now holds {len(on)} items (home + {len(on) - 1})"
+        except TransportError as err:
+            return None, f"what is on the vehicle could not be read back ({err.result})"
+
+    def upload(self, mission: Mission, *, progress: ProgressFn | None = None) -> Mission:
+        """Upload, then read back and compare; returns the read-back mission.
+
+        Link failures (timeouts, cancels, a read-back mismatch) are retried ``attempts`` times in
+        all; a refusal by the vehicle (NO_SPACE, UNSUPPORTED_FRAME, ERROR...) is not. An upload whose
+        final ACK was lost but whose read-back matches is a success: the read-back is the proof.
+
+        Raises:
+            TransportError: with ``result`` the MAVLink/MAVSDK result and ``on_vehicle`` what the
+                vehicle holds after the failure (None if it could not be read).
+        """
+        items = self.prepare(mission)
+        sent = Mission(tuple(items), name=mission.name)
+        result, detail = "", ""
+        on_vehicle = None
+        for attempt in range(1, self.attempts + 1):
+            try:
+                self._send_mission(items, progress)
+                result = ""
+            except RawFailure as f:
+                result, detail = f.result, f.detail
+            try:
+                on_vehicle = Mission.from_items(self._fetch_mission(self.readback_timeout), name="on-vehicle")
+            except RawFailure as f:
+                on_vehicle = None
+                if not result:
+                    result, detail = f.result, f"read-back failed: {f.detail}"
+            if on_vehicle is not None:
+                diffs = differences(sent, on_vehicle)
+                if not diffs:
+                    return on_vehicle
+                if not result:
+                    result, detail = "MISMATCH", "; ".join(diffs)
+            if result not in RETRYABLE:
+                break
+        where = (f"the vehicle now holds {len(on_vehicle)} items (home + {len(on_vehicle) - 1})"
+                 if on_vehicle is not None else "what is on the vehicle could not be read back")
+        raise TransportError(f"upload of {mission.name!r} ({len(items)} items incl. home) failed after "
+                             f"{attempt} attempt(s): {result}{': ' + detail if detail else ''}; {where}",
+                             call="upload", result=result, on_vehicle=on_vehicle)
+
+    def write_partial(self, start: int, items: Sequence[MissionItem]) -> Mission:
+        """Replace items ``start..start+len(items)-1`` in place (MISSION_WRITE_PARTIAL_LIST), verify
+        them by read-back and return the whole read-back mission. ``start == count`` appends one."""
+        if start < 1:
+            raise TransportError(f"write_partial start {start}: item 0 is home; start at 1 or later",
+                                 call="write_partial", result="INVALID_ARGUMENT")
+        if not items:
+            raise TransportError("write_partial: no items given", call="write_partial", result="INVALID_ARGUMENT")
+        new = [replace(it, seq=start + i, current=0, mission_type=MISSION_TYPE) for i, it in enumerate(items)]
+        try:
+            self._send_partial(start, new)
+            result = ""
+        except RawFailure as f:
+            result, detail = f.result, f.detail
+        on, where = self._after_failure()
+        if not result and on is not None:
+            expected = list(on.items)
+            if len(expected) >= start + len(new):
+                expected[start:start + len(new)] = new
+                diffs = differences(Mission(tuple(expected[:len(on)]), name="expected"), on)
+                if not diffs:
+                    return on
+                result, detail = "MISMATCH", "; ".join(diffs)
+            else:
+                result, detail = "MISMATCH", f"only {len(on)} items on the vehicle after writing up to {start + len(new) - 1}"
+        elif not result:
+            result, detail = "TIMEOUT", "no read-back"
+        raise TransportError(f"partial write of items {start}..{start + len(new) - 1} failed: {result}"
+                             f"{': ' + detail if detail else ''}; {where}", call="write_partial",
+                             result=result, on_vehicle=on)
+
+    def clear(self) -> None:
+        """Remove every item but home (MISSION_CLEAR_ALL; ArduSub refuses it mid-mission when armed)."""
+        try:
+            self._clear_mission()
+        except RawFailure as f:
+            on, where = self._after_failure()
+            raise TransportError(f"clear failed: {f.result} (ArduSub refuses it while armed mid-mission); "
+                                 f"{where}", call="clear", result=f.result, on_vehicle=on) from f
+
+    # -- commands ------------------------------------------------------------------------------
+    def command(self, command: int, *params: float, call: str = "") -> None:
+        """COMMAND_LONG with bounded retries until its COMMAND_ACK; raises unless ACCEPTED."""
+        call = call or enum_name("MAV_CMD", command)
+        p = (list(params) + [0.0] * 7)[:7]
+        with self._cv:
+            n_texts = len(self._texts)
+        for _ in range(self.command_retries):
+            with self._cv:
+                n_acks = len(self._acks)
+            self._send_command_long(command, p)
+            end = time.monotonic() + self.command_timeout
+            with self._cv:
+                while True:
+                    for cmd, res in self._acks[n_acks:]:
+                        if cmd == command:
+                            if res == mavlink.MAV_RESULT_ACCEPTED:
+                                return
+                            texts = "; ".join(self._texts[n_texts:]) or "no reason given"
+                            raise TransportError(f"{call} refused by the vehicle: {enum_name('MAV_RESULT', res)} "
+                                                 f"({texts})", call=call, result=enum_name("MAV_RESULT", res))
+                    left = end - time.monotonic()
+                    if left <= 0:
+                        break
+                    self._cv.wait(left)
+        raise TransportError(f"{call}: no COMMAND_ACK after {self.command_retries} tries of "
+                             f"{self.command_timeout} s; is the vehicle connected?", call=call, result="TIMEOUT")
+
+    def arm(self) -> None:
+        """Arm (MAV_CMD_COMPONENT_ARM_DISARM 1); raises with the PreArm text if refused."""
+        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, call="arm")
+
+    def disarm(self) -> None:
+        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, call="disarm")
+
+    def set_mode(self, mode: ArduSubMode | int) -> None:
+        """Switch to an ArduSub custom mode (MAV_CMD_DO_SET_MODE); raises if refused (e.g. AUTO
+        without a position estimate)."""
+        mode = ArduSubMode(mode)
+        self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(mode),
+                     call=f"set_mode({mode.name})")
+
+    def set_current(self, seq: int, *, reset: bool = False) -> None:
+        """Make ``seq`` the current item (MAV_CMD_DO_SET_MISSION_CURRENT, acknowledged; DENIED for
+        an invalid seq). ``reset`` is needed after the mission is COMPLETE. In GUIDED ArduSub sails
+        towards the item: set the current item after switching to AUTO."""
+        self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, seq, 1 if reset else 0, call=f"set_current({seq})")
+
+    def start(self, *, seq: int = 1) -> None:
+        """Start the uploaded mission: arm, switch to AUTO, then set the current item ``seq``
+        (after AUTO: a set-current in GUIDED would sail off in GUIDED)."""
+        self.arm()
+        self.set_mode(ArduSubMode.AUTO)
+        st = self.status()
+        self.set_current(seq, reset=st.mission_state == mavlink.MISSION_STATE_COMPLETE)

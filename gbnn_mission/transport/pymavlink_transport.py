@@ -1,0 +1,224 @@
+"""The transport over pymavlink: the whole mission protocol by hand, including what MAVSDK does not
+offer (MISSION_WRITE_PARTIAL_LIST), and the fallback when MAVSDK is not usable.
+
+Only pymavlink's byte I/O (``mavutil`` connections, serial included) is used; encoding and parsing
+use one MAVLink 2 ``ardupilotmega`` object per direction, so nothing depends on pymavlink's
+process-wide MAVLink-version switch.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from typing import Sequence
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.errors import TransportError
+from gbnn_mission.mission.items import MissionItem
+from gbnn_mission.transport.base import MissionTransport, ProgressFn, RawFailure, enum_name
+from gbnn_mission.transport.urls import to_pymavlink
+
+M = mavlink
+MISSION_MESSAGES = {"MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT"}
+GCS_SYSID, GCS_COMPID = 255, M.MAV_COMP_ID_MISSIONPLANNER
+
+
+class _Writer:
+    def __init__(self, conn):
+        self._conn = conn
+
+    def write(self, buf: bytes) -> None:
+        self._conn.write(buf)
+
+
+class PymavlinkTransport(MissionTransport):
+    """Connect with pymavlink to ``url`` (MAVSDK style, see :mod:`gbnn_mission.transport.urls`).
+
+    ``item_timeout`` (s) is how long one protocol step waits before resending (ArduSub re-requests
+    after 1 s itself); ``item_retries`` bounds the resends of one step. Other options: see
+    :class:`MissionTransport`. Raises TransportError(call="connect") if no heartbeat arrives
+    within ``connect_timeout`` s.
+    """
+
+    name = "pymavlink"
+
+    def __init__(self, url: str, *, connect_timeout: float = 10.0, item_timeout: float = 1.5,
+                 item_retries: int = 5, **options):
+        super().__init__(**options)
+        self.url, self.item_timeout, self.item_retries = url, item_timeout, item_retries
+        device, baud = to_pymavlink(url)
+        try:
+            self._conn = mavutil.mavlink_connection(device, baud=baud or 115200, source_system=GCS_SYSID,
+                                                    source_component=GCS_COMPID, autoreconnect=False)
+        except (OSError, ValueError) as err:
+            raise TransportError(f"cannot open {url}: {err}", call="connect", result="CONNECTION_ERROR") from err
+        self._tx_lock = threading.Lock()
+        self._enc = M.MAVLink(_Writer(self._conn), srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self._dec = M.MAVLink(None)
+        self._dec.robust_parsing = True
+        self._mission_q: queue.Queue = queue.Queue()
+        self._reader = threading.Thread(target=self._read_loop, name="pymavlink-reader", daemon=True)
+        self._reader.start()
+        self._start_heartbeat()
+        try:
+            self.wait_status(lambda s: s.mode is not None, connect_timeout)
+        except TransportError as err:
+            self.close()
+            raise TransportError(f"no ArduSub heartbeat from {url} within {connect_timeout} s", call="connect",
+                                 result="TIMEOUT") from err
+
+    # -- link ----------------------------------------------------------------------------------
+    def _send(self, msg) -> None:
+        with self._tx_lock:
+            self._enc.send(msg)
+
+    def _read_loop(self) -> None:
+        while not self._closed.is_set():
+            try:
+                self._conn.select(0.05)
+                data = self._conn.recv()
+            except (OSError, ValueError):
+                if self._closed.is_set():
+                    return
+                time.sleep(0.05)
+                continue
+            if not data:
+                continue
+            for msg in self._dec.parse_buffer(bytes(data)) or []:
+                name = msg.get_type()
+                if name == "BAD_DATA" or msg.get_srcSystem() != self.target_system:
+                    continue
+                if name in MISSION_MESSAGES:
+                    self._mission_q.put(msg)
+                elif name != "HEARTBEAT" or msg.get_srcComponent() == self.target_component:
+                    self._on_message(name, msg.to_dict())
+
+    def _send_heartbeat(self) -> None:
+        self._send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3))
+
+    def _send_command_long(self, command: int, params: Sequence[float]) -> None:
+        self._send(M.MAVLink_command_long_message(self.target_system, self.target_component, command, 0, *params))
+
+    def _close_link(self) -> None:
+        self._reader.join(2.0)
+        self._conn.close()
+
+    # -- mission protocol ----------------------------------------------------------------------
+    def _drain(self) -> None:
+        while True:
+            try:
+                self._mission_q.get_nowait()
+            except queue.Empty:
+                return
+
+    def _next(self, timeout: float):
+        try:
+            msg = self._mission_q.get(timeout=timeout)
+        except queue.Empty:
+            return None
+        return None if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION else msg
+
+    def _item_message(self, it: MissionItem):
+        return M.MAVLink_mission_item_int_message(self.target_system, self.target_component, it.seq, it.frame,
+                                                  it.command, it.current, it.autocontinue, it.param1, it.param2,
+                                                  it.param3, it.param4, it.x, it.y, it.z, M.MAV_MISSION_TYPE_MISSION)
+
+    def _serve(self, opener, items: dict[int, MissionItem], progress: ProgressFn | None) -> None:
+        """Answer the vehicle's requests for ``items`` (by seq) until its final MISSION_ACK."""
+        self._drain()
+        self._send(opener)
+        last_sent, tries, n = None, 0, len(items)
+        done = set()
+        while True:
+            msg = self._next(self.item_timeout)
+            if msg is None:
+                tries += 1
+                if tries > self.item_retries:
+                    got = f"after item {max(done)}" if done else "before the first item"
+                    raise RawFailure("TIMEOUT", f"the vehicle went silent {got} ({len(done)}/{n} sent)")
+                self._send(opener if last_sent is None else self._item_message(items[last_sent]))
+                continue
+            t = msg.get_type()
+            if t in ("MISSION_REQUEST", "MISSION_REQUEST_INT") and msg.seq in items:
+                if msg.seq not in done:
+                    tries = 0
+                    done.add(msg.seq)
+                    if progress:
+                        progress(len(done), n)
+                last_sent = msg.seq
+                self._send(self._item_message(items[msg.seq]))
+            elif t == "MISSION_ACK":
+                if msg.type == M.MAV_MISSION_ACCEPTED and len(done) == n:
+                    return
+                if msg.type == M.MAV_MISSION_INVALID_SEQUENCE:
+                    continue  # a doubled item crossed a request; ArduPilot keeps receiving
+                if msg.type == M.MAV_MISSION_ACCEPTED:
+                    raise RawFailure("PROTOCOL_ERROR", f"accepted after {len(done)} of {n} items")
+                raise RawFailure(enum_name("MAV_MISSION_RESULT", msg.type),
+                                 f"refused at item {max(done) if done else 0}")
+
+    def _send_mission(self, items: list[MissionItem], progress: ProgressFn | None) -> None:
+        opener = M.MAVLink_mission_count_message(self.target_system, self.target_component, len(items),
+                                                 M.MAV_MISSION_TYPE_MISSION)
+        self._serve(opener, {it.seq: it for it in items}, progress)
+
+    def _send_partial(self, start: int, items: list[MissionItem]) -> None:
+        opener = M.MAVLink_mission_write_partial_list_message(self.target_system, self.target_component, start,
+                                                              start + len(items) - 1, M.MAV_MISSION_TYPE_MISSION)
+        self._serve(opener, {it.seq: it for it in items}, None)
+
+    def _fetch_mission(self, timeout: float) -> list[MissionItem]:
+        self._drain()
+        end = time.monotonic() + timeout
+        ts, tc = self.target_system, self.target_component
+        count = None
+        while count is None:
+            if time.monotonic() > end:
+                raise RawFailure("TIMEOUT", f"no MISSION_COUNT within {timeout} s")
+            self._send(M.MAVLink_mission_request_list_message(ts, tc, M.MAV_MISSION_TYPE_MISSION))
+            wait_end = time.monotonic() + self.item_timeout
+            while count is None and (left := wait_end - time.monotonic()) > 0:
+                msg = self._next(left)
+                if msg is not None and msg.get_type() == "MISSION_COUNT":
+                    count = msg.count
+                elif msg is not None and msg.get_type() == "MISSION_ACK" and msg.type == M.MAV_MISSION_DENIED:
+                    time.sleep(min(self.item_timeout, max(0.0, wait_end - time.monotonic())))  # busy receiving
+        items: list[MissionItem] = []
+        for seq in range(count):
+            for _ in range(self.item_retries + 1):
+                self._send(M.MAVLink_mission_request_int_message(ts, tc, seq, M.MAV_MISSION_TYPE_MISSION))
+                got = self._await_item(seq)
+                if got is not None:
+                    items.append(got)
+                    break
+            else:
+                raise RawFailure("TIMEOUT", f"item {seq} of {count} not received after {self.item_retries + 1} requests")
+        self._send(M.MAVLink_mission_ack_message(ts, tc, M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_TYPE_MISSION))
+        return items
+
+    def _await_item(self, seq: int) -> MissionItem | None:
+        wait_end = time.monotonic() + self.item_timeout
+        while (left := wait_end - time.monotonic()) > 0:
+            m = self._next(left)
+            if m is not None and m.get_type() == "MISSION_ITEM_INT" and m.seq == seq:
+                return MissionItem(seq=m.seq, frame=m.frame, command=m.command, param1=m.param1, param2=m.param2,
+                                   param3=m.param3, param4=m.param4, x=m.x, y=m.y, z=m.z, current=m.current,
+                                   autocontinue=m.autocontinue, mission_type=m.mission_type)
+        return None
+
+    def _clear_mission(self) -> None:
+        for _ in range(self.item_retries + 1):
+            self._drain()
+            self._send(M.MAVLink_mission_clear_all_message(self.target_system, self.target_component,
+                                                           M.MAV_MISSION_TYPE_MISSION))
+            wait_end = time.monotonic() + self.item_timeout
+            while (left := wait_end - time.monotonic()) > 0:
+                m = self._next(left)
+                if m is not None and m.get_type() == "MISSION_ACK":
+                    if m.type == M.MAV_MISSION_ACCEPTED:
+                        return
+                    raise RawFailure(enum_name("MAV_MISSION_RESULT", m.type), "MISSION_CLEAR_ALL refused")
+        raise RawFailure("TIMEOUT", "no MISSION_ACK for MISSION_CLEAR_ALL")

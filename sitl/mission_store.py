@@ -1,0 +1,249 @@
+"""The mock's stored mission and ArduPilot's mission-item protocol (MissionItemProtocol.cpp).
+
+What is stored is what ArduSub stores: frames 6->3, 5/2->0, 11->10, NAV_WAYPOINT param2 dropped
+(WPNAV_RADIUS applies) and NaN param4 read as 0, z kept to the centimetre, autocontinue 1, and
+item 0 always the vehicle's own home. Uploads are not atomic: MISSION_COUNT truncates at once,
+items are written as they arrive, a request is resent after 1 s and 8 s of silence cancels.
+Times are simulated seconds (the vehicle's clock, which runs ``speedup`` times wall time).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.mission.items import MissionItem
+
+from sitl.faults import Faults
+
+F = mavlink
+#: Frames ArduSub accepts at upload, and what each is stored (and read back) as.
+STORED_FRAME = {
+    F.MAV_FRAME_GLOBAL: F.MAV_FRAME_GLOBAL,
+    F.MAV_FRAME_MISSION: F.MAV_FRAME_GLOBAL,
+    F.MAV_FRAME_GLOBAL_INT: F.MAV_FRAME_GLOBAL,
+    F.MAV_FRAME_GLOBAL_RELATIVE_ALT: F.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    F.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: F.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    F.MAV_FRAME_GLOBAL_TERRAIN_ALT: F.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+    F.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: F.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+}
+RESEND_S = 1.0
+UPLOAD_TIMEOUT_S = 8.0
+DEFAULT_CAPACITY = 655
+
+
+def stored_form(msg) -> MissionItem | int:
+    """The item ArduSub would store for a MISSION_ITEM_INT, or the MAV_MISSION_RESULT refusing it."""
+    frame = STORED_FRAME.get(msg.frame)
+    if frame is None:
+        return F.MAV_MISSION_UNSUPPORTED_FRAME
+    if msg.command < F.MAV_CMD_NAV_LAST:
+        if abs(msg.x) > 900_000_000:
+            return F.MAV_MISSION_INVALID_PARAM5_X
+        if abs(msg.y) > 1_800_000_000:
+            return F.MAV_MISSION_INVALID_PARAM6_Y
+    p2, p4 = msg.param2, msg.param4
+    if msg.command == F.MAV_CMD_NAV_WAYPOINT:
+        p2 = 0.0
+        p4 = 0.0 if math.isnan(p4) else p4
+    return MissionItem(seq=msg.seq, frame=frame, command=msg.command, param1=msg.param1, param2=p2,
+                       param3=msg.param3, param4=p4, x=msg.x, y=msg.y, z=round(msg.z * 100) / 100,
+                       current=0, autocontinue=1)
+
+
+@dataclass
+class _Transfer:
+    client: object
+    sysid: int
+    compid: int
+    first: int
+    last: int
+    next_seq: int
+    last_receive: float
+    last_request: float
+    silent: bool = False
+
+
+class MissionProtocol:
+    """Upload, partial write, download and clear, answering as ArduSub does.
+
+    ``send(msg, client)`` sends a MAVLink message to one client; ``text(s)`` sends a STATUSTEXT;
+    ``now()`` is the simulated clock; ``clear_allowed()`` says whether MISSION_CLEAR_ALL may run
+    (ArduSub refuses it while armed mid-mission); ``faults()`` returns the current :class:`Faults`.
+    """
+
+    def __init__(self, home: MissionItem, *, send: Callable, text: Callable, now: Callable,
+                 clear_allowed: Callable[[], bool], faults: Callable[[], Faults],
+                 consume_fault: Callable[[], None], capacity: int = DEFAULT_CAPACITY):
+        self.items: list[MissionItem] = [home]
+        self.capacity = capacity
+        self.changed = 0  # bumped on every write, so the navigator can notice
+        self._send, self._text, self._now = send, text, now
+        self._clear_allowed, self._faults, self._consume_fault = clear_allowed, faults, consume_fault
+        self._rx: _Transfer | None = None
+
+    @property
+    def receiving(self) -> bool:
+        return self._rx is not None
+
+    def set_home(self, home: MissionItem) -> None:
+        self.items[0] = home
+
+    # -- helpers ------------------------------------------------------------------------------
+    def _ack(self, client, msg, result: int) -> None:
+        self._send(mavlink.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                       result, F.MAV_MISSION_TYPE_MISSION), client)
+
+    def _request(self) -> None:
+        rx = self._rx
+        self._send(mavlink.MAVLink_mission_request_message(rx.sysid, rx.compid, rx.next_seq,
+                                                           F.MAV_MISSION_TYPE_MISSION), rx.client)
+        rx.last_request = self._now()
+
+    def _wrong_type(self, client, msg) -> bool:
+        if getattr(msg, "mission_type", 0) != F.MAV_MISSION_TYPE_MISSION:
+            self._ack(client, msg, F.MAV_MISSION_UNSUPPORTED)
+            return True
+        return False
+
+    def _start(self, client, msg, first: int, last: int) -> None:
+        t = self._now()
+        self._rx = _Transfer(client, msg.get_srcSystem(), msg.get_srcComponent(), first, last, first, t, t)
+        self._request()
+
+    # -- messages -----------------------------------------------------------------------------
+    def on_count(self, client, msg) -> None:
+        if self._wrong_type(client, msg):
+            return
+        rx = self._rx
+        if rx is not None and (msg.get_srcSystem(), msg.get_srcComponent()) != (rx.sysid, rx.compid):
+            self._ack(client, msg, F.MAV_MISSION_DENIED)
+            return
+        if msg.count > self.capacity:
+            self._ack(client, msg, F.MAV_MISSION_NO_SPACE)
+            self._text(f"Only {self.capacity} items are supported")
+            return
+        self._rx = None
+        if msg.count < len(self.items):  # truncate at once; home always stays
+            del self.items[max(1, msg.count):]
+            self.changed += 1
+        if msg.count == 0:
+            self._ack(client, msg, F.MAV_MISSION_ACCEPTED)
+            return
+        self._start(client, msg, 0, msg.count - 1)
+
+    def on_write_partial(self, client, msg) -> None:
+        if self._wrong_type(client, msg):
+            return
+        n = len(self.items)
+        if msg.start_index > n or msg.end_index > n or msg.end_index < msg.start_index or msg.start_index < 0:
+            self._text("Flight plan update rejected")
+            self._ack(client, msg, F.MAV_MISSION_ERROR)
+            return
+        self._start(client, msg, msg.start_index, msg.end_index)
+
+    def on_item(self, client, msg) -> None:
+        rx = self._rx
+        if rx is None or rx.silent:
+            return  # not receiving: ArduPilot has no link for it and drops it
+        if msg.seq != rx.next_seq:
+            self._ack(client, msg, F.MAV_MISSION_INVALID_SEQUENCE)
+            return
+        if (msg.get_srcSystem(), msg.get_srcComponent()) != (rx.sysid, rx.compid):
+            self._ack(client, msg, F.MAV_MISSION_DENIED)
+            return
+        faults = self._faults()
+        result = stored_form(msg)
+        if faults.error_ack_at is not None and msg.seq == faults.error_ack_at:
+            result = faults.error_ack_result
+            self._consume_fault()
+        elif not isinstance(result, int) and msg.seq == 0:
+            result = None  # the uploaded home is never written
+        elif not isinstance(result, int):
+            if msg.seq < len(self.items):
+                self.items[msg.seq] = result
+            elif msg.seq == len(self.items):
+                self.items.append(result)
+            else:
+                result = F.MAV_MISSION_ERROR
+            if not isinstance(result, int):
+                self.changed += 1
+        if isinstance(result, int):
+            self._ack(client, msg, result)
+            self._rx = None
+            return
+        rx.last_receive = self._now()
+        rx.next_seq += 1
+        if rx.next_seq > rx.last:
+            self._ack(client, msg, F.MAV_MISSION_ACCEPTED)
+            self._rx = None
+            return
+        if faults.silent_after is not None and msg.seq >= faults.silent_after:
+            rx.silent = True
+            self._consume_fault()
+            return
+        self._request()
+
+    def on_request_list(self, client, msg) -> None:
+        if self._wrong_type(client, msg):
+            return
+        if self._rx is not None:
+            self._ack(client, msg, F.MAV_MISSION_DENIED)
+            return
+        self._send(mavlink.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                         len(self.items), F.MAV_MISSION_TYPE_MISSION), client)
+
+    def on_request(self, client, msg, *, as_int: bool) -> None:
+        if self._wrong_type(client, msg):
+            return
+        if self._rx is not None:
+            self._ack(client, msg, F.MAV_MISSION_DENIED)
+            return
+        if not 0 <= msg.seq < len(self.items):
+            self._ack(client, msg, F.MAV_MISSION_INVALID_SEQUENCE)
+            return
+        it = self.items[msg.seq]
+        args = (msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command, 0, 1,
+                it.param1, it.param2, it.param3, it.param4)
+        if as_int:
+            out = mavlink.MAVLink_mission_item_int_message(*args, it.x, it.y, it.z, F.MAV_MISSION_TYPE_MISSION)
+        else:
+            out = mavlink.MAVLink_mission_item_message(*args, it.x / 1e7, it.y / 1e7, it.z,
+                                                       F.MAV_MISSION_TYPE_MISSION)
+        self._send(out, client)
+
+    def on_clear_all(self, client, msg) -> None:
+        if self._wrong_type(client, msg):
+            return
+        if self._rx is not None or not self._clear_allowed():
+            self._ack(client, msg, F.MAV_MISSION_ERROR)
+            return
+        del self.items[1:]
+        self.changed += 1
+        self._ack(client, msg, F.MAV_MISSION_ACCEPTED)
+
+    def update(self) -> None:
+        """Resend the pending request after 1 s; cancel the transfer after 8 s of silence."""
+        rx = self._rx
+        if rx is None:
+            return
+        t = self._now()
+        if t - rx.last_receive > UPLOAD_TIMEOUT_S:
+            self._rx = None
+            self._text("Mission upload timeout")
+            self._send(mavlink.MAVLink_mission_ack_message(rx.sysid, rx.compid, F.MAV_MISSION_OPERATION_CANCELLED,
+                                                           F.MAV_MISSION_TYPE_MISSION), rx.client)
+            return
+        if not rx.silent and t - rx.last_request > RESEND_S:
+            self._request()
+
+
+def home_item(lat: float, lon: float, alt_m: float) -> MissionItem:
+    """Item 0 as ArduSub reads it back: the current home, frame 0, absolute altitude."""
+    return MissionItem(seq=0, frame=F.MAV_FRAME_GLOBAL, command=F.MAV_CMD_NAV_WAYPOINT,
+                       x=int(round(lat * 1e7)), y=int(round(lon * 1e7)), z=round(alt_m * 100) / 100)
+
+

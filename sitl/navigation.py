@@ -1,0 +1,163 @@
+"""How the mock sails a mission in AUTO, as ArduSub does (docs: spec/ardusub.md).
+
+The item being sailed is held in memory once started and never re-read; on reaching it the vehicle
+reads whatever item k+1 is stored at that moment. Relative frames run only with z <= 0, absolute
+frames are skipped ("Bad alt frame"), terrain frames without a rangefinder trip the terrain
+failsafe and disarm. DO items run in sequence and are reported REACHED. Outside AUTO the vehicle
+decelerates and holds; the mission stays ACTIVE. Disarmed in AUTO, it reports every remaining
+item REACHED in one burst while nowhere near them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.mission.items import MissionItem
+
+from sitl.geo import LocalFrame
+
+F = mavlink
+WPNAV_SPEED = 1.0   # m/s (ArduSub default 100 cm/s)
+WPNAV_RADIUS = 2.0  # m (ArduSub default 200 cm)
+DECEL = 0.5         # m/s^2 when stopping outside AUTO
+RELATIVE = (F.MAV_FRAME_GLOBAL_RELATIVE_ALT,)
+ABSOLUTE = (F.MAV_FRAME_GLOBAL,)
+TERRAIN = (F.MAV_FRAME_GLOBAL_TERRAIN_ALT,)
+
+
+@dataclass(frozen=True)
+class TrackPoint:
+    """Where the vehicle truly was: simulated time (s), lat/lon (deg), z (m, negative below)."""
+    t: float
+    lat: float
+    lon: float
+    z: float
+
+
+class Navigator:
+    """Position, velocity and mission progress. ``step`` is called by the vehicle's loop.
+
+    Callbacks: ``reached(seq)``, ``text(s)``, ``disarm(reason)``.
+    """
+
+    def __init__(self, frame: LocalFrame, *, reached: Callable, text: Callable, disarm: Callable):
+        self.frame = frame
+        self.east = self.north = self.z = 0.0
+        self.vel = (0.0, 0.0, 0.0)
+        self.speed = WPNAV_SPEED
+        self.seq = 0                 # MISSION_CURRENT seq (0 = nothing started)
+        self.state = F.MISSION_STATE_NOT_STARTED
+        self.active: MissionItem | None = None
+        self.hold_until: float | None = None
+        self.guided_chase = False    # a set-current in GUIDED sails towards the item
+        self._reached, self._text, self._disarm = reached, text, disarm
+
+    # -- mission bookkeeping -------------------------------------------------------------------
+    def mission_state(self, n_items: int) -> int:
+        if n_items <= 1:
+            return F.MISSION_STATE_NO_MISSION
+        return self.state
+
+    def advance(self, items: list[MissionItem], seq: int, now: float) -> None:
+        """Start item ``seq`` (reading what is stored now), skipping what ArduSub would skip."""
+        self.hold_until = None
+        while True:
+            if seq >= len(items):
+                self.active = None
+                self.state = F.MISSION_STATE_COMPLETE
+                return
+            it = items[seq]
+            self.seq = seq
+            if it.command >= F.MAV_CMD_NAV_LAST:  # DO / condition items
+                if it.command == F.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0:
+                    self.speed = it.param2
+                self._reached(seq)
+                seq += 1
+                continue
+            if it.frame in ABSOLUTE:
+                self._text("Bad alt frame")
+                seq += 1
+                continue
+            if it.frame in RELATIVE and it.z > 0:
+                self._text("Alt above home must be negative")
+                seq += 1
+                continue
+            if it.frame in TERRAIN:
+                self.active = it
+                self.state = F.MISSION_STATE_ACTIVE
+                self._text("Terrain data (rangefinder) not available")
+                self._disarm("Terrain failsafe")
+                return
+            self.active = it
+            self.state = F.MISSION_STATE_ACTIVE
+            return
+
+    def set_current(self, items: list[MissionItem], seq: int, now: float, *, in_auto: bool) -> None:
+        if in_auto:
+            self.state = F.MISSION_STATE_ACTIVE
+            self.advance(items, seq, now)
+        else:
+            self.seq = seq
+            self.active = None
+
+    def enter_auto(self, items: list[MissionItem], now: float) -> None:
+        if self.state == F.MISSION_STATE_COMPLETE:
+            return
+        seq = self.seq if 1 <= self.seq < len(items) else 1
+        self.state = F.MISSION_STATE_ACTIVE
+        self.advance(items, seq, now)
+
+    # -- motion --------------------------------------------------------------------------------
+    def step(self, dt: float, now: float, items: list[MissionItem], *, armed: bool, mode: int) -> None:
+        in_auto = mode == F.SUB_MODE_AUTO
+        if in_auto and not armed and self.state == F.MISSION_STATE_ACTIVE:
+            for s in range(self.seq, len(items)):
+                self._reached(s)
+            self.active, self.state = None, F.MISSION_STATE_COMPLETE
+        sailing = armed and self.active is not None and (in_auto or (mode == F.SUB_MODE_GUIDED and self.guided_chase))
+        if not sailing:
+            self._brake(dt)
+            return
+        t = self.active
+        te, tn = self.frame.to_en(t.lat, t.lon)
+        d = (te - self.east, tn - self.north, t.z - self.z)
+        dist = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+        if dist <= WPNAV_RADIUS:
+            self.vel = (0.0, 0.0, 0.0)
+            if self.hold_until is None:
+                self.hold_until = now + max(0.0, t.param1)
+            if now >= self.hold_until:
+                self._reached(self.seq)
+                if in_auto:
+                    self.advance(items, self.seq + 1, now)
+                else:
+                    self.active = None
+            return
+        v = min(self.speed, dist / dt) if dt > 0 else 0.0
+        self.vel = tuple(c / dist * v for c in d)
+        self._move(dt)
+
+    def _brake(self, dt: float) -> None:
+        sp = math.sqrt(sum(c * c for c in self.vel))
+        if sp == 0.0:
+            return
+        new = max(0.0, sp - DECEL * dt)
+        self.vel = tuple(c / sp * new for c in self.vel)
+        self._move(dt)
+
+    def _move(self, dt: float) -> None:
+        self.east += self.vel[0] * dt
+        self.north += self.vel[1] * dt
+        self.z = min(0.0, self.z + self.vel[2] * dt)  # a submarine cannot rise above the surface
+
+    def latlon(self) -> tuple[float, float]:
+        return self.frame.to_latlon(self.east, self.north)
+
+    def heading_deg(self) -> float:
+        if self.vel[0] == 0.0 and self.vel[1] == 0.0:
+            return 0.0
+        return math.degrees(math.atan2(self.vel[0], self.vel[1])) % 360.0
