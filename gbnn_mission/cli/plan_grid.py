@@ -1,4 +1,4 @@
-"""``gbnn-mission plan-grid MAP``: plan complete coverage of a grid map with GBNN."""
+"""``gbnn-mission plan-grid MAP``: plan complete coverage of a grid map with GBNN (or BNN)."""
 
 from __future__ import annotations
 
@@ -9,13 +9,15 @@ import sys
 from gbnn_mission.cli.common import cell_arg, write_json
 from gbnn_mission.errors import ParameterError
 from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.planner.bnn import BNNParams, BNNPlanner
 from gbnn_mission.planner.gbnn import GBNNPlanner
 from gbnn_mission.planner.params import GBNNParams
 
 
 def register(sub) -> None:
     p = sub.add_parser("plan-grid", help="plan coverage of a grid map (.map text format)",
-                       description="Plan complete coverage of a grid map with the GBNN planner.")
+                       description="Plan complete coverage of a grid map with the GBNN planner "
+                                   "(or the BNN baseline, --algorithm bnn).")
     p.add_argument("map", help="grid map file ('.' free, '#' obstacle, 'S' start; first row on top)")
     p.add_argument("--start", type=cell_arg, help="start cell X,Y (default: the map's S)")
     p.add_argument("--report", metavar="FILE.json", help="write the JSON report here")
@@ -24,6 +26,9 @@ def register(sub) -> None:
     p.add_argument("--activity-step", type=int, metavar="N",
                    help="draw the landscape after N moves instead of at the end")
     p.add_argument("--no-templates", action="store_true", help="do not use the Fig. 3 templates")
+    p.add_argument("--algorithm", choices=("gbnn", "bnn"), default="gbnn",
+                   help="gbnn (the paper's planner, default) or bnn (Yang & Luo's 2004 shunting "
+                        "network, the paper's Sec. 3.3 baseline: it waits at deadlocks)")
     d = GBNNParams()
     p.add_argument("--beta", type=float, default=d.beta, help=f"gain of g, Eq. 2 (default {d.beta})")
     p.add_argument("--alpha", type=float, default=d.alpha, help=f"weight decay, Eq. 3 (default {d.alpha})")
@@ -40,7 +45,11 @@ def run(args: argparse.Namespace) -> int:
         grid = grid.with_start(args.start)
     if args.activity_step is not None and args.activity_step < 0:
         raise ParameterError(f"--activity-step {args.activity_step} must be >= 0")
-    planner = GBNNPlanner(grid, params=params, use_templates=not args.no_templates)
+    if args.algorithm == "bnn":  # --beta/--alpha are GBNN's; E and c are shared
+        planner = BNNPlanner(grid, params=BNNParams(E=args.E, c=args.c),
+                             use_templates=not args.no_templates)
+    else:
+        planner = GBNNPlanner(grid, params=params, use_templates=not args.no_templates)
     result = planner.run(snapshot_step=args.activity_step)
     report = {"map": grid.name, "width": grid.width, "height": grid.height,
               "start": list(result.path[0].tolist()), **result.to_report()}
@@ -61,6 +70,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"{grid.name}: {m['covered_cells']}/{m['reachable_cells']} cells covered "
               f"({100 * m['coverage_rate']:.2f}%), {m['total_steps']} steps, "
               f"{m['overlap_steps']} overlapping ({100 * m['overlap_rate']:.2f}%), {m['turns']} turns, "
-              f"{m['deadlocks']} deadlocks, {m['unreachable_cells']} unreachable, "
+              f"{m['deadlocks']} deadlocks, {m['stays']} stays, {m['unreachable_cells']} unreachable, "
               f"{1000 * m['planning_seconds']:.1f} ms")
     return 0
