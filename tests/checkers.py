@@ -70,3 +70,49 @@ def check_plan(result, free=None) -> None:
     check_complete(result.path, free)
     check_metrics(result)
     assert result.metrics()["coverage_rate"] == 1.0
+
+
+# -- missions and exported coordinates (survey -> mission) --------------------------------------
+
+def check_mission_seq(mission) -> None:
+    """Seq numbers run 0..N-1, item 0 is home, every item has a finite z."""
+    import math
+    assert len(mission.items) >= 1, "a mission has at least home"
+    for i, it in enumerate(mission.items):
+        assert it.seq == i, f"item {i} has seq {it.seq}"
+        assert math.isfinite(it.z)
+
+
+def check_legs_clear(missions, survey_lonlat, keepouts_lonlat, epsg: int, *, launch=None,
+                     tol_m: float = 0.0) -> int:
+    """Every leg between consecutive positioned items (launch first, across parts) stays inside
+    the survey and clear of every grown obstacle, checked with shapely in metres on the exported
+    1e-7 degree coordinates. Returns the number of legs checked."""
+    import shapely
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+    from pyproj import Transformer
+    from shapely.geometry import LineString
+
+    t = Transformer.from_crs(4326, epsg, always_xy=True)
+
+    def proj(g):
+        return shapely.transform(g, lambda c: np.column_stack(t.transform(c[:, 0], c[:, 1])))
+
+    area = proj(survey_lonlat).buffer(tol_m)
+    keep = [proj(k).buffer(-tol_m) if tol_m else proj(k) for k in keepouts_lonlat]
+    pts = [] if launch is None else [(launch[1], launch[0])]
+    for m in missions:
+        for it in m.items[1:]:
+            if it.has_position and it.command != mavlink.MAV_CMD_NAV_LAND:  # surfaces in place
+                p = (it.lon, it.lat)
+                if not pts or pts[-1] != p:
+                    pts.append(p)
+    xy = np.column_stack(t.transform(*np.asarray(pts).T))
+    n = 0
+    for a, b in zip(xy[:-1], xy[1:]):
+        leg = LineString([a, b])
+        assert area.covers(leg), f"leg {a} -> {b} leaves the survey"
+        for k in keep:
+            assert not k.intersects(leg), f"leg {a} -> {b} touches a grown obstacle"
+        n += 1
+    return n

@@ -67,8 +67,6 @@ def check_valid(geom: BaseGeometry, label: str) -> BaseGeometry:
     saying where (lon, lat) and how to fix it."""
     if geom.is_empty:
         raise GeometryError(f"{label}: the geometry is empty")
-    if geom.geom_type in ("Polygon", "MultiPolygon") and geom.area <= 0.0:
-        raise GeometryError(f"{label}: the polygon has no area (all its points are on a line)")
     if not geom.is_valid:
         reason = shapely.is_valid_reason(geom)
         m = _WHERE.search(reason)
@@ -77,6 +75,8 @@ def check_valid(geom: BaseGeometry, label: str) -> BaseGeometry:
         raise GeometryError(
             f"{label}: {kind.lower()}{where}; fix the ring so it does not cross itself "
             "(e.g. reorder its vertices, or split it into separate polygons)")
+    if geom.geom_type in ("Polygon", "MultiPolygon") and geom.area <= 0.0:
+        raise GeometryError(f"{label}: the polygon has no area (all its points are on a line)")
     return geom
 
 

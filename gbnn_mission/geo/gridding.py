@@ -200,12 +200,17 @@ def grid_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
     minu, minv, maxu, maxv = rot.geometry_to_grid(area).bounds
     o_e, o_n = rot.from_grid(minu, minv)
     frame = LaneFrame(float(o_e), float(o_n), angle)
-    w, h = max(1, math.ceil((maxu - minu) / s)), max(1, math.ceil((maxv - minv) / s))
+    # round first: a survey exactly N cells wide must not get an N+1th column from float noise
+    w = max(1, math.ceil(round((maxu - minu) / s, 6)))
+    h = max(1, math.ceil(round((maxv - minv) / s, 6)))
     if w * h > max_cells:
-        suggest = math.ceil(s * math.sqrt(w * h / max_cells) * 10) / 10
+        need = s * math.sqrt(w * h / max_cells)
+        step = 10.0 ** (math.floor(math.log10(need)) - 1)  # round up to 2 significant digits
+        suggest = round(math.ceil(need / step) * step, 10)
         raise ParameterError(
-            f"--cell-size {s:g} m would make a {w} x {h} grid ({w * h:,} cells), more than the "
-            f"{max_cells:,} this machine is allowed to plan; use --cell-size {suggest:g} or larger")
+            f"--cell-size {s:g} m would make a {w} x {h} grid ({w * h:,} cells), more than "
+            f"--max-cells {max_cells:,} (memory and planning time grow with the cell count); "
+            f"use --cell-size {suggest:g} or larger")
 
     area_g = frame.geometry_to_grid(area).buffer(-_INSET_M)
     shapely.prepare(area_g)
