@@ -97,9 +97,9 @@ def test_empty_after_obstacles():
     big = (box(-10, -10, 210, 90), 0.0)
     with pytest.raises(GeometryError, match="empty once the obstacles are grown"):
         grid_survey(rect_survey(obstacles=[big]), cell_size=4)
-    with pytest.raises(GeometryError, match="no cell of 50 m fits"):
+    with pytest.raises(GeometryError, match="no cell of 100 m fits"):
         grid_survey(rect_survey(obstacles=[(Point(50, 40), 5.0), (Point(150, 40), 5.0)]),
-                    cell_size=50, lane_angle=0)
+                    cell_size=100, lane_angle=0)
 
 
 def test_bad_lane_angle():
