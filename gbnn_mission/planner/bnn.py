@@ -212,7 +212,7 @@ class BNNPlanner(CoveragePlanner):
         if best[0] <= 0.0:  # flat landscape: it cannot tell a direction (nor ever will)
             return self._fallback(pos)
         if here >= best[0]:
-            if pos != esc["cell"]:  # a new deadlock met while escaping
+            if pos != esc["cell"] or esc.get("moves", 0):  # a new deadlock met while escaping
                 self._close_escape()
                 esc = self._open_escape(pos)
             if esc.get("stays", 0) >= self.params.max_stays:
