@@ -1,0 +1,88 @@
+"""``gbnn-mission plan`` and ``show``: outputs, and bad input -> one line, exit 2, no files."""
+
+import json
+
+import pytest
+
+from gbnn_mission.cli import main
+from tests.conftest import EXAMPLES
+
+SURVEY = str(EXAMPLES / "harbour.survey.geojson")
+OBST = str(EXAMPLES / "harbour.obstacles.geojson")
+
+
+def run(argv, capsys):
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_plan_writes_everything(tmp_path, capsys):
+    outs = [str(tmp_path / f"h.{e}") for e in ("waypoints", "plan", "geojson", "kml")]
+    rc, out, err = run(["plan", SURVEY, "--obstacles", OBST, "--cell-size", "8", "--depth", "3",
+                        "--out", *outs, "--report", str(tmp_path / "r.json"),
+                        "--png", str(tmp_path / "m.png"), "--html", str(tmp_path / "m.html")], capsys)
+    assert rc == 0, err
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["h.geojson", "h.kml", "h.plan", "h.waypoints", "m.html", "m.png", "r.json"]
+    rep = json.loads((tmp_path / "r.json").read_text())
+    for key in ("crs", "cell_size_m", "lane_angle_deg", "grid_width", "grid_height", "navigable_cells",
+                "unreachable_cells", "survey_area_m2", "covered_area_m2", "coverage_rate",
+                "path_length_m", "estimated_duration_s", "waypoint_count", "mission_parts", "planner"):
+        assert key in rep
+    html = (tmp_path / "m.html").read_text()
+    assert "<svg" in html and "http://" not in html.replace("http://www.w3.org/2000/svg", "")
+    assert (tmp_path / "m.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    gj = json.loads((tmp_path / "h.geojson").read_text())
+    assert {f["properties"]["layer"] for f in gj["features"]} == {"survey", "obstacle", "track", "waypoint"}
+    rc, out, _ = run(["show", outs[1]], capsys)
+    assert rc == 0 and "MAV_CMD_NAV_WAYPOINT / MAV_FRAME_GLOBAL_RELATIVE_ALT_INT" in out
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--cell-size", "0"], "--cell-size 0"),
+    (["--cell-size", "-2"], "--cell-size -2"),
+    (["--cell-size", "0.001"], "cells), more than --max-cells"),
+    (["--cell-size", "8", "--depth", "-3"], "above the surface"),
+    (["--cell-size", "8", "--start=-42.8700,147.3300"], "outside the survey area"),
+    (["--cell-size", "8", "--start=147.33,-42.87"], "LON,LAT"),
+    (["--cell-size", "8", "--no-split", "--max-items", "20"], "allow splitting"),
+    (["--cell-size", "8", "--clearance", "-1"], "--clearance"),
+])
+def test_bad_input_leaves_no_files(tmp_path, capsys, extra, match):
+    rc, out, err = run(["plan", SURVEY, "--obstacles", OBST, *extra, "--out", str(tmp_path / "h.plan"),
+                        str(tmp_path / "h.waypoints"), "--report", str(tmp_path / "r.json")], capsys)
+    assert rc == 2
+    assert err.count("\n") == 1 and match in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_start_inside_an_obstacle(tmp_path, capsys):
+    buoy = json.loads(open(OBST).read())["features"][2]["geometry"]["coordinates"]
+    rc, _, err = run(["plan", SURVEY, "--obstacles", OBST, "--cell-size", "8",
+                      f"--start={buoy[1]},{buoy[0]}", "--out", str(tmp_path / "h.plan")], capsys)
+    assert rc == 2 and "inside harbour.obstacles.geojson, feature 2 ('mooring buoy')" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("bad, match", [("h.txt", "unknown extension '.txt'"), ("h", "'(none)'")])
+def test_unknown_output_extension(tmp_path, capsys, bad, match):
+    rc, _, err = run(["plan", SURVEY, "--cell-size", "8", "--out", str(tmp_path / "h.plan"),
+                      str(tmp_path / bad)], capsys)
+    assert rc == 2 and match in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unreadable_survey(tmp_path, capsys):
+    p = tmp_path / "s.geojson"
+    p.write_text("{oops")
+    rc, _, err = run(["plan", str(p), "--cell-size", "8", "--out", str(tmp_path / "h.plan")], capsys)
+    assert rc == 2 and "invalid JSON at line 1" in err
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["s.geojson"]
+
+
+def test_unwritable_folder_leaves_nothing(tmp_path, capsys):
+    rc, _, err = run(["plan", SURVEY, "--cell-size", "8", "--out", str(tmp_path / "h.plan"),
+                      str(tmp_path / "missing" / "h.waypoints")], capsys)
+    assert rc == 2 and "cannot write" in err
+    assert list(tmp_path.iterdir()) == []
