@@ -1,0 +1,349 @@
+"""The GBNN planner, fast mode: the faithful mode's decisions without its per-move network update.
+
+Why it can skip the update (spec, "Choosing the next cell"): an uncovered cell's activity is
+exactly 1 after any update (input E >= 1 saturates g), and base.CoveragePlanner's rule ranks the
+uncovered neighbours only, so while one exists Eq. 5 is 1 + c y_k: a local choice, whatever the
+parameters. The only exception is a cell freed (obstacle removed, or made reachable) since the
+last update: its activity is still the old one; such a move is scored with the replayed landscape.
+The landscape decides only at deadlocks, among the moves of the shortest-path DAG (planner/gbnn.py).
+There the activities are replayed on a window around the DAG from the log of input changes
+(planner/window.py), and advanced one update per escape move, as the faithful mode does.
+
+How much to replay (window margin R, history T) grows with the escape depth D, because a covered
+cell D cells from the frontier holds about 0.16^D and its neighbours' order must come out right
+to the last bit: R = D + 24 and T = 3 D + 64 reach well below float64 rounding, and on small maps
+the window is the whole map and the history complete, which is exact. A work budget caps R and T
+on long escapes of big maps; there the far end of an escape follows an approximate landscape
+(every candidate is still a shortest-path move, so the escape's length is unchanged).
+Inner loops are compiled with numba (planner/kernels.py); per move there is no O(map) work.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from gbnn_mission.errors import PlanningError
+from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.grid.moves import NEIGHBOURS
+from gbnn_mission.planner import kernels, rule, templates
+from gbnn_mission.planner.base import CoveragePlanner
+from gbnn_mission.planner.landscape import COVERED, OBSTACLE
+from gbnn_mission.planner.params import GBNNParams
+from gbnn_mission.planner.result import MOVE_KINDS, Deadlock, Move, PlanResult, count_turns
+from gbnn_mission.planner.window import CODE, WindowLandscape
+
+Cell = tuple[int, int]
+
+#: Replay sizing (module doc): margin R = D + MARGIN, history T = 3 D + HISTORY.
+MARGIN, HISTORY = 24, 64
+#: Most window-cell updates one escape may cost before R and T are capped.
+BUDGET = 3e7
+#: Below this many cells x moves, landscape snapshots replay the whole history (exact).
+EXACT_SNAPSHOT = 5e7
+
+
+class FastGBNNPlanner(CoveragePlanner):
+    """GBNN complete-coverage planner, fast mode (same decisions as :class:`GBNNPlanner`).
+
+    Same arguments and dynamic interface as :class:`CoveragePlanner`: :meth:`step`, :meth:`run`,
+    :meth:`add_obstacles`, :meth:`remove_obstacles`, :meth:`result`.
+
+    >>> from gbnn_mission.grid.gridmap import GridMap
+    >>> r = FastGBNNPlanner(GridMap.from_text("S..\\n...\\n...")).run()
+    >>> r.metrics()["coverage_rate"], r.total_steps, r.overlap_steps
+    (1.0, 8, 0)
+    """
+
+    algorithm = "gbnn"
+
+    def __init__(self, grid: GridMap, *, params: GBNNParams | None = None, **kw):
+        self.params = params or GBNNParams()
+        self.c = self.params.c
+        self._ready = False
+        super().__init__(grid, **kw)
+        n_cells = self.state.size
+        cap = n_cells + 16
+        self._px = np.empty(cap, dtype=np.int32)
+        self._py = np.empty(cap, dtype=np.int32)
+        self._kinds = np.empty(cap, dtype=np.uint8)
+        self._over = np.empty(cap, dtype=np.bool_)
+        self._px[0], self._py[0] = self.position
+        self._log = np.empty((self._uncovered + 16, 4), dtype=np.int32)
+        h = tuple(self.heading)
+        hi = NEIGHBOURS.index(h) if h in NEIGHBOURS else 8
+        self._regs = np.array([*self.position, hi, -1, -1, 0, 0, self._uncovered], dtype=np.int64)
+        rows = [*NEIGHBOURS, h]
+        self._turn = np.array([[rule.turn_term(hd, m) for m in NEIGHBOURS] for hd in rows])
+        self._cy = np.array([[self.c * rule.turn_term(hd, m) for m in NEIGHBOURS] for hd in rows])
+        self._tmpl = self._template_table()
+        self._win = WindowLandscape(self.params)
+        self._scratch = None
+        self._fresh: dict[int, None] = {}
+        self._ready = True
+
+    # -- buffers that stand for base's lists --------------------------------------------------
+
+    @property
+    def n_moves(self) -> int:
+        return int(self._regs[5]) if self._ready else 0
+
+    @property
+    def path(self) -> list[Cell]:
+        n = self.n_moves
+        return list(zip(self._px[:n + 1].tolist(), self._py[:n + 1].tolist()))
+
+    @path.setter
+    def path(self, value) -> None:  # base.__init__ sets [start]; the buffers hold the rest
+        if len(value) != 1:
+            raise PlanningError("the fast planner's path is kept in buffers; it cannot be set")
+
+    @property
+    def kinds(self) -> list[str]:
+        return [MOVE_KINDS[k] for k in self._kinds[:self.n_moves].tolist()]
+
+    @kinds.setter
+    def kinds(self, value) -> None:
+        if len(value):
+            raise PlanningError("the fast planner's move kinds cannot be set")
+
+    @property
+    def overlaps(self) -> list[bool]:
+        return self._over[:self.n_moves].tolist()
+
+    @overlaps.setter
+    def overlaps(self, value) -> None:
+        if len(value):
+            raise PlanningError("the fast planner's overlaps cannot be set")
+
+    def _template_table(self) -> np.ndarray:
+        rows = []
+        adv = self.advance
+        for t in templates.TEMPLATES:
+            hd = templates.to_grid(t.heading, adv)
+            b = templates.to_grid(templates.N[t.blocked], adv)
+            k = NEIGHBOURS.index(templates.to_grid(templates.N[t.target], adv))
+            f = templates.to_grid(templates.N[t.then], adv) if t.then is not None else (99, 99)
+            rows.append((NEIGHBOURS.index(hd), b[0], b[1], k, f[0], f[1]))
+        return np.array(rows, dtype=np.int64)
+
+    # -- dynamic environment ------------------------------------------------------------------
+
+    def add_obstacles(self, cells) -> int:
+        self._before = CODE[self.state]
+        return super().add_obstacles(cells)
+
+    def remove_obstacles(self, cells) -> int:
+        self._before = CODE[self.state]
+        return super().remove_obstacles(cells)
+
+    def _on_map_changed(self) -> None:
+        """Log the input changes (Eq. 4) for the next update; note the freed cells."""
+        before, self._before = self._before.ravel(), None
+        self._regs[7] = self._uncovered
+        now = CODE[self.state].ravel()
+        idx = np.flatnonzero(before != now)
+        t = self.n_moves + 1  # the next update sees the change
+        rows = np.stack([np.full(len(idx), t), idx, before[idx], now[idx]], axis=1)
+        nlog = int(self._regs[6])
+        if nlog + len(rows) + self._uncovered + 16 > len(self._log):
+            self._log = np.resize(self._log, (nlog + len(rows) + self._uncovered + 16, 4))
+        self._log[nlog:nlog + len(rows)] = rows
+        self._regs[6] = nlog + len(rows)
+        for i in idx[now[idx] == 1].tolist():
+            self._fresh[i] = None
+
+    def _sync_out(self) -> None:
+        r = self._regs
+        self.position = (int(r[0]), int(r[1]))
+        self.heading = NEIGHBOURS[r[2]] if r[2] < 8 else self.heading
+        self._uncovered = int(r[7])
+        self._pending = None if r[3] < 0 else (int(r[3]), int(r[4]))
+
+    # -- stepping -----------------------------------------------------------------------------
+
+    def step(self) -> Move | None:
+        n = self.n_moves
+        self._advance(n + 1)
+        if self.n_moves == n:
+            return None
+        return Move((int(self._px[n + 1]), int(self._py[n + 1])), MOVE_KINDS[self._kinds[n]],
+                    bool(self._over[n]))
+
+    def run(self, *, max_steps: int | None = None, progress: Callable[[int, int], None] | None = None,
+            snapshot_step: int | None = None) -> PlanResult:
+        """Step until done (or ``max_steps`` moves); see :meth:`CoveragePlanner.run`.
+        ``snapshot_step``: the landscape after that many moves is replayed into the result."""
+        limit = self.n_moves + (max_steps if max_steps is not None else 20 * self.state.size + 10)
+        chunk = 1 << 18
+        while self.n_moves < limit and not self.done:
+            self._advance(min(limit, self.n_moves + chunk))
+            if progress is not None:
+                reach = int(np.count_nonzero(self._reachable))
+                progress(reach - self._uncovered, reach)
+        if max_steps is None and not self.done:
+            raise PlanningError(f"planner stopped after {limit} moves without finishing coverage")
+        snap = None
+        if snapshot_step is not None:
+            snap = (snapshot_step, self.landscape_at(snapshot_step))
+        return self.result(snapshot=snap)
+
+    def _advance(self, limit: int) -> None:
+        import time
+        t0 = time.perf_counter()
+        try:
+            self._advance_inner(limit)
+        finally:
+            self._sync_out()
+            self._elapsed += time.perf_counter() - t0
+
+    def _grow(self, need: int) -> None:
+        if need + 2 > len(self._px):
+            cap = max(need + 2, int(len(self._px) * 1.5))
+            for name in ("_px", "_py", "_kinds", "_over"):
+                setattr(self, name, np.resize(getattr(self, name), cap))
+        if int(self._regs[6]) + 8 > len(self._log):
+            self._log = np.resize(self._log, (len(self._log) + self._uncovered + 1024, 4))
+
+    def _advance_inner(self, limit: int) -> None:
+        regs = self._regs
+        while regs[7] > 0 and regs[5] < limit:
+            n = int(regs[5])
+            n_max = min(limit, n + 1) if self._fresh else limit
+            self._grow(n_max)
+            fi, fa = self._fresh_activities()
+            st = kernels.sweep(self.state, regs, self.advance, self.use_templates,
+                               self._escape is not None, self._tmpl, self._cy, fi, fa,
+                               self._px, self._py, self._kinds, self._over, self._log, n_max)
+            if st == kernels.ADJACENT:
+                self._close_escape()
+                continue
+            if st == kernels.DEADLOCK:
+                self._escape_moves(n_max)
+            if regs[5] > n:
+                self._fresh = {}
+
+    def _fresh_activities(self):
+        """Activities of freed cells next to the vehicle, as the last update left them."""
+        if not self._fresh:
+            return np.empty(0, dtype=np.int64), np.empty(0)
+        x, y = self.position
+        w = self.shape[1]
+        near = [i for i in self._fresh if abs(i % w - x) <= 1 and abs(i // w - y) <= 1]
+        if not near:
+            return np.empty(0, dtype=np.int64), np.empty(0)
+        box = self._box(np.array([y]), np.array([x]), MARGIN + 16)
+        act, _ = self._win.activity(self.state, self._log, int(self._regs[6]), box,
+                                    self.n_moves, 4 * MARGIN + HISTORY)
+        r = self._win.r
+        vals = [act[i // w - box[0] + r, i % w - box[2] + r] for i in near]
+        return np.array(near, dtype=np.int64), np.array(vals, dtype=np.float64)
+
+    def _box(self, ys, xs, margin):
+        h, w = self.shape
+        return (max(int(ys.min()) - margin, 0), min(int(ys.max()) + margin + 1, h),
+                max(int(xs.min()) - margin, 0), min(int(xs.max()) + margin + 1, w))
+
+    def _escape_moves(self, n_max: int) -> None:
+        regs = self._regs
+        pos = (int(regs[0]), int(regs[1]))
+        if self._escape is None:
+            self._escape = {"cell": pos, "step": int(regs[5]), "kind": "landscape", "steps": 0,
+                            "overlap": 0, "start_index": int(regs[5]), "visited": {pos}, "path": None}
+        esc = self._escape
+        if esc["path"] is None:
+            esc["path"] = self._escape_window(pos)
+        win = esc["path"]
+        st, moves, geo, x = kernels.escape(
+            self.state, regs, win["dag"], win["y0"], win["x0"], win["x"], win["ival"], self._win.r,
+            self._win.ox, self._win.oy, self._win.ow, self.params.beta, self._turn,
+            self._px, self._py, self._kinds, self._over, self._log, n_max)
+        win["x"] = x
+        esc["steps"] += moves
+        esc["overlap"] += moves
+        if geo:
+            esc["kind"] = "geodesic"
+        if st == kernels.STUCK:
+            raise PlanningError(f"internal error: the escape from {esc['cell']} left its DAG at "
+                                f"({regs[0]}, {regs[1]})")
+
+    def _escape_window(self, pos: Cell) -> dict:
+        """The shortest-path DAG from ``pos`` and the landscape replayed on a window around it."""
+        if self._scratch is None:
+            n = self.state.size
+            self._scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32),
+                             np.zeros(n, dtype=np.uint8))
+        xs, ys, ds = kernels.shortest_path_dag(self.state, pos[0], pos[1], *self._scratch)
+        if not len(xs):
+            raise PlanningError(f"internal error: no path from {pos} to an uncovered cell")
+        depth = int(ds.max())
+        margin, history = depth + MARGIN, 3 * depth + HISTORY
+        while True:
+            box = self._box(ys, xs, margin)
+            cost = (box[1] - box[0]) * (box[3] - box[2]) * (min(history, self.n_moves + 1) + depth)
+            if cost <= BUDGET or (margin <= MARGIN and history <= HISTORY):
+                break
+            margin, history = max(MARGIN, margin * 3 // 4), max(HISTORY, history * 3 // 4)
+        dag = np.full((box[1] - box[0], box[3] - box[2]), -1, dtype=np.int32)
+        dag[ys - box[0], xs - box[2]] = ds
+        x, ival = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
+                                     history)
+        return {"dag": dag, "y0": box[0], "x0": box[2], "x": x, "ival": ival}
+
+    def _close_escape(self) -> None:
+        esc, self._escape = self._escape, None
+        n = self.n_moves
+        si = esc["start_index"]
+        first = max(si - 1, 0)
+        seg = np.stack([self._px[first:n + 1], self._py[first:n + 1]], axis=1).astype(np.int64)
+        self.deadlocks.append(Deadlock(
+            cell=esc["cell"], step=esc["step"], kind=esc["kind"], steps=esc["steps"],
+            overlap_steps=esc["overlap"], turns=count_turns(seg) if n - si >= 1 else 0,
+        ))
+
+    # -- the landscape, on demand ---------------------------------------------------------------
+
+    def landscape_at(self, step: int | None = None) -> np.ndarray:
+        """The landscape after ``step`` moves (default: now), replayed on the whole map: exact when
+        the map times the history is small (:data:`EXACT_SNAPSHOT`), else over the last moves."""
+        step = self.n_moves if step is None else step
+        if not 0 <= step <= self.n_moves:
+            raise PlanningError(f"snapshot step {step} is outside 0..{self.n_moves}")
+        hist = step + 1 if self.state.size * (step + 1) <= EXACT_SNAPSHOT else 8 * MARGIN + HISTORY
+        h, w = self.shape
+        x, _ = self._win.activity(self.state, self._log, int(self._regs[6]), (0, h, 0, w), step, hist)
+        r = self._win.r
+        return x[r:r + h, r:r + w].copy()
+
+    def activity_at(self, cell: Cell) -> float:
+        box = self._box(np.array([cell[1]]), np.array([cell[0]]), 4 * MARGIN)
+        x, _ = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
+                                  12 * MARGIN + HISTORY)
+        r = self._win.r
+        return float(x[cell[1] - box[0] + r, cell[0] - box[2] + r])
+
+    def activity_copy(self) -> np.ndarray:
+        return self.landscape_at()
+
+    def params_dict(self) -> dict:
+        return {**self.params.as_dict(), "mode": "fast", "templates": self.use_templates}
+
+    def result(self, *, snapshot=None) -> PlanResult:
+        """The plan so far. The landscape is included when asked for as ``snapshot`` (step,
+        array) or when the map is small enough to replay it exactly."""
+        n = self.n_moves
+        free = self.state != OBSTACLE
+        covered = self.state == COVERED
+        reachable = (self._reachable | covered) & free
+        if snapshot is None:
+            act = self.landscape_at() if self.state.size * (n + 1) <= EXACT_SNAPSHOT else None
+            snapshot = (n, act)
+        kinds = np.array(MOVE_KINDS, dtype=object)[self._kinds[:n]]
+        return PlanResult(
+            path=np.stack([self._px[:n + 1], self._py[:n + 1]], axis=1).astype(np.int64),
+            kinds=tuple(kinds.tolist()), overlaps=tuple(self._over[:n].tolist()),
+            free=free, covered=covered, reachable=reachable,
+            deadlocks=tuple(self.deadlocks), activity=snapshot[1], activity_step=snapshot[0],
+            planning_seconds=self._elapsed, params=self.params_dict(), algorithm=self.algorithm,
+        )

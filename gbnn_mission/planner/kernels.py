@@ -1,0 +1,314 @@
+"""Compiled inner loops of the fast GBNN mode (numba): the sweep, the escape, the DAG, the window.
+
+Each kernel does, move for move, what the faithful planner's Python does (planner/base.py,
+planner/gbnn.py, planner/rule.py, planner/templates.py), so the two modes make the same decisions;
+tests/planner/test_fast.py compares them. Conventions shared with planner/fast.py:
+
+- ``state[y, x]``: 0 uncovered, 1 covered, 2 obstacle, 3 unreachable (planner/landscape.py).
+- neighbour k = 0..7 in the paper's Fig. 3 order (grid/moves.py NEIGHBOURS).
+- ``regs`` (int64): 0 x, 1 y, 2 heading index (0..7 a neighbour move, 8 the initial heading),
+  3 pending x, 4 pending y (-1: none), 5 moves so far n, 6 log length, 7 uncovered count.
+- the input log: move n (1-based) that covers a cell appends (n, flat index, old code, new code),
+  code +1 = +E, 0 = 0, -1 = -E (Eq. 4).
+
+Arithmetic in :func:`window_step` follows planner/landscape.py operation for operation (same
+summation order, no fused multiply-add), so an exact history gives bit-identical activities.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+DX = np.array([-1, -1, -1, 0, 1, 1, 1, 0], dtype=np.int64)
+DY = np.array([-1, 0, 1, 1, 1, 0, -1, -1], dtype=np.int64)
+
+#: Kernel exit statuses.
+LIMIT, DONE, DEADLOCK, ADJACENT, STUCK = 0, 1, 2, 3, 4
+#: Move kinds, as indices into result.MOVE_KINDS.
+RULE, TEMPLATE, LANDSCAPE, GEODESIC = 0, 1, 2, 3
+
+UNC, COV, OBS = 0, 1, 2
+TIE_EPS = 1e-12
+UNDERFLOW = 1e-300
+
+
+@njit(cache=True, inline="always")
+def _allowed(state, x, y, k):
+    h, w = state.shape
+    nx, ny = x + DX[k], y + DY[k]
+    if nx < 0 or ny < 0 or nx >= w or ny >= h or state[ny, nx] == OBS:
+        return False
+    if DX[k] != 0 and DY[k] != 0:
+        return state[y, nx] != OBS and state[ny, x] != OBS
+    return True
+
+
+@njit(cache=True, inline="always")
+def _blocked(state, x, y):
+    h, w = state.shape
+    return x < 0 or y < 0 or x >= w or y >= h or state[y, x] == OBS
+
+
+@njit(cache=True)
+def _any_uncovered(state, x, y):
+    for k in range(8):
+        if _allowed(state, x, y, k) and state[y + DY[k], x + DX[k]] == UNC:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _apply(state, regs, k, kind, px, py, kinds, overlaps, log):
+    x, y = regs[0], regs[1]
+    nx, ny = x + DX[k], y + DY[k]
+    n = regs[5] + 1
+    st = state[ny, nx]
+    overlaps[n - 1] = st == COV
+    if st == UNC:
+        regs[7] -= 1
+        j = regs[6]
+        log[j, 0] = n
+        log[j, 1] = ny * state.shape[1] + nx
+        log[j, 2] = 1
+        log[j, 3] = 0
+        regs[6] = j + 1
+    state[ny, nx] = COV
+    regs[0], regs[1], regs[2], regs[5] = nx, ny, k, n
+    px[n], py[n] = nx, ny
+    kinds[n - 1] = kind
+
+
+@njit(cache=True)
+def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx, fresh_act,
+          px, py, kinds, overlaps, log, n_max):
+    """Template and Eq. 5 moves while an uncovered neighbour exists (base.CoveragePlanner._choose).
+
+    ``tmpl`` rows: heading index, blocked dx, dy, target k, follow-up dx, dy (dx = 99: none).
+    ``cy[h, k]`` = c * y_k (Eq. 6) for heading h and move k. Uncovered cells have activity
+    exactly 1 (Eq. 1-2 with I = E >= 1) except the ``fresh_idx`` ones, freed since the last
+    network update, whose activity is ``fresh_act``. Returns a status.
+    """
+    w = state.shape[1]
+    log_cap = log.shape[0]
+    while True:
+        if regs[7] == 0:
+            return DONE
+        if regs[5] >= n_max or regs[6] >= log_cap:
+            return LIMIT
+        x, y, h = regs[0], regs[1], regs[2]
+        if not _any_uncovered(state, x, y):
+            regs[3] = -1
+            return DEADLOCK
+        if escape_open:
+            return ADJACENT
+        move, kind = -1, TEMPLATE
+        if use_templates:
+            qx, qy = regs[3], regs[4]
+            regs[3] = -1
+            if qx >= 0:
+                for k in range(8):
+                    if x + DX[k] == qx and y + DY[k] == qy:
+                        if _allowed(state, x, y, k) and state[qy, qx] == UNC:
+                            move = k
+                        break
+            if move < 0:
+                for t in range(tmpl.shape[0]):
+                    if tmpl[t, 0] != h or not _blocked(state, x + tmpl[t, 1], y + tmpl[t, 2]):
+                        continue
+                    k = tmpl[t, 3]
+                    if not (_allowed(state, x, y, k) and state[y + DY[k], x + DX[k]] == UNC):
+                        continue
+                    move = k
+                    if tmpl[t, 4] != 99:
+                        regs[3], regs[4] = x + tmpl[t, 4], y + tmpl[t, 5]
+                    break
+        if move < 0:  # Eq. 5 over the allowed uncovered neighbours (rule.choose's tie order)
+            regs[3] = -1
+            kind = RULE
+            best_s, best_r = 0.0, 0
+            for k in range(8):
+                if not _allowed(state, x, y, k):
+                    continue
+                nx, ny = x + DX[k], y + DY[k]
+                if state[ny, nx] != UNC:
+                    continue
+                act = 1.0
+                for f in range(fresh_idx.shape[0]):
+                    if fresh_idx[f] == ny * w + nx:
+                        act = fresh_act[f]
+                s = act + cy[h, k]
+                r = -(DX[k] * advance)
+                if move < 0 or s > best_s + TIE_EPS:
+                    move, best_s, best_r = k, s, r
+                elif abs(s - best_s) <= TIE_EPS and (r < best_r or (r == best_r and k < move)):
+                    move, best_s, best_r = k, s, r
+        _apply(state, regs, move, kind, px, py, kinds, overlaps, log)
+
+
+@njit(cache=True, inline="always")
+def _g(v, beta):
+    """Eq. 2, with activities below UNDERFLOW flushed to 0 (landscape.py)."""
+    a = beta * v
+    a = 0.0 if a < UNDERFLOW else a
+    a = 1.0 if v >= 1.0 else a
+    return -1.0 if v < 0.0 else a
+
+
+@njit(cache=True)
+def _step_r1(x, out, ival, ow, beta):
+    # the 8 weights in params.weights() order: (dx, dy) = (-1,-1) (0,-1) (1,-1) (-1,0) (1,0)
+    # (-1,1) (0,1) (1,1); x is padded by 1
+    hh, ww = ival.shape
+    w0, w1, w2, w3, w4, w5, w6, w7 = ow[0], ow[1], ow[2], ow[3], ow[4], ow[5], ow[6], ow[7]
+    for i in range(hh):
+        a, b, c = x[i], x[i + 1], x[i + 2]
+        o = out[i + 1]
+        iv = ival[i]
+        for j in range(ww):
+            s = 0.0
+            s += w0 * max(a[j], 0.0)
+            s += w1 * max(a[j + 1], 0.0)
+            s += w2 * max(a[j + 2], 0.0)
+            s += w3 * max(b[j], 0.0)
+            s += w4 * max(b[j + 2], 0.0)
+            s += w5 * max(c[j], 0.0)
+            s += w6 * max(c[j + 1], 0.0)
+            s += w7 * max(c[j + 2], 0.0)
+            o[j + 1] = _g(s + iv[j], beta)
+
+
+@njit(cache=True)
+def window_step(x, out, ival, r, ox, oy, ow, beta):
+    """One network update (Eq. 1-2) of a window. ``x``/``out`` are padded by ``r`` on each side;
+    ``ival`` holds the input I (Eq. 4) of the window cells; the pad keeps its values.
+    Sums run over the weights in params.weights() order, as landscape.Landscape.lateral does."""
+    if r == 1:
+        _step_r1(x, out, ival, ow, beta)
+        return
+    hh, ww = ival.shape
+    for i in range(hh):
+        for j in range(ww):
+            s = 0.0
+            for o in range(ow.shape[0]):
+                s += ow[o] * max(x[i + r + oy[o], j + r + ox[o]], 0.0)
+            out[i + r, j + r] = _g(s + ival[i, j], beta)
+
+
+@njit(cache=True)
+def simulate(x, ival, codes, ev_t, ev_y, ev_x, ev_c, t_from, t_to, r, ox, oy, ow, beta, E):
+    """Run the window from time ``t_from`` to ``t_to``, applying the logged input changes of each
+    time before its update. Returns the padded activities at ``t_to``; ``codes``/``ival`` end
+    at ``t_to`` too."""
+    y = x.copy()
+    e = 0
+    while e < ev_t.shape[0] and ev_t[e] <= t_from:
+        e += 1
+    for t in range(t_from + 1, t_to + 1):
+        while e < ev_t.shape[0] and ev_t[e] == t:
+            codes[ev_y[e], ev_x[e]] = ev_c[e]
+            ival[ev_y[e], ev_x[e]] = E * ev_c[e] if ev_c[e] != 0 else 0.0
+            e += 1
+        window_step(x, y, ival, r, ox, oy, ow, beta)
+        x, y = y, x
+    return x
+
+
+@njit(cache=True)
+def escape(state, regs, dag, wy0, wx0, x, ival, r, ox, oy, ow, beta, turn,
+           px, py, kinds, overlaps, log, n_max):
+    """Deadlock escape moves (gbnn.GBNNPlanner._deadlock_move) over the window's DAG depths
+    ``dag`` (-1 off the DAG): at each move the allowed neighbour one level deeper with the
+    largest (activity, turn term, -k); one network update of the window after each move.
+    Returns (status, moves made, geodesic moves made, final padded activities)."""
+    y2 = x.copy()
+    moves, geo = 0, 0
+    while True:
+        cx, cy_ = regs[0], regs[1]
+        if _any_uncovered(state, cx, cy_):
+            return ADJACENT, moves, geo, x
+        if regs[5] >= n_max:
+            return LIMIT, moves, geo, x
+        d = dag[cy_ - wy0, cx - wx0] + 1
+        best, bx, bt = -1, 0.0, 0.0
+        for k in range(8):
+            if not _allowed(state, cx, cy_, k):
+                continue
+            i, j = cy_ + DY[k] - wy0, cx + DX[k] - wx0
+            if i < 0 or j < 0 or i >= dag.shape[0] or j >= dag.shape[1] or dag[i, j] != d:
+                continue
+            a, t = x[i + r, j + r], turn[regs[2], k]
+            if best < 0 or a > bx or (a == bx and t > bt):  # ties on both: lowest k wins
+                best, bx, bt = k, a, t
+        if best < 0:
+            return STUCK, moves, geo, x
+        kind = LANDSCAPE
+        if bx <= 0.0:
+            kind = GEODESIC
+            geo += 1
+        _apply(state, regs, best, kind, px, py, kinds, overlaps, log)
+        moves += 1
+        window_step(x, y2, ival, r, ox, oy, ow, beta)
+        x, y2 = y2, x
+
+
+@njit(cache=True)
+def shortest_path_dag(state, sx, sy, dist, queue, mark):
+    """Cells on shortest allowed-move paths from (sx, sy) to the nearest uncovered cells
+    (grid/moves.py shortest_path_dag, breadth-first). ``dist`` (int32, all -1), ``queue`` (int32)
+    and ``mark`` (uint8, all 0) are flat scratch of the map's size, left as they came.
+    Returns (xs, ys, depths) of the DAG cells; empty if no uncovered cell is reachable."""
+    h, w = state.shape
+    s = sy * w + sx
+    dist[s] = 0
+    queue[0] = s
+    head, tail, found, depth = 0, 1, False, 0
+    while head < tail and not found:
+        layer_end = tail
+        while head < layer_end:
+            c = queue[head]
+            head += 1
+            x, y = c % w, c // w
+            for k in range(8):
+                if not _allowed(state, x, y, k):
+                    continue
+                n = (y + DY[k]) * w + x + DX[k]
+                if dist[n] != -1:
+                    continue
+                dist[n] = depth + 1
+                queue[tail] = n
+                tail += 1
+                if state[y + DY[k], x + DX[k]] == UNC:
+                    found = True
+        depth += 1
+    if found:
+        for q in range(head, tail):  # the targets: the uncovered cells of the last layer
+            c = queue[q]
+            if state[c // w, c % w] == UNC:
+                mark[c] = 1
+        for q in range(tail - 1, -1, -1):  # back, deepest first (the queue is in depth order)
+            c = queue[q]
+            if mark[c] == 0:
+                continue
+            x, y = c % w, c // w
+            dc = dist[c]
+            for k in range(8):
+                if _allowed(state, x, y, k):
+                    n = (y + DY[k]) * w + x + DX[k]
+                    if dist[n] == dc - 1:
+                        mark[n] = 1
+    cnt = 0
+    for q in range(tail):
+        cnt += mark[queue[q]]
+    xs = np.empty(cnt, dtype=np.int64)
+    ys = np.empty(cnt, dtype=np.int64)
+    ds = np.empty(cnt, dtype=np.int64)
+    m = 0
+    for q in range(tail):
+        c = queue[q]
+        if mark[c]:
+            xs[m], ys[m], ds[m] = c % w, c // w, dist[c]
+            m += 1
+        dist[c] = -1
+        mark[c] = 0
+    return xs, ys, ds
