@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+from scipy import ndimage
 
 Cell = tuple[int, int]
 
@@ -45,45 +46,18 @@ def allowed_neighbours(passable: np.ndarray, cell: Cell) -> list[tuple[int, Cell
 
 
 def reachable_mask(passable: np.ndarray, start: Cell) -> np.ndarray:
-    """Cells reachable from ``start`` by allowed moves (8-connected, no corner cutting)."""
+    """Cells reachable from ``start`` by allowed moves (8-connected, no corner cutting).
+
+    A diagonal move needs both cells beside it passable, so it can always be replaced by two
+    orthogonal ones: the reachable set is the 4-connected component of ``start``, which
+    scipy.ndimage.label finds in one linear pass.
+    """
     h, w = passable.shape
     seen = np.zeros((h, w), dtype=bool)
     if not (0 <= start[0] < w and 0 <= start[1] < h) or not passable[start[1], start[0]]:
         return seen
-    # Vectorised flood fill: grow by one allowed move per round until nothing changes.
-    p = passable
-    seen[start[1], start[0]] = True
-    frontier = seen.copy()
-    while frontier.any():
-        grown = _dilate_allowed(frontier, p) & ~seen
-        seen |= grown
-        frontier = grown
-    return seen
-
-
-def _dilate_allowed(mask: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Cells one allowed move away from ``mask`` (targets must be passable)."""
-    out = np.zeros_like(mask)
-    # orthogonal moves
-    out[1:, :] |= mask[:-1, :]   # up   (y+1)
-    out[:-1, :] |= mask[1:, :]   # down (y-1)
-    out[:, 1:] |= mask[:, :-1]   # right
-    out[:, :-1] |= mask[:, 1:]   # left
-    # diagonal moves need both side cells passable: side cells of a move from (x, y) to
-    # (x+dx, y+dy) are (x+dx, y) and (x, y+dy).
-    # up-right: from [y, x] to [y+1, x+1], sides [y, x+1], [y+1, x]
-    m = mask[:-1, :-1] & p[:-1, 1:] & p[1:, :-1]
-    out[1:, 1:] |= m
-    # up-left: from [y, x] to [y+1, x-1], sides [y, x-1], [y+1, x]
-    m = mask[:-1, 1:] & p[:-1, :-1] & p[1:, 1:]
-    out[1:, :-1] |= m
-    # down-right: from [y, x] to [y-1, x+1], sides [y, x+1], [y-1, x]
-    m = mask[1:, :-1] & p[1:, 1:] & p[:-1, :-1]
-    out[:-1, 1:] |= m
-    # down-left: from [y, x] to [y-1, x-1], sides [y, x-1], [y-1, x]
-    m = mask[1:, 1:] & p[1:, :-1] & p[:-1, 1:]
-    out[:-1, :-1] |= m
-    return out & p
+    labels, _ = ndimage.label(passable)  # default structure: the 4-neighbourhood
+    return labels == labels[start[1], start[0]]
 
 
 def geodesic_path(passable: np.ndarray, start: Cell, targets: np.ndarray) -> list[Cell] | None:
