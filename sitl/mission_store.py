@@ -10,6 +10,7 @@ Times are simulated seconds (the vehicle's clock, which runs ``speedup`` times w
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from typing import Callable
 
@@ -35,6 +36,11 @@ UPLOAD_TIMEOUT_S = 8.0
 DEFAULT_CAPACITY = 655
 
 
+def f32(v: float) -> float:
+    """What a MAVLink float field carries for ``v``."""
+    return struct.unpack("<f", struct.pack("<f", v))[0]
+
+
 def stored_form(msg) -> MissionItem | int:
     """The item ArduSub would store for a MISSION_ITEM_INT, or the MAV_MISSION_RESULT refusing it."""
     frame = STORED_FRAME.get(msg.frame)
@@ -49,8 +55,8 @@ def stored_form(msg) -> MissionItem | int:
     if msg.command == F.MAV_CMD_NAV_WAYPOINT:
         p2 = 0.0
         p4 = 0.0 if math.isnan(p4) else p4
-    return MissionItem(seq=msg.seq, frame=frame, command=msg.command, param1=msg.param1, param2=p2,
-                       param3=msg.param3, param4=p4, x=msg.x, y=msg.y, z=round(msg.z * 100) / 100,
+    return MissionItem(seq=msg.seq, frame=frame, command=msg.command, param1=f32(msg.param1), param2=f32(p2),
+                       param3=f32(msg.param3), param4=f32(p4), x=msg.x, y=msg.y, z=f32(round(msg.z * 100) / 100),
                        current=0, autocontinue=1)
 
 
@@ -244,6 +250,6 @@ class MissionProtocol:
 def home_item(lat: float, lon: float, alt_m: float) -> MissionItem:
     """Item 0 as ArduSub reads it back: the current home, frame 0, absolute altitude."""
     return MissionItem(seq=0, frame=F.MAV_FRAME_GLOBAL, command=F.MAV_CMD_NAV_WAYPOINT,
-                       x=int(round(lat * 1e7)), y=int(round(lon * 1e7)), z=round(alt_m * 100) / 100)
+                       x=int(round(lat * 1e7)), y=int(round(lon * 1e7)), z=f32(round(alt_m * 100) / 100))
 
 

@@ -116,3 +116,52 @@ def check_legs_clear(missions, survey_lonlat, keepouts_lonlat, epsg: int, *, lau
             assert not k.intersects(leg), f"leg {a} -> {b} touches a grown obstacle"
         n += 1
     return n
+
+
+# -- missions on the vehicle (transport / mock tests) ----------------------------------------------
+
+def check_seq_contiguous(mission) -> None:
+    """Mission seq numbers run 0..N-1."""
+    seqs = [it.seq for it in mission.items]
+    assert seqs == list(range(len(seqs))), f"seq numbers are not 0..{len(seqs) - 1}: {seqs[:10]}..."
+
+
+def check_readback(sent, got) -> None:
+    """``got`` is what ArduSub returns for ``sent``: same count, item 0 not compared, and per item
+    exactly the read-back changes of spec/ardusub.md (written out here independently of the
+    transport's own verifier)."""
+    import math
+    import struct
+
+    def f32(v):
+        return struct.unpack("<f", struct.pack("<f", v))[0]
+
+    frame_back = {6: 3, 5: 0, 2: 0, 11: 10}
+    assert len(got) == len(sent), f"{len(got)} items read back, {len(sent)} sent"
+    check_seq_contiguous(got)
+    for s, g in zip(sent.items[1:], got.items[1:]):
+        where = f"item {s.seq}"
+        assert g.command == s.command, f"{where}: command {g.command} != {s.command}"
+        assert g.frame == frame_back.get(s.frame, s.frame), f"{where}: frame {s.frame} read back as {g.frame}"
+        assert (g.x, g.y) == (s.x, s.y), f"{where}: position {(g.x, g.y)} != {(s.x, s.y)}"
+        assert abs(g.z - round(s.z * 100) / 100) < 1e-4, f"{where}: z {s.z} read back as {g.z}"
+        assert g.autocontinue == 1, f"{where}: autocontinue {g.autocontinue}"
+        wp = s.command == 16
+        want = [s.param1, 0.0 if wp else s.param2, s.param3,
+                0.0 if wp and math.isnan(s.param4) else s.param4]
+        for k, (w, v) in enumerate(zip(want, (g.param1, g.param2, g.param3, g.param4)), 1):
+            assert (math.isnan(w) and math.isnan(v)) or f32(w) == f32(v), f"{where}: param{k} {w} read back as {v}"
+
+
+def check_reached_in_order(reached, first: int, last: int) -> None:
+    """MISSION_ITEM_REACHED went first..last, each once, in order."""
+    assert list(reached) == list(range(first, last + 1)), f"REACHED sequence {list(reached)} != {first}..{last}"
+
+
+def check_track_avoids(track, polygons_lonlat) -> None:
+    """No point of a true track (objects with .lat/.lon) lies inside any lon/lat polygon."""
+    from shapely.geometry import Point
+
+    for i, p in enumerate(track):
+        for k, poly in enumerate(polygons_lonlat):
+            assert not poly.covers(Point(p.lon, p.lat)), f"track point {i} ({p.lat}, {p.lon}) is inside obstacle {k}"

@@ -83,7 +83,7 @@ class RawFailure(Exception):
 
 #: Results worth another attempt: the link lost or doubled something. A vehicle's refusal is final.
 RETRYABLE = {"TIMEOUT", "MAV_MISSION_OPERATION_CANCELLED", "MAV_MISSION_INVALID_SEQUENCE", "MISMATCH",
-             "CANCELLED", "TRANSFER_CANCELLED", "INVALID_SEQUENCE", "PROTOCOL_ERROR", "NO_SYSTEM", "BUSY",
+             "CANCELLED", "TRANSFER_CANCELLED", "INVALID_SEQUENCE", "NO_SYSTEM", "BUSY",
              "UNKNOWN", "MAV_MISSION_DENIED", "DENIED"}
 
 
@@ -109,6 +109,7 @@ class MissionTransport(ABC):
         self._reached: list[int] = []
         self._texts: list[str] = []
         self._acks: list[tuple[int, int]] = []
+        self._mission_acks: list[int] = []
         self._closed = threading.Event()
         self._hb_thread: threading.Thread | None = None
 
@@ -164,6 +165,8 @@ class MissionTransport(ABC):
                 s = replace(s, texts=tuple(self._texts[-10:]))
             elif name == "COMMAND_ACK":
                 self._acks.append((f["command"], f["result"]))
+            elif name == "MISSION_ACK":
+                self._mission_acks.append(f["type"])
             else:
                 return
             self._status = replace(s, updated=time.monotonic())

@@ -25,12 +25,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
 from gbnn_mission.mission.items import MissionItem
-from gbnn_mission.transport.base import MissionTransport, ProgressFn, RawFailure
+from gbnn_mission.transport.base import MissionTransport, ProgressFn, RawFailure, enum_name
 
 M = mavlink
 log = logging.getLogger(__name__)
 STREAMS = ("HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "STATUSTEXT",
-           "COMMAND_ACK", "HOME_POSITION")
+           "COMMAND_ACK", "HOME_POSITION", "MISSION_ACK")
 #: MAVSDK results that are one MAVLink MISSION_RESULT; the others keep MAVSDK's name.
 AS_MAVLINK = {"TOO_MANY_MISSION_ITEMS": "MAV_MISSION_NO_SPACE", "DENIED": "MAV_MISSION_DENIED",
               "INVALID_SEQUENCE": "MAV_MISSION_INVALID_SEQUENCE",
@@ -171,8 +171,26 @@ class MavsdkTransport(MissionTransport):
                     raise
 
     def _clear_mission(self) -> None:
-        self._wait(lambda finish: self._raw.clear_mission_async(lambda r, _u: finish(r)), lambda: None, 0,
-                   "clear_mission")
+        # MISSION_CLEAR_ALL itself (through MavlinkDirect), so that ArduSub can refuse it mid-mission
+        # as it does; MissionRaw.clear_mission is not used for that reason.
+        import time
+
+        for _ in range(self.command_retries):
+            with self._cv:
+                n = len(self._mission_acks)
+            self._direct_send("MISSION_CLEAR_ALL", {"target_system": self.target_system,
+                                                    "target_component": self.target_component,
+                                                    "mission_type": M.MAV_MISSION_TYPE_MISSION})
+            end = time.monotonic() + self.command_timeout
+            with self._cv:
+                while len(self._mission_acks) == n and (left := end - time.monotonic()) > 0:
+                    self._cv.wait(left)
+                if len(self._mission_acks) > n:
+                    result = self._mission_acks[n]
+                    if result == M.MAV_MISSION_ACCEPTED:
+                        return
+                    raise RawFailure(enum_name("MAV_MISSION_RESULT", result), "MISSION_CLEAR_ALL refused")
+        raise RawFailure("TIMEOUT", "no MISSION_ACK for MISSION_CLEAR_ALL")
 
     def _send_partial(self, start: int, items: list[MissionItem]) -> None:
         raise RawFailure("UNSUPPORTED", "MAVSDK has no MISSION_WRITE_PARTIAL_LIST")

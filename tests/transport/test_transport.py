@@ -1,0 +1,195 @@
+"""Round trips and failures through both transports against the mock ArduSub."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.errors import TransportError
+from gbnn_mission.mission.items import Mission
+from gbnn_mission.transport import ArduSubMode
+from sitl.faults import Faults
+from tests.checkers import check_readback, check_seq_contiguous
+from tests.transport.conftest import survey
+
+
+@pytest.mark.parametrize("n", [1, 100, 654])
+def test_round_trip(vehicle, link_factory, n):
+    link = link_factory(vehicle)
+    sent = survey(n)
+    got = link.upload(sent)
+    check_readback(sent, got)
+    assert list(got.items) == [it for it in Mission.from_items(vehicle.mission()).items]
+    down = link.download()
+    check_seq_contiguous(down)
+    assert down == got
+    assert (down.items[0].x, down.items[0].frame) == (vehicle.mission()[0].x, mavlink.MAV_FRAME_GLOBAL)
+
+
+@pytest.mark.slow
+def test_upload_verified_under_20_percent_loss(vehicle_factory, link_factory):
+    v = vehicle_factory(faults=Faults(loss=0.2), seed=4)
+    link = link_factory(v, attempts=8, connect_timeout=10.0)
+    sent = survey(40)
+    got = link.upload(sent)
+    check_readback(sent, got)
+    v.faults = Faults()
+    check_readback(sent, Mission.from_items(v.mission()))
+
+
+def test_duplicates_and_latency(vehicle_factory, link_factory, transport):
+    v = vehicle_factory(faults=Faults(duplicate=0.3, latency_s=0.01), seed=1)
+    link = link_factory(v, attempts=3)
+    sent = survey(60)
+    if transport == "pymavlink":  # ignores the INVALID_SEQUENCE ArduPilot sends for a doubled item
+        check_readback(sent, link.upload(sent))
+        return
+    with pytest.raises(TransportError) as e:  # MAVSDK aborts on it: reported, with what is on board
+        link.upload(sent)
+    assert e.value.result == "MAV_MISSION_INVALID_SEQUENCE"
+    assert e.value.on_vehicle.items == Mission.from_items(v.mission()).items
+
+
+def test_no_space_leaves_old_mission_and_reports_it(vehicle_factory, link_factory):
+    v = vehicle_factory(capacity=30)
+    link = link_factory(v)
+    old = link.upload(survey(20, name="old"))
+    with pytest.raises(TransportError) as e:
+        link.upload(survey(31, name="too-big"))
+    err = e.value
+    assert err.result == "MAV_MISSION_NO_SPACE" and err.call == "upload"
+    assert err.on_vehicle.items == old.items and "holds 20 items" in str(err)
+    assert Mission.from_items(v.mission()).items == old.items
+    assert "Only 30 items are supported" in v.statustexts
+    assert any("Only 30 items" in t for t in link.statustexts()) or link.wait_status(
+        lambda s: any("Only 30" in t for t in s.texts), 2.0)
+
+
+def test_error_ack_part_way_reports_the_mix(vehicle, link_factory, transport):
+    link = link_factory(vehicle)
+    old = link.upload(survey(20, z=-1.0, name="old"))
+    vehicle.faults = Faults(error_ack_at=8)
+    new = survey(30, z=-3.0, name="new")
+    with pytest.raises(TransportError) as e:
+        link.upload(new)
+    err = e.value
+    assert err.result == ("MAV_MISSION_ERROR" if transport == "pymavlink" else "PROTOCOL_ERROR")
+    on = err.on_vehicle
+    assert on.items == Mission.from_items(vehicle.mission()).items
+    assert len(on) == 20 and "holds 20 items" in str(err)  # MISSION_COUNT 30 truncates nothing
+    assert [round(it.z, 2) for it in on.items[1:8]] == [round(it.z, 2) for it in new.items[1:8]]
+    assert on.items[8:] == old.items[8:]  # the old tail is still there
+
+
+def test_silence_part_way_reports_the_mix(vehicle, link_factory):
+    link = link_factory(vehicle, attempts=1)
+    old = link.upload(survey(20, z=-1.0, name="old"))
+    vehicle.faults = Faults(silent_after=5, once=False)
+    with pytest.raises(TransportError) as e:
+        link.upload(survey(12, z=-3.0, name="new"))
+    err = e.value
+    assert err.result in ("TIMEOUT", "MAV_MISSION_OPERATION_CANCELLED")
+    on = err.on_vehicle
+    assert on is not None and on.items == Mission.from_items(vehicle.mission()).items
+    assert len(on) == 12  # MISSION_COUNT 12 truncated the old 20 at once
+    assert [round(it.z, 2) for it in on.items[1:6]] != [round(it.z, 2) for it in old.items[1:6]]
+    assert on.items[6:] == old.items[6:12]
+    assert "Mission upload timeout" in vehicle.statustexts
+
+
+def test_silence_once_is_retried(vehicle, link_factory):
+    link = link_factory(vehicle)
+    vehicle.faults = Faults(silent_after=5)
+    sent = survey(30)
+    check_readback(sent, link.upload(sent))
+
+
+def test_sail_to_the_end(vehicle_factory, link_factory):
+    v = vehicle_factory(speedup=20.0)
+    link = link_factory(v, heartbeat_hz=20)
+    sent = survey(7, spacing_deg=4e-5)  # legs of about 4.5 m
+    link.upload(sent)
+    link.start()
+    st = link.wait_status(lambda s: s.mission_state == mavlink.MISSION_STATE_COMPLETE, 30.0)
+    assert st.armed and st.mode == ArduSubMode.AUTO  # ArduSub holds in AUTO at the end
+    assert v.reached == list(range(1, 7))
+    deadline = time.monotonic() + 2
+    while link.reached() != v.reached and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert link.reached() == list(range(1, 7))
+    assert v.armed
+    lat, lon, z = v.position
+    last = sent.items[-1]
+    assert abs(lat - last.lat) < 3e-5 and abs(lon - last.lon) < 3e-5
+
+
+def test_refusals_are_clear(vehicle_factory, link_factory):
+    v = vehicle_factory(arming_refusal="Hardware safety switch", ekf_delay_s=1e6)
+    link = link_factory(v)
+    with pytest.raises(TransportError) as e:
+        link.arm()
+    assert e.value.result == "MAV_RESULT_FAILED" and "PreArm: Hardware safety switch" in str(e.value)
+    link.upload(survey(5))
+    with pytest.raises(TransportError) as e:
+        link.set_mode(ArduSubMode.AUTO)
+    assert e.value.result == "MAV_RESULT_FAILED" and "requires position" in str(e.value)
+    link.set_mode(ArduSubMode.MANUAL)
+
+
+def test_set_current_and_modes(vehicle, link_factory):
+    link = link_factory(vehicle)
+    link.upload(survey(10))
+    with pytest.raises(TransportError) as e:
+        link.set_current(10)
+    assert e.value.result == "MAV_RESULT_DENIED"
+    link.arm()
+    link.set_mode(ArduSubMode.AUTO)
+    link.set_current(4)
+    st = link.wait_status(lambda s: s.mission_seq == 4 and s.mode == ArduSubMode.AUTO, 3.0)
+    assert st.mission_state == mavlink.MISSION_STATE_ACTIVE
+    link.set_mode(ArduSubMode.POSHOLD)
+    link.wait_status(lambda s: s.mode == ArduSubMode.POSHOLD, 3.0)
+
+
+def test_clear_refused_mid_mission_then_accepted(vehicle, link_factory):
+    link = link_factory(vehicle)
+    sent = link.upload(survey(10))
+    link.start()
+    with pytest.raises(TransportError) as e:
+        link.clear()
+    assert e.value.result in ("MAV_MISSION_ERROR", "PROTOCOL_ERROR") and e.value.on_vehicle.items == sent.items
+    link.disarm()
+    link.set_mode(ArduSubMode.MANUAL)
+    vehicle.wait_until(lambda v: v.mission_state == mavlink.MISSION_STATE_COMPLETE, 3.0)
+    link.clear()
+    assert len(vehicle.mission()) == 1
+
+
+def test_heartbeat_keeps_the_vehicle_armed(vehicle_factory, link_factory):
+    v = vehicle_factory(speedup=20.0)
+    link = link_factory(v, heartbeat_hz=20)
+    link.arm()
+    assert not v.wait_until(lambda v: not v.armed, 0.6)  # 12 simulated s, over the 5 s failsafe
+    link.close()
+    assert v.wait_until(lambda v: not v.armed, 2.0)
+    assert any("GCS Failsafe" in t for t in v.statustexts)
+
+
+def test_write_partial(vehicle, link_factory, transport):
+    link = link_factory(vehicle)
+    link.upload(survey(10))
+    repl = [it for it in survey(10, z=-4.0).items[5:8]]
+    if transport == "mavsdk":
+        with pytest.raises(TransportError) as e:
+            link.write_partial(5, repl)
+        assert e.value.result == "UNSUPPORTED"
+        return
+    got = link.write_partial(5, repl)
+    assert [round(it.z, 2) for it in got.items[5:8]] == [round(it.z, 2) for it in repl]
+    got = link.write_partial(10, [repl[0]])  # start == count appends one
+    assert len(got) == 11
+    with pytest.raises(TransportError) as e:
+        link.write_partial(11, repl)  # end beyond the count
+    assert e.value.result == "MAV_MISSION_ERROR" and len(e.value.on_vehicle) == 11
