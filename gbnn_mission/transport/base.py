@@ -112,6 +112,12 @@ class MissionTransport(ABC):
         self._mission_acks: list[int] = []
         self._closed = threading.Event()
         self._hb_thread: threading.Thread | None = None
+        self._listeners: list[Callable[[str, dict], None]] = []
+
+    def add_listener(self, fn: Callable[[str, dict], None]) -> None:
+        """Call ``fn(name, fields)`` for every message the vehicle streams (on the reader thread:
+        keep it quick). The replanning service takes OBSTACLE_DISTANCE this way."""
+        self._listeners.append(fn)
 
     # -- implementation hooks ------------------------------------------------------------------
     @abstractmethod
@@ -145,6 +151,8 @@ class MissionTransport(ABC):
     # -- messages from the vehicle -------------------------------------------------------------
     def _on_message(self, name: str, f: dict) -> None:
         """Feed one message from the vehicle (fields by MAVLink name) into the tracked state."""
+        for fn in self._listeners:
+            fn(name, f)
         s = self._status
         with self._cv:
             if name == "HEARTBEAT":

@@ -30,7 +30,7 @@ from gbnn_mission.transport.base import MissionTransport, ProgressFn, RawFailure
 M = mavlink
 log = logging.getLogger(__name__)
 STREAMS = ("HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "STATUSTEXT",
-           "COMMAND_ACK", "HOME_POSITION", "MISSION_ACK")
+           "COMMAND_ACK", "HOME_POSITION", "MISSION_ACK", "OBSTACLE_DISTANCE")
 #: MAVSDK results that are one MAVLink MISSION_RESULT; the others keep MAVSDK's name.
 AS_MAVLINK = {"TOO_MANY_MISSION_ITEMS": "MAV_MISSION_NO_SPACE", "DENIED": "MAV_MISSION_DENIED",
               "INVALID_SEQUENCE": "MAV_MISSION_INVALID_SEQUENCE",
