@@ -21,6 +21,7 @@ from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.mission.build import MissionOptions, build_mission, turning_points
 from gbnn_mission.mission.items import Mission
+from gbnn_mission.planner import bnn
 from gbnn_mission.planner.gbnn import plan_grid
 from gbnn_mission.planner.result import PlanResult
 
@@ -28,9 +29,17 @@ from gbnn_mission.planner.result import PlanResult
 DEFAULT_SPEED_M_S = 1.0
 
 
-def run_planner(grid_map: GridMap, start: tuple[int, int]) -> PlanResult:
-    """The single planner call of the pipeline (faithful GBNN for now)."""
+def run_planner(grid_map: GridMap, start: tuple[int, int], *, algorithm: str = "gbnn") -> PlanResult:
+    """The single planner call of the pipeline (faithful GBNN; ``algorithm="bnn"``: the BNN
+    baseline of docs/bnn.md, for comparison)."""
+    if algorithm == "bnn":
+        return bnn.plan_grid(grid_map, start=start)
     return plan_grid(grid_map, start=start)
+
+
+def sailed_cells(path: np.ndarray) -> np.ndarray:
+    """The path without BNN's stays (a wait in a cell is no waypoint); GBNN paths are unchanged."""
+    return path[np.r_[True, np.any(path[1:] != path[:-1], axis=1)]] if len(path) else path
 
 
 @dataclass(frozen=True)
@@ -48,7 +57,8 @@ class SurveyPlan:
 
 def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "auto",
                 crs: str | int | None = None, start_latlon: tuple[float, float] | None = None,
-                options: MissionOptions = MissionOptions(), max_cells: int = MAX_CELLS) -> SurveyPlan:
+                options: MissionOptions = MissionOptions(), max_cells: int = MAX_CELLS,
+                algorithm: str = "gbnn") -> SurveyPlan:
     """Grid ``survey``, plan coverage from the launch point, and build the mission parts.
 
     ``start_latlon`` (lat, lon) is the launch point; by default the centre of the first navigable
@@ -63,8 +73,8 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
         start_latlon = (float(lat), float(lon))
     else:
         start = entry_cell(grid, *start_latlon)
-    result = run_planner(grid.grid_map(), start)
-    missions = tuple(build_mission(result.path, grid, options, launch_latlon=start_latlon))
+    result = run_planner(grid.grid_map(), start, algorithm=algorithm)
+    missions = tuple(build_mission(sailed_cells(result.path), grid, options, launch_latlon=start_latlon))
     layers = map_layers(grid, missions, start_latlon)
     return SurveyPlan(grid, result, start_latlon, missions, layers, plan_fence(grid, start_latlon),
                       survey_report(grid, result, missions, start_latlon, options))
@@ -114,7 +124,7 @@ def covered_area_m2(grid: SurveyGrid, covered: np.ndarray) -> float:
 
 def survey_report(grid: SurveyGrid, result: PlanResult, missions, launch_latlon, options) -> dict:
     """The JSON report of ``plan`` (see docs/survey-to-mission.md for every field)."""
-    cells = result.path
+    cells = sailed_cells(result.path)
     pts = grid.cell_to_metres(cells[turning_points(cells)])
     le, ln = grid.lonlat_to_metres(launch_latlon[1], launch_latlon[0])
     pts = np.vstack([[float(le), float(ln)], pts])

@@ -48,6 +48,8 @@ def register(sub) -> None:
     p.add_argument("--out", nargs="+", action="extend", required=True, metavar="FILE",
                    help="outputs; parts of a split mission get .partK before the extension")
     p.add_argument("--report", metavar="FILE.json", help="write the JSON report")
+    p.add_argument("--algorithm", choices=("gbnn", "bnn"), default="gbnn",
+                   help="planner: gbnn (default) or bnn, the paper's Sec. 3.3 baseline (docs/bnn.md)")
     p.add_argument("--png", metavar="FILE.png", help="draw the plan in metres")
     p.add_argument("--html", metavar="FILE.html", help="interactive map, works offline")
     p.add_argument("--json", action="store_true", help="print the report (without lists) as JSON")
@@ -71,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     start = parse_latlon(args.start) if args.start else None
     survey = Survey.from_file(args.survey, obstacles=args.obstacles, clearance=args.clearance)
     plan = plan_survey(survey, cell_size=args.cell_size, lane_angle=args.lane_angle, crs=args.crs,
-                       start_latlon=start, options=options, max_cells=args.max_cells)
+                       start_latlon=start, options=options, max_cells=args.max_cells,
+                       algorithm=args.algorithm)
     files: dict[Path, str | bytes] = dict(render_outputs(args.out, plan.layers, plan.fence,
                                                          cruise_speed=plan.report["speed_m_s"]))
     if args.report:

@@ -232,3 +232,16 @@ def test_gbnn_beats_bnn_on_paper_like_30():
     assert mg["total_steps"] < mb["total_steps"]
     assert mg["overlap_rate"] < mb["overlap_rate"]
     assert mb["stays"] > 0 == mg["stays"]
+
+
+def test_pipeline_drops_stays_from_the_sailed_path():
+    from gbnn_mission.pipeline import run_planner, sailed_cells
+    g = GridMap.from_file(EXAMPLES / "pocket-12.map")
+    r = run_planner(g, g.start, algorithm="bnn")
+    assert r.algorithm == "bnn" and r.stay_steps > 0
+    s = sailed_cells(r.path)
+    assert len(s) == len(r.path) - r.stay_steps
+    assert np.all(np.any(s[1:] != s[:-1], axis=1))
+    assert {tuple(c) for c in s.tolist()} == {tuple(c) for c in r.path.tolist()}
+    g_path = run_planner(g, g.start).path
+    assert np.array_equal(sailed_cells(g_path), g_path)  # GBNN: unchanged
