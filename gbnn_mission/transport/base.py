@@ -392,10 +392,13 @@ class MissionTransport(ABC):
         towards the item: set the current item after switching to AUTO."""
         self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, seq, 1 if reset else 0, call=f"set_current({seq})")
 
-    def start(self, *, seq: int = 1) -> None:
+    def start(self, *, seq: int = 1) -> VehicleStatus:
         """Start the uploaded mission: arm, switch to AUTO, then set the current item ``seq``
-        (after AUTO: a set-current in GUIDED would sail off in GUIDED)."""
+        (after AUTO: a set-current in GUIDED would sail off in GUIDED). Returns once the vehicle's
+        HEARTBEAT shows it armed in AUTO (bounded by the command timeouts)."""
         self.arm()
         self.set_mode(ArduSubMode.AUTO)
         st = self.status()
         self.set_current(seq, reset=st.mission_state == mavlink.MISSION_STATE_COMPLETE)
+        return self.wait_status(lambda s: bool(s.armed) and s.mode == ArduSubMode.AUTO,
+                                max(3.0, self.command_timeout * self.command_retries))

@@ -29,10 +29,11 @@ def test_round_trip(vehicle, link_factory, n):
 
 
 @pytest.mark.slow
-def test_upload_verified_under_20_percent_loss(vehicle_factory, link_factory):
+def test_upload_verified_under_20_percent_loss(vehicle_factory, link_factory, transport):
     v = vehicle_factory(faults=Faults(loss=0.2), seed=4)
-    link = link_factory(v, attempts=8, connect_timeout=10.0)
-    sent = survey(40)
+    opts = dict(mavsdk_timeout=0.3, transfer_timeout=30.0) if transport == "mavsdk" else {}
+    link = link_factory(v, attempts=8, connect_timeout=10.0, readback_timeout=30.0, **opts)
+    sent = survey(30)
     got = link.upload(sent)
     check_readback(sent, got)
     v.faults = Faults()

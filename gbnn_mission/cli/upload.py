@@ -1,0 +1,60 @@
+"""``gbnn-mission upload FILE --connect URL``: upload a .waypoints/.plan mission, verified."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from gbnn_mission.transport import TRANSPORTS, connect
+
+
+def add_link_arguments(p) -> None:
+    p.add_argument("--connect", required=True, metavar="URL",
+                   help="tcpout://HOST:5760, udpin://0.0.0.0:14550, udpout://HOST:PORT or serial:///dev/ttyACM0:115200")
+    p.add_argument("--transport", choices=TRANSPORTS, default="mavsdk", help="default: mavsdk")
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the vehicle (default 10)")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("upload", help="upload a mission file to the vehicle and verify it by read-back",
+                       description="Upload a .waypoints or .plan mission, read it back and compare; "
+                                   "with --start also arm, switch to AUTO and start at item 1.")
+    p.add_argument("file", help="mission file (.waypoints or .plan)")
+    add_link_arguments(p)
+    p.add_argument("--start", action="store_true", help="arm, switch to AUTO and start the mission")
+    p.set_defaults(func=run)
+
+
+def _progress_bar(total: int):
+    """A tqdm bar for long uploads on a terminal, else None."""
+    if total < 50 or not sys.stderr.isatty():
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="item", desc="upload", file=sys.stderr, leave=False)
+
+    def update(done: int, n: int) -> None:
+        bar.update(max(0, done - bar.n))
+    return bar, update
+
+
+def run(args: argparse.Namespace) -> int:
+    from gbnn_mission.export import read_mission
+
+    mission = read_mission(args.file)
+    bar, update = _progress_bar(len(mission))
+    t0 = time.monotonic()
+    try:
+        with connect(args.connect, args.transport, connect_timeout=args.timeout) as link:
+            on_vehicle = link.upload(mission, progress=update)
+            dt = time.monotonic() - t0
+            print(f"{args.file}: {len(on_vehicle)} items (home + {len(on_vehicle) - 1}) uploaded with "
+                  f"{args.transport} and verified by read-back in {dt:.2f} s")
+            if args.start:
+                st = link.start()
+                print(f"started: armed, mode {st.mode_name}, current item {st.mission_seq}")
+    finally:
+        if bar is not None:
+            bar.close()
+    return 0

@@ -1,0 +1,57 @@
+"""The upload / download / mission-status / mock-vehicle commands against the mock."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+from gbnn_mission.cli import main
+from gbnn_mission.export.waypoints import read_waypoints, render_waypoints
+from gbnn_mission.mission.items import Mission
+from tests.checkers import check_readback
+from tests.transport.conftest import survey
+
+
+def test_upload_start_download_status(vehicle_factory, transport, tmp_path, capsys):
+    v = vehicle_factory(speedup=2.0)  # MAVSDK's own 1 Hz heartbeat plus ours keep it armed
+    sent = survey(30, mixed=False)
+    f = tmp_path / "m.waypoints"
+    f.write_text(render_waypoints(sent))
+    assert main(["upload", str(f), "--connect", v.url, "--transport", transport, "--start"]) == 0
+    out = capsys.readouterr().out
+    assert "30 items (home + 29) uploaded" in out and "verified" in out and "mode AUTO" in out
+    check_readback(read_waypoints(f), Mission.from_items(v.mission()))
+    assert v.wait_until(lambda v: v.armed and v.mode == 3, 2.0)
+    g = tmp_path / "back.waypoints"
+    assert main(["download", "--connect", v.url, "--transport", transport, "--out", str(g)]) == 0
+    check_readback(read_waypoints(f), read_waypoints(g))
+    assert main(["mission-status", "--connect", v.url, "--transport", transport]) == 0
+    assert "mission active" in capsys.readouterr().out
+
+
+def test_upload_error_is_one_line(vehicle_factory, transport, tmp_path, capsys):
+    v = vehicle_factory(capacity=10)
+    f = tmp_path / "m.waypoints"
+    f.write_text(render_waypoints(survey(20, mixed=False)))
+    assert main(["upload", str(f), "--connect", v.url, "--transport", transport]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "NO_SPACE" in err and "holds 1 items" in err
+
+
+def test_mock_vehicle_command_runs_and_stops(tmp_path):
+    p = subprocess.Popen([sys.executable, "-m", "gbnn_mission.cli", "mock-vehicle", "--listen",
+                          "tcp://127.0.0.1:0", "--duration", "1.5"], stdout=subprocess.PIPE, text=True)
+    try:
+        line = p.stdout.readline()
+        assert "connect with tcpout://127.0.0.1:" in line
+        assert p.wait(10) == 0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(5)
+
+
+def test_mock_vehicle_refuses_other_hosts(capsys):
+    assert main(["mock-vehicle", "--listen", "tcp://0.0.0.0:5760", "--duration", "0"]) == 2
+    assert "only binds or sends to 127.0.0.1" in capsys.readouterr().err
