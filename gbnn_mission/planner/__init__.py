@@ -1,0 +1,51 @@
+"""Grid coverage planners. :func:`plan` is the entry point the rest of the code calls."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+#: Planning modes: "fast" (default; same decisions, see planner/fast.py) and "faithful" (one full
+#: network update per move, as in the paper; for study and the paper's figures).
+MODES = ("fast", "faithful")
+
+
+def make_planner(grid, *, start=None, mode: str = "fast", params=None, covered: np.ndarray | None = None,
+                 heading=None, advance: int | None = None, use_templates: bool = True):
+    """A steppable GBNN planner for ``grid`` (``step``/``run``/``add_obstacles``/
+    ``remove_obstacles``/``result``). Raises ParameterError for an unknown ``mode``."""
+    from gbnn_mission.errors import ParameterError
+    kw = dict(start=start, params=params, covered=covered, heading=heading, advance=advance,
+              use_templates=use_templates)
+    if mode == "fast":
+        from gbnn_mission.planner.fast import FastGBNNPlanner
+        return FastGBNNPlanner(grid, **kw)
+    if mode == "faithful":
+        from gbnn_mission.planner.gbnn import GBNNPlanner
+        return GBNNPlanner(grid, **kw)
+    raise ParameterError(f"planning mode {mode!r} is unknown; use one of {', '.join(MODES)}")
+
+
+def plan(grid, *, start=None, mode: str = "fast", params=None, covered: np.ndarray | None = None,
+         heading=None, advance: int | None = None, use_templates: bool = True,
+         progress: Callable[[int, int], None] | None = None, snapshot_step: int | None = None):
+    """Plan complete coverage of ``grid`` with GBNN; returns a :class:`PlanResult`.
+
+    Args:
+        grid: the :class:`GridMap`; its start is used unless ``start`` (x, y) is given.
+        mode: "fast" (default) or "faithful"; both make the same moves (tests/planner/test_fast.py).
+        params: :class:`GBNNParams` (default: the paper's).
+        covered: [y, x] bool mask of cells already covered (a replan).
+        heading, advance: the vehicle's heading before the first move and the sweep's advance
+            direction (+1 / -1 along x); defaults as in planner/base.py.
+        progress: called now and then with (covered cells, reachable cells).
+        snapshot_step: keep the landscape after that many moves in the result.
+
+    >>> from gbnn_mission.grid.gridmap import GridMap
+    >>> plan(GridMap.from_text("S..\\n.#.\\n...")).total_steps
+    7
+    """
+    planner = make_planner(grid, start=start, mode=mode, params=params, covered=covered,
+                           heading=heading, advance=advance, use_templates=use_templates)
+    return planner.run(progress=progress, snapshot_step=snapshot_step)

@@ -11,8 +11,11 @@ There the activities are replayed on a window around the DAG from the log of inp
 
 How much to replay (window margin R, history T) grows with the escape depth D, because a covered
 cell D cells from the frontier holds about 0.16^D and its neighbours' order must come out right
-to the last bit: R = D + 24 and T = 3 D + 64 reach well below float64 rounding, and on small maps
-the window is the whole map and the history complete, which is exact. A work budget caps R and T
+to the last bit. Sources R cells beyond the nearest weigh 0.16^R relative, and the part of an
+activity older than T updates at most 0.43^T / 0.16^D, so R = D + 20 and T = 2.5 D + 48 reach
+below float64 rounding (1e-16); on small maps the window is the whole map and the history
+complete, which is exact. (Measured: with R = D + 4, T = D + 10 the paths still match on the
+test maps; with R = 1, T = 1 they do not.) A work budget caps R and T
 on long escapes of big maps; there the far end of an escape follows an approximate landscape
 (every candidate is still a shortest-path move, so the escape's length is unchanged).
 Inner loops are compiled with numba (planner/kernels.py); per move there is no O(map) work.
@@ -36,10 +39,12 @@ from gbnn_mission.planner.window import CODE, WindowLandscape
 
 Cell = tuple[int, int]
 
-#: Replay sizing (module doc): margin R = D + MARGIN, history T = 3 D + HISTORY.
-MARGIN, HISTORY = 24, 64
+#: Replay sizing (module doc): margin R = D + MARGIN, history T = 2.5 D + HISTORY.
+MARGIN, HISTORY = 20, 48
 #: Most window-cell updates one escape may cost before R and T are capped.
 BUDGET = 3e7
+#: Past the budget: window margin and history of the replays that follow the vehicle.
+CAP_MARGIN, CAP_HISTORY = 64, 160
 #: Below this many cells x moves, landscape snapshots replay the whole history (exact).
 EXACT_SNAPSHOT = 5e7
 
@@ -70,7 +75,7 @@ class FastGBNNPlanner(CoveragePlanner):
         self._kinds = np.empty(cap, dtype=np.uint8)
         self._over = np.empty(cap, dtype=np.bool_)
         self._px[0], self._py[0] = self.position
-        self._log = np.empty((self._uncovered + 16, 4), dtype=np.int32)
+        self._log = np.empty((4, self._uncovered + 16), dtype=np.int32)
         h = tuple(self.heading)
         hi = NEIGHBOURS.index(h) if h in NEIGHBOURS else 8
         self._regs = np.array([*self.position, hi, -1, -1, 0, 0, self._uncovered], dtype=np.int64)
@@ -147,9 +152,8 @@ class FastGBNNPlanner(CoveragePlanner):
         t = self.n_moves + 1  # the next update sees the change
         rows = np.stack([np.full(len(idx), t), idx, before[idx], now[idx]], axis=1)
         nlog = int(self._regs[6])
-        if nlog + len(rows) + self._uncovered + 16 > len(self._log):
-            self._log = np.resize(self._log, (nlog + len(rows) + self._uncovered + 16, 4))
-        self._log[nlog:nlog + len(rows)] = rows
+        self._grow_log(len(rows) + self._uncovered + 16)
+        self._log[:, nlog:nlog + len(rows)] = rows.T
         self._regs[6] = nlog + len(rows)
         for i in idx[now[idx] == 1].tolist():
             self._fresh[i] = None
@@ -203,8 +207,14 @@ class FastGBNNPlanner(CoveragePlanner):
             cap = max(need + 2, int(len(self._px) * 1.5))
             for name in ("_px", "_py", "_kinds", "_over"):
                 setattr(self, name, np.resize(getattr(self, name), cap))
-        if int(self._regs[6]) + 8 > len(self._log):
-            self._log = np.resize(self._log, (len(self._log) + self._uncovered + 1024, 4))
+        self._grow_log(8)
+
+    def _grow_log(self, extra: int) -> None:
+        nlog = int(self._regs[6])
+        if nlog + extra > self._log.shape[1]:
+            log = np.empty((4, max(nlog + extra, self._log.shape[1] * 5 // 4)), dtype=np.int32)
+            log[:, :nlog] = self._log[:, :nlog]
+            self._log = log
 
     def _advance_inner(self, limit: int) -> None:
         regs = self._regs
@@ -253,23 +263,32 @@ class FastGBNNPlanner(CoveragePlanner):
                             "overlap": 0, "start_index": int(regs[5]), "visited": {pos}, "path": None}
         esc = self._escape
         if esc["path"] is None:
-            esc["path"] = self._escape_window(pos)
+            esc["path"] = self._escape_dag(pos)
         win = esc["path"]
-        st, moves, geo, x = kernels.escape(
-            self.state, regs, win["dag"], win["y0"], win["x0"], win["x"], win["ival"], self._win.r,
-            self._win.ox, self._win.oy, self._win.ow, self.params.beta, self._turn,
-            self._px, self._py, self._kinds, self._over, self._log, n_max)
-        win["x"] = x
-        esc["steps"] += moves
-        esc["overlap"] += moves
-        if geo:
-            esc["kind"] = "geodesic"
-        if st == kernels.STUCK:
-            raise PlanningError(f"internal error: the escape from {esc['cell']} left its DAG at "
-                                f"({regs[0]}, {regs[1]})")
+        while True:
+            if win.get("x") is None:
+                self._replay(win, (int(regs[0]), int(regs[1])))
+            st, moves, geo, x = kernels.escape(
+                self.state, regs, win["dag"], win["dy0"], win["dx0"], win["x"], win["ival"],
+                win["ly0"], win["lx0"], win["bounds"], self._win.r, self._win.ox, self._win.oy,
+                self._win.ow, self.params.beta, self._turn,
+                self._px, self._py, self._kinds, self._over, self._log, n_max)
+            win["x"] = x
+            esc["steps"] += moves
+            esc["overlap"] += moves
+            if geo:
+                esc["kind"] = "geodesic"
+            if st == kernels.STUCK:
+                raise PlanningError(f"internal error: the escape from {esc['cell']} left its DAG at "
+                                    f"({regs[0]}, {regs[1]})")
+            if st != kernels.EDGE:
+                return
+            win["x"] = None  # the vehicle nears the window's edge: replay one around it
 
-    def _escape_window(self, pos: Cell) -> dict:
-        """The shortest-path DAG from ``pos`` and the landscape replayed on a window around it."""
+    def _escape_dag(self, pos: Cell) -> dict:
+        """The shortest-path DAG from ``pos`` to the nearest uncovered cells, and how to replay
+        the landscape for it (module doc): exactly on a window holding every cell within
+        D + MARGIN of ``pos``, or, past the work budget, on capped windows that follow the vehicle."""
         if self._scratch is None:
             n = self.state.size
             self._scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32),
@@ -278,18 +297,28 @@ class FastGBNNPlanner(CoveragePlanner):
         if not len(xs):
             raise PlanningError(f"internal error: no path from {pos} to an uncovered cell")
         depth = int(ds.max())
-        margin, history = depth + MARGIN, 3 * depth + HISTORY
-        while True:
-            box = self._box(ys, xs, margin)
-            cost = (box[1] - box[0]) * (box[3] - box[2]) * (min(history, self.n_moves + 1) + depth)
-            if cost <= BUDGET or (margin <= MARGIN and history <= HISTORY):
-                break
-            margin, history = max(MARGIN, margin * 3 // 4), max(HISTORY, history * 3 // 4)
+        box = self._box(ys, xs, 0)
         dag = np.full((box[1] - box[0], box[3] - box[2]), -1, dtype=np.int32)
         dag[ys - box[0], xs - box[2]] = ds
+        win = {"dag": dag, "dy0": box[0], "dx0": box[2], "x": None, "depth": depth,
+               "margin": depth + MARGIN, "history": 5 * depth // 2 + HISTORY, "inner": 0}
+        lbox = self._box(np.array([pos[1]]), np.array([pos[0]]), win["margin"])
+        area = (lbox[1] - lbox[0]) * (lbox[3] - lbox[2])
+        if area * (min(win["history"], self.n_moves + 1) + depth) > BUDGET:
+            win.update(margin=CAP_MARGIN, history=CAP_HISTORY, inner=CAP_MARGIN // 3)
+        return win
+
+    def _replay(self, win: dict, pos: Cell) -> None:
+        """Replay the landscape on the window around ``pos`` that ``win`` asks for."""
+        h, w = self.shape
+        box = self._box(np.array([pos[1]]), np.array([pos[0]]), win["margin"])
         x, ival = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
-                                     history)
-        return {"dag": dag, "y0": box[0], "x0": box[2], "x": x, "ival": ival}
+                                     win["history"])
+        hh, ww = box[1] - box[0], box[3] - box[2]
+        k = win["inner"]  # capped windows: replay again before the vehicle nears an inner edge
+        bounds = [0 if box[0] == 0 else k, hh if box[1] == h else hh - k,
+                  0 if box[2] == 0 else k, ww if box[3] == w else ww - k]
+        win.update(x=x, ival=ival, ly0=box[0], lx0=box[2], bounds=np.array(bounds, dtype=np.int64))
 
     def _close_escape(self) -> None:
         esc, self._escape = self._escape, None

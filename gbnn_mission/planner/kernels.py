@@ -8,8 +8,8 @@ tests/planner/test_fast.py compares them. Conventions shared with planner/fast.p
 - neighbour k = 0..7 in the paper's Fig. 3 order (grid/moves.py NEIGHBOURS).
 - ``regs`` (int64): 0 x, 1 y, 2 heading index (0..7 a neighbour move, 8 the initial heading),
   3 pending x, 4 pending y (-1: none), 5 moves so far n, 6 log length, 7 uncovered count.
-- the input log: move n (1-based) that covers a cell appends (n, flat index, old code, new code),
-  code +1 = +E, 0 = 0, -1 = -E (Eq. 4).
+- the input log ``log[:, j]``: move n (1-based) that covers a cell appends the column (n, flat
+  index, old code, new code), code +1 = +E, 0 = 0, -1 = -E (Eq. 4).
 
 Arithmetic in :func:`window_step` follows planner/landscape.py operation for operation (same
 summation order, no fused multiply-add), so an exact history gives bit-identical activities.
@@ -24,7 +24,7 @@ DX = np.array([-1, -1, -1, 0, 1, 1, 1, 0], dtype=np.int64)
 DY = np.array([-1, 0, 1, 1, 1, 0, -1, -1], dtype=np.int64)
 
 #: Kernel exit statuses.
-LIMIT, DONE, DEADLOCK, ADJACENT, STUCK = 0, 1, 2, 3, 4
+LIMIT, DONE, DEADLOCK, ADJACENT, STUCK, EDGE = 0, 1, 2, 3, 4, 5
 #: Move kinds, as indices into result.MOVE_KINDS.
 RULE, TEMPLATE, LANDSCAPE, GEODESIC = 0, 1, 2, 3
 
@@ -68,10 +68,10 @@ def _apply(state, regs, k, kind, px, py, kinds, overlaps, log):
     if st == UNC:
         regs[7] -= 1
         j = regs[6]
-        log[j, 0] = n
-        log[j, 1] = ny * state.shape[1] + nx
-        log[j, 2] = 1
-        log[j, 3] = 0
+        log[0, j] = n
+        log[1, j] = ny * state.shape[1] + nx
+        log[2, j] = 1
+        log[3, j] = 0
         regs[6] = j + 1
     state[ny, nx] = COV
     regs[0], regs[1], regs[2], regs[5] = nx, ny, k, n
@@ -90,7 +90,7 @@ def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx,
     network update, whose activity is ``fresh_act``. Returns a status.
     """
     w = state.shape[1]
-    log_cap = log.shape[0]
+    log_cap = log.shape[1]
     while True:
         if regs[7] == 0:
             return DONE
@@ -215,11 +215,13 @@ def simulate(x, ival, codes, ev_t, ev_y, ev_x, ev_c, t_from, t_to, r, ox, oy, ow
 
 
 @njit(cache=True)
-def escape(state, regs, dag, wy0, wx0, x, ival, r, ox, oy, ow, beta, turn,
+def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow, beta, turn,
            px, py, kinds, overlaps, log, n_max):
-    """Deadlock escape moves (gbnn.GBNNPlanner._deadlock_move) over the window's DAG depths
-    ``dag`` (-1 off the DAG): at each move the allowed neighbour one level deeper with the
-    largest (activity, turn term, -k); one network update of the window after each move.
+    """Deadlock escape moves (gbnn.GBNNPlanner._deadlock_move): at each move the allowed
+    neighbour one DAG level deeper (``dag``: depths from (dx0, dy0), -1 off the DAG) with the
+    largest (activity, turn term, -k); one network update of the landscape window (origin
+    (lx0, ly0)) after each move. A candidate outside ``bounds`` (window rows i_lo..i_hi-1,
+    columns j_lo..j_hi-1) stops the escape with EDGE: the caller replays a window around it.
     Returns (status, moves made, geodesic moves made, final padded activities)."""
     y2 = x.copy()
     moves, geo = 0, 0
@@ -229,14 +231,17 @@ def escape(state, regs, dag, wy0, wx0, x, ival, r, ox, oy, ow, beta, turn,
             return ADJACENT, moves, geo, x
         if regs[5] >= n_max:
             return LIMIT, moves, geo, x
-        d = dag[cy_ - wy0, cx - wx0] + 1
+        d = dag[cy_ - dy0, cx - dx0] + 1
         best, bx, bt = -1, 0.0, 0.0
         for k in range(8):
             if not _allowed(state, cx, cy_, k):
                 continue
-            i, j = cy_ + DY[k] - wy0, cx + DX[k] - wx0
+            i, j = cy_ + DY[k] - dy0, cx + DX[k] - dx0
             if i < 0 or j < 0 or i >= dag.shape[0] or j >= dag.shape[1] or dag[i, j] != d:
                 continue
+            i, j = cy_ + DY[k] - ly0, cx + DX[k] - lx0
+            if i < bounds[0] or i >= bounds[1] or j < bounds[2] or j >= bounds[3]:
+                return EDGE, moves, geo, x
             a, t = x[i + r, j + r], turn[regs[2], k]
             if best < 0 or a > bx or (a == bx and t > bt):  # ties on both: lowest k wins
                 best, bx, bt = k, a, t

@@ -40,7 +40,8 @@ class WindowLandscape:
 
     def activity(self, state: np.ndarray, log: np.ndarray, nlog: int, box, t: int, history: int):
         """Activities x(t) on ``box = (y0, y1, x0, x1)`` replaying ``history`` moves (all if t <
-        history). ``log[:nlog]`` rows are (time, flat index, old code, new code) in time order.
+        history). ``log[:, :nlog]`` columns are (time, flat index, old code, new code), in time
+        order.
 
         Returns ``(x, ival)``: the activities padded by the weight radius, and the window's input
         as it is now (with changes logged after t applied), ready for further updates.
@@ -50,7 +51,7 @@ class WindowLandscape:
         r, E = self.r, self.params.E
         codes = CODE[state[y0:y1, x0:x1]]
         t0 = max(-1, t - history)
-        ev = log[np.searchsorted(log[:nlog, 0], t0, side="right"):nlog]
+        ev = log[:, np.searchsorted(log[0, :nlog], np.int32(t0), side="right"):nlog].T
         fy, fx = ev[:, 1] // w, ev[:, 1] % w
         sel = (fy >= y0) & (fy < y1) & (fx >= x0) & (fx < x1)
         ev, fy, fx = ev[sel], fy[sel] - y0, fx[sel] - x0
