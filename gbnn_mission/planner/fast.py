@@ -53,7 +53,8 @@ class FastGBNNPlanner(CoveragePlanner):
     """GBNN complete-coverage planner, fast mode (same decisions as :class:`GBNNPlanner`).
 
     Same arguments and dynamic interface as :class:`CoveragePlanner`: :meth:`step`, :meth:`run`,
-    :meth:`add_obstacles`, :meth:`remove_obstacles`, :meth:`result`.
+    :meth:`add_obstacles`, :meth:`remove_obstacles`, :meth:`result`. ``budget``: most window-cell
+    updates an escape may cost before its replay windows are capped (module doc).
 
     >>> from gbnn_mission.grid.gridmap import GridMap
     >>> r = FastGBNNPlanner(GridMap.from_text("S..\\n...\\n...")).run()
@@ -63,8 +64,10 @@ class FastGBNNPlanner(CoveragePlanner):
 
     algorithm = "gbnn"
 
-    def __init__(self, grid: GridMap, *, params: GBNNParams | None = None, **kw):
+    def __init__(self, grid: GridMap, *, params: GBNNParams | None = None, budget: float = BUDGET,
+                 **kw):
         self.params = params or GBNNParams()
+        self.budget = budget
         self.c = self.params.c
         self._ready = False
         super().__init__(grid, **kw)
@@ -304,7 +307,7 @@ class FastGBNNPlanner(CoveragePlanner):
                "margin": depth + MARGIN, "history": 5 * depth // 2 + HISTORY, "inner": 0}
         lbox = self._box(np.array([pos[1]]), np.array([pos[0]]), win["margin"])
         area = (lbox[1] - lbox[0]) * (lbox[3] - lbox[2])
-        if area * (min(win["history"], self.n_moves + 1) + depth) > BUDGET:
+        if area * (min(win["history"], self.n_moves + 1) + depth) > self.budget:
             win.update(margin=CAP_MARGIN, history=CAP_HISTORY, inner=CAP_MARGIN // 3)
         return win
 
