@@ -1,0 +1,125 @@
+"""The mock ArduSub behaves as spec/ardusub.md measured (raw pymavlink client)."""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as M
+from shapely.geometry import Polygon
+
+from sitl.mock_vehicle import DEFAULT_HOME, MockVehicle
+from tests.checkers import check_track_avoids
+
+
+class Raw:
+    """A bare MAVLink 2 client over TCP: send, and wait (bounded) for a message type."""
+
+    def __init__(self, url):
+        host, port = url.removeprefix("tcpout://").split(":")
+        self.s = socket.create_connection((host, int(port)), timeout=2)
+        self.mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.buf = []
+
+    def send(self, msg):
+        self.s.sendall(msg.pack(self.mav))
+
+    def wait(self, kind, timeout=2.0, cond=lambda m: True):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            for m in self.buf:
+                if m.get_type() == kind and cond(m):
+                    self.buf.remove(m)
+                    return m
+            self.s.settimeout(max(0.01, end - time.monotonic()))
+            try:
+                self.buf += self.mav.parse_buffer(self.s.recv(65536)) or []
+            except TimeoutError:
+                pass
+        return None
+
+
+@pytest.fixture
+def mock():
+    v = MockVehicle(speedup=10).start()
+    yield v
+    v.stop()
+
+
+def item(seq, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, z=-1.0, **kw):
+    lat, lon, _ = DEFAULT_HOME
+    return M.MAVLink_mission_item_int_message(1, 1, seq, frame, kw.get("cmd", M.MAV_CMD_NAV_WAYPOINT), 0, 0,
+                                              0, 3.0, 0, float("nan"), int(lat * 1e7) + 100 * seq, int(lon * 1e7),
+                                              z, 0)
+
+
+@pytest.mark.parametrize("frame", [1, 4, 7, 8, 9])
+def test_unsupported_frames_refused(mock, frame):
+    c = Raw(mock.url)
+    c.send(M.MAVLink_mission_count_message(1, 1, 2, 0))
+    assert c.wait("MISSION_REQUEST").seq == 0  # legacy request, as ArduPilot asks
+    c.send(item(0))
+    assert c.wait("MISSION_REQUEST").seq == 1
+    c.send(item(1, frame=frame))
+    assert c.wait("MISSION_ACK").type == M.MAV_MISSION_UNSUPPORTED_FRAME
+
+
+def test_readback_changes_resend_and_timeout(mock):
+    c = Raw(mock.url)
+    c.send(M.MAVLink_mission_count_message(1, 1, 3, 0))
+    c.wait("MISSION_REQUEST")
+    c.send(item(0, z=55.0))                 # the uploaded home is ignored
+    c.wait("MISSION_REQUEST")
+    c.send(item(1, frame=M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, z=1.234))
+    t = time.monotonic()
+    first = c.wait("MISSION_REQUEST", cond=lambda m: m.seq == 2)
+    again = c.wait("MISSION_REQUEST", cond=lambda m: m.seq == 2)  # resent after 1 s simulated
+    assert first and again and 0.05 < time.monotonic() - t < 0.5
+    ack = c.wait("MISSION_ACK", timeout=2.0)  # 8 s simulated without an item: cancelled
+    assert ack.type == M.MAV_MISSION_OPERATION_CANCELLED
+    items = mock.mission()
+    assert len(items) == 2 and items[0].z == 0.0 and items[0].frame == 0
+    assert items[1].frame == M.MAV_FRAME_GLOBAL_TERRAIN_ALT and abs(items[1].z - 1.23) < 1e-6
+    assert items[1].param2 == 0.0 and items[1].param4 == 0.0 and items[1].autocontinue == 1
+
+
+def test_partial_beyond_count_rejected(mock):
+    c = Raw(mock.url)
+    c.send(M.MAVLink_mission_write_partial_list_message(1, 1, 1, 3, 0))
+    assert c.wait("MISSION_ACK").type == M.MAV_MISSION_ERROR
+    assert "Flight plan update rejected" in mock.statustexts
+
+
+def test_skips_positive_z_and_bursts_reached_when_disarmed(mock):
+    c = Raw(mock.url)
+    c.send(M.MAVLink_mission_count_message(1, 1, 4, 0))
+    for seq, z in ((0, 0.0), (1, 5.0), (2, -1.0), (3, -1.0)):
+        c.wait("MISSION_REQUEST", cond=lambda m, s=seq: m.seq == s)
+        c.send(item(seq, z=z))
+    assert c.wait("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
+    c.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, M.SUB_MODE_AUTO, 0, 0, 0, 0, 0))
+    assert c.wait("COMMAND_ACK").result == M.MAV_RESULT_ACCEPTED
+    assert mock.wait_until(lambda v: v.mission_state == M.MISSION_STATE_COMPLETE, 2.0)
+    assert "Alt above home must be negative" in mock.statustexts
+    assert mock.reached == [2, 3]  # item 1 skipped (no REACHED); the rest in one burst, disarmed
+    lat, lon, z = mock.position
+    assert (lat, lon, z) == pytest.approx(DEFAULT_HOME[:2] + (0.0,))
+
+
+def test_sonar_sees_an_obstacle_and_track_avoids_it(mock):
+    lat, lon, _ = DEFAULT_HOME
+    d = 10 / 111_319.5  # 10 m north
+    square = Polygon([(lon - 1e-4, lat + d), (lon + 1e-4, lat + d), (lon + 1e-4, lat + 2 * d), (lon - 1e-4, lat + 2 * d)])
+    mock.add_obstacle(square)
+    c = Raw(mock.url)
+    od = c.wait("OBSTACLE_DISTANCE", timeout=2.0)
+    assert od is not None and abs(od.distances[0] - 1000) <= 2  # north: 10 m
+    assert od.distances[36] == od.max_distance + 1               # south: nothing
+    check_track_avoids(mock.track(), [square])
+    assert not mock.entered_obstacle()
+
+
+def test_listen_url_must_be_loopback():
+    with pytest.raises(ValueError, match="127.0.0.1"):
+        MockVehicle("tcp://0.0.0.0:0")
