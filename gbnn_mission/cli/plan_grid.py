@@ -7,10 +7,11 @@ import json
 import sys
 
 from gbnn_mission.cli.common import cell_arg, write_json
+from gbnn_mission.cli.progress import plan_progress
 from gbnn_mission.errors import ParameterError
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.planner.bnn import BNNParams, BNNPlanner
-from gbnn_mission.planner.gbnn import GBNNPlanner
+from gbnn_mission.planner import MODES, make_planner
 from gbnn_mission.planner.params import GBNNParams
 
 
@@ -34,7 +35,11 @@ def register(sub) -> None:
     p.add_argument("--alpha", type=float, default=d.alpha, help=f"weight decay, Eq. 3 (default {d.alpha})")
     p.add_argument("--E", dest="E", type=float, default=d.E, help=f"external input, Eq. 4 (default {d.E})")
     p.add_argument("--c", dest="c", type=float, default=d.c, help=f"turn weight, Eq. 5 (default {d.c})")
+    p.add_argument("--mode", choices=MODES, default="fast",
+                   help="GBNN mode: fast (default; the same moves, see docs/scale.md) or faithful "
+                        "(one full network update per move, as in the paper)")
     p.add_argument("--json", action="store_true", help="print the report (without the path) as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -49,8 +54,12 @@ def run(args: argparse.Namespace) -> int:
         planner = BNNPlanner(grid, params=BNNParams(E=args.E, c=args.c),
                              use_templates=not args.no_templates)
     else:
-        planner = GBNNPlanner(grid, params=params, use_templates=not args.no_templates)
-    result = planner.run(snapshot_step=args.activity_step)
+        planner = make_planner(grid, mode=args.mode, params=params, use_templates=not args.no_templates)
+    with plan_progress(grid.width * grid.height, quiet=args.quiet or args.json) as progress:
+        result = planner.run(snapshot_step=args.activity_step, progress=progress)
+    if args.activity_png and result.activity is None and hasattr(planner, "landscape_at"):
+        # the fast mode keeps no landscape: it replays it on demand
+        result = planner.result(snapshot=(result.total_steps, planner.landscape_at()))
     report = {"map": grid.name, "width": grid.width, "height": grid.height,
               "start": list(result.path[0].tolist()), **result.to_report()}
     if args.report:

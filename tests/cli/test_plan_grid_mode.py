@@ -1,0 +1,28 @@
+"""plan-grid --mode fast|faithful and --quiet (docs/scale.md)."""
+
+import json
+
+import pytest
+
+from gbnn_mission.cli import main
+from tests.conftest import bundled_grid_maps
+
+
+def _report(tmp_path, capsys, *extra):
+    out = tmp_path / "r.json"
+    assert main(["plan-grid", str(bundled_grid_maps()[0]), "--report", str(out), "--quiet", *extra]) == 0
+    capsys.readouterr()
+    return json.loads(out.read_text())
+
+
+def test_modes_print_the_same_plan(tmp_path, capsys):
+    fast = _report(tmp_path, capsys)
+    faithful = _report(tmp_path, capsys, "--mode", "faithful")
+    assert fast["params"]["mode"] == "fast" and faithful["params"]["mode"] == "faithful"
+    assert fast["path"] == faithful["path"] and fast["total_steps"] == faithful["total_steps"] == 831
+
+
+def test_unknown_mode_is_refused(capsys):
+    with pytest.raises(SystemExit) as err:
+        main(["plan-grid", str(bundled_grid_maps()[0]), "--mode", "quick"])
+    assert err.value.code == 2 and "invalid choice" in capsys.readouterr().err
