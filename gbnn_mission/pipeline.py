@@ -22,7 +22,7 @@ from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.mission.build import MissionOptions, build_mission, turning_points
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.planner import bnn
-from gbnn_mission.planner.gbnn import plan_grid
+from gbnn_mission.planner import plan
 from gbnn_mission.planner.result import PlanResult
 
 #: ArduSub's WPNAV_SPEED default (100 cm/s), for the duration estimate when no --speed is given.
@@ -30,11 +30,11 @@ DEFAULT_SPEED_M_S = 1.0
 
 
 def run_planner(grid_map: GridMap, start: tuple[int, int], *, algorithm: str = "gbnn") -> PlanResult:
-    """The single planner call of the pipeline (faithful GBNN; ``algorithm="bnn"``: the BNN
-    baseline of docs/bnn.md, for comparison)."""
+    """The single planner call of the pipeline (GBNN in its fast mode, docs/scale.md;
+    ``algorithm="bnn"``: the BNN baseline of docs/bnn.md, for comparison)."""
     if algorithm == "bnn":
         return bnn.plan_grid(grid_map, start=start)
-    return plan_grid(grid_map, start=start)
+    return plan(grid_map, start=start, mode="fast")
 
 
 def sailed_cells(path: np.ndarray) -> np.ndarray:
