@@ -16,7 +16,7 @@ from gbnn_mission.errors import GBNNMissionError
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS = (
-    "plan_grid", "plan", "show", "upload", "download", "mission_status", "mock_vehicle",
+    "plan_grid", "plan", "show", "upload", "download", "mission_status", "mock_vehicle", "serve",
 )
 
 

@@ -49,6 +49,7 @@ class VehicleSection(_Strict):
     transport: Literal["mavsdk", "pymavlink"] = "pymavlink"
     start: bool = True
     timeout_s: float = Field(default=10.0, gt=0)
+    heartbeat_hz: float = Field(default=2.0, gt=0)
 
 
 class ServiceSection(_Strict):
@@ -62,8 +63,8 @@ class ServiceSection(_Strict):
     sonar: bool = True
     sonar_clearance_m: float = Field(default=2.0, ge=0)
     obstacle_clearance_m: float = Field(default=2.0, ge=0)
-    replan_retries: int = Field(default=5, ge=1)
     retry_delay_s: float = Field(default=1.0, ge=0)
+    retry_max_s: float = Field(default=30.0, gt=0)
 
     @field_validator("host")
     @classmethod

@@ -1,0 +1,42 @@
+"""``gbnn-mission serve --config FILE.toml``: the replanning service on a live vehicle."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+
+
+def register(sub) -> None:
+    p = sub.add_parser("serve", help="fly a survey and replan it when obstacles appear (HTTP API)",
+                       description="Connect to the vehicle, plan and upload the survey, start it, and "
+                                   "replan from where the vehicle is whenever obstacles change.")
+    p.add_argument("--config", required=True, metavar="FILE.toml", help="service configuration (see configs/)")
+    p.add_argument("--exit-when-done", action="store_true", help="stop once nothing reachable is left to cover")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from gbnn_mission.service.config import ServiceConfig
+    from gbnn_mission.service.runner import Service
+
+    cfg = ServiceConfig.from_file(args.config)
+    service = Service(cfg)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        service.start()
+        sv = cfg.service
+        print(f"gbnn-mission serve: survey {service.survey.name}, {int(service.base_free.sum())} navigable cells; "
+              f"API and live map on http://{sv.host}:{service.api_port}/ ; state in {sv.state_dir}", flush=True)
+        while not stop.wait(0.5):
+            if args.exit_when_done and service.state == "done":
+                break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        service.stop()
+    st = service.status()
+    print(f"gbnn-mission serve: {st['state']}, coverage {100 * st['coverage_rate']:.1f}% "
+          f"({st['covered_cells']}/{st['reachable_cells']} cells), mission v{st['mission_version']}")
+    return 0

@@ -1,0 +1,410 @@
+"""The replanning service: connect, plan, upload, start, then track and replan until done.
+
+Threads (all stopped by :meth:`Service.stop`, every wait bounded):
+- the control loop: reads the vehicle's reports, marks covered cells, persists state, notices
+  obstacle changes and the end of a mission part, and replans (see :mod:`.handoff`);
+- the HTTP server (:mod:`.api`, uvicorn) and the folder watcher (:mod:`.watcher`);
+- the transport's own reader and heartbeat threads; OBSTACLE_DISTANCE arrives by a listener.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.errors import GBNNMissionError, InputError, TransportError
+from gbnn_mission.geo.gridding import grid_survey
+from gbnn_mission.geo.survey import Survey
+from gbnn_mission.mission.build import MissionOptions
+from gbnn_mission.service import handoff, obstacles as obs, views
+from gbnn_mission.service.config import ServiceConfig
+from gbnn_mission.service.coverage import CoverageTracker
+from gbnn_mission.service.replan import replan
+from gbnn_mission.service.state import StateStore, fingerprint
+from gbnn_mission.transport import ArduSubMode, connect
+
+SAVE_EVERY_S = 0.5
+log = logging.getLogger("gbnn_mission.service")
+
+
+@dataclass
+class _Current:
+    """The mission version the vehicle is sailing."""
+    version: int
+    mission: object
+    path: np.ndarray
+    started: float
+    seen_active: bool = False
+
+
+class Service:
+    """One survey on one vehicle. ``start()`` returns once the first mission runs (or failed)."""
+
+    def __init__(self, cfg: ServiceConfig, *, connect_fn=connect, transport_options: dict | None = None):
+        self.cfg = cfg
+        s = cfg.survey
+        self.survey = Survey.from_file(s.file, obstacles=s.obstacles, clearance=s.clearance_m)
+        self.grid = grid_survey(self.survey, cell_size=s.cell_size_m, lane_angle=s.lane_angle, crs=s.crs)
+        self.base_free = self.grid.navigable.copy()
+        m = cfg.mission
+        self.options = MissionOptions(depth=m.depth_m, altitude=m.altitude_m, speed=m.speed_m_s,
+                                      acceptance_radius=m.acceptance_radius_m, end=m.end,
+                                      max_items=m.max_items, name=self.survey.name)
+        fp = fingerprint(s.file.read_bytes(), *[p.read_bytes() for p in s.obstacles],
+                         repr((s.cell_size_m, s.lane_angle, s.clearance_m, s.crs)))
+        self.store = StateStore(cfg.service.state_dir, fp)
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self.obstacles: dict[str, obs.DynamicObstacle] = {}
+        self._blocked: dict[str, np.ndarray] = {}
+        saved = self.store.load_obstacles()
+        for o in obs.from_collection(saved) if saved else []:
+            self._put_obstacle(o)
+        self.tracker = CoverageTracker(self.base_free.shape, self.store.load_covered(self.base_free.shape))
+        self.track = [tuple(p) for p in self.store.load_track()]
+        self._track_buf: list = []
+        self.current: _Current | None = None
+        self.state = "starting"
+        self.last_error = ""
+        self._dirty = False                  # the obstacle map changed since the last plan
+        self._dirty_reason = ""
+        self._sonar_msgs: list = []
+        self._connect_fn, self._topts = connect_fn, dict(transport_options or {})
+        self.link = None
+        self._threads: list[threading.Thread] = []
+        self._http = None
+        self.api_port: int | None = None
+
+    # -- obstacles (API, folder, sonar) -------------------------------------------------------
+
+    def _put_obstacle(self, o: obs.DynamicObstacle) -> None:
+        self.obstacles[o.id] = o
+        self._blocked[o.id] = self.grid.blocked_cells(o.geometry, o.clearance_m)
+
+    def free(self) -> np.ndarray:
+        """Navigable cells now: the survey's, less every dynamic obstacle's."""
+        with self._lock:
+            free = self.base_free.copy()
+            for m in self._blocked.values():
+                free &= ~m
+            return free
+
+    def add_obstacles(self, text: str, *, source: str) -> list[str]:
+        """Add a GeoJSON obstacle layer; returns the ids. Raises :class:`InputError`."""
+        layer = obs.parse_layer(text, source=source, default_clearance=self.cfg.service.obstacle_clearance_m)
+        with self._lock:
+            for o in layer:
+                self._put_obstacle(o)
+            self._changed(f"{len(layer)} obstacle(s) from {source}: {', '.join(o.id for o in layer)}")
+        return [o.id for o in layer]
+
+    def remove_obstacle(self, oid: str) -> bool:
+        with self._lock:
+            if oid not in self.obstacles:
+                return False
+            del self.obstacles[oid]
+            del self._blocked[oid]
+            self._changed(f"obstacle {oid} removed")
+            return True
+
+    def replace_source(self, source: str, layer: list) -> None:
+        """The watched folder's file changed: its obstacles are replaced by ``layer``."""
+        with self._lock:
+            for oid in [k for k, o in self.obstacles.items() if o.source == source]:
+                del self.obstacles[oid]
+                del self._blocked[oid]
+            for o in layer:
+                self._put_obstacle(o)
+            self._changed(f"{source}: {len(layer)} obstacle(s)")
+
+    def _changed(self, reason: str) -> None:
+        self.store.save_obstacles(obs.collection(self.obstacles.values()))
+        self.event("obstacles", reason)
+        self._dirty = True
+        self._dirty_reason = reason
+        self._wake.set()
+
+    def _on_message(self, name: str, fields: dict) -> None:
+        if name == "OBSTACLE_DISTANCE" and self.cfg.service.sonar:
+            with self._lock:
+                self._sonar_msgs.append(fields)
+
+    def _sonar(self, st) -> None:
+        with self._lock:
+            msgs, self._sonar_msgs = self._sonar_msgs, []
+        if not msgs or st.lat is None:
+            return
+        e, n = self.grid.lonlat_to_metres(st.lon, st.lat)
+        pts = []
+        for f in msgs[-3:]:  # the newest scans; older ones were taken from where the vehicle was
+            pts += obs.sonar_points(float(e), float(n), st.heading_deg or 0.0, _Fields(f))
+        if not pts:
+            return
+        pts = np.asarray(pts)
+        lon, lat = self.grid.metres_to_lonlat(pts[:, 0], pts[:, 1])
+        free = self.free()
+        new = []
+        for p in np.column_stack([lon, lat]):
+            x, y = self.grid.lonlat_to_cell(*p)
+            if 0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]:
+                new.append(p)
+        if new:
+            o = obs.sonar_obstacle(np.asarray(new), self.cfg.service.sonar_clearance_m)
+            with self._lock:
+                self._put_obstacle(o)
+                self._changed(f"sonar contact: {len(new)} point(s) ({o.id})")
+
+    # -- events and status --------------------------------------------------------------------
+
+    def event(self, kind: str, message: str = "", **extra) -> None:
+        self.store.append_event({"t": time.time(), "kind": kind, "message": message, **extra})
+
+    def status(self) -> dict:
+        with self._lock:
+            free = self.free()
+            cov = self.tracker.covered & free
+            st = self.link.status() if self.link is not None else None
+            reach = int(free.sum())
+            return {
+                "state": self.state, "mission_version": self.current.version if self.current else 0,
+                "covered_cells": int(cov.sum()), "navigable_cells": reach, "reachable_cells": reach,
+                "coverage_rate": float(cov.sum() / reach) if reach else 1.0,
+                "obstacles": len(self.obstacles), "last_error": self.last_error,
+                "vehicle": {} if st is None else {
+                    "lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
+                    "mode": st.mode_name if st.mode is not None else None, "armed": st.armed,
+                    "mission_seq": st.mission_seq, "mission_state": st.mission_state},
+                "events": self.store.events(20),
+            }
+
+    def mission_json(self) -> dict:
+        c = self.current
+        return {"version": c.version if c else 0, "items": views.mission_items(c.mission if c else None),
+                "path": c.path.tolist() if c else []}
+
+    def mission_geojson(self) -> dict:
+        c = self.current
+        seq = self.link.status().mission_seq if self.link is not None else 1
+        return views.mission_line(c.mission if c else None, seq or 1)
+
+    def covered_geojson(self) -> dict:
+        with self._lock:
+            return views.covered_runs(self.grid, self.tracker.covered.copy())
+
+    def track_geojson(self) -> dict:
+        with self._lock:
+            return views.track_line(list(self.track))
+
+    def survey_geojson(self) -> dict:
+        return views.survey_layer(self.grid)
+
+    def obstacles_geojson(self) -> dict:
+        with self._lock:
+            return obs.collection(list(self.obstacles.values()))
+
+    # -- lifecycle ----------------------------------------------------------------------------
+
+    def start(self) -> "Service":
+        """Connect, serve the API, plan and hand over the first mission, start the loop."""
+        v = self.cfg.vehicle
+        self.link = self._connect_fn(v.connect, v.transport, heartbeat_hz=v.heartbeat_hz, **self._topts)
+        self.link.add_listener(self._on_message)
+        st = self.link.wait_status(lambda s: s.lat is not None, v.timeout_s)
+        self.home = (st.home[0], st.home[1]) if st.home else (st.lat, st.lon)
+        self.version = int(self.store.meta.get("mission_version", 0))
+        self.event("start", "resumed from the state folder" if self.store.resumed else "new survey",
+                   covered=int(self.tracker.covered.sum()))
+        self._start_http()
+        if self.cfg.service.watch_dir is not None:
+            from gbnn_mission.service.watcher import FolderWatcher
+            self._spawn(FolderWatcher(self, self.cfg.service.watch_dir, self.cfg.service.watch_interval_s).run, "watcher")
+        self._retry_at = None
+        self._attempt = 0
+        self._replan("resumed" if self.store.resumed else "initial plan")
+        self._spawn(self._loop, "control")
+        return self
+
+    def _spawn(self, fn, name: str) -> None:
+        t = threading.Thread(target=fn, name=f"service-{name}", daemon=True)
+        t.start()
+        self._threads.append(t)
+
+    def _start_http(self) -> None:
+        import uvicorn
+        from gbnn_mission.service.api import create_app
+        sv = self.cfg.service
+        app = create_app(self, token=sv.token, max_body_bytes=sv.max_body_bytes)
+        self._http = uvicorn.Server(uvicorn.Config(app, host=sv.host, port=sv.port, log_level="warning",
+                                                   lifespan="off", access_log=False))
+        self._spawn(self._http.run, "http")
+        end = time.monotonic() + 10
+        while not self._http.started:
+            if time.monotonic() > end or not self._threads[-1].is_alive():
+                raise InputError(f"the HTTP API could not listen on {sv.host}:{sv.port} (port in use?)")
+            time.sleep(0.02)
+        self.api_port = self._http.servers[0].sockets[0].getsockname()[1]
+
+    def stop(self) -> None:
+        """Stop every thread (bounded), flush the state, close the link (idempotent)."""
+        self._stop.set()
+        self._wake.set()
+        if self._http is not None:
+            self._http.should_exit = True
+        for t in self._threads:
+            t.join(10)
+        self._threads.clear()
+        self._persist(force=True)
+        if self.link is not None:
+            self.link.close()
+
+    def wait_done(self, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and self.state != "done" and not self._stop.is_set():
+            time.sleep(0.05)
+        return self.state == "done"
+
+    # -- the control loop ---------------------------------------------------------------------
+
+    def _loop(self) -> None:
+        self._last_save = 0.0
+        while not self._stop.is_set():
+            self._wake.wait(0.05)
+            self._wake.clear()
+            try:
+                self._tick()
+            except Exception as err:  # reported, never a crash; the vehicle keeps holding
+                if not isinstance(err, GBNNMissionError):
+                    log.exception("service control loop")
+                self.last_error = f"{type(err).__name__}: {err}"
+                self.event("error", self.last_error)
+                self._retry_at = time.monotonic() + self.cfg.service.retry_delay_s
+
+    def _tick(self) -> None:
+        st = self.link.status()
+        self._follow(st)
+        self._sonar(st)
+        self._persist()
+        now = time.monotonic()
+        c = self.current
+        if c is not None and st.mission_state == mavlink.MISSION_STATE_ACTIVE and now - c.started > 0.3:
+            c.seen_active = True
+        if self._dirty:
+            self._replan(self._dirty_reason, obstacle_change=True)
+        elif self._retry_at is not None and now >= self._retry_at:
+            self._replan("retry after failure")
+        elif (self.state == "running" and c is not None and c.seen_active
+              and st.mission_state == mavlink.MISSION_STATE_COMPLETE):
+            self._replan("mission part complete")
+
+    def _follow(self, st) -> None:
+        """Mark the cells the vehicle's track passes over (only while it sails the survey)."""
+        if st.lat is None:
+            return
+        fix = (time.time(), st.lon, st.lat, st.z)
+        surveying = self.state == "running" and st.armed and st.mode == ArduSubMode.AUTO
+        with self._lock:
+            if not self.track or tuple(self.track[-1][1:3]) != (st.lon, st.lat):
+                self.track.append(fix)
+                self._track_buf.append(fix)
+            if surveying:
+                e, n = self.grid.lonlat_to_metres(st.lon, st.lat)
+                u, v = self.grid.frame.to_grid(e, n)
+                self.tracker.add(float(u) / self.grid.cell_size, float(v) / self.grid.cell_size)
+            else:
+                self.tracker.break_track()
+
+    def _persist(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - getattr(self, "_last_save", 0.0) < SAVE_EVERY_S:
+            return
+        self._last_save = now
+        with self._lock:
+            if self.tracker.changed or force:
+                self.store.save_covered(self.tracker.covered)
+                self.tracker.changed = False
+            buf, self._track_buf = self._track_buf, []
+        self.store.append_track(buf)
+
+    # -- replanning ---------------------------------------------------------------------------
+
+    def _old_mission_clear(self, free: np.ndarray) -> bool:
+        """True if only obstacles were added and the rest of the current mission avoids them."""
+        c = self.current
+        if c is None or self.state != "running" or getattr(self, "_planned_free", None) is None:
+            return False
+        if np.any(free & ~self._planned_free):
+            return False  # cells were freed: they need covering, so a replan is due
+        return bool(np.all(free[c.path[:, 1], c.path[:, 0]]))
+
+    def _replan(self, reason: str, *, obstacle_change: bool = False) -> None:
+        with self._lock:
+            self._dirty = False
+        free = self.free()
+        if obstacle_change and self._old_mission_clear(free):
+            self._planned_free = free
+            self.event("kept", f"{reason}: the rest of mission v{self.current.version} is still clear; kept")
+            return
+        started = self.cfg.vehicle.start
+        self.state = "replanning"
+        try:
+            st = self.link.status()
+            moving = bool(st.armed) and st.mode == ArduSubMode.AUTO and st.mission_state == mavlink.MISSION_STATE_ACTIVE
+            if moving:
+                lat, lon = handoff.hold(self.link)  # stop first: nothing old is flown after this
+            else:
+                lat, lon = st.lat, st.lon
+            with self._lock:
+                covered = self.tracker.covered.copy()
+            r = replan(self.grid, free, covered, lon, lat, options=self.options, home_latlon=self.home,
+                       heading_deg=self.link.status().heading_deg)
+            if r.vehicle_blocked:
+                self.event("inside-obstacle", f"the vehicle at {lat:.7f},{lon:.7f} is not in a navigable cell "
+                           f"(inside a clearance or off the grid); the plan leaves towards cell {r.start_cell}")
+            if r.done:
+                self.state = "done"
+                self._retry_at = None
+                self.event("done", f"{reason}: nothing reachable is left to cover; "
+                           f"{r.unreachable_cells} navigable cells unreachable, "
+                           f"coverage {self.status()['coverage_rate']:.1%}")
+                return
+            if started and not moving and (st.armed or st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED)):
+                handoff.hold(self.link)  # a stationary vehicle in AUTO or GUIDED is held too
+            mission = r.missions[0]
+            version = self.version + 1
+            t0 = time.monotonic()
+            if started:
+                handoff.hand_over(self.link, mission)
+            else:
+                self.link.upload(mission)
+            self.version = version
+            self.current = _Current(version, mission, r.path, time.monotonic())
+            self._planned_free = free
+            self.store.save_mission(version, {"reason": reason, "items": views.mission_items(mission),
+                                              "path": r.path.tolist(), "planning_seconds": r.planning_seconds,
+                                              "handoff_seconds": time.monotonic() - t0, "parts": len(r.missions)})
+            self.state = "running" if started else "uploaded"
+            self.last_error, self._retry_at, self._attempt = "", None, 0
+            self.event("mission", f"{reason}: mission v{version} verified and "
+                       f"{'started' if started else 'uploaded'} ({len(mission)} items, {len(r.path)} cells, "
+                       f"{r.remaining_cells} to cover, {r.unreachable_cells} unreachable)", version=version)
+        except TransportError as err:
+            self._attempt += 1
+            delay = min(self.cfg.service.retry_delay_s * self._attempt, self.cfg.service.retry_max_s)
+            self._retry_at = time.monotonic() + delay
+            self.state = "held"
+            self.last_error = str(err)
+            self.event("handoff-failed", f"{reason}: {err}; the vehicle is left holding; retry in {delay:.1f} s",
+                       result=err.result, call=err.call)
+
+
+class _Fields:
+    """Attribute access to a message's fields dict (what sonar_points reads)."""
+
+    def __init__(self, f: dict):
+        self.__dict__.update(f)

@@ -1,0 +1,58 @@
+"""Fixtures for the service tests: a small survey beside the mock vehicle's home, the mock, and
+a service config pointing at both. Everything listens on 127.0.0.1 and is stopped by the test."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from gbnn_mission.service.config import ServiceConfig
+
+HOME = (47.397742, 8.545594)  # the mock's default home (lat, lon)
+M_LAT = 111_320.0
+
+
+def offset(north_m: float, east_m: float) -> tuple[float, float]:
+    """(lon, lat) of a point north_m / east_m from HOME."""
+    lat = HOME[0] + north_m / M_LAT
+    lon = HOME[1] + east_m / (M_LAT * math.cos(math.radians(HOME[0])))
+    return (lon, lat)
+
+
+def rect(n0, e0, n1, e1) -> list:
+    ring = [offset(n0, e0), offset(n0, e1), offset(n1, e1), offset(n1, e0), offset(n0, e0)]
+    return [[list(p) for p in ring]]
+
+
+def polygon_feature(n0, e0, n1, e1, **props) -> dict:
+    return {"type": "Feature", "properties": props, "geometry": {"type": "Polygon", "coordinates": rect(n0, e0, n1, e1)}}
+
+
+@pytest.fixture
+def survey_file(tmp_path):
+    """A 100 m x 60 m survey whose south-west corner is 5 m from home."""
+    f = tmp_path / "survey.geojson"
+    f.write_text(json.dumps({"type": "FeatureCollection", "features": [polygon_feature(-5, -5, 55, 95, name="box")]}))
+    return f
+
+
+@pytest.fixture
+def mock(request):
+    from sitl.mock_vehicle import MockVehicle
+    speedup = getattr(request, "param", 20.0)
+    v = MockVehicle(speedup=speedup, home=(*HOME, 0.0))
+    v.start()
+    yield v
+    v.stop()
+
+
+def make_config(tmp_path, survey_file, mock, **service) -> ServiceConfig:
+    return ServiceConfig.from_dict({
+        "survey": {"file": str(survey_file), "cell_size_m": 10.0, "lane_angle": 0.0},
+        "mission": {"depth_m": 2.0, "speed_m_s": 2.0},
+        "vehicle": {"connect": mock.url, "transport": "pymavlink", "timeout_s": 10.0,
+                    "heartbeat_hz": max(2.0, mock.speedup / 2)},
+        "service": {"state_dir": str(tmp_path / "state"), "port": 0, "retry_delay_s": 0.2, **service},
+    })
