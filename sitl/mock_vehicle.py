@@ -229,9 +229,11 @@ class MockVehicle:
                 if (self.nav.east, self.nav.north, self.nav.z) != moved_from or not self._track:
                     lat, lon = self.nav.latlon()
                     self._track.append(TrackPoint(self.sim_time, lat, lon, self.nav.z))
-                self._streams(now)
+                self._streams(self.sim_time)
 
     def _streams(self, now: float) -> None:
+        """Send each stream at its rate in simulated time, as SITL does: at speed-up N a ground
+        station gets N times as many messages per wall second, the same number per metre sailed."""
         for name, hz in RATES_HZ.items():
             if now < self._next_stream[name]:
                 continue
@@ -260,12 +262,26 @@ def add_arguments(ap) -> None:
     ap.add_argument("--capacity", type=int, default=DEFAULT_CAPACITY, help="mission items including home")
     ap.add_argument("--ekf-delay", type=float, default=0.0, help="simulated s before a position estimate")
     ap.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
+    ap.add_argument("--home", type=_latlon, default=DEFAULT_HOME[:2], metavar="LAT,LON",
+                    help=f"home position (default {DEFAULT_HOME[0]},{DEFAULT_HOME[1]}); write --home=-42.9,147.3 "
+                         "for a southern latitude")
+
+
+def _latlon(text: str) -> tuple[float, float]:
+    import argparse
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not LAT,LON in degrees (e.g. 47.3977,8.5456)") from None
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise argparse.ArgumentTypeError(f"{text!r}: latitude must be within +-90 and longitude within +-180")
+    return (lat, lon)
 
 
 def run_from_args(args) -> int:
     faults = Faults(loss=args.loss, latency_s=args.latency, duplicate=args.duplicate)
     with MockVehicle(args.listen, speedup=args.speedup, faults=faults, capacity=args.capacity,
-                     ekf_delay_s=args.ekf_delay) as v:
+                     ekf_delay_s=args.ekf_delay, home=(*args.home, 0.0)) as v:
         print(f"mock ArduSub listening; connect with {v.url}", flush=True)
         try:
             v._stop.wait(args.duration)

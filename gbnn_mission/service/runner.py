@@ -20,6 +20,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gbnn_mission.errors import GBNNMissionError, InputError, TransportError
 from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.survey import Survey
+from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.service import handoff, obstacles as obs, views
 from gbnn_mission.service.config import ServiceConfig
@@ -165,16 +166,29 @@ class Service:
     def event(self, kind: str, message: str = "", **extra) -> None:
         self.store.append_event({"t": time.time(), "kind": kind, "message": message, **extra})
 
+    def reachable(self, free: np.ndarray | None = None) -> np.ndarray:
+        """Navigable cells the vehicle can still reach from its cell, plus those already covered."""
+        free = self.free() if free is None else free
+        st = self.link.status() if self.link is not None else None
+        reach = free.copy()
+        if st is not None and st.lat is not None:
+            x, y = self.grid.lonlat_to_cell(st.lon, st.lat)
+            if 0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]:
+                reach = reachable_mask(free, (x, y))
+        with self._lock:
+            return reach | (self.tracker.covered & free)
+
     def status(self) -> dict:
         with self._lock:
             free = self.free()
-            cov = self.tracker.covered & free
+            reach = self.reachable(free)
+            cov = self.tracker.covered & reach
             st = self.link.status() if self.link is not None else None
-            reach = int(free.sum())
+            n = int(reach.sum())
             return {
                 "state": self.state, "mission_version": self.current.version if self.current else 0,
-                "covered_cells": int(cov.sum()), "navigable_cells": reach, "reachable_cells": reach,
-                "coverage_rate": float(cov.sum() / reach) if reach else 1.0,
+                "covered_cells": int(cov.sum()), "navigable_cells": int(free.sum()), "reachable_cells": n,
+                "coverage_rate": float(cov.sum() / n) if n else 1.0,
                 "obstacles": len(self.obstacles), "last_error": self.last_error,
                 "vehicle": {} if st is None else {
                     "lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
@@ -367,11 +381,11 @@ class Service:
                 self.event("inside-obstacle", f"the vehicle at {lat:.7f},{lon:.7f} is not in a navigable cell "
                            f"(inside a clearance or off the grid); the plan leaves towards cell {r.start_cell}")
             if r.done:
-                self.state = "done"
                 self._retry_at = None
                 self.event("done", f"{reason}: nothing reachable is left to cover; "
                            f"{r.unreachable_cells} navigable cells unreachable, "
-                           f"coverage {self.status()['coverage_rate']:.1%}")
+                           f"coverage {self.status()['coverage_rate']:.1%}", unreachable=r.unreachable_cells)
+                self.state = "done"
                 return
             if started and not moving and (st.armed or st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED)):
                 handoff.hold(self.link)  # a stationary vehicle in AUTO or GUIDED is held too

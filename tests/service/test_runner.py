@@ -1,0 +1,151 @@
+"""The replanning service against the mock ArduSub (sped up). Every wait is bounded."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+from shapely.geometry import Point, Polygon
+
+from gbnn_mission.service.runner import Service
+from sitl.faults import Faults
+from tests.service.conftest import make_config, offset, polygon_feature
+
+pytestmark = pytest.mark.slow
+
+
+def wait(pred, timeout: float, what: str):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def events(service, kind):
+    return [e for e in service.store.events(1000) if e["kind"] == kind]
+
+
+def local_polygon(n0, e0, n1, e1, grow=0.0):
+    """The obstacle box in the mock's local metres (east, north), grown by ``grow``."""
+    return Polygon([(e0, n0), (e1, n0), (e1, n1), (e0, n1)]).buffer(grow, join_style=2)
+
+
+def track_en(mock, since: int = 0):
+    return [mock._frame.to_en(p.lat, p.lon) for p in mock.track()[since:]]
+
+
+@pytest.fixture
+def service(tmp_path, survey_file, mock):
+    s = Service(make_config(tmp_path, survey_file, mock))
+    yield s
+    s.stop()
+
+
+def test_covers_the_survey_and_reports_it(service, mock):
+    service.start()
+    assert events(service, "mission")[0]["version"] == 1
+    assert service.wait_done(90), service.status()
+    st = service.status()
+    assert st["coverage_rate"] == 1.0 and st["covered_cells"] == st["reachable_cells"] == 60
+    assert not mock.entered_obstacle()
+
+
+def test_obstacle_on_the_path_mid_mission(service, mock):
+    service.start()
+    wait(lambda: service.status()["coverage_rate"] > 0.25, 60, "a quarter covered")
+    # an obstacle across the lanes still to come, clearance 2 m
+    box = (15, 45, 35, 65)
+    t_post = time.monotonic()
+    ids = service.add_obstacles(json.dumps({"type": "FeatureCollection", "features": [
+        polygon_feature(*box, id="boat", buffer_m=2.0)]}), source="api")
+    assert ids == ["boat"]
+    wait(lambda: any(e.get("version", 0) >= 2 for e in events(service, "mission")), 15, "mission v2")
+    latency = time.monotonic() - t_post
+    landed = len(mock.track())
+    assert latency < 10
+    assert service.wait_done(120), service.status()
+    grown = local_polygon(*box, grow=2.0)
+    inside = [p for p in track_en(mock, landed) if grown.contains(Point(p))]
+    assert not inside, f"{len(inside)} track points inside the obstacle's clearance after the replan"
+    st = service.status()
+    assert st["coverage_rate"] == 1.0 and st["reachable_cells"] < 60
+
+
+def test_obstacle_that_moves_away_frees_cells_to_cover(service, mock):
+    service.start()
+    service.add_obstacles(json.dumps(polygon_feature(0, 20, 20, 40, id="buoy", buffer_m=1.0)), source="api")
+    wait(lambda: any(e.get("version", 0) >= 2 for e in events(service, "mission")), 15, "replan around the buoy")
+    blocked = service._blocked["buoy"].copy()
+    wait(lambda: service.status()["coverage_rate"] > 0.6, 90, "the vehicle past the buoy")
+    assert not (service.tracker.covered & blocked).any()
+    assert service.remove_obstacle("buoy")
+    assert service.wait_done(120), service.status()
+    assert (service.tracker.covered & blocked).sum() == blocked.sum(), "freed cells are covered too"
+    assert service.status()["coverage_rate"] == 1.0
+
+
+def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
+    service.start()
+    wait(lambda: service.status()["coverage_rate"] > 0.2, 60, "a fifth covered")
+    mock.faults = Faults(error_ack_at=3, once=True)
+    service.add_obstacles(json.dumps(polygon_feature(30, 60, 50, 80, id="contact")), source="api")
+    fail = wait(lambda: events(service, "handoff-failed"), 20, "the failed hand-over")
+    assert "MAV_MISSION_ERROR" in fail[0]["message"] and "holding" in fail[0]["message"]
+    held_at = mock.position
+    assert mock.mode == 16  # POSHOLD
+    wait(lambda: any(e.get("version", 0) >= 2 for e in events(service, "mission")), 20, "the retry")
+    # while it held, the vehicle did not sail anything (old, new or mixed): it stayed put
+    ev = events(service, "mission")[-1]
+    assert ev["version"] == 2
+    assert mock.mission()[1:] and service.current.version == 2
+    assert service.wait_done(120)
+    lat0, lon0, _ = held_at
+    assert service.status()["coverage_rate"] == 1.0
+
+
+def test_vehicle_inside_a_new_clearance_is_led_out(service, mock):
+    service.start()
+    wait(lambda: service.status()["coverage_rate"] > 0.1, 60, "under way")
+    lat, lon, _ = mock.position
+    e, n = mock._frame.to_en(lat, lon)
+    service.add_obstacles(json.dumps(polygon_feature(n - 1, e - 1, n + 1, e + 1, id="onme", buffer_m=3.0)), source="api")
+    wait(lambda: events(service, "inside-obstacle"), 20, "the inside-obstacle report")
+    assert service.wait_done(120)
+    assert service.status()["coverage_rate"] == 1.0
+
+
+def test_obstacle_swallowing_the_rest_is_reported(service, mock):
+    service.start()
+    wait(lambda: service.status()["coverage_rate"] > 0.2, 60, "under way")
+    lat, lon, _ = mock.position
+    e, n = mock._frame.to_en(lat, lon)
+    # everything east of the vehicle's lane (and a bit) becomes an obstacle
+    service.add_obstacles(json.dumps(polygon_feature(-20, e + 6, 80, 120, id="wall", buffer_m=0)), source="api")
+    assert service.wait_done(60), service.status()
+    done = events(service, "done")[-1]
+    assert "nothing reachable" in done["message"]
+    assert service.status()["coverage_rate"] == 1.0
+
+
+def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
+    service.start()
+    # a rock in the survey the service does not know of; the mock's sonar sees it within 30 m
+    rock = [offset(22, 52), offset(22, 58), offset(28, 58), offset(28, 52)]
+    mock.add_obstacle(rock)
+    wait(lambda: [o for o in service.obstacles.values() if o.source == "sonar"], 60, "a sonar obstacle")
+    rock_cells = service.grid.blocked_cells(Polygon(rock), 0.0)
+    sonar = np.zeros_like(rock_cells)
+    for oid, m in service._blocked.items():
+        if service.obstacles[oid].source == "sonar":
+            sonar |= m
+    assert (sonar & rock_cells).any(), "the contact lies on the rock's cells"
+    ys, xs = np.nonzero(sonar)
+    ry, rx = np.nonzero(rock_cells)
+    assert abs(xs.mean() - rx.mean()) <= 1.5 and abs(ys.mean() - ry.mean()) <= 1.5
+    assert service.wait_done(120)
+    assert not mock.entered_obstacle(), "the vehicle never sailed into the rock"
