@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
+#: Metres per coordinate unit fed to the peer (see child_survey).
+PEER_UNIT = 10.0
 PY = sys.executable
 
 
@@ -124,26 +126,29 @@ def child_survey(side_m: float, obstacles: int, cell: float) -> dict:
             return {**res, "peer": None}
         to_m = Transformer.from_crs("EPSG:4326", f"EPSG:{rep['epsg']}", always_xy=True)
         area = json.loads(s.read_text())["features"][0]["geometry"]["coordinates"][0]
-        ox, oy = (min(v) for v in to_m.transform(*zip(*area)))  # the peer wants local metres
+        ox, oy = (min(v) for v in to_m.transform(*zip(*area)))
+        # the peer wants small local coordinates: past ~1000 units it returns an empty or clipped
+        # path (measured), so it gets units of PEER_UNIT metres (its result is scale-free)
 
         def poly(coords):
             xs, ys = to_m.transform(*zip(*coords[:-1]))
-            return cpp.Polygon([cpp.Point(float(x - ox), float(y - oy)) for x, y in zip(xs, ys)])
+            return cpp.Polygon([cpp.Point((x - ox) / PEER_UNIT, (y - oy) / PEER_UNIT)
+                                for x, y in zip(xs, ys)])
         env = cpp.Environment(poly(area))
         for f in json.loads(o.read_text())["features"]:
             env.addObstacle(poly(f["geometry"]["coordinates"][0]))
         sx, sy = to_m.transform(rep["launch"]["lon"], rep["launch"]["lat"])
-        sx, sy = sx - ox, sy - oy
+        sx, sy = (sx - ox) / PEER_UNIT, (sy - oy) / PEER_UNIT
         best = None
         for angle in (0.0, math.pi / 2):  # the peer gets its better lane direction
             st = cpp.PathSettings()
-            st.pattern, st.offset, st.angle = "lines", cell, angle
-            st.distanceToBorder, st.mowArea = cell / 2, True
+            st.pattern, st.offset, st.angle = "lines", cell / PEER_UNIT, angle
+            st.distanceToBorder, st.mowArea = cell / 2 / PEER_UNIT, True
             st.mowBorder, st.mowExclusionsBorder = False, False
             t0 = time.perf_counter()
             r = cpp.PathService().computeFullTask(env, st, cpp.Point(float(sx), float(sy)))
             dt = time.perf_counter() - t0
-            p = np.array([(q.x, q.y) for q in r.path.getPoints()])
+            p = PEER_UNIT * np.array([(q.x, q.y) for q in r.path.getPoints()])
             length = float(np.hypot(*np.diff(p, axis=0).T).sum())
             if best is None or length < best["path_m"]:
                 best = {"path_m": length, "seconds": dt, "angle_rad": angle}
