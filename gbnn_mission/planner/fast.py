@@ -362,15 +362,14 @@ class FastGBNNPlanner(CoveragePlanner):
         return {**self.params.as_dict(), "mode": "fast", "templates": self.use_templates}
 
     def result(self, *, snapshot=None) -> PlanResult:
-        """The plan so far. The landscape is included when asked for as ``snapshot`` (step,
-        array) or when the map is small enough to replay it exactly."""
+        """The plan so far. The fast mode keeps no landscape: ``activity`` is None unless a
+        ``snapshot`` (step, array) is given, e.g. ``(n, self.landscape_at())``."""
         n = self.n_moves
         free = self.state != OBSTACLE
         covered = self.state == COVERED
         reachable = (self._reachable | covered) & free
         if snapshot is None:
-            act = self.landscape_at() if self.state.size * (n + 1) <= EXACT_SNAPSHOT else None
-            snapshot = (n, act)
+            snapshot = (n, None)
         kinds = np.array(MOVE_KINDS, dtype=object)[self._kinds[:n]]
         return PlanResult(
             path=np.stack([self._px[:n + 1], self._py[:n + 1]], axis=1).astype(np.int64),
