@@ -96,15 +96,16 @@ def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
     service.add_obstacles(json.dumps(polygon_feature(30, 60, 50, 80, id="contact")), source="api")
     fail = wait(lambda: events(service, "handoff-failed"), 20, "the failed hand-over")
     assert "MAV_MISSION_ERROR" in fail[0]["message"] and "holding" in fail[0]["message"]
-    held_at = mock.position
     assert mock.mode == 16  # POSHOLD
+    held_at = mock._frame.to_en(*mock.position[:2])
+    since = len(mock.track())
     wait(lambda: any(e.get("version", 0) >= 2 for e in events(service, "mission")), 20, "the retry")
-    # while it held, the vehicle did not sail anything (old, new or mixed): it stayed put
-    ev = events(service, "mission")[-1]
-    assert ev["version"] == 2
-    assert mock.mission()[1:] and service.current.version == 2
+    until = len(mock.track())
+    # between the failure and the verified retry the vehicle sailed nothing (old, new or mixed)
+    moved = [np.hypot(e - held_at[0], n - held_at[1]) for e, n in track_en(mock, since)[:until - since]]
+    assert max(moved, default=0.0) < 0.5, f"the vehicle moved {max(moved):.2f} m while held"
+    assert service.current.version == 2 and service.state in ("running", "done")
     assert service.wait_done(120)
-    lat0, lon0, _ = held_at
     assert service.status()["coverage_rate"] == 1.0
 
 

@@ -1,0 +1,84 @@
+"""The service killed (SIGKILL) mid-mission and started again resumes with its coverage intact."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from tests.service.conftest import HOME
+
+pytestmark = pytest.mark.slow
+
+
+def write_config(tmp_path, survey_file, mock) -> str:
+    cfg = tmp_path / "svc.toml"
+    cfg.write_text(f"""
+[survey]
+file = "{survey_file}"
+cell_size_m = 10.0
+lane_angle = 0.0
+[mission]
+depth_m = 2.0
+speed_m_s = 2.0
+[vehicle]
+connect = "{mock.url}"
+transport = "pymavlink"
+heartbeat_hz = {max(2.0, mock.speedup / 2)}
+[service]
+state_dir = "{tmp_path / 'state'}"
+port = 0
+retry_delay_s = 0.2
+""")
+    return str(cfg)
+
+
+def serve(cfg: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "gbnn_mission.cli", "serve", "--config", cfg, "--exit-when-done"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def covered(state) -> np.ndarray:
+    f = state / "covered.npy"
+    return np.load(f) if f.exists() else np.zeros((1, 1), bool)
+
+
+def test_killed_and_restarted_mid_mission(tmp_path, survey_file, mock):
+    cfg = write_config(tmp_path, survey_file, mock)
+    state = tmp_path / "state"
+    procs = []
+    try:
+        p1 = serve(cfg)
+        procs.append(p1)
+        end = time.monotonic() + 60
+        while covered(state).sum() < 20:
+            assert p1.poll() is None, p1.stdout.read()
+            assert time.monotonic() < end, "the first run covered too little in time"
+            time.sleep(0.1)
+        p1.send_signal(signal.SIGKILL)
+        p1.wait(10)
+        before = covered(state).copy()
+        assert 20 <= before.sum() < 60
+        time.sleep(0.5)  # the vehicle's GCS failsafe trips (5 s simulated) while nobody is connected
+        p2 = serve(cfg)
+        procs.append(p2)
+        out, _ = p2.communicate(timeout=120)
+        assert p2.returncode == 0, out
+        after = covered(state)
+        assert (after | before).sum() == after.sum(), "coverage from before the kill was lost"
+        assert after.sum() == 60, out
+        events = [json.loads(line) for line in (state / "events.jsonl").read_text().splitlines()]
+        starts = [e for e in events if e["kind"] == "start"]
+        assert starts[-1]["message"] == "resumed from the state folder" and starts[-1]["covered"] >= before.sum()
+        assert "coverage 100.0%" in out
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
