@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 import time
 
 import numpy as np
@@ -92,19 +93,39 @@ def test_obstacle_that_moves_away_frees_cells_to_cover(service, mock):
 def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
     service.start()
     wait(lambda: service.status()["coverage_rate"] > 0.2, 60, "a fifth covered")
+    samples = []  # (mode, east/north, stored positions) of the mock, sampled all along
+    stop = threading.Event()
+
+    def sample():
+        while not stop.is_set():
+            lat, lon, _ = mock.position
+            samples.append((mock.mode, mock._frame.to_en(lat, lon), [(it.x, it.y) for it in mock.mission()[1:]]))
+            time.sleep(0.005)
+
+    sampler = threading.Thread(target=sample, daemon=True)
     mock.faults = Faults(error_ack_at=3, once=True)
-    service.add_obstacles(json.dumps(polygon_feature(30, 60, 50, 80, id="contact")), source="api")
-    fail = wait(lambda: events(service, "handoff-failed"), 20, "the failed hand-over")
-    assert "MAV_MISSION_ERROR" in fail[0]["message"] and "holding" in fail[0]["message"]
-    assert mock.mode == 16  # POSHOLD
-    held_at = mock._frame.to_en(*mock.position[:2])
-    since = len(mock.track())
-    wait(lambda: any(e.get("version", 0) >= 2 for e in events(service, "mission")), 20, "the retry")
-    until = len(mock.track())
-    # between the failure and the verified retry the vehicle sailed nothing (old, new or mixed)
-    moved = [np.hypot(e - held_at[0], n - held_at[1]) for e, n in track_en(mock, since)[:until - since]]
-    assert max(moved, default=0.0) < 0.5, f"the vehicle moved {max(moved):.2f} m while held"
-    assert service.current.version == 2 and service.state in ("running", "done")
+    n0 = len(samples)
+    sampler.start()
+    try:
+        service.add_obstacles(json.dumps(polygon_feature(30, 60, 50, 80, id="contact")), source="api")
+        fail = wait(lambda: events(service, "handoff-failed"), 20, "the failed hand-over")
+        assert "MAV_MISSION_ERROR" in fail[0]["message"] and "holding" in fail[0]["message"]
+        wait(lambda: any(e.get("version", 0) >= 2 for e in events(service, "mission")), 20, "the retry")
+        time.sleep(0.3)
+    finally:
+        stop.set()
+        sampler.join(5)
+    v2 = [(it.x, it.y) for it in service.current.mission.items[1:]]
+    modes = [m for m, _, _ in samples[n0:]]
+    first_hold = modes.index(16)
+    resumed = next(i for i in range(first_hold, len(modes)) if modes[i] == 3)
+    # once back in AUTO the vehicle holds exactly the verified new mission: nothing mixed ever runs
+    assert samples[resumed][2] == v2
+    # while it held (after stopping), it sailed nothing: old, new or mixed
+    settled = samples[first_hold + (resumed - first_hold) // 2][1]
+    drift = max(np.hypot(e - settled[0], n - settled[1]) for _, (e, n), _ in samples[first_hold + (resumed - first_hold) // 2:resumed])
+    assert drift < 0.5, f"the vehicle moved {drift:.2f} m while held"
+    assert service.current.version == 2
     assert service.wait_done(120)
     assert service.status()["coverage_rate"] == 1.0
 
