@@ -396,12 +396,12 @@ class Service:
                 handoff.hand_over(self.link, mission)
             else:
                 self.link.upload(mission)
-            self.version = version
-            self.current = _Current(version, mission, r.path, time.monotonic())
-            self._planned_free = free
             self.store.save_mission(version, {"reason": reason, "items": views.mission_items(mission),
                                               "path": r.path.tolist(), "planning_seconds": r.planning_seconds,
                                               "handoff_seconds": time.monotonic() - t0, "parts": len(r.missions)})
+            self.version = version
+            self.current = _Current(version, mission, r.path, time.monotonic())
+            self._planned_free = free
             self.state = "running" if started else "uploaded"
             self.last_error, self._retry_at, self._attempt = "", None, 0
             self.event("mission", f"{reason}: mission v{version} verified and "
