@@ -6,7 +6,6 @@ The planner is called in one place, :func:`run_planner`, so the planning mode ca
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,8 +20,7 @@ from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.mission.build import MissionOptions, build_mission, turning_points
 from gbnn_mission.mission.items import Mission
-from gbnn_mission.planner import bnn
-from gbnn_mission.planner import plan
+from gbnn_mission.planner import bnn, plan
 from gbnn_mission.planner.result import PlanResult
 
 #: ArduSub's WPNAV_SPEED default (100 cm/s), for the duration estimate when no --speed is given.

@@ -20,13 +20,13 @@ from dataclasses import replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sitl import commands
 from sitl.faults import Faults
 from sitl.geo import LocalFrame
 from sitl.link import Link
 from sitl.mission_store import DEFAULT_CAPACITY, MissionProtocol, home_item
 from sitl.navigation import Navigator, TrackPoint
 from sitl.sonar import Sonar
-from sitl import commands
 
 F = mavlink
 DEFAULT_HOME = (47.397742, 8.545594, 0.0)

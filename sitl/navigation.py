@@ -17,7 +17,6 @@ from typing import Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.mission.items import MissionItem
-
 from sitl.geo import LocalFrame
 
 F = mavlink

@@ -80,7 +80,9 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         files[Path(args.report)] = json.dumps(plan.report, indent=1, allow_nan=False) + "\n"
     if args.png or args.html:
-        from gbnn_mission.report import mapplot  # matplotlib only when a picture is asked for
+        from gbnn_mission.report import (
+            mapplot,  # matplotlib only when a picture is asked for
+        )
         if args.png:
             files[Path(args.png)] = mapplot.render_png(plan.layers)
         if args.html:

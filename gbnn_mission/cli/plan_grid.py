@@ -10,8 +10,8 @@ from gbnn_mission.cli.common import cell_arg, write_json
 from gbnn_mission.cli.progress import plan_progress
 from gbnn_mission.errors import ParameterError
 from gbnn_mission.grid.gridmap import GridMap
-from gbnn_mission.planner.bnn import BNNParams, BNNPlanner
 from gbnn_mission.planner import MODES, make_planner
+from gbnn_mission.planner.bnn import BNNParams, BNNPlanner
 from gbnn_mission.planner.params import GBNNParams
 
 
@@ -65,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         write_json(args.report, report)
     if args.png or args.activity_png:
-        from gbnn_mission.report import gridplot  # matplotlib only when a picture is asked for
+        from gbnn_mission.report import (
+            gridplot,  # matplotlib only when a picture is asked for
+        )
         if args.png:
             gridplot.plot_path(result, args.png, title=grid.name)
         if args.activity_png:

@@ -11,8 +11,9 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.errors import InputError, MissionError
+from gbnn_mission.errors import MissionError
 from gbnn_mission.mission.items import Mission, MissionItem, deg_to_e7
+from gbnn_mission.textio import parse_json, read_text
 
 
 @dataclass(frozen=True)
@@ -66,22 +67,11 @@ def render_plan(mission: Mission, fence: PlanFence = PlanFence(), *,
 def read_plan(path: str | Path) -> Mission:
     """Read a .plan's mission: item 0 from ``plannedHomePosition``, then the SimpleItems.
     Raises :class:`InputError` (unreadable, not JSON) or :class:`MissionError` (bad content)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError as err:
-        raise InputError(f"{path}: no such file") from err
-    except (UnicodeDecodeError, OSError) as err:
-        raise InputError(f"{path}: cannot read as text ({err})") from err
-    return parse_plan(text, name=str(path))
+    return parse_plan(read_text(path), name=str(path))
 
 
 def parse_plan(text: str, *, name: str = "<plan>") -> Mission:
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(f"{name}: invalid JSON at line {err.lineno}, column {err.colno} "
-                         f"({err.msg})") from err
+    doc = parse_json(text, source=name, expect="a QGroundControl .plan")
     if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
         raise MissionError(f"{name}: not a QGroundControl plan (\"fileType\" is not \"Plan\")")
     mis = doc.get("mission")

@@ -9,8 +9,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from gbnn_mission.errors import InputError, MissionError
+from gbnn_mission.errors import MissionError
 from gbnn_mission.mission.items import Mission, MissionItem, deg_to_e7
+from gbnn_mission.textio import read_text
 
 HEADER = "QGC WPL 110"
 
@@ -33,14 +34,7 @@ def render_waypoints(mission: Mission) -> str:
 def read_waypoints(path: str | Path) -> Mission:
     """Read a QGC WPL 110 file. Raises :class:`InputError` (unreadable) or :class:`MissionError`
     naming the line that is wrong."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError as err:
-        raise InputError(f"{path}: no such file") from err
-    except (UnicodeDecodeError, OSError) as err:
-        raise InputError(f"{path}: cannot read as text ({err})") from err
-    return parse_waypoints(text, name=str(path))
+    return parse_waypoints(read_text(path), name=str(path))
 
 
 def parse_waypoints(text: str, *, name: str = "<waypoints>") -> Mission:

@@ -2,31 +2,23 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from shapely.geometry import LineString, MultiLineString, MultiPoint, MultiPolygon, Point, Polygon
+from shapely.geometry import (
+    LineString,
+    MultiLineString,
+    MultiPoint,
+    MultiPolygon,
+    Point,
+    Polygon,
+)
 
 from gbnn_mission.errors import GeometryError, InputError
 from gbnn_mission.geo.features import Feature, check_lonlat, check_valid, feature_label
+from gbnn_mission.textio import parse_json, read_text
 
 _GEOMETRY_TYPES = ("Point", "MultiPoint", "LineString", "MultiLineString", "Polygon", "MultiPolygon",
                    "GeometryCollection")
-
-
-def read_text(path: str | Path) -> str:
-    """The file's text. Raises :class:`InputError` if it cannot be read as UTF-8."""
-    path = Path(path)
-    try:
-        return path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError as err:
-        raise InputError(f"{path}: no such file") from err
-    except IsADirectoryError as err:
-        raise InputError(f"{path}: is a folder, not a file") from err
-    except UnicodeDecodeError as err:
-        raise InputError(f"{path}: not UTF-8 text (bad byte at offset {err.start})") from err
-    except OSError as err:
-        raise InputError(f"{path}: cannot read ({err.strerror})") from err
 
 
 def read_geojson(path: str | Path) -> list[Feature]:
@@ -37,11 +29,7 @@ def read_geojson(path: str | Path) -> list[Feature]:
 
 def parse_geojson(text: str, *, source: str = "<geojson>") -> list[Feature]:
     """Parse GeoJSON text into features (see :func:`read_geojson`)."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(f"{source}: invalid JSON at line {err.lineno}, column {err.colno} "
-                         f"({err.msg}); check the file is GeoJSON") from err
+    doc = parse_json(text, source=source, expect="GeoJSON")
     if not isinstance(doc, dict) or "type" not in doc:
         raise InputError(f"{source}: not a GeoJSON object (no \"type\"); expected a "
                          "FeatureCollection, a Feature or a geometry")

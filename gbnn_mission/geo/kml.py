@@ -13,7 +13,7 @@ from shapely.geometry import LineString, Point, Polygon
 
 from gbnn_mission.errors import GeometryError, InputError
 from gbnn_mission.geo.features import Feature, check_lonlat, check_valid, feature_label
-from gbnn_mission.geo.geojson import read_text
+from gbnn_mission.textio import read_text
 
 
 def _local(tag) -> str:

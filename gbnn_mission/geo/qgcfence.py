@@ -3,7 +3,6 @@ polygons and circles are obstacles. QGC writes positions as [lat, lon] (not GeoJ
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -11,7 +10,7 @@ from shapely.geometry import Point, Polygon
 
 from gbnn_mission.errors import GeometryError, InputError
 from gbnn_mission.geo.features import Feature, check_lonlat, check_valid
-from gbnn_mission.geo.geojson import read_text
+from gbnn_mission.textio import parse_json, read_text
 
 
 def read_plan_fence(path: str | Path) -> list[Feature]:
@@ -21,11 +20,7 @@ def read_plan_fence(path: str | Path) -> list[Feature]:
 
 
 def parse_plan_fence(text: str, *, source: str = "<plan>") -> list[Feature]:
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(f"{source}: invalid JSON at line {err.lineno}, column {err.colno} "
-                         f"({err.msg}); check the file is a QGroundControl .plan") from err
+    doc = parse_json(text, source=source, expect="a QGroundControl .plan")
     if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
         raise InputError(f"{source}: not a QGroundControl plan (\"fileType\" is not \"Plan\")")
     fence = doc.get("geoFence")

@@ -15,7 +15,12 @@ import numpy as np
 
 from gbnn_mission.errors import PlanningError
 from gbnn_mission.grid.gridmap import GridMap
-from gbnn_mission.grid.moves import NEIGHBOURS, allowed_neighbours, move_allowed, reachable_mask
+from gbnn_mission.grid.moves import (
+    NEIGHBOURS,
+    allowed_neighbours,
+    move_allowed,
+    reachable_mask,
+)
 from gbnn_mission.planner import rule, templates
 from gbnn_mission.planner.landscape import COVERED, OBSTACLE, UNCOVERED, UNREACHABLE
 from gbnn_mission.planner.result import Deadlock, Move, PlanResult, count_turns

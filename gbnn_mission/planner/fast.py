@@ -34,7 +34,13 @@ from gbnn_mission.planner import kernels, rule, templates
 from gbnn_mission.planner.base import CoveragePlanner
 from gbnn_mission.planner.landscape import COVERED, OBSTACLE
 from gbnn_mission.planner.params import GBNNParams
-from gbnn_mission.planner.result import MOVE_KINDS, Deadlock, Move, PlanResult, count_turns
+from gbnn_mission.planner.result import (
+    MOVE_KINDS,
+    Deadlock,
+    Move,
+    PlanResult,
+    count_turns,
+)
 from gbnn_mission.planner.window import CODE, WindowLandscape
 
 Cell = tuple[int, int]

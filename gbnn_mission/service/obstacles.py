@@ -15,6 +15,7 @@ from shapely.geometry import MultiPoint, mapping, shape
 from gbnn_mission.errors import InputError
 from gbnn_mission.geo.features import clearance_of
 from gbnn_mission.geo.geojson import parse_geojson
+from gbnn_mission.textio import parse_json
 
 #: Ids are echoed in URLs and file names of the state folder: keep them tame.
 _ID_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.")
@@ -45,10 +46,7 @@ def parse_layer(text: str, *, source: str, default_clearance: float) -> list[Dyn
     """A GeoJSON obstacle layer -> obstacles. A feature's id is its ``id`` member or
     ``properties.id`` (generated when it has neither); ``buffer_m`` is its clearance.
     Raises :class:`InputError` / :class:`GeometryError` naming the feature."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(f"{source}: invalid JSON at line {err.lineno}, column {err.colno} ({err.msg})") from err
+    doc = parse_json(text, source=source, expect="a GeoJSON obstacle layer")
     # carry the Feature-level ids into the properties, which the reader keeps
     feats = doc.get("features") if isinstance(doc, dict) and doc.get("type") == "FeatureCollection" else None
     for f in (feats if isinstance(feats, list) else [doc] if isinstance(doc, dict) and doc.get("type") == "Feature" else []):

@@ -22,7 +22,8 @@ from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import MissionOptions
-from gbnn_mission.service import handoff, obstacles as obs, views
+from gbnn_mission.service import handoff, views
+from gbnn_mission.service import obstacles as obs
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.coverage import CoverageTracker
 from gbnn_mission.service.replan import replan
@@ -251,6 +252,7 @@ class Service:
 
     def _start_http(self) -> None:
         import uvicorn
+
         from gbnn_mission.service.api import create_app
         sv = self.cfg.service
         app = create_app(self, token=sv.token, max_body_bytes=sv.max_body_bytes)

@@ -19,13 +19,18 @@ from typing import Sequence
 from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk, log_subscribe
 from mavsdk.cmavsdk_loader import _cmavsdk_lib
 from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkMessage
-from mavsdk.plugins.mission_raw import MissionPlan, MissionRaw, MissionRawResult
 from mavsdk.plugins.mission_raw import MissionItem as RawItem
+from mavsdk.plugins.mission_raw import MissionPlan, MissionRaw, MissionRawResult
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
 from gbnn_mission.mission.items import MissionItem
-from gbnn_mission.transport.base import MissionTransport, ProgressFn, RawFailure, enum_name
+from gbnn_mission.transport.base import (
+    MissionTransport,
+    ProgressFn,
+    RawFailure,
+    enum_name,
+)
 
 M = mavlink
 log = logging.getLogger(__name__)

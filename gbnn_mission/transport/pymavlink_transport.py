@@ -18,7 +18,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
 from gbnn_mission.mission.items import MissionItem
-from gbnn_mission.transport.base import MissionTransport, ProgressFn, RawFailure, enum_name
+from gbnn_mission.transport.base import (
+    MissionTransport,
+    ProgressFn,
+    RawFailure,
+    enum_name,
+)
 from gbnn_mission.transport.urls import to_pymavlink
 
 M = mavlink

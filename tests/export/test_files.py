@@ -1,7 +1,6 @@
 """Round trips, golden files and third-party readers for .waypoints and .plan."""
 
 import json
-import math
 
 import pytest
 from hypothesis import given, settings
@@ -11,7 +10,11 @@ from pymavlink import mavwp
 from gbnn_mission.errors import GBNNMissionError, InputError, MissionError
 from gbnn_mission.export import read_mission
 from gbnn_mission.export.qgc_plan import parse_plan, read_plan
-from gbnn_mission.export.waypoints import parse_waypoints, read_waypoints, render_waypoints
+from gbnn_mission.export.waypoints import (
+    parse_waypoints,
+    read_waypoints,
+    render_waypoints,
+)
 from tests.checkers import check_mission_seq
 from tests.export.golden_case import GOLDEN, golden_outputs
 

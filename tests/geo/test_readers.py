@@ -5,10 +5,14 @@ import json
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from shapely.geometry import Polygon
 
-from gbnn_mission.errors import GBNNMissionError, GeometryError, InputError, ParameterError
+from gbnn_mission.errors import (
+    GBNNMissionError,
+    GeometryError,
+    InputError,
+    ParameterError,
+)
 from gbnn_mission.geo.geojson import parse_geojson
 from gbnn_mission.geo.kml import parse_kml
 from gbnn_mission.geo.qgcfence import parse_plan_fence

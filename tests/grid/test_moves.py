@@ -1,8 +1,14 @@
 import numpy as np
 
 from gbnn_mission.grid.gridmap import GridMap
-from gbnn_mission.grid.moves import (NEIGHBOURS, allowed_neighbours, geodesic_path, move_allowed,
-                                     reachable_mask, shortest_path_dag)
+from gbnn_mission.grid.moves import (
+    NEIGHBOURS,
+    allowed_neighbours,
+    geodesic_path,
+    move_allowed,
+    reachable_mask,
+    shortest_path_dag,
+)
 
 
 def test_neighbour_numbering_follows_fig3():

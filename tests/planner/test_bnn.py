@@ -9,8 +9,8 @@ from gbnn_mission.errors import ParameterError
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import allowed_neighbours
 from gbnn_mission.planner import gbnn
-from gbnn_mission.planner.landscape import UNCOVERED
 from gbnn_mission.planner.bnn import BNNParams, BNNPlanner, ShuntingNetwork, plan_grid
+from gbnn_mission.planner.landscape import UNCOVERED
 from tests.checkers import check_complete, check_moves
 from tests.conftest import EXAMPLES, bundled_grid_maps, shared_grid_maps
 

@@ -2,7 +2,8 @@
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from gbnn_mission.errors import ParameterError, PlanningError
 from gbnn_mission.grid.gridmap import GridMap

@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 
 from gbnn_mission.errors import ParameterError
-from gbnn_mission.planner.landscape import (COVERED, OBSTACLE, UNCOVERED, UNREACHABLE, Landscape,
-                                            external_input)
+from gbnn_mission.planner.landscape import (
+    COVERED,
+    OBSTACLE,
+    UNCOVERED,
+    UNREACHABLE,
+    Landscape,
+    external_input,
+)
 from gbnn_mission.planner.params import GBNNParams
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -11,8 +10,6 @@ import time
 
 import numpy as np
 import pytest
-
-from tests.service.conftest import HOME
 
 pytestmark = pytest.mark.slow
 

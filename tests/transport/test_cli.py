@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 from gbnn_mission.cli import main
 from gbnn_mission.export.waypoints import read_waypoints, render_waypoints
