@@ -56,6 +56,7 @@ def check_metrics(result) -> None:
     assert m["covered_cells"] == len({tuple(c) for c in p} & set(zip(*np.nonzero(result.reachable.T))))
     assert m["total_steps"] >= m["reachable_cells"] - 1
     d = np.diff(p, axis=0)
+    d = d[np.any(d != 0, axis=1)]  # a stay (BNN's wait) has no heading
     turns = int(np.count_nonzero(np.any(d[1:] != d[:-1], axis=1))) if len(d) > 1 else 0
     assert m["turns"] == turns
     assert m["deadlocks"] == m["escapes"]["landscape"] + m["escapes"]["geodesic"]
@@ -120,12 +121,6 @@ def check_legs_clear(missions, survey_lonlat, keepouts_lonlat, epsg: int, *, lau
 
 # -- missions on the vehicle (transport / mock tests) ----------------------------------------------
 
-def check_seq_contiguous(mission) -> None:
-    """Mission seq numbers run 0..N-1."""
-    seqs = [it.seq for it in mission.items]
-    assert seqs == list(range(len(seqs))), f"seq numbers are not 0..{len(seqs) - 1}: {seqs[:10]}..."
-
-
 def check_readback(sent, got) -> None:
     """``got`` is what ArduSub returns for ``sent``: same count, item 0 not compared, and per item
     exactly the read-back changes of spec/ardusub.md (written out here independently of the
@@ -138,7 +133,7 @@ def check_readback(sent, got) -> None:
 
     frame_back = {6: 3, 5: 0, 2: 0, 11: 10}
     assert len(got) == len(sent), f"{len(got)} items read back, {len(sent)} sent"
-    check_seq_contiguous(got)
+    check_mission_seq(got)
     for s, g in zip(sent.items[1:], got.items[1:]):
         where = f"item {s.seq}"
         assert g.command == s.command, f"{where}: command {g.command} != {s.command}"

@@ -11,7 +11,7 @@ from gbnn_mission.errors import TransportError
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.transport import ArduSubMode
 from sitl.faults import Faults
-from tests.checkers import check_readback, check_seq_contiguous
+from tests.checkers import check_mission_seq, check_readback
 from tests.transport.conftest import survey
 
 
@@ -23,7 +23,7 @@ def test_round_trip(vehicle, link_factory, n):
     check_readback(sent, got)
     assert list(got.items) == [it for it in Mission.from_items(vehicle.mission()).items]
     down = link.download()
-    check_seq_contiguous(down)
+    check_mission_seq(down)
     assert down == got
     assert (down.items[0].x, down.items[0].frame) == (vehicle.mission()[0].x, mavlink.MAV_FRAME_GLOBAL)
 
