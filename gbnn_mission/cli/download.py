@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     render = {".waypoints": waypoints.render_waypoints, ".plan": qgc_plan.render_plan}.get(out.suffix.lower())
     if render is None:
         raise ExportError(f"--out {out}: use a .waypoints or .plan file name")
-    with connect(args.connect, args.transport, connect_timeout=args.timeout) as link:
+    with connect(args.connect, args.transport, connect_timeout=args.timeout, heartbeat_hz=args.heartbeat_hz) as link:
         mission = link.download()
     files.write_all({out: render(mission)})
     print(f"{out}: {len(mission)} items (home + {len(mission) - 1}) from the vehicle")

@@ -19,7 +19,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    with connect(args.connect, args.transport, connect_timeout=args.timeout) as link:
+    with connect(args.connect, args.transport, connect_timeout=args.timeout, heartbeat_hz=args.heartbeat_hz) as link:
         try:
             st = link.wait_status(lambda s: s.mission_state is not None and s.lat is not None, args.timeout)
         except TransportError:

@@ -14,6 +14,8 @@ def add_link_arguments(p) -> None:
                    help="tcpout://HOST:5760, udpin://0.0.0.0:14550, udpout://HOST:PORT or serial:///dev/ttyACM0:115200")
     p.add_argument("--transport", choices=TRANSPORTS, default="mavsdk", help="default: mavsdk")
     p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the vehicle (default 10)")
+    p.add_argument("--heartbeat-hz", type=float, default=2.0,
+                   help="GCS heartbeat rate (default 2); on a SITL at speed-up N keep it above N/5")
 
 
 def register(sub) -> None:
@@ -23,7 +25,30 @@ def register(sub) -> None:
     p.add_argument("file", help="mission file (.waypoints or .plan)")
     add_link_arguments(p)
     p.add_argument("--start", action="store_true", help="arm, switch to AUTO and start the mission")
+    p.add_argument("--follow", action="store_true",
+                   help="with --start: stay connected (keeping the GCS heartbeat, which ArduSub's GCS "
+                        "failsafe needs) and print progress until the mission completes or Ctrl-C")
     p.set_defaults(func=run)
+
+
+def _follow(link) -> None:
+    """Print the vehicle's progress until the mission completes, it disarms, or Ctrl-C."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+    last = None
+    try:
+        while True:
+            st = link.status()
+            now = (st.mission_seq, st.mission_state, st.armed)
+            if now != last:
+                print(f"item {st.mission_seq} of {st.mission_total}, {'armed' if st.armed else 'DISARMED'}, "
+                      f"mode {st.mode_name}", flush=True)
+                last = now
+            if st.mission_state == mavlink.MISSION_STATE_COMPLETE or not st.armed:
+                print("mission complete" if st.armed else "the vehicle disarmed: stopped following")
+                return
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        print("stopped following (the mission goes on while a ground station stays connected)")
 
 
 def _progress_bar(total: int):
@@ -46,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
     bar, update = _progress_bar(len(mission))
     t0 = time.monotonic()
     try:
-        with connect(args.connect, args.transport, connect_timeout=args.timeout) as link:
+        with connect(args.connect, args.transport, connect_timeout=args.timeout,
+                     heartbeat_hz=args.heartbeat_hz) as link:
             on_vehicle = link.upload(mission, progress=update)
             dt = time.monotonic() - t0
             print(f"{args.file}: {len(on_vehicle)} items (home + {len(on_vehicle) - 1}) uploaded with "
@@ -54,6 +80,12 @@ def run(args: argparse.Namespace) -> int:
             if args.start:
                 st = link.start()
                 print(f"started: armed, mode {st.mode_name}, current item {st.mission_seq}")
+                if args.follow:
+                    _follow(link)
+                else:
+                    print("note: this tool now disconnects; ArduSub disarms after about 5 s without a "
+                          "ground station's HEARTBEAT (FS_GCS_ENABLE): keep QGroundControl connected, "
+                          "or use --follow")
     finally:
         if bar is not None:
             bar.close()

@@ -54,3 +54,23 @@ def test_mock_vehicle_command_runs_and_stops(tmp_path):
 def test_mock_vehicle_refuses_other_hosts(capsys):
     assert main(["mock-vehicle", "--listen", "tcp://0.0.0.0:5760", "--duration", "0"]) == 2
     assert "only binds or sends to 127.0.0.1" in capsys.readouterr().err
+
+
+def test_upload_follow_stays_connected_to_the_end(vehicle_factory, tmp_path, capsys):
+    v = vehicle_factory(speedup=50.0)
+    f = tmp_path / "m.waypoints"
+    f.write_text(render_waypoints(survey(6, mixed=False)))
+    assert main(["upload", str(f), "--connect", v.url, "--transport", "pymavlink", "--start", "--follow",
+                 "--heartbeat-hz", "25"]) == 0
+    out = capsys.readouterr().out
+    assert out.strip().endswith("mission complete"), out
+    assert v.armed and v.mission_state == 5  # the heartbeat kept the GCS failsafe quiet to the end
+    assert sorted(set(v.reached)) == list(range(1, 6))
+
+
+def test_upload_start_without_follow_warns_about_the_failsafe(vehicle_factory, tmp_path, capsys):
+    v = vehicle_factory()
+    f = tmp_path / "m.waypoints"
+    f.write_text(render_waypoints(survey(5, mixed=False)))
+    assert main(["upload", str(f), "--connect", v.url, "--transport", "pymavlink", "--start"]) == 0
+    assert "FS_GCS_ENABLE" in capsys.readouterr().out
