@@ -34,13 +34,7 @@ from gbnn_mission.planner import kernels, rule, templates
 from gbnn_mission.planner.base import CoveragePlanner
 from gbnn_mission.planner.landscape import COVERED, OBSTACLE
 from gbnn_mission.planner.params import GBNNParams
-from gbnn_mission.planner.result import (
-    MOVE_KINDS,
-    Deadlock,
-    Move,
-    PlanResult,
-    count_turns,
-)
+from gbnn_mission.planner.result import MOVE_KINDS, Deadlock, Move, PlanResult
 from gbnn_mission.planner.window import CODE, WindowLandscape
 
 Cell = tuple[int, int]
@@ -252,17 +246,17 @@ class FastGBNNPlanner(CoveragePlanner):
         near = [i for i in self._fresh if abs(i % w - x) <= 1 and abs(i // w - y) <= 1]
         if not near:
             return np.empty(0, dtype=np.int64), np.empty(0)
-        box = self._box(np.array([y]), np.array([x]), MARGIN + 16)
+        box = self._box(y, x, MARGIN + 16)
         act, _ = self._win.activity(self.state, self._log, int(self._regs[6]), box,
                                     self.n_moves, 4 * MARGIN + HISTORY)
         r = self._win.r
         vals = [act[i // w - box[0] + r, i % w - box[2] + r] for i in near]
         return np.array(near, dtype=np.int64), np.array(vals, dtype=np.float64)
 
-    def _box(self, ys, xs, margin):
+    def _box(self, y, x, margin):
+        """The window (y0, y1, x0, x1) of cells within ``margin`` of (x, y), clipped to the map."""
         h, w = self.shape
-        return (max(int(ys.min()) - margin, 0), min(int(ys.max()) + margin + 1, h),
-                max(int(xs.min()) - margin, 0), min(int(xs.max()) + margin + 1, w))
+        return (max(y - margin, 0), min(y + margin + 1, h), max(x - margin, 0), min(x + margin + 1, w))
 
     def _escape_moves(self, n_max: int) -> None:
         regs = self._regs
@@ -302,16 +296,12 @@ class FastGBNNPlanner(CoveragePlanner):
             n = self.state.size
             self._scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32),
                              np.zeros(n, dtype=np.uint8))
-        xs, ys, ds = kernels.shortest_path_dag(self.state, pos[0], pos[1], *self._scratch)
-        if not len(xs):
+        dag, dy0, dx0, depth, cells = kernels.escape_dag(self.state, pos[0], pos[1], *self._scratch)
+        if not cells:
             raise PlanningError(f"internal error: no path from {pos} to an uncovered cell")
-        depth = int(ds.max())
-        box = self._box(ys, xs, 0)
-        dag = np.full((box[1] - box[0], box[3] - box[2]), -1, dtype=np.int32)
-        dag[ys - box[0], xs - box[2]] = ds
-        win = {"dag": dag, "dy0": box[0], "dx0": box[2], "x": None, "depth": depth,
+        win = {"dag": dag, "dy0": dy0, "dx0": dx0, "x": None, "depth": depth,
                "margin": depth + MARGIN, "history": 5 * depth // 2 + HISTORY, "inner": 0}
-        lbox = self._box(np.array([pos[1]]), np.array([pos[0]]), win["margin"])
+        lbox = self._box(pos[1], pos[0], win["margin"])
         area = (lbox[1] - lbox[0]) * (lbox[3] - lbox[2])
         if area * (min(win["history"], self.n_moves + 1) + depth) > self.budget:
             win.update(margin=CAP_MARGIN, history=CAP_HISTORY, inner=CAP_MARGIN // 3)
@@ -320,7 +310,7 @@ class FastGBNNPlanner(CoveragePlanner):
     def _replay(self, win: dict, pos: Cell) -> None:
         """Replay the landscape on the window around ``pos`` that ``win`` asks for."""
         h, w = self.shape
-        box = self._box(np.array([pos[1]]), np.array([pos[0]]), win["margin"])
+        box = self._box(pos[1], pos[0], win["margin"])
         x, ival = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
                                      win["history"])
         hh, ww = box[1] - box[0], box[3] - box[2]
@@ -333,11 +323,10 @@ class FastGBNNPlanner(CoveragePlanner):
         esc, self._escape = self._escape, None
         n = self.n_moves
         si = esc["start_index"]
-        first = max(si - 1, 0)
-        seg = np.stack([self._px[first:n + 1], self._py[first:n + 1]], axis=1).astype(np.int64)
+        turns = kernels.path_turns(self._px, self._py, max(si - 1, 0), n) if n - si >= 1 else 0
         self.deadlocks.append(Deadlock(
             cell=esc["cell"], step=esc["step"], kind=esc["kind"], steps=esc["steps"],
-            overlap_steps=esc["overlap"], turns=count_turns(seg) if n - si >= 1 else 0,
+            overlap_steps=esc["overlap"], turns=turns,
         ))
 
     # -- the landscape, on demand ---------------------------------------------------------------
@@ -355,7 +344,7 @@ class FastGBNNPlanner(CoveragePlanner):
         return x[r:r + h, r:r + w].copy()
 
     def activity_at(self, cell: Cell) -> float:
-        box = self._box(np.array([cell[1]]), np.array([cell[0]]), 4 * MARGIN)
+        box = self._box(int(cell[1]), int(cell[0]), 4 * MARGIN)
         x, _ = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
                                   12 * MARGIN + HISTORY)
         r = self._win.r

@@ -317,3 +317,103 @@ def shortest_path_dag(state, sx, sy, dist, queue, mark):
         dist[c] = -1
         mark[c] = 0
     return xs, ys, ds
+
+
+@njit(cache=True)
+def replay(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E):
+    """The landscape x(t) on the window rows y0..y1-1, columns x0..x1-1, replayed over the last
+    ``history`` moves from the input log (planner/window.py, WindowLandscape.activity, which
+    documents it). Returns ``(x, ival)``: the activities padded by ``r`` and the window's input
+    as it is now (changes logged after t applied)."""
+    h, w = state.shape
+    hh, ww = y1 - y0, x1 - x0
+    t0 = max(-1, t - history)
+    # the first logged change after t0 (the log is in time order)
+    lo, hi = 0, nlog
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if log[0, mid] <= t0:
+            lo = mid + 1
+        else:
+            hi = mid
+    # the window's changes after t0, in log order
+    ne = 0
+    for j in range(lo, nlog):
+        c = log[1, j]
+        fy, fx = c // w, c % w
+        if fy >= y0 and fy < y1 and fx >= x0 and fx < x1:
+            ne += 1
+    ev_t = np.empty(ne, dtype=np.int64)
+    ev_y = np.empty(ne, dtype=np.int64)
+    ev_x = np.empty(ne, dtype=np.int64)
+    ev_o = np.empty(ne, dtype=np.int8)
+    ev_c = np.empty(ne, dtype=np.int8)
+    e = 0
+    for j in range(lo, nlog):
+        c = log[1, j]
+        fy, fx = c // w, c % w
+        if fy >= y0 and fy < y1 and fx >= x0 and fx < x1:
+            ev_t[e], ev_y[e], ev_x[e] = log[0, j], fy - y0, fx - x0
+            ev_o[e], ev_c[e] = log[2, j], log[3, j]
+            e += 1
+    # the input codes now (Eq. 4: +1 uncovered, -1 obstacle, 0 covered or unreachable)
+    codes = np.empty((hh, ww), dtype=np.int8)
+    for i in range(hh):
+        for j in range(ww):
+            s = state[y0 + i, x0 + j]
+            codes[i, j] = 1 if s == UNC else (-1 if s == OBS else 0)
+    for e in range(ne - 1, -1, -1):  # undo, latest first: each cell ends at its code before t0 + 1
+        codes[ev_y[e], ev_x[e]] = ev_o[e]
+    x = np.zeros((hh + 2 * r, ww + 2 * r))
+    # the pad: no neuron off the map; inside the map, the saturated guess of the state now
+    for i in range(max(y0 - r, 0), min(y1 + r, h)):
+        for j in range(max(x0 - r, 0), min(x1 + r, w)):
+            x[i - y0 + r, j - x0 + r] = 1.0 if state[i, j] == UNC else 0.0
+    ival = np.empty((hh, ww))
+    for i in range(hh):
+        for j in range(ww):
+            c = codes[i, j]
+            x[i + r, j + r] = float(c) if t0 >= 0 else 0.0
+            ival[i, j] = E if c > 0 else (-E if c < 0 else 0.0)
+    x = simulate(x, ival, codes, ev_t, ev_y, ev_x, ev_c, t0, t, r, ox, oy, ow, beta, E)
+    for e in range(ne):  # changes after t (a map change not yet seen by an update)
+        if ev_t[e] > t:
+            c = ev_c[e]
+            ival[ev_y[e], ev_x[e]] = E if c > 0 else (-E if c < 0 else 0.0)
+    return x, ival
+
+
+@njit(cache=True)
+def escape_dag(state, sx, sy, dist, queue, mark):
+    """:func:`shortest_path_dag` as a grid: ``(dag, y0, x0, depth, cells)``, ``dag[y - y0, x - x0]``
+    the depth of DAG cell (x, y), -1 elsewhere; ``cells`` 0 if no uncovered cell is reachable."""
+    xs, ys, ds = shortest_path_dag(state, sx, sy, dist, queue, mark)
+    n = xs.shape[0]
+    if n == 0:
+        return np.full((1, 1), -1, dtype=np.int32), 0, 0, 0, 0
+    ymin, ymax, xmin, xmax, depth = ys[0], ys[0], xs[0], xs[0], ds[0]
+    for q in range(1, n):
+        ymin, ymax = min(ymin, ys[q]), max(ymax, ys[q])
+        xmin, xmax = min(xmin, xs[q]), max(xmax, xs[q])
+        depth = max(depth, ds[q])
+    dag = np.full((ymax - ymin + 1, xmax - xmin + 1), -1, dtype=np.int32)
+    for q in range(n):
+        dag[ys[q] - ymin, xs[q] - xmin] = ds[q]
+    return dag, ymin, xmin, depth, n
+
+
+@njit(cache=True)
+def path_turns(px, py, first, last):
+    """result.count_turns of the cells (px[i], py[i]), i = first..last: changes of heading,
+    stays skipped."""
+    if last - first + 1 < 3:
+        return 0
+    turns, pdx, pdy, have = 0, 0, 0, False
+    for i in range(first + 1, last + 1):
+        dx, dy = px[i] - px[i - 1], py[i] - py[i - 1]
+        if dx == 0 and dy == 0:
+            continue
+        if have and (dx != pdx or dy != pdy):
+            turns += 1
+        pdx, pdy, have = dx, dy, True
+    return turns

@@ -45,34 +45,13 @@ class WindowLandscape:
 
         Returns ``(x, ival)``: the activities padded by the weight radius, and the window's input
         as it is now (with changes logged after t applied), ready for further updates.
+
+        The replay (kernels.replay, compiled): the window's codes now are undone to their values
+        just after t - history, from the log; the window starts from their saturated values (GUESS;
+        0 if the history reaches the first move), its pad from the saturated values of the state
+        now (no neuron off the map); then Eq. 1-2 runs to t with the logged changes applied.
         """
-        y0, y1, x0, x1 = box
-        h, w = state.shape
-        r, E = self.r, self.params.E
-        codes = CODE[state[y0:y1, x0:x1]]
-        t0 = max(-1, t - history)
-        ev = log[:, np.searchsorted(log[0, :nlog], np.int32(t0), side="right"):nlog].T
-        fy, fx = ev[:, 1] // w, ev[:, 1] % w
-        sel = (fy >= y0) & (fy < y1) & (fx >= x0) & (fx < x1)
-        ev, fy, fx = ev[sel], fy[sel] - y0, fx[sel] - x0
-        if len(ev):  # undo: each cell's code before its first change after t0
-            _, first = np.unique(ev[:, 1], return_index=True)
-            codes[fy[first], fx[first]] = ev[first, 2]
-        x = np.zeros((y1 - y0 + 2 * r, x1 - x0 + 2 * r))
-        # the pad: no neuron off the map; inside the map, the saturated guess of the state now
-        py0, py1, px0, px1 = max(y0 - r, 0), min(y1 + r, h), max(x0 - r, 0), min(x1 + r, w)
-        x[py0 - y0 + r:py1 - y0 + r, px0 - x0 + r:px1 - x0 + r] = \
-            np.maximum(GUESS[CODE[state[py0:py1, px0:px1]] + 1], 0.0)
-        if t0 >= 0:
-            x[r:r + y1 - y0, r:r + x1 - x0] = GUESS[codes + 1]
-        else:
-            x[r:r + y1 - y0, r:r + x1 - x0] = 0.0
-        ival = np.where(codes > 0, E, np.where(codes < 0, -E, 0.0))
-        ev_t = np.ascontiguousarray(ev[:, 0], dtype=np.int64)
-        ev_c = np.ascontiguousarray(ev[:, 3], dtype=np.int8)
-        x = kernels.simulate(x, ival, codes, ev_t, fy.astype(np.int64), fx.astype(np.int64), ev_c,
-                             t0, t, r, self.ox, self.oy, self.ow, self.params.beta, E)
-        late = ev_t > t
-        if late.any():  # changes after t (a map change not yet seen by an update)
-            ival[fy[late], fx[late]] = np.where(ev_c[late] > 0, E, np.where(ev_c[late] < 0, -E, 0.0))
-        return x, ival
+        y0, y1, x0, x1 = (int(v) for v in box)
+        return kernels.replay(state, log, nlog, y0, y1, x0, x1, int(t), int(history), self.r,
+                              self.ox, self.oy, self.ow, float(self.params.beta),
+                              float(self.params.E))
