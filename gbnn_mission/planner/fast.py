@@ -23,6 +23,7 @@ Inner loops are compiled with numba (planner/kernels.py); per move there is no O
 
 from __future__ import annotations
 
+import functools
 from typing import Callable
 
 import numpy as np
@@ -47,6 +48,29 @@ BUDGET = 3e7
 CAP_MARGIN, CAP_HISTORY = 64, 160
 #: Below this many cells x moves, landscape snapshots replay the whole history (exact).
 EXACT_SNAPSHOT = 5e7
+
+
+@functools.lru_cache(maxsize=64)
+def _turn_tables(heading: Cell, c: float) -> tuple[np.ndarray, np.ndarray]:
+    """y_k (Eq. 6) and c * y_k for each heading row (the 8 moves, then ``heading``) and move k.
+    Shared between planners: read only."""
+    rows = [*NEIGHBOURS, heading]
+    turn = np.array([[rule.turn_term(hd, m) for m in NEIGHBOURS] for hd in rows])
+    cy = np.array([[c * rule.turn_term(hd, m) for m in NEIGHBOURS] for hd in rows])
+    return turn, cy
+
+
+@functools.lru_cache(maxsize=4)
+def _template_table(adv: int) -> np.ndarray:
+    """The templates of Fig. 3 for kernels.sweep, for advance ``adv``. Shared: read only."""
+    rows = []
+    for t in templates.TEMPLATES:
+        hd = templates.to_grid(t.heading, adv)
+        b = templates.to_grid(templates.N[t.blocked], adv)
+        k = NEIGHBOURS.index(templates.to_grid(templates.N[t.target], adv))
+        f = templates.to_grid(templates.N[t.then], adv) if t.then is not None else (99, 99)
+        rows.append((NEIGHBOURS.index(hd), b[0], b[1], k, f[0], f[1]))
+    return np.array(rows, dtype=np.int64)
 
 
 class FastGBNNPlanner(CoveragePlanner):
@@ -82,10 +106,8 @@ class FastGBNNPlanner(CoveragePlanner):
         h = tuple(self.heading)
         hi = NEIGHBOURS.index(h) if h in NEIGHBOURS else 8
         self._regs = np.array([*self.position, hi, -1, -1, 0, 0, self._uncovered], dtype=np.int64)
-        rows = [*NEIGHBOURS, h]
-        self._turn = np.array([[rule.turn_term(hd, m) for m in NEIGHBOURS] for hd in rows])
-        self._cy = np.array([[self.c * rule.turn_term(hd, m) for m in NEIGHBOURS] for hd in rows])
-        self._tmpl = self._template_table()
+        self._turn, self._cy = _turn_tables(h, self.c)
+        self._tmpl = _template_table(self.advance)
         self._win = WindowLandscape(self.params)
         self._scratch = None
         self._fresh: dict[int, None] = {}
@@ -124,17 +146,6 @@ class FastGBNNPlanner(CoveragePlanner):
     def overlaps(self, value) -> None:
         if len(value):
             raise PlanningError("the fast planner's overlaps cannot be set")
-
-    def _template_table(self) -> np.ndarray:
-        rows = []
-        adv = self.advance
-        for t in templates.TEMPLATES:
-            hd = templates.to_grid(t.heading, adv)
-            b = templates.to_grid(templates.N[t.blocked], adv)
-            k = NEIGHBOURS.index(templates.to_grid(templates.N[t.target], adv))
-            f = templates.to_grid(templates.N[t.then], adv) if t.then is not None else (99, 99)
-            rows.append((NEIGHBOURS.index(hd), b[0], b[1], k, f[0], f[1]))
-        return np.array(rows, dtype=np.int64)
 
     # -- dynamic environment ------------------------------------------------------------------
 
