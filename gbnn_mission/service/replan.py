@@ -11,6 +11,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
+from shapely.geometry import LineString, Point
 
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import reachable_mask
@@ -66,16 +68,36 @@ def nearest_free(free: np.ndarray, u: float, v: float) -> tuple[int, int] | None
     return (int(xs[i]), int(ys[i]))
 
 
-def plan_remaining(free: np.ndarray, covered: np.ndarray, u: float, v: float, *, heading=None):
-    """Cell path covering the uncovered reachable cells of ``free`` from grid position (u, v).
+def clear_entry(survey_grid, free: np.ndarray, e: float, n: float, hazards_m, *, candidates: int = 200):
+    """The nearest free cell that a straight leg from (e, n) reaches without touching a hazard
+    (grown obstacles, in metres) other than those the vehicle is already inside; None if none."""
+    here = Point(e, n)
+    parts = [g for g in shapely.get_parts(hazards_m) if not g.is_empty and not g.covers(here)]
+    keep = shapely.union_all(parts) if parts else None
+    if keep is not None:
+        shapely.prepare(keep)
+    ys, xs = np.nonzero(free)
+    if len(xs) == 0:
+        return None
+    centres = survey_grid.cell_to_metres(np.column_stack([xs, ys]))
+    for i in np.argsort(np.hypot(centres[:, 0] - e, centres[:, 1] - n))[:candidates]:
+        leg = LineString([(e, n), tuple(centres[i])])
+        if keep is None or leg.length == 0 or not keep.intersects(leg):
+            return (int(xs[i]), int(ys[i]))
+    return None
 
-    Returns (path, start_cell, vehicle_blocked, remaining, unreachable, seconds).
+
+def plan_remaining(free: np.ndarray, covered: np.ndarray, u: float, v: float, *, heading=None,
+                   entry=None):
+    """Cell path covering the uncovered reachable cells of ``free`` from grid position (u, v).
+    ``entry(free)`` picks the start cell when the vehicle's own cell is not free (default: the
+    nearest free cell). Returns (path, start_cell, vehicle_blocked, remaining, unreachable, seconds).
     """
     h, w = free.shape
     cell = (int(math.floor(u)), int(math.floor(v)))
     blocked = not (0 <= cell[0] < w and 0 <= cell[1] < h and free[cell[1], cell[0]])
     if blocked:
-        cell = nearest_free(free, u, v)
+        cell = (entry(free) if entry is not None else None) or nearest_free(free, u, v)
     todo = free & ~covered
     if cell is None:
         return np.zeros((0, 2), np.int64), None, True, 0, int(todo.sum()), 0.0
@@ -108,8 +130,13 @@ def _planner(grid: GridMap, start, covered, heading):
 
 
 def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: float, *,
-           options: MissionOptions, home_latlon: tuple[float, float], heading_deg: float | None = None) -> Replan:
-    """Replan from the vehicle at (lon, lat) with compass heading ``heading_deg``."""
+           options: MissionOptions, home_latlon: tuple[float, float], heading_deg: float | None = None,
+           hazards_m=None) -> Replan:
+    """Replan from the vehicle at (lon, lat) with compass heading ``heading_deg``.
+
+    ``hazards_m``: every grown obstacle in projected metres; when the vehicle is not in a free
+    cell, its first leg goes to the nearest free cell it reaches without crossing one of them.
+    """
     e, n = survey_grid.lonlat_to_metres(lon, lat)
     gu, gv = survey_grid.frame.to_grid(e, n)
     s = survey_grid.cell_size
@@ -120,7 +147,11 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
         b = math.radians(heading_deg)
         e2, n2 = survey_grid.frame.to_grid(e + math.sin(b), n + math.cos(b))
         grid_heading = math.atan2(float(n2) - float(gv), float(e2) - float(gu))
+    entry = None
+    if hazards_m is not None:
+        def entry(f):
+            return clear_entry(survey_grid, f, float(e), float(n), hazards_m)
     path, cell, blocked, remaining, unreachable, secs = plan_remaining(
-        free, covered, u, v, heading=snap_heading(grid_heading))
+        free, covered, u, v, heading=snap_heading(grid_heading), entry=entry)
     missions = build_mission(path, survey_grid, options, launch_latlon=home_latlon) if len(path) > 1 else []
     return Replan(path, missions, cell, blocked, remaining, unreachable, secs)

@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import GBNNMissionError, InputError, TransportError
@@ -88,6 +89,13 @@ class Service:
     def _put_obstacle(self, o: obs.DynamicObstacle) -> None:
         self.obstacles[o.id] = o
         self._blocked[o.id] = self.grid.blocked_cells(o.geometry, o.clearance_m)
+
+    def hazards_m(self):
+        """Every grown obstacle (survey keepouts and dynamic ones) in projected metres."""
+        with self._lock:
+            dyn = [self.grid.geometry_to_metres(o.geometry).buffer(o.clearance_m) if o.clearance_m > 0
+                   else self.grid.geometry_to_metres(o.geometry) for o in self.obstacles.values()]
+        return shapely.union_all([k.geometry for k in self.grid.keepouts] + dyn)
 
     def free(self) -> np.ndarray:
         """Navigable cells now: the survey's, less every dynamic obstacle's."""
@@ -378,7 +386,7 @@ class Service:
             with self._lock:
                 covered = self.tracker.covered.copy()
             r = replan(self.grid, free, covered, lon, lat, options=self.options, home_latlon=self.home,
-                       heading_deg=self.link.status().heading_deg)
+                       heading_deg=self.link.status().heading_deg, hazards_m=self.hazards_m())
             if r.vehicle_blocked:
                 self.event("inside-obstacle", f"the vehicle at {lat:.7f},{lon:.7f} is not in a navigable cell "
                            f"(inside a clearance or off the grid); the plan leaves towards cell {r.start_cell}")
