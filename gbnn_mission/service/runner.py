@@ -79,6 +79,8 @@ class Service:
         self._dirty_reason = ""
         self._sonar_msgs: list = []
         self._connect_fn, self._topts = connect_fn, dict(transport_options or {})
+        #: True once the service starts missions itself (vehicle.start) or the operator started one
+        self._operate = cfg.vehicle.start
         self.link = None
         self._threads: list[threading.Thread] = []
         self._http = None
@@ -318,6 +320,11 @@ class Service:
         c = self.current
         if c is not None and st.mission_state == mavlink.MISSION_STATE_ACTIVE and now - c.started > 0.3:
             c.seen_active = True
+        if (self.state == "uploaded" and c is not None and st.armed and st.mode == ArduSubMode.AUTO
+                and st.mission_state == mavlink.MISSION_STATE_ACTIVE):
+            self._operate = True  # the operator started our mission: from now on we manage it
+            self.state = "running"
+            self.event("operator-start", f"mission v{c.version} started by the operator; tracking and replanning it")
         if self._dirty:
             self._replan(self._dirty_reason, obstacle_change=True)
         elif self._retry_at is not None and now >= self._retry_at:
@@ -374,7 +381,7 @@ class Service:
             self._planned_free = free
             self.event("kept", f"{reason}: the rest of mission v{self.current.version} is still clear; kept")
             return
-        started = self.cfg.vehicle.start
+        started = self._operate
         self.state = "replanning"
         try:
             st = self.link.status()

@@ -171,3 +171,22 @@ def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
     assert abs(xs.mean() - rx.mean()) <= 1.5 and abs(ys.mean() - ry.mean()) <= 1.5
     assert service.wait_done(120)
     assert not mock.entered_obstacle(), "the vehicle never sailed into the rock"
+
+
+def test_upload_only_then_the_operator_starts_it(tmp_path, survey_file, mock):
+    cfg = make_config(tmp_path, survey_file, mock)
+    cfg = cfg.model_copy(update={"vehicle": cfg.vehicle.model_copy(update={"start": False})})
+    s = Service(cfg)
+    try:
+        s.start()
+        assert s.state == "uploaded" and not mock.armed
+        time.sleep(0.5)
+        assert s.status()["covered_cells"] == 0
+        s.link.start()  # what an operator does from a ground station
+        wait(lambda: events(s, "operator-start"), 10, "the service noticing the start")
+        s.add_obstacles(json.dumps(polygon_feature(20, 40, 40, 60, id="late")), source="api")
+        wait(lambda: any(e.get("version", 0) >= 2 for e in events(s, "mission")), 20, "the replan")
+        assert s.wait_done(120)
+        assert s.status()["coverage_rate"] == 1.0
+    finally:
+        s.stop()
