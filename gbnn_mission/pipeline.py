@@ -27,12 +27,13 @@ from gbnn_mission.planner.result import PlanResult
 DEFAULT_SPEED_M_S = 1.0
 
 
-def run_planner(grid_map: GridMap, start: tuple[int, int], *, algorithm: str = "gbnn") -> PlanResult:
-    """The single planner call of the pipeline (GBNN in its fast mode, docs/scale.md;
-    ``algorithm="bnn"``: the BNN baseline of docs/bnn.md, for comparison)."""
+def run_planner(grid_map: GridMap, start: tuple[int, int], *, algorithm: str = "gbnn",
+                progress=None) -> PlanResult:
+    """The single planner call of the pipeline (GBNN in its fast mode; ``algorithm="bnn"``: the
+    BNN baseline, for comparison). ``progress(covered, reachable)`` is called now and then."""
     if algorithm == "bnn":
         return bnn.plan_grid(grid_map, start=start)
-    return plan(grid_map, start=start, mode="fast")
+    return plan(grid_map, start=start, mode="fast", progress=progress)
 
 
 def sailed_cells(path: np.ndarray) -> np.ndarray:
@@ -56,7 +57,7 @@ class SurveyPlan:
 def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "auto",
                 crs: str | int | None = None, start_latlon: tuple[float, float] | None = None,
                 options: MissionOptions = MissionOptions(), max_cells: int = MAX_CELLS,
-                algorithm: str = "gbnn") -> SurveyPlan:
+                algorithm: str = "gbnn", progress=None) -> SurveyPlan:
     """Grid ``survey``, plan coverage from the launch point, and build the mission parts.
 
     ``start_latlon`` (lat, lon) is the launch point; by default the centre of the first navigable
@@ -71,7 +72,7 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
         start_latlon = (float(lat), float(lon))
     else:
         start = entry_cell(grid, *start_latlon)
-    result = run_planner(grid.grid_map(), start, algorithm=algorithm)
+    result = run_planner(grid.grid_map(), start, algorithm=algorithm, progress=progress)
     missions = tuple(build_mission(sailed_cells(result.path), grid, options, launch_latlon=start_latlon))
     layers = map_layers(grid, missions, start_latlon)
     return SurveyPlan(grid, result, start_latlon, missions, layers, plan_fence(grid, start_latlon),

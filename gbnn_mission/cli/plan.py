@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
+from gbnn_mission.cli.progress import plan_progress
 from gbnn_mission.errors import ExportError
 from gbnn_mission.export import check_extensions, render_outputs
 from gbnn_mission.export.files import write_all
@@ -53,6 +55,7 @@ def register(sub) -> None:
     p.add_argument("--png", metavar="FILE.png", help="draw the plan in metres")
     p.add_argument("--html", metavar="FILE.html", help="interactive map, works offline")
     p.add_argument("--json", action="store_true", help="print the report (without lists) as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -61,6 +64,15 @@ def _check_side_outputs(args) -> None:
                            ("--html", args.html, ".html")):
         if path is not None and Path(path).suffix.lower() != ext:
             raise ExportError(f"{opt} {path}: expected a {ext} file name")
+
+
+def _cells_estimate(survey: Survey, cell_size: float) -> int:
+    """Roughly how many cells the survey grids into (for the progress bar's threshold)."""
+    minx, miny, maxx, maxy = survey.area.bounds
+    lat = math.radians((miny + maxy) / 2)
+    w = (maxx - minx) * 111_320.0 * math.cos(lat) / cell_size
+    h = (maxy - miny) * 111_320.0 / cell_size
+    return int(w * h) if math.isfinite(w * h) else 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -72,9 +84,11 @@ def run(args: argparse.Namespace) -> int:
                              name=Path(args.survey).stem)
     start = parse_latlon(args.start) if args.start else None
     survey = Survey.from_file(args.survey, obstacles=args.obstacles, clearance=args.clearance)
-    plan = plan_survey(survey, cell_size=args.cell_size, lane_angle=args.lane_angle, crs=args.crs,
-                       start_latlon=start, options=options, max_cells=args.max_cells,
-                       algorithm=args.algorithm)
+    with plan_progress(0 if args.cell_size <= 0 else _cells_estimate(survey, args.cell_size),
+                       quiet=args.quiet or args.json) as progress:
+        plan = plan_survey(survey, cell_size=args.cell_size, lane_angle=args.lane_angle, crs=args.crs,
+                           start_latlon=start, options=options, max_cells=args.max_cells,
+                           algorithm=args.algorithm, progress=progress)
     files: dict[Path, str | bytes] = dict(render_outputs(args.out, plan.layers, plan.fence,
                                                          cruise_speed=plan.report["speed_m_s"]))
     if args.report:
