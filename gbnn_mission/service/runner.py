@@ -15,7 +15,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import shapely
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import GBNNMissionError, InputError, TransportError
@@ -27,6 +26,7 @@ from gbnn_mission.service import handoff, views
 from gbnn_mission.service import obstacles as obs
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.coverage import CoverageTracker
+from gbnn_mission.service.obstacle_map import ObstacleMap
 from gbnn_mission.service.replan import replan
 from gbnn_mission.service.state import StateStore, fingerprint
 from gbnn_mission.transport import ArduSubMode, connect
@@ -64,11 +64,10 @@ class Service:
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._wake = threading.Event()
-        self.obstacles: dict[str, obs.DynamicObstacle] = {}
-        self._blocked: dict[str, np.ndarray] = {}
+        self.obstacles = ObstacleMap(self.grid)
         saved = self.store.load_obstacles()
         for o in obs.from_collection(saved) if saved else []:
-            self._put_obstacle(o)
+            self.obstacles.put(o)
         self.tracker = CoverageTracker(self.base_free.shape, self.store.load_covered(self.base_free.shape))
         self.track = [tuple(p) for p in self.store.load_track()]
         self._track_buf: list = []
@@ -88,55 +87,35 @@ class Service:
 
     # -- obstacles (API, folder, sonar) -------------------------------------------------------
 
-    def _put_obstacle(self, o: obs.DynamicObstacle) -> None:
-        self.obstacles[o.id] = o
-        self._blocked[o.id] = self.grid.blocked_cells(o.geometry, o.clearance_m)
-
-    def hazards_m(self):
-        """Every grown obstacle (survey keepouts and dynamic ones) in projected metres."""
-        with self._lock:
-            dyn = [self.grid.geometry_to_metres(o.geometry).buffer(o.clearance_m) if o.clearance_m > 0
-                   else self.grid.geometry_to_metres(o.geometry) for o in self.obstacles.values()]
-        return shapely.union_all([k.geometry for k in self.grid.keepouts] + dyn)
-
     def free(self) -> np.ndarray:
         """Navigable cells now: the survey's, less every dynamic obstacle's."""
         with self._lock:
-            free = self.base_free.copy()
-            for m in self._blocked.values():
-                free &= ~m
-            return free
+            return self.obstacles.free()
 
     def add_obstacles(self, text: str, *, source: str) -> list[str]:
         """Add a GeoJSON obstacle layer; returns the ids. Raises :class:`InputError`."""
         layer = obs.parse_layer(text, source=source, default_clearance=self.cfg.service.obstacle_clearance_m)
         with self._lock:
             for o in layer:
-                self._put_obstacle(o)
+                self.obstacles.put(o)
             self._changed(f"{len(layer)} obstacle(s) from {source}: {', '.join(o.id for o in layer)}")
         return [o.id for o in layer]
 
     def remove_obstacle(self, oid: str) -> bool:
         with self._lock:
-            if oid not in self.obstacles:
+            if not self.obstacles.remove(oid):
                 return False
-            del self.obstacles[oid]
-            del self._blocked[oid]
             self._changed(f"obstacle {oid} removed")
             return True
 
     def replace_source(self, source: str, layer: list) -> None:
         """The watched folder's file changed: its obstacles are replaced by ``layer``."""
         with self._lock:
-            for oid in [k for k, o in self.obstacles.items() if o.source == source]:
-                del self.obstacles[oid]
-                del self._blocked[oid]
-            for o in layer:
-                self._put_obstacle(o)
+            self.obstacles.replace_source(source, layer)
             self._changed(f"{source}: {len(layer)} obstacle(s)")
 
     def _changed(self, reason: str) -> None:
-        self.store.save_obstacles(obs.collection(self.obstacles.values()))
+        self.store.save_obstacles(self.obstacles.collection())
         self.event("obstacles", reason)
         self._dirty = True
         self._dirty_reason = reason
@@ -152,25 +131,14 @@ class Service:
             msgs, self._sonar_msgs = self._sonar_msgs, []
         if not msgs or st.lat is None:
             return
-        e, n = self.grid.lonlat_to_metres(st.lon, st.lat)
-        pts = []
-        for f in msgs[-3:]:  # the newest scans; older ones were taken from where the vehicle was
-            pts += obs.sonar_points(float(e), float(n), st.heading_deg or 0.0, _Fields(f))
-        if not pts:
-            return
-        pts = np.asarray(pts)
-        lon, lat = self.grid.metres_to_lonlat(pts[:, 0], pts[:, 1])
-        free = self.free()
-        new = []
-        for p in np.column_stack([lon, lat]):
-            x, y = self.grid.lonlat_to_cell(*p)
-            if 0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]:
-                new.append(p)
-        if new:
-            o = obs.sonar_obstacle(np.asarray(new), self.cfg.service.sonar_clearance_m)
-            with self._lock:
-                self._put_obstacle(o)
-                self._changed(f"sonar contact: {len(new)} point(s) ({o.id})")
+        # the newest scans only: older ones were taken from where the vehicle was before
+        scans = [_Fields(f) for f in msgs[-3:]]
+        with self._lock:
+            o = self.obstacles.sonar_contact(st.lon, st.lat, st.heading_deg, scans,
+                                             self.cfg.service.sonar_clearance_m)
+            if o is not None:
+                self.obstacles.put(o)
+                self._changed(f"sonar contact ({o.id})")
 
     # -- events and status --------------------------------------------------------------------
 
@@ -231,7 +199,7 @@ class Service:
 
     def obstacles_geojson(self) -> dict:
         with self._lock:
-            return obs.collection(list(self.obstacles.values()))
+            return self.obstacles.collection()
 
     # -- lifecycle ----------------------------------------------------------------------------
 
@@ -364,6 +332,10 @@ class Service:
 
     # -- replanning ---------------------------------------------------------------------------
 
+    def _hazards(self):
+        with self._lock:
+            return self.obstacles.hazards_m()
+
     def _old_mission_clear(self, free: np.ndarray) -> bool:
         """True if only obstacles were added and the rest of the current mission avoids them."""
         c = self.current
@@ -393,7 +365,7 @@ class Service:
             with self._lock:
                 covered = self.tracker.covered.copy()
             r = replan(self.grid, free, covered, lon, lat, options=self.options, home_latlon=self.home,
-                       heading_deg=self.link.status().heading_deg, hazards_m=self.hazards_m())
+                       heading_deg=self.link.status().heading_deg, hazards_m=self._hazards())
             if r.vehicle_blocked:
                 self.event("inside-obstacle", f"the vehicle at {lat:.7f},{lon:.7f} is not in a navigable cell "
                            f"(inside a clearance or off the grid); the plan leaves towards cell {r.start_cell}")

@@ -56,7 +56,7 @@ def test_views_and_obstacle_round_trip(service):
 def test_malformed_geojson_is_a_clear_422(service, body, words):
     r = client(service).post("/api/obstacles", content=body)
     assert r.status_code == 422 and words in r.json()["error"], r.json()
-    assert not service.obstacles
+    assert not len(service.obstacles)
 
 
 def test_oversized_and_non_utf8_bodies(service):

@@ -1,7 +1,12 @@
 import numpy as np
 from shapely.geometry import LineString, Point, box
 
-from gbnn_mission.service.replan import clear_entry, nearest_free, plan_remaining, snap_heading
+from gbnn_mission.service.replan import (
+    clear_entry,
+    nearest_free,
+    plan_remaining,
+    snap_heading,
+)
 from tests.checkers import check_complete, check_moves
 
 

@@ -81,7 +81,7 @@ def test_obstacle_that_moves_away_frees_cells_to_cover(service, mock):
     service.start()
     service.add_obstacles(json.dumps(polygon_feature(0, 20, 20, 40, id="buoy", buffer_m=1.0)), source="api")
     wait(lambda: any(e.get("version", 0) >= 2 for e in events(service, "mission")), 15, "replan around the buoy")
-    blocked = service._blocked["buoy"].copy()
+    blocked = service.obstacles.blocked["buoy"].copy()
     wait(lambda: service.status()["coverage_rate"] > 0.6, 90, "the vehicle past the buoy")
     assert not (service.tracker.covered & blocked).any()
     assert service.remove_obstacle("buoy")
@@ -159,11 +159,11 @@ def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
     # a rock in the survey the service does not know of; the mock's sonar sees it within 30 m
     rock = [offset(22, 52), offset(22, 58), offset(28, 58), offset(28, 52)]
     mock.add_obstacle(rock)
-    wait(lambda: [o for o in service.obstacles.values() if o.source == "sonar"], 60, "a sonar obstacle")
+    wait(lambda: [o for o in service.obstacles.items.values() if o.source == "sonar"], 60, "a sonar obstacle")
     rock_cells = service.grid.blocked_cells(Polygon(rock), 0.0)
     sonar = np.zeros_like(rock_cells)
-    for oid, m in service._blocked.items():
-        if service.obstacles[oid].source == "sonar":
+    for oid, m in service.obstacles.blocked.items():
+        if service.obstacles.items[oid].source == "sonar":
             sonar |= m
     assert (sonar & rock_cells).any(), "the contact lies on the rock's cells"
     ys, xs = np.nonzero(sonar)

@@ -18,21 +18,21 @@ def test_files_add_replace_and_remove_their_obstacles(tmp_path, survey_file):
     w = FolderWatcher(s, d, 1.0)
     (d / "boat one.geojson").write_text(json.dumps(polygon_feature(10, 10, 20, 20, id="b", buffer_m=1)))
     w.scan()
-    assert list(s.obstacles) == ["boat_one.b"] and s._dirty
+    assert list(s.obstacles.items) == ["boat_one.b"] and s._dirty
     n1 = s.free().sum()
     (d / "boat one.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [
         polygon_feature(30, 30, 40, 60, id="b"), polygon_feature(0, 70, 5, 75, id="c")]}))
     w.scan()
-    assert sorted(s.obstacles) == ["boat_one.b", "boat_one.c"] and s.free().sum() < n1
+    assert sorted(s.obstacles.items) == ["boat_one.b", "boat_one.c"] and s.free().sum() < n1
     (d / "broken.geojson").write_text("{nope")
     w.scan()
     assert any(e["kind"] == "watch-error" and "broken.geojson" in e["message"] for e in s.store.events())
     assert len(s.obstacles) == 2
     (d / "boat one.geojson").unlink()
     w.scan()
-    assert not s.obstacles and s.free().sum() == 60
+    assert not len(s.obstacles) and s.free().sum() == 60
     # restart: the obstacles file in the state folder brings them back
     (d / "x.geojson").write_text(json.dumps(polygon_feature(10, 10, 20, 20, id="k")))
     w.scan()
     s2 = Service(cfg)
-    assert list(s2.obstacles) == ["x.k"] and s2.store.resumed
+    assert list(s2.obstacles.items) == ["x.k"] and s2.store.resumed
