@@ -69,6 +69,9 @@ def _geometry(g, label: str):
         raise GeometryError(f"{label}: GeometryCollection is not supported; write one feature per "
                             "geometry")
     coords = g.get("coordinates")
+    if coords is None and kind in _GEOMETRY_TYPES:
+        raise GeometryError(f"{label}: the {kind} has no \"coordinates\"; write them as RFC 7946 "
+                            "does, e.g. a Point's [lon, lat]")
     try:
         if kind == "Point":
             return Point(check_lonlat([coords], label)[0])

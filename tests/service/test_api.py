@@ -47,7 +47,7 @@ def test_views_and_obstacle_round_trip(service):
 
 @pytest.mark.parametrize("body, words", [
     ("{not json", "invalid JSON"),
-    ('{"type": "Point"}', "a position is [lon, lat]"),
+    ('{"type": "Point"}', 'has no "coordinates"'),
     (json.dumps({"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [500000, 5200000]}}),
      "projected metres"),
     (json.dumps({"type": "FeatureCollection", "features": []}), "no obstacle geometry"),
