@@ -14,6 +14,8 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
+	@echo "compiling the fast planner's kernels once (numba caches them)"
+	$(PY) -m gbnn_mission.cli plan-grid gbnn_mission/examples/pocket-12.map --quiet > /dev/null
 	touch $(STAMP)
 
 demo: $(STAMP)
