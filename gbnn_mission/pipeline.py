@@ -12,9 +12,9 @@ import numpy as np
 import shapely
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.export.layers import Keepout, MapLayers
+from gbnn_mission.export.layers import MapLayers
 from gbnn_mission.export.qgc_plan import PlanFence
-from gbnn_mission.geo.gridding import MAX_CELLS, SurveyGrid, grid_survey
+from gbnn_mission.geo.gridding import MAX_CELLS, Keepout, SurveyGrid, grid_survey
 from gbnn_mission.geo.launch import entry_cell
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap

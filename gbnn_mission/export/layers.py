@@ -7,16 +7,10 @@ from dataclasses import dataclass
 
 from shapely.geometry.base import BaseGeometry
 
+from gbnn_mission.geo.gridding import (
+    Keepout,  # here in lon/lat: grown obstacles as drawn
+)
 from gbnn_mission.mission.items import Mission
-
-
-@dataclass(frozen=True)
-class Keepout:
-    """An obstacle grown by its clearance (lon/lat polygon) and the label of its source."""
-
-    geometry: BaseGeometry
-    label: str
-    clearance_m: float
 
 
 @dataclass(frozen=True)
