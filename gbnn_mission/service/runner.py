@@ -172,7 +172,8 @@ class Service:
                 "vehicle": {} if st is None else {
                     "lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
                     "mode": st.mode_name if st.mode is not None else None, "armed": st.armed,
-                    "mission_seq": st.mission_seq, "mission_state": st.mission_state},
+                    "mission_seq": st.mission_seq, "mission_state": st.mission_state,
+                    "last_reached": (self.link.reached() or [None])[-1]},
                 "events": self.store.events(20),
             }
 

@@ -47,13 +47,18 @@ def service(tmp_path, survey_file, mock):
     s.stop()
 
 
-def test_covers_the_survey_and_reports_it(service, mock):
-    service.start()
-    assert events(service, "mission")[0]["version"] == 1
-    assert service.wait_done(90), service.status()
-    st = service.status()
-    assert st["coverage_rate"] == 1.0 and st["covered_cells"] == st["reachable_cells"] == 60
-    assert not mock.entered_obstacle()
+@pytest.mark.parametrize("transport", ["pymavlink", "mavsdk"])
+def test_covers_the_survey_and_reports_it(tmp_path, survey_file, mock, transport):
+    service = Service(make_config(tmp_path, survey_file, mock, transport=transport))
+    try:
+        service.start()
+        assert events(service, "mission")[0]["version"] == 1
+        assert service.wait_done(90), service.status()
+        st = service.status()
+        assert st["coverage_rate"] == 1.0 and st["covered_cells"] == st["reachable_cells"] == 60
+        assert not mock.entered_obstacle()
+    finally:
+        service.stop()
 
 
 def test_obstacle_on_the_path_mid_mission(service, mock):
