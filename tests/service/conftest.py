@@ -48,10 +48,11 @@ def mock(request):
     v.stop()
 
 
-def make_config(tmp_path, survey_file, mock, *, transport: str = "pymavlink", **service) -> ServiceConfig:
+def make_config(tmp_path, survey_file, mock, *, transport: str = "pymavlink", max_items: int = 655,
+                **service) -> ServiceConfig:
     return ServiceConfig.from_dict({
         "survey": {"file": str(survey_file), "cell_size_m": 10.0, "lane_angle": 0.0},
-        "mission": {"depth_m": 2.0, "speed_m_s": 2.0},
+        "mission": {"depth_m": 2.0, "speed_m_s": 2.0, "max_items": max_items},
         "vehicle": {"connect": mock.url, "transport": transport, "timeout_s": 10.0,
                     "heartbeat_hz": max(2.0, mock.speedup / 2)},
         "service": {"state_dir": str(tmp_path / "state"), "port": 0, "retry_delay_s": 0.2, **service},

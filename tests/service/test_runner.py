@@ -61,6 +61,20 @@ def test_covers_the_survey_and_reports_it(tmp_path, survey_file, mock, transport
         service.stop()
 
 
+def test_a_survey_longer_than_the_board_holds_is_flown_part_by_part(tmp_path, survey_file, mock):
+    service = Service(make_config(tmp_path, survey_file, mock, max_items=8))  # 5 waypoints a part
+    try:
+        service.start()
+        assert service.store.load_mission(1)["parts"] > 2
+        assert len(mock.mission()) <= 8
+        assert service.wait_done(120), service.status()
+        versions = [e for e in events(service, "mission") if "part complete" in e["message"]]
+        assert len(versions) >= 2, "each part is followed by the next one"
+        assert service.status()["coverage_rate"] == 1.0
+    finally:
+        service.stop()
+
+
 def test_obstacle_on_the_path_mid_mission(service, mock):
     service.start()
     wait(lambda: service.status()["coverage_rate"] > 0.25, 60, "a quarter covered")
