@@ -6,7 +6,8 @@ import argparse
 import sys
 import time
 
-from gbnn_mission.transport import TRANSPORTS, connect
+from gbnn_mission.errors import TransportError
+from gbnn_mission.transport import TRANSPORTS, ArduSubMode, connect, handoff
 
 
 def add_link_arguments(p) -> None:
@@ -28,7 +29,20 @@ def register(sub) -> None:
     p.add_argument("--follow", action="store_true",
                    help="with --start: stay connected (keeping the GCS heartbeat, which ArduSub's GCS "
                         "failsafe needs) and print progress until the mission completes or Ctrl-C")
+    p.add_argument("--hold", action="store_true",
+                   help="if the vehicle is sailing a mission in AUTO: hold it in POSHOLD, upload, verify, "
+                        "then resume at item 1 (without it such an upload is refused)")
     p.set_defaults(func=run)
+
+
+def _sailing(link) -> bool:
+    """True if the vehicle is armed in AUTO with a mission active (bounded wait for its state)."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+    try:
+        st = link.wait_status(lambda s: s.mode is not None and s.mission_state is not None, 3.0)
+    except TransportError:
+        st = link.status()
+    return bool(st.armed) and st.mode == ArduSubMode.AUTO and st.mission_state == mavlink.MISSION_STATE_ACTIVE
 
 
 def _follow(link) -> None:
@@ -73,13 +87,27 @@ def run(args: argparse.Namespace) -> int:
     try:
         with connect(args.connect, args.transport, connect_timeout=args.timeout,
                      heartbeat_hz=args.heartbeat_hz) as link:
+            sailing = _sailing(link)
+            if sailing and not args.hold:
+                raise TransportError(
+                    "the vehicle is sailing a mission in AUTO: an upload now would make it fly old and "
+                    "new items mixed (ArduPilot writes items in place as they arrive); switch it to "
+                    "POSHOLD first, or add --hold to hold it, upload, verify and resume at item 1",
+                    call="upload", result="VEHICLE_SAILING")
+            if sailing:
+                handoff.hold(link)
+                print("held the vehicle in POSHOLD for the upload")
             on_vehicle = link.upload(mission, progress=update)
             dt = time.monotonic() - t0
             print(f"{args.file}: {len(on_vehicle)} items (home + {len(on_vehicle) - 1}) uploaded with "
                   f"{args.transport} and verified by read-back in {dt:.2f} s")
-            if args.start:
+            if sailing:
+                handoff.resume(link, seq=1)
+                print("resumed in AUTO at item 1 of the new mission")
+            elif args.start:
                 st = link.start()
                 print(f"started: armed, mode {st.mode_name}, current item {st.mission_seq}")
+            if args.start or sailing:
                 if args.follow:
                     _follow(link)
                 else:

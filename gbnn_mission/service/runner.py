@@ -2,7 +2,7 @@
 
 Threads (all stopped by :meth:`Service.stop`, every wait bounded):
 - the control loop: reads the vehicle's reports, marks covered cells, persists state, notices
-  obstacle changes and the end of a mission part, and replans (see :mod:`.handoff`);
+  obstacle changes and the end of a mission part, and replans (see :mod:`gbnn_mission.transport.handoff`);
 - the HTTP server (:mod:`.api`, uvicorn) and the folder watcher (:mod:`.watcher`);
 - the transport's own reader and heartbeat threads; OBSTACLE_DISTANCE arrives by a listener.
 """
@@ -22,14 +22,14 @@ from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import MissionOptions
-from gbnn_mission.service import handoff, views
 from gbnn_mission.service import obstacles as obs
+from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.coverage import CoverageTracker
 from gbnn_mission.service.obstacle_map import ObstacleMap
 from gbnn_mission.service.replan import replan
 from gbnn_mission.service.state import StateStore, fingerprint
-from gbnn_mission.transport import ArduSubMode, connect
+from gbnn_mission.transport import ArduSubMode, connect, handoff
 
 SAVE_EVERY_S = 0.5
 log = logging.getLogger("gbnn_mission.service")

@@ -74,3 +74,43 @@ def test_upload_start_without_follow_warns_about_the_failsafe(vehicle_factory, t
     f.write_text(render_waypoints(survey(5, mixed=False)))
     assert main(["upload", str(f), "--connect", v.url, "--transport", "pymavlink", "--start"]) == 0
     assert "FS_GCS_ENABLE" in capsys.readouterr().out
+
+
+def _sailing_vehicle(vehicle_factory):
+    """A mock sailing a mission in AUTO, kept armed by a ground station's link (returned)."""
+    from gbnn_mission.transport import connect
+    v = vehicle_factory(speedup=5.0)
+    gcs = connect(v.url, "pymavlink", heartbeat_hz=5.0)
+    gcs.upload(survey(10, mixed=False, spacing_deg=2e-4))
+    gcs.start()
+    assert v.wait_until(lambda v: v.current_seq >= 1 and v.armed, 5.0)
+    return v, gcs
+
+
+def test_upload_to_a_sailing_vehicle_is_refused_and_changes_nothing(vehicle_factory, tmp_path, capsys):
+    v, gcs = _sailing_vehicle(vehicle_factory)
+    try:
+        before = v.mission()
+        f = tmp_path / "new.waypoints"
+        f.write_text(render_waypoints(survey(4, mixed=False, spacing_deg=1e-4)))
+        assert main(["upload", str(f), "--connect", v.url, "--transport", "pymavlink"]) == 2
+        err = capsys.readouterr().err
+        assert "sailing a mission in AUTO" in err and "--hold" in err
+        assert v.mission() == before and v.mode == 3
+    finally:
+        gcs.close()
+
+
+def test_upload_hold_switches_a_sailing_vehicle_safely(vehicle_factory, tmp_path, capsys):
+    v, gcs = _sailing_vehicle(vehicle_factory)
+    try:
+        new = survey(4, mixed=False, spacing_deg=1e-4)
+        f = tmp_path / "new.waypoints"
+        f.write_text(render_waypoints(new))
+        assert main(["upload", str(f), "--connect", v.url, "--transport", "pymavlink", "--hold"]) == 0
+        out = capsys.readouterr().out
+        assert "held the vehicle in POSHOLD" in out and "resumed in AUTO at item 1" in out
+        check_readback(new, Mission.from_items(v.mission()))
+        assert v.mode == 3 and v.armed and v.current_seq in (1, 2)
+    finally:
+        gcs.close()

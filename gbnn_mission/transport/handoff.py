@@ -28,7 +28,7 @@ import time
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
-from gbnn_mission.transport import ArduSubMode
+from gbnn_mission.transport.base import ArduSubMode
 
 
 def hold(link, *, settle_timeout: float = 5.0, settle_m: float = 0.15) -> tuple[float, float]:
