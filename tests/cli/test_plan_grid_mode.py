@@ -1,4 +1,4 @@
-"""plan-grid --mode fast|faithful and --quiet (docs/scale.md)."""
+"""plan-grid --mode fast|faithful and --quiet (README.md, "Scale")."""
 
 import json
 
