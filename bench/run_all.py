@@ -2,7 +2,7 @@
 
     python bench/run_all.py [--quick]
 
-bench/scale.py's rows (README.md, "Scale") are printed as one table; bench/plan_grid.py (fast mode),
+bench/scale.py's rows (the README, section Scale) are printed as one table; bench/plan_grid.py (fast mode),
 bench/compare_bnn.py and bench/upload.py are run when present and their output is appended
 under their names; a missing or failing script is reported and skipped.
 """

@@ -1,4 +1,4 @@
-"""Benchmark: the fast GBNN mode at scale (README.md, "Scale"). Every big input is generated, seeded.
+"""Benchmark: the fast GBNN mode at scale (the README, section Scale). Every big input is generated, seeded.
 
     python bench/scale.py [--quick] [--json]
 

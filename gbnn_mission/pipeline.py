@@ -122,7 +122,7 @@ def covered_area_m2(grid: SurveyGrid, covered: np.ndarray) -> float:
 
 
 def survey_report(grid: SurveyGrid, result: PlanResult, missions, launch_latlon, options) -> dict:
-    """The JSON report of ``plan`` (see README.md, "From a geo-referenced survey" for every field)."""
+    """The JSON report of ``plan`` (see the README, section From a geo-referenced survey for every field)."""
     cells = sailed_cells(result.path)
     pts = grid.cell_to_metres(cells[turning_points(cells)])
     le, ln = grid.lonlat_to_metres(launch_latlon[1], launch_latlon[0])

@@ -51,7 +51,7 @@ def register(sub) -> None:
                    help="outputs; parts of a split mission get .partK before the extension")
     p.add_argument("--report", metavar="FILE.json", help="write the JSON report")
     p.add_argument("--algorithm", choices=("gbnn", "bnn"), default="gbnn",
-                   help="planner: gbnn (default) or bnn, the paper's Sec. 3.3 baseline (README.md, "The BNN baseline")")
+                   help="planner: gbnn (default) or bnn, the paper's Sec. 3.3 baseline (the README, section The BNN baseline)")
     p.add_argument("--png", metavar="FILE.png", help="draw the plan in metres")
     p.add_argument("--html", metavar="FILE.html", help="interactive map, works offline")
     p.add_argument("--json", action="store_true", help="print the report (without lists) as JSON")

@@ -36,7 +36,7 @@ def register(sub) -> None:
     p.add_argument("--E", dest="E", type=float, default=d.E, help=f"external input, Eq. 4 (default {d.E})")
     p.add_argument("--c", dest="c", type=float, default=d.c, help=f"turn weight, Eq. 5 (default {d.c})")
     p.add_argument("--mode", choices=MODES, default="fast",
-                   help="GBNN mode: fast (default; the same moves, see README.md, "Scale") or faithful "
+                   help="GBNN mode: fast (default; the same moves, see the README, section Scale) or faithful "
                         "(one full network update per move, as in the paper)")
     p.add_argument("--json", action="store_true", help="print the report (without the path) as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

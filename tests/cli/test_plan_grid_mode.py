@@ -1,4 +1,4 @@
-"""plan-grid --mode fast|faithful and --quiet (README.md, "Scale")."""
+"""plan-grid --mode fast|faithful and --quiet (the README, section Scale)."""
 
 import json
 
