@@ -3,7 +3,7 @@
     python bench/run_all.py [--quick]
 
 bench/scale.py's rows (the README, section Scale) are printed as one table; bench/plan_grid.py (fast mode),
-bench/compare_bnn.py and bench/upload.py are run when present and their output is appended
+bench/compare_bnn.py, bench/upload.py and bench/replan_latency.py are run when present and their output is appended
 under their names; a missing or failing script is reported and skipped.
 """
 
@@ -16,7 +16,8 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-OTHERS = (("plan_grid.py", ["--mode", "fast", "--repeat", "3"]), ("compare_bnn.py", []), ("upload.py", []))
+OTHERS = (("plan_grid.py", ["--mode", "fast", "--repeat", "3"]), ("compare_bnn.py", []), ("upload.py", []),
+          ("replan_latency.py", []))
 
 
 def run(script: str, args: list[str]) -> subprocess.CompletedProcess:
