@@ -160,3 +160,20 @@ def check_track_avoids(track, polygons_lonlat) -> None:
     for i, p in enumerate(track):
         for k, poly in enumerate(polygons_lonlat):
             assert not poly.covers(Point(p.lon, p.lat)), f"track point {i} ({p.lat}, {p.lon}) is inside obstacle {k}"
+
+
+def block_ahead_and_finish(planner, *, moves: int, width: int, depth: int):
+    """Sail ``moves`` moves, put a ``width`` x ``depth`` block of obstacle cells just ahead of the
+    vehicle (it heads down a lane), finish the plan, and return (result, new free map, index of
+    the path where the change happened)."""
+    for _ in range(moves):
+        planner.step()
+    x, y = planner.position
+    block = [(x + dx, y - dy) for dx in range(0, width) for dy in range(1, depth + 1)]
+    assert planner.add_obstacles(block) == len(block)
+    before = len(planner.path) - 1
+    result = planner.run()
+    free = result.free.copy()
+    for bx, by in block:
+        assert not free[by, bx]
+    return result, free, before

@@ -69,11 +69,3 @@ def mission_items(mission: Mission | None) -> list[dict]:
     return [{"seq": it.seq, "frame": it.frame, "command": it.command, "param1": it.param1, "param2": it.param2,
              "param3": it.param3, "param4": it.param4, "lat": it.lat, "lon": it.lon, "z": it.z}
             for it in mission.items]
-
-
-def mission_from_items(rows: list[dict], name: str) -> Mission:
-    from gbnn_mission.mission.items import MissionItem, deg_to_e7
-    return Mission.from_items([MissionItem(seq=r["seq"], frame=r["frame"], command=r["command"],
-                                           param1=r["param1"], param2=r["param2"], param3=r["param3"],
-                                           param4=r["param4"], x=deg_to_e7(r["lat"]), y=deg_to_e7(r["lon"]),
-                                           z=r["z"]) for r in rows], name=name)

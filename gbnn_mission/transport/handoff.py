@@ -27,7 +27,6 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.errors import TransportError
 from gbnn_mission.transport.base import ArduSubMode
 
 
@@ -75,4 +74,4 @@ def _dist_m(a, b) -> float:
     return 6371000.0 * math.hypot(dlat, dlon)
 
 
-__all__ = ["hold", "resume", "hand_over", "TransportError"]
+__all__ = ["hold", "resume", "hand_over"]

@@ -11,7 +11,7 @@ from gbnn_mission.grid.moves import allowed_neighbours
 from gbnn_mission.planner import gbnn
 from gbnn_mission.planner.bnn import BNNParams, BNNPlanner, ShuntingNetwork, plan_grid
 from gbnn_mission.planner.landscape import UNCOVERED
-from tests.checkers import check_complete, check_moves
+from tests.checkers import block_ahead_and_finish, check_complete, check_moves
 from tests.conftest import EXAMPLES, bundled_grid_maps, shared_grid_maps
 
 PAPER_LIKE = EXAMPLES / "paper-like-30.map"
@@ -207,17 +207,8 @@ def test_flat_landscape_falls_back_to_a_point_to_point_path():
 def test_dynamic_obstacle_then_full_coverage():
     free = np.ones((12, 12), dtype=bool)
     pl = BNNPlanner(GridMap(free), start=(0, 11))
-    for _ in range(4):
-        pl.step()
-    x, y = pl.position
-    block = [(x + dx, y - dy) for dx in range(0, 3) for dy in range(1, 3)]
-    assert pl.add_obstacles(block) == len(block)
-    before = len(pl.path)
-    r = pl.run()
-    new_free = free.copy()
-    for bx, by in block:
-        new_free[by, bx] = False
-    check_moves(r.path[before - 1:], new_free, allow_stay=True)
+    r, new_free, before = block_ahead_and_finish(pl, moves=4, width=3, depth=2)
+    check_moves(r.path[before:], new_free, allow_stay=True)
     check_complete(r.path, new_free)
 
 

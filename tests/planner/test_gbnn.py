@@ -7,7 +7,13 @@ from gbnn_mission.errors import PlanningError
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.planner.gbnn import GBNNPlanner, plan_grid
 from gbnn_mission.planner.params import GBNNParams
-from tests.checkers import check_complete, check_metrics, check_moves, check_plan
+from tests.checkers import (
+    block_ahead_and_finish,
+    check_complete,
+    check_metrics,
+    check_moves,
+    check_plan,
+)
 from tests.conftest import bundled_grid_maps, shared_grid_maps
 
 #: The paper's GBNN overlap on its own 30x30 map (Table 4): 64 / 565.
@@ -127,18 +133,9 @@ def test_snapshot_of_activity():
 def test_obstacle_appears_in_front_of_the_vehicle():
     free = np.ones((16, 16), dtype=bool)
     pl = GBNNPlanner(GridMap(free), start=(0, 15))
-    for _ in range(5):
-        pl.step()  # sailing down the first lane
-    x, y = pl.position
-    assert pl.heading == (0, -1)
-    block = [(x + dx, y - dy) for dx in range(0, 4) for dy in range(1, 4)]
-    assert pl.add_obstacles(block) == len(block)
-    before = len(pl.path)
-    r = pl.run()
-    new_free = free.copy()
-    for bx, by in block:
-        new_free[by, bx] = False
-    check_moves(r.path[before - 1:], new_free)  # after the change: never into the new obstacle
+    r, new_free, before = block_ahead_and_finish(pl, moves=5, width=4, depth=3)
+    assert (r.path[before] - r.path[before - 1]).tolist() == [0, -1]  # heading down the first lane
+    check_moves(r.path[before:], new_free)  # after the change: never into the new obstacle
     check_complete(r.path, new_free)
     assert r.metrics()["coverage_rate"] == 1.0
     assert r.metrics()["reachable_cells"] == new_free.sum()

@@ -36,6 +36,12 @@ def local_polygon(n0, e0, n1, e1, grow=0.0):
     return Polygon([(e0, n0), (e1, n0), (e1, n1), (e0, n1)]).buffer(grow, join_style=2)
 
 
+def vehicle_en(mock) -> tuple[float, float]:
+    """Where the mock truly is, in its local metres (east, north)."""
+    lat, lon, _ = mock.position
+    return mock._frame.to_en(lat, lon)
+
+
 def track_en(mock, since: int = 0):
     return [mock._frame.to_en(p.lat, p.lon) for p in mock.track()[since:]]
 
@@ -117,8 +123,7 @@ def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
 
     def sample():
         while not stop.is_set():
-            lat, lon, _ = mock.position
-            samples.append((mock.mode, mock._frame.to_en(lat, lon), [(it.x, it.y) for it in mock.mission()[1:]]))
+            samples.append((mock.mode, vehicle_en(mock), [(it.x, it.y) for it in mock.mission()[1:]]))
             time.sleep(0.005)
 
     sampler = threading.Thread(target=sample, daemon=True)
@@ -152,8 +157,7 @@ def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
 def test_vehicle_inside_a_new_clearance_is_led_out(service, mock):
     service.start()
     wait(lambda: service.status()["coverage_rate"] > 0.1, 60, "under way")
-    lat, lon, _ = mock.position
-    e, n = mock._frame.to_en(lat, lon)
+    e, n = vehicle_en(mock)
     service.add_obstacles(json.dumps(polygon_feature(n - 1, e - 1, n + 1, e + 1, id="onme", buffer_m=3.0)), source="api")
     wait(lambda: events(service, "inside-obstacle"), 20, "the inside-obstacle report")
     assert service.wait_done(120)
@@ -163,8 +167,7 @@ def test_vehicle_inside_a_new_clearance_is_led_out(service, mock):
 def test_obstacle_swallowing_the_rest_is_reported(service, mock):
     service.start()
     wait(lambda: service.status()["coverage_rate"] > 0.2, 60, "under way")
-    lat, lon, _ = mock.position
-    e, n = mock._frame.to_en(lat, lon)
+    e, n = vehicle_en(mock)
     # everything east of the vehicle's lane (and a bit) becomes an obstacle
     service.add_obstacles(json.dumps(polygon_feature(-20, e + 6, 80, 120, id="wall", buffer_m=0)), source="api")
     assert service.wait_done(60), service.status()
