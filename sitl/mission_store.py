@@ -1,8 +1,12 @@
 """The mock's stored mission and ArduPilot's mission-item protocol (MissionItemProtocol.cpp).
 
-What is stored is what ArduSub stores: frames 6->3, 5/2->0, 11->10, NAV_WAYPOINT param2 dropped
-(WPNAV_RADIUS applies) and NaN param4 read as 0, z kept to the centimetre, autocontinue 1, and
-item 0 always the vehicle's own home. Uploads are not atomic: MISSION_COUNT truncates at once,
+What is stored is what ArduSub stores (AP_Mission's packed ``Mission_Command``, measured on the
+SITL): commands with a location keep x/y, their frame comes back 6->3, 5/2->0, 11->10 and z as
+whole centimetres truncated toward zero (``int32(float32(z) * 100.0f)``, read back as
+``cm * 0.01f``); commands without one (RTL, DO_*, CONDITION_*, NAV_DELAY) come back in frame 0 with
+x, y, z 0; each param is kept only in the integer or float field the command stores it in
+(NAV_WAYPOINT keeps param1 as a uint16, NAV_LAND param4 comes back +-1, ...); autocontinue 1; and
+item 0 is always the vehicle's own home. Uploads are not atomic: MISSION_COUNT truncates at once,
 items are written as they arrive, a request is resent after 1 s and 8 s of silence cancels.
 Times are simulated seconds (the vehicle's clock, which runs ``speedup`` times wall time).
 """
@@ -40,22 +44,71 @@ def f32(v: float) -> float:
     return struct.unpack("<f", struct.pack("<f", v))[0]
 
 
+def _c_int(v: float, bits: int, signed: bool = False) -> int:
+    """A C float-to-integer conversion into a field of ``bits`` (truncates, then wraps)."""
+    n = math.trunc(v) & ((1 << bits) - 1)
+    return n - (1 << bits) if signed and n >= 1 << (bits - 1) else n
+
+
+def _neg(v: float) -> bool:
+    return v < 0  # NaN is not negative
+
+
+# Per command: (stores a location?, pack(params) -> stored fields, unpack(fields) -> param1..4).
+# The stored fields follow AP_Mission's Mission_Command (p1 is a uint16; content fields by type).
+_COMMANDS = {
+    F.MAV_CMD_NAV_WAYPOINT: (True, lambda p: (_c_int(p[0], 16),), lambda s: (s[0], 0, 0, 0)),
+    F.MAV_CMD_NAV_LOITER_UNLIM: (True, lambda p: (_c_int(abs(p[2]), 16), _neg(p[2])),
+                                 lambda s: (0, 0, -s[0] if s[1] else s[0], 0)),
+    F.MAV_CMD_NAV_LOITER_TURNS: (True, lambda p: ((_c_int(abs(p[2]), 16) << 8 | _c_int(p[0], 16) & 0xFF) & 0xFFFF,
+                                                  _neg(p[2]), p[3] > 0),
+                                 lambda s: (s[0] & 0xFF, 0, -(s[0] >> 8) if s[1] else s[0] >> 8, int(s[2]))),
+    F.MAV_CMD_NAV_LOITER_TIME: (True, lambda p: (_c_int(p[0], 16), _neg(p[2]), p[3] > 0),
+                                lambda s: (s[0], 0, -1 if s[1] else 1, int(s[2]))),
+    F.MAV_CMD_NAV_RETURN_TO_LAUNCH: (False, lambda p: (), lambda s: (0, 0, 0, 0)),
+    F.MAV_CMD_NAV_LAND: (True, lambda p: (_c_int(p[0], 16), _neg(p[3])), lambda s: (s[0], 0, 0, -1 if s[1] else 1)),
+    F.MAV_CMD_NAV_SPLINE_WAYPOINT: (True, lambda p: (_c_int(p[0], 16),), lambda s: (s[0], 0, 0, 0)),
+    F.MAV_CMD_NAV_GUIDED_ENABLE: (True, lambda p: (_c_int(p[0], 16),), lambda s: (s[0], 0, 0, 0)),
+    F.MAV_CMD_NAV_DELAY: (False, lambda p: (p[0], _c_int(p[1], 8), _c_int(p[2], 8), _c_int(p[3], 8)), lambda s: s),
+    F.MAV_CMD_CONDITION_DELAY: (False, lambda p: (p[0],), lambda s: (s[0], 0, 0, 0)),
+    F.MAV_CMD_CONDITION_DISTANCE: (False, lambda p: (p[0],), lambda s: (s[0], 0, 0, 0)),
+    F.MAV_CMD_CONDITION_YAW: (False, lambda p: (_c_int(p[0], 16, True), p[1], _c_int(p[2], 8, True), _c_int(p[3], 8)),
+                              lambda s: s),
+    F.MAV_CMD_DO_JUMP: (False, lambda p: (_c_int(p[0], 16), _c_int(p[1], 16, True)), lambda s: (s[0], s[1], 0, 0)),
+    F.MAV_CMD_DO_CHANGE_SPEED: (False, lambda p: (_c_int(p[0], 8), p[1], p[2]), lambda s: (*s, 0)),
+    F.MAV_CMD_DO_SET_RELAY: (False, lambda p: (_c_int(p[0], 8), _c_int(p[1], 8)), lambda s: (*s, 0, 0)),
+    F.MAV_CMD_DO_SET_SERVO: (False, lambda p: (_c_int(p[0], 16), _c_int(p[1], 16)), lambda s: (*s, 0, 0)),
+    F.MAV_CMD_DO_LAND_START: (True, lambda p: (), lambda s: (0, 0, 0, 0)),
+    F.MAV_CMD_DO_SET_ROI: (True, lambda p: (_c_int(p[0], 16),), lambda s: (s[0], 0, 0, 0)),
+}
+_NAN_OK = {F.MAV_CMD_NAV_WAYPOINT: 3, F.MAV_CMD_NAV_LAND: 3}  # index of the param that may be NaN
+_CENTI = f32(0.01)
+
+
 def stored_form(msg) -> MissionItem | int:
-    """The item ArduSub would store for a MISSION_ITEM_INT, or the MAV_MISSION_RESULT refusing it."""
+    """The item ArduSub would store (and read back) for a MISSION_ITEM_INT, or the
+    MAV_MISSION_RESULT refusing it. Commands not modelled here are kept as sent (with a location)."""
     frame = STORED_FRAME.get(msg.frame)
     if frame is None:
         return F.MAV_MISSION_UNSUPPORTED_FRAME
-    if msg.command < F.MAV_CMD_NAV_LAST:
-        if abs(msg.x) > 900_000_000:
-            return F.MAV_MISSION_INVALID_PARAM5_X
-        if abs(msg.y) > 1_800_000_000:
-            return F.MAV_MISSION_INVALID_PARAM6_Y
-    p2, p4 = msg.param2, msg.param4
-    if msg.command == F.MAV_CMD_NAV_WAYPOINT:
-        p2 = 0.0
-        p4 = 0.0 if math.isnan(p4) else p4
-    return MissionItem(seq=msg.seq, frame=frame, command=msg.command, param1=f32(msg.param1), param2=f32(p2),
-                       param3=f32(msg.param3), param4=f32(p4), x=msg.x, y=msg.y, z=f32(round(msg.z * 100) / 100),
+    params = [f32(msg.param1), f32(msg.param2), f32(msg.param3), f32(msg.param4)]
+    for k, v in enumerate(params):
+        if math.isinf(v) or (math.isnan(v) and _NAN_OK.get(msg.command) != k):
+            return getattr(F, f"MAV_MISSION_INVALID_PARAM{k + 1}")
+    located, pack, unpack = _COMMANDS.get(msg.command, (True, tuple, lambda s: s))
+    stored = [f32(float(v)) for v in unpack(pack(params))]
+    if not located:
+        return MissionItem(seq=msg.seq, frame=F.MAV_FRAME_GLOBAL, command=msg.command, param1=stored[0],
+                           param2=stored[1], param3=stored[2], param4=stored[3], current=0, autocontinue=1)
+    if abs(msg.x) > 900_000_000:
+        return F.MAV_MISSION_INVALID_PARAM5_X
+    if abs(msg.y) > 1_800_000_000:
+        return F.MAV_MISSION_INVALID_PARAM6_Y
+    if not math.isfinite(msg.z) or abs(msg.z) >= 83_000:
+        return F.MAV_MISSION_INVALID_PARAM7
+    cm = math.trunc(f32(f32(msg.z) * 100.0))  # int32 = float32 product: C truncates toward zero
+    return MissionItem(seq=msg.seq, frame=frame, command=msg.command, param1=stored[0], param2=stored[1],
+                       param3=stored[2], param4=stored[3], x=msg.x, y=msg.y, z=f32(cm * _CENTI) + 0.0,
                        current=0, autocontinue=1)
 
 

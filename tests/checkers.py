@@ -122,30 +122,32 @@ def check_legs_clear(missions, survey_lonlat, keepouts_lonlat, epsg: int, *, lau
 # -- missions on the vehicle (transport / mock tests) ----------------------------------------------
 
 def check_readback(sent, got) -> None:
-    """``got`` is what ArduSub returns for ``sent``: same count, item 0 not compared, and per item
-    exactly the read-back changes of spec/ardusub.md (written out here independently of the
-    transport's own verifier)."""
+    """``got`` is what ArduSub returns for ``sent``: same count, item 0 not compared, and each item
+    exactly (float32 for floats) what ArduSub stores for it. The stored form comes from the mock's
+    own model of AP_Mission (``sitl.mission_store.stored_form``, checked against a recorded SITL
+    read-back in tests/transport/test_verify.py), not from the transport's verifier."""
     import math
-    import struct
 
-    def f32(v):
-        return struct.unpack("<f", struct.pack("<f", v))[0]
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    frame_back = {6: 3, 5: 0, 2: 0, 11: 10}
+    from sitl.mission_store import stored_form
+
     assert len(got) == len(sent), f"{len(got)} items read back, {len(sent)} sent"
     check_mission_seq(got)
     for s, g in zip(sent.items[1:], got.items[1:]):
-        where = f"item {s.seq}"
-        assert g.command == s.command, f"{where}: command {g.command} != {s.command}"
-        assert g.frame == frame_back.get(s.frame, s.frame), f"{where}: frame {s.frame} read back as {g.frame}"
-        assert (g.x, g.y) == (s.x, s.y), f"{where}: position {(g.x, g.y)} != {(s.x, s.y)}"
-        assert abs(g.z - round(s.z * 100) / 100) < 1e-4, f"{where}: z {s.z} read back as {g.z}"
-        assert g.autocontinue == 1, f"{where}: autocontinue {g.autocontinue}"
-        wp = s.command == 16
-        want = [s.param1, 0.0 if wp else s.param2, s.param3,
-                0.0 if wp and math.isnan(s.param4) else s.param4]
-        for k, (w, v) in enumerate(zip(want, (g.param1, g.param2, g.param3, g.param4)), 1):
-            assert (math.isnan(w) and math.isnan(v)) or f32(w) == f32(v), f"{where}: param{k} {w} read back as {v}"
+        msg = mavlink.MAVLink_mission_item_int_message(1, 1, s.seq, s.frame, s.command, 0, s.autocontinue,
+                                                       s.param1, s.param2, s.param3, s.param4, s.x, s.y, s.z, 0)
+        want = stored_form(msg)
+        assert not isinstance(want, int), f"item {s.seq}: ArduSub refuses it ({want}), yet it was read back"
+        for f in ("command", "frame", "x", "y", "z", "param1", "param2", "param3", "param4", "autocontinue"):
+            w, v = getattr(want, f), getattr(g, f)
+            same = (math.isnan(w) and math.isnan(v)) if isinstance(w, float) and math.isnan(w) else _f32(w) == _f32(v)
+            assert same, f"item {s.seq}: {f} sent {getattr(s, f)!r}, expected back {w!r}, read {v!r}"
+
+
+def _f32(v):
+    import struct
+    return struct.unpack("<f", struct.pack("<f", v))[0] if isinstance(v, float) else v
 
 
 def check_reached_in_order(reached, first: int, last: int) -> None:

@@ -49,7 +49,9 @@ def enum_name(enum_type: str, value: int) -> str:
 class VehicleStatus:
     """What the vehicle last said about itself (``None``: not heard yet).
 
-    ``z`` is metres relative to home (negative below the surface); ``mission_total`` excludes home;
+    ``z`` is metres relative to home (negative below the surface); ``vn``/``ve`` are the reported
+    ground velocity north/east in m/s (GLOBAL_POSITION_INT vx, vy) and ``fix_time_s`` the vehicle's
+    clock at that fix (time_boot_ms, simulated seconds on a SITL); ``mission_total`` excludes home;
     ``mission_state`` is a MISSION_STATE value (3 active, 5 complete).
     """
     armed: bool | None = None
@@ -58,12 +60,20 @@ class VehicleStatus:
     lon: float | None = None
     z: float | None = None
     heading_deg: float | None = None
+    vn: float | None = None
+    ve: float | None = None
+    fix_time_s: float | None = None
     mission_seq: int | None = None
     mission_total: int | None = None
     mission_state: int | None = None
     home: tuple[float, float, float] | None = None
     updated: float = 0.0
     texts: tuple[str, ...] = field(default=(), repr=False)
+
+    @property
+    def speed_m_s(self) -> float | None:
+        """Horizontal speed the vehicle reports (m/s), None before the first fix."""
+        return None if self.vn is None or self.ve is None else (self.vn ** 2 + self.ve ** 2) ** 0.5
 
     @property
     def mode_name(self) -> str:
@@ -159,7 +169,8 @@ class MissionTransport(ABC):
                 s = replace(s, armed=bool(f["base_mode"] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED), mode=f["custom_mode"])
             elif name == "GLOBAL_POSITION_INT":
                 s = replace(s, lat=f["lat"] / 1e7, lon=f["lon"] / 1e7, z=f["relative_alt"] / 1000,
-                            heading_deg=f["hdg"] / 100 if f["hdg"] != 65535 else None)
+                            heading_deg=f["hdg"] / 100 if f["hdg"] != 65535 else None,
+                            vn=f["vx"] / 100, ve=f["vy"] / 100, fix_time_s=f["time_boot_ms"] / 1000)
             elif name == "MISSION_CURRENT":
                 s = replace(s, mission_seq=f["seq"], mission_total=f.get("total"), mission_state=f.get("mission_state"))
             elif name == "HOME_POSITION":
@@ -323,7 +334,10 @@ class MissionTransport(ABC):
             expected = list(on.items)
             if len(expected) >= start + len(new):
                 expected[start:start + len(new)] = new
-                diffs = differences(Mission(tuple(expected[:len(on)]), name="expected"), on)
+                # only the written items: the others are read-back forms already (re-converting
+                # them is not idempotent, e.g. a z of -8.18 would be expected back as -8.17)
+                diffs = differences(Mission(tuple(expected[:len(on)]), name="expected"), on,
+                                    seqs=range(start, start + len(new)))
                 if not diffs:
                     return on
                 result, detail = "MISMATCH", "; ".join(diffs)

@@ -10,6 +10,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gbnn_mission.errors import TransportError
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.transport import ArduSubMode
+from gbnn_mission.transport.verify import stored_z
 from sitl.faults import Faults
 from tests.checkers import check_mission_seq, check_readback
 from tests.transport.conftest import survey
@@ -80,7 +81,7 @@ def test_error_ack_part_way_reports_the_mix(vehicle, link_factory, transport):
     on = err.on_vehicle
     assert on.items == Mission.from_items(vehicle.mission()).items
     assert len(on) == 20 and "holds 20 items" in str(err)  # MISSION_COUNT 30 truncates nothing
-    assert [round(it.z, 2) for it in on.items[1:8]] == [round(it.z, 2) for it in new.items[1:8]]
+    assert [it.z for it in on.items[1:8]] == [stored_z(it.z) for it in new.items[1:8]]
     assert on.items[8:] == old.items[8:]  # the old tail is still there
 
 
@@ -95,7 +96,7 @@ def test_silence_part_way_reports_the_mix(vehicle, link_factory):
     on = err.on_vehicle
     assert on is not None and on.items == Mission.from_items(vehicle.mission()).items
     assert len(on) == 12  # MISSION_COUNT 12 truncated the old 20 at once
-    assert [round(it.z, 2) for it in on.items[1:6]] != [round(it.z, 2) for it in old.items[1:6]]
+    assert [it.z for it in on.items[1:6]] == [stored_z(it.z) for it in survey(12, z=-3.0).items[1:6]]
     assert on.items[6:] == old.items[6:12]
     assert "Mission upload timeout" in vehicle.statustexts
 
@@ -188,7 +189,7 @@ def test_write_partial(vehicle, link_factory, transport):
         assert e.value.result == "UNSUPPORTED"
         return
     got = link.write_partial(5, repl)
-    assert [round(it.z, 2) for it in got.items[5:8]] == [round(it.z, 2) for it in repl]
+    assert [it.z for it in got.items[5:8]] == [stored_z(it.z) for it in repl]
     got = link.write_partial(10, [repl[0]])  # start == count appends one
     assert len(got) == 11
     with pytest.raises(TransportError) as e:
