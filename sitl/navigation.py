@@ -3,9 +3,23 @@
 The item being sailed is held in memory once started and never re-read; on reaching it the vehicle
 reads whatever item k+1 is stored at that moment. Relative frames run only with z <= 0, absolute
 frames are skipped ("Bad alt frame"), terrain frames without a rangefinder trip the terrain
-failsafe and disarm. DO items run in sequence and are reported REACHED. Outside AUTO the vehicle
-decelerates and holds; the mission stays ACTIVE. Disarmed in AUTO, it reports every remaining
-item REACHED in one burst while nowhere near them.
+failsafe and disarm. DO items run in sequence and are reported REACHED; a DO item right after a
+navigation item is started in the same mission update, and ArduSub's single pending
+MISSION_ITEM_REACHED then carries the DO item's seq only (the waypoint's REACHED is never sent).
+Measured on the SITL and followed here (tests/sitl/test_mock_vs_sitl.py):
+
+- NAV_LOITER_UNLIM: the vehicle sails there and holds, in AUTO, forever; no REACHED for it, and
+  MISSION_CURRENT stays ACTIVE with the loiter as the current item.
+- NAV_RETURN_TO_LAUNCH: ArduSub sails to home at home's absolute altitude, which AUTO refuses
+  underwater: "Bad alt frame", skipped without a REACHED (the vehicle holds where it is and a
+  mission ending in it is COMPLETE at once).
+- NAV_LAND: sails to its position (if it has one) at the current depth, rises to the surface
+  (SURFACE_DEPTH -10 cm) at about 0.75 m/s, REACHED, then the next item (or COMPLETE); the vehicle
+  stays armed in AUTO at the surface.
+- Outside AUTO (POSHOLD, GUIDED without a target...) the vehicle brakes as POSHOLD does: the speed
+  decays with a time constant of 0.75 s (SITL: 0.82 m/s -> 0.07 m/s in 1.7 s, 0.63 m past the
+  command point) and it holds; the mission stays ACTIVE.
+- Disarmed in AUTO, it reports every remaining item REACHED in one burst while nowhere near them.
 """
 
 from __future__ import annotations
@@ -22,7 +36,11 @@ from sitl.geo import LocalFrame
 F = mavlink
 WPNAV_SPEED = 1.0   # m/s (ArduSub default 100 cm/s)
 WPNAV_RADIUS = 2.0  # m (ArduSub default 200 cm)
-DECEL = 0.5         # m/s^2 when stopping outside AUTO
+BRAKE_TAU_S = 0.75  # s: POSHOLD speed decay time constant (SITL: 0.82 -> 0.53 -> 0.33 -> 0.21 m/s per 1/3 s)
+STOPPED_M_S = 0.02  # m/s: below this the brake holds still
+SURFACE_DEPTH = -0.10  # m: ArduSub's SURFACE_DEPTH default (-10 cm): a LAND is done above it
+ASCENT_M_S = 0.75   # m/s: the SITL rose from 2 m at up to 0.78 m/s on a NAV_LAND
+LOITER_AT_M = 0.05  # m: a loiter holds on its point, a LAND rises there (SITL: 0.01 / 0.04 m from it)
 RELATIVE = (F.MAV_FRAME_GLOBAL_RELATIVE_ALT,)
 ABSOLUTE = (F.MAV_FRAME_GLOBAL,)
 TERRAIN = (F.MAV_FRAME_GLOBAL_TERRAIN_ALT,)
@@ -53,6 +71,7 @@ class Navigator:
         self.active: MissionItem | None = None
         self.hold_until: float | None = None
         self.guided_chase = False    # a set-current in GUIDED sails towards the item
+        self.landing = False         # a NAV_LAND at its position, rising
         self._reached, self._text, self._disarm = reached, text, disarm
 
     # -- mission bookkeeping -------------------------------------------------------------------
@@ -61,11 +80,15 @@ class Navigator:
             return F.MISSION_STATE_NO_MISSION
         return self.state
 
-    def advance(self, items: list[MissionItem], seq: int, now: float) -> None:
-        """Start item ``seq`` (reading what is stored now), skipping what ArduSub would skip."""
+    def advance(self, items: list[MissionItem], seq: int, now: float, *, pending: int | None = None) -> None:
+        """Start item ``seq`` (reading what is stored now), skipping what ArduSub would skip.
+        ``pending``: the seq of a navigation item just reached, whose REACHED a DO item started
+        in the same update replaces."""
         self.hold_until = None
+        self.landing = False
         while True:
             if seq >= len(items):
+                self._flush(pending)
                 self.active = None
                 self.state = F.MISSION_STATE_COMPLETE
                 return
@@ -74,9 +97,12 @@ class Navigator:
             if it.command >= F.MAV_CMD_NAV_LAST:  # DO / condition items
                 if it.command == F.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0:
                     self.speed = it.param2
+                pending = None  # overwritten: only the DO item's REACHED goes out
                 self._reached(seq)
                 seq += 1
                 continue
+            self._flush(pending)
+            pending = None
             if it.frame in ABSOLUTE:
                 self._text("Bad alt frame")
                 seq += 1
@@ -94,6 +120,10 @@ class Navigator:
             self.active = it
             self.state = F.MISSION_STATE_ACTIVE
             return
+
+    def _flush(self, pending: int | None) -> None:
+        if pending is not None:
+            self._reached(pending)
 
     def set_current(self, items: list[MissionItem], seq: int, now: float, *, in_auto: bool) -> None:
         if in_auto:
@@ -122,20 +152,54 @@ class Navigator:
             self._brake(dt)
             return
         t = self.active
+        if t.command == F.MAV_CMD_NAV_LAND:
+            self._land(dt, now, items, in_auto)
+            return
         te, tn = self.frame.to_en(t.lat, t.lon)
         d = (te - self.east, tn - self.north, t.z - self.z)
         dist = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+        if t.command == F.MAV_CMD_NAV_LOITER_UNLIM:
+            # verify_loiter_unlimited() is always false: on to the point, then hold, ACTIVE, forever
+            if dist > LOITER_AT_M:
+                self._toward(d, dist, dt)
+            else:
+                self.vel = (0.0, 0.0, 0.0)
+            return
         if dist <= WPNAV_RADIUS:
             self.vel = (0.0, 0.0, 0.0)
             if self.hold_until is None:
                 self.hold_until = now + max(0.0, t.param1)
             if now >= self.hold_until:
-                self._reached(self.seq)
-                if in_auto:
-                    self.advance(items, self.seq + 1, now)
-                else:
-                    self.active = None
+                self._done_item(items, now, in_auto)
             return
+        self._toward(d, dist, dt)
+
+    def _done_item(self, items: list[MissionItem], now: float, in_auto: bool) -> None:
+        if in_auto:
+            self.advance(items, self.seq + 1, now, pending=self.seq)
+        else:
+            self._reached(self.seq)
+            self.active = None
+
+    def _land(self, dt: float, now: float, items: list[MissionItem], in_auto: bool) -> None:
+        """NAV_LAND (ArduSub: surface): to its position at the current depth, then up."""
+        t = self.active
+        if not self.landing and (t.x or t.y):
+            te, tn = self.frame.to_en(t.lat, t.lon)
+            d = (te - self.east, tn - self.north, 0.0)
+            dist = math.hypot(d[0], d[1])
+            if dist > LOITER_AT_M:
+                self._toward(d, dist, dt)
+                return
+        self.landing = True
+        if self.z >= SURFACE_DEPTH:
+            self.vel = (0.0, 0.0, 0.0)
+            self._done_item(items, now, in_auto)
+            return
+        self.vel = (0.0, 0.0, min(ASCENT_M_S, (SURFACE_DEPTH - self.z) / dt + 1e-9) if dt > 0 else 0.0)
+        self._move(dt)
+
+    def _toward(self, d, dist: float, dt: float) -> None:
         v = min(self.speed, dist / dt) if dt > 0 else 0.0
         self.vel = tuple(c / dist * v for c in d)
         self._move(dt)
@@ -144,8 +208,8 @@ class Navigator:
         sp = math.sqrt(sum(c * c for c in self.vel))
         if sp == 0.0:
             return
-        new = max(0.0, sp - DECEL * dt)
-        self.vel = tuple(c / sp * new for c in self.vel)
+        new = sp * math.exp(-dt / BRAKE_TAU_S)
+        self.vel = tuple(c / sp * new for c in self.vel) if new >= STOPPED_M_S else (0.0, 0.0, 0.0)
         self._move(dt)
 
     def _move(self, dt: float) -> None:

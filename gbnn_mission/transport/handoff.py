@@ -8,6 +8,7 @@ upload in AUTO can make the vehicle fly old items, new items or a mix. The mecha
 
 1. POSHOLD: the vehicle stops (measured on SITL: 1.7 s from 0.84 m/s, 0.8 m past the command
    point) and holds; in POSHOLD it executes no mission item, whatever is written meanwhile.
+   "Stopped" is the vehicle's own reported speed under 0.1 m/s for 0.5 s of its clock.
 2. The new remainder is planned from where the vehicle now holds.
 3. Full upload, then read-back compared item by item (the transport's ``upload``).
 4. ``MAV_CMD_DO_SET_MISSION_CURRENT`` 1 (with reset after a COMPLETE mission), then AUTO: the
@@ -22,30 +23,49 @@ still race the vehicle for item k+1, so they are not used for replans.
 
 from __future__ import annotations
 
-import math
 import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gbnn_mission.errors import TransportError
 from gbnn_mission.transport.base import ArduSubMode
 
 
-def hold(link, *, settle_timeout: float = 5.0, settle_m: float = 0.15) -> tuple[float, float]:
-    """Switch to POSHOLD and wait (bounded) until the vehicle has stopped; returns (lat, lon)."""
-    st = link.status()
-    if st.mode != ArduSubMode.POSHOLD:
+def hold(link, *, below_m_s: float = 0.1, for_s: float = 0.5, timeout: float = 10.0) -> tuple[float, float]:
+    """Switch to POSHOLD and wait until the vehicle has stopped; returns (lat, lon) of that fix.
+
+    Stopped means the horizontal speed the vehicle itself reports (GLOBAL_POSITION_INT vx, vy)
+    stays under ``below_m_s`` on every fix for ``for_s`` seconds of the vehicle's clock
+    (time_boot_ms: simulated seconds on a sped-up SITL). On the SITL POSHOLD stops from 0.82 m/s
+    to under 0.1 m/s in about 1.7 s; ArduSub streams a fix every 1/3 s with sub.parm.
+
+    Raises:
+        TransportError: ``result="NOT_STOPPED"`` if that has not happened within ``timeout`` wall
+            seconds (the vehicle is left in POSHOLD), or the mode switch's own failure.
+    """
+    if link.status().mode != ArduSubMode.POSHOLD:
         link.set_mode(ArduSubMode.POSHOLD)
-    end = time.monotonic() + settle_timeout
-    last = None
+    end = time.monotonic() + timeout
+    calm_since: float | None = None
+    seen: float | None = None
+    st = link.status()
     while True:
-        st = link.wait_status(lambda s: s.lat is not None, timeout=max(0.1, end - time.monotonic()))
-        here = (st.lat, st.lon)
-        if last is not None and _dist_m(last, here) < settle_m:
-            return here
-        if time.monotonic() >= end:
-            return here  # still drifting slowly: plan from where it is now
-        last = here
-        time.sleep(0.1)
+        left = end - time.monotonic()
+        try:
+            st = link.wait_status(lambda s: s.fix_time_s is not None and s.fix_time_s != seen and s.vn is not None,
+                                  timeout=max(0.0, left))
+        except TransportError as err:
+            speed = "no speed reported" if st.speed_m_s is None else f"last reported speed {st.speed_m_s:.2f} m/s"
+            raise TransportError(f"hold: the vehicle did not stay under {below_m_s} m/s for {for_s} s within "
+                                 f"{timeout} s of POSHOLD ({speed}); it is left in POSHOLD: retry, or raise "
+                                 "the hold timeout", call="hold", result="NOT_STOPPED") from err
+        seen = st.fix_time_s
+        if st.speed_m_s < below_m_s:
+            calm_since = st.fix_time_s if calm_since is None else calm_since
+            if st.fix_time_s - calm_since >= for_s:
+                return st.lat, st.lon
+        else:
+            calm_since = None
 
 
 def resume(link, *, seq: int = 1) -> None:
@@ -66,12 +86,6 @@ def hand_over(link, mission, *, progress=None):
     on_vehicle = link.upload(mission, progress=progress)
     resume(link, seq=1)
     return on_vehicle
-
-
-def _dist_m(a, b) -> float:
-    dlat = math.radians(b[0] - a[0])
-    dlon = math.radians(b[1] - a[1]) * math.cos(math.radians(a[0]))
-    return 6371000.0 * math.hypot(dlat, dlon)
 
 
 __all__ = ["hold", "resume", "hand_over"]
