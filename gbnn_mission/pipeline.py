@@ -1,7 +1,10 @@
-"""Survey -> grid -> plan -> mission parts -> layers and report: the one pipeline the ``plan``
-command (and the demo, and the replanning service) call.
+"""Survey -> grid -> plan -> route -> mission parts -> layers and report: the one pipeline the
+``plan`` command, the demo and the replanning service call.
 
-The planner is called in one place, :func:`run_planner`, so the planning mode can be switched.
+:func:`plan_on_grid` is the planning path itself (planner, route, mission parts) from a start cell,
+with the covered cells and the heading as inputs: :func:`plan_survey` calls it for a new survey and
+the service's replans (service/replan.py) call it for the rest of one. The planner is called in one
+place, :func:`run_planner`, so the planning mode and the sweep can be switched.
 """
 
 from __future__ import annotations
@@ -18,27 +21,86 @@ from gbnn_mission.geo.gridding import MAX_CELLS, Keepout, SurveyGrid, grid_surve
 from gbnn_mission.geo.launch import entry_cell
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap
-from gbnn_mission.mission.build import MissionOptions, build_mission, turning_points
+from gbnn_mission.mission.build import MissionOptions, build_mission
 from gbnn_mission.mission.items import Mission
+from gbnn_mission.path.route import Route, build_route, turn_angles
 from gbnn_mission.planner import bnn, plan
+from gbnn_mission.planner.base import SWEEPS, sweep_moves
 from gbnn_mission.planner.result import PlanResult
 
 #: ArduSub's WPNAV_SPEED default (100 cm/s), for the duration estimate when no --speed is given.
 DEFAULT_SPEED_M_S = 1.0
 
 
+#: The pipeline's default sweep: survey-grade lanes (README, section Survey-grade paths).
+DEFAULT_SWEEP = "lanes"
+
+
 def run_planner(grid_map: GridMap, start: tuple[int, int], *, algorithm: str = "gbnn",
+                sweep: str = DEFAULT_SWEEP, covered: np.ndarray | None = None, heading=None,
                 progress=None) -> PlanResult:
     """The single planner call of the pipeline (GBNN in its fast mode; ``algorithm="bnn"``: the
-    BNN baseline, for comparison). ``progress(covered, reachable)`` is called now and then."""
+    BNN baseline, for comparison). ``sweep``: "lanes" or "paper" (planner/base.py SWEEPS).
+    ``covered`` ([y, x] bool) and ``heading`` carry a replan's state. ``progress(covered,
+    reachable)`` is called now and then."""
+    sweep_moves(sweep)  # an unknown sweep is refused before any work
     if algorithm == "bnn":
-        return bnn.plan_grid(grid_map, start=start)
-    return plan(grid_map, start=start, mode="fast", progress=progress)
+        return bnn.plan_grid(grid_map, start=start, covered=covered, heading=heading, sweep=sweep)
+    return plan(grid_map, start=start, mode="fast", progress=progress, covered=covered,
+                heading=heading, sweep=sweep)
 
 
 def sailed_cells(path: np.ndarray) -> np.ndarray:
     """The path without BNN's stays (a wait in a cell is no waypoint); GBNN paths are unchanged."""
     return path[np.r_[True, np.any(path[1:] != path[:-1], axis=1)]] if len(path) else path
+
+
+def leg_check(grid: SurveyGrid):
+    """``leg_ok(a, b)`` for :func:`build_route`: the straight leg between the centres of cells a
+    and b lies inside the survey and clear of every grown obstacle (exact, in metres)."""
+    area = grid.area_m
+    keep = grid.keepout_union_m()
+    shapely.prepare(area)
+    if not keep.is_empty:
+        shapely.prepare(keep)
+
+    def leg_ok(a, b) -> bool:
+        leg = shapely.LineString(grid.cell_to_metres([a, b]))
+        return bool(area.covers(leg)) and (keep.is_empty or not keep.intersects(leg))
+    return leg_ok
+
+
+def make_route(grid: SurveyGrid, result: PlanResult, sweep: str = DEFAULT_SWEEP) -> Route:
+    """The route the vehicle sails for ``result``: with the "lanes" sweep, transits pulled taut over
+    the final map's navigable cells (each pulled leg checked exactly against the survey and the
+    grown obstacles); with the paper's sweep, the cell path as the paper sails it."""
+    passable = result.free if sweep == "lanes" else None
+    return build_route(result.path, result.kinds, passable, leg_ok=leg_check(grid) if passable is not None else None)
+
+
+@dataclass(frozen=True)
+class GridPlan:
+    """One planning run on a grid: the planner's result, the route, the mission parts."""
+
+    result: PlanResult
+    route: Route
+    missions: tuple[Mission, ...]
+
+
+def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tuple[float, float],
+                 options: MissionOptions = MissionOptions(), free: np.ndarray | None = None,
+                 covered: np.ndarray | None = None, heading=None, sweep: str = DEFAULT_SWEEP,
+                 algorithm: str = "gbnn", progress=None) -> GridPlan:
+    """Plan coverage on ``grid`` from cell ``start`` and build the mission parts (home =
+    ``launch_latlon``). ``free`` ([y, x] bool, default the navigable cells) is the map as it is now
+    (a replan's dynamic obstacles); ``covered`` and ``heading`` carry what the vehicle has done.
+    The first leg of the missions goes from home to ``start``."""
+    grid_map = GridMap(grid.navigable if free is None else free, name=grid.survey.name)
+    result = run_planner(grid_map, start, algorithm=algorithm, sweep=sweep, covered=covered,
+                         heading=heading, progress=progress)
+    route = make_route(grid, result, sweep)
+    missions = tuple(build_mission(route.cells, grid, options, launch_latlon=launch_latlon))
+    return GridPlan(result, route, missions)
 
 
 @dataclass(frozen=True)
@@ -57,13 +119,15 @@ class SurveyPlan:
 def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "auto",
                 crs: str | int | None = None, start_latlon: tuple[float, float] | None = None,
                 options: MissionOptions = MissionOptions(), max_cells: int = MAX_CELLS,
-                algorithm: str = "gbnn", progress=None) -> SurveyPlan:
+                algorithm: str = "gbnn", sweep: str = DEFAULT_SWEEP, progress=None) -> SurveyPlan:
     """Grid ``survey``, plan coverage from the launch point, and build the mission parts.
 
     ``start_latlon`` (lat, lon) is the launch point; by default the centre of the first navigable
-    cell in lane order. Raises the package's errors (see :func:`grid_survey`,
-    :func:`entry_cell`, :func:`build_mission`).
+    cell in lane order. ``sweep``: "lanes" (default, survey-grade) or "paper". Raises the
+    package's errors (see :func:`grid_survey`, :func:`entry_cell`, :func:`build_mission`).
     """
+    if sweep not in SWEEPS:
+        sweep_moves(sweep)  # raises, naming the choices
     grid = grid_survey(survey, cell_size=cell_size, lane_angle=lane_angle, crs=crs, max_cells=max_cells)
     if start_latlon is None:
         xs, ys = np.nonzero(grid.navigable.T)  # x-major: first lane, lowest cell
@@ -72,11 +136,12 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
         start_latlon = (float(lat), float(lon))
     else:
         start = entry_cell(grid, *start_latlon)
-    result = run_planner(grid.grid_map(), start, algorithm=algorithm, progress=progress)
-    missions = tuple(build_mission(sailed_cells(result.path), grid, options, launch_latlon=start_latlon))
-    layers = map_layers(grid, missions, start_latlon)
-    return SurveyPlan(grid, result, start_latlon, missions, layers, plan_fence(grid, start_latlon),
-                      survey_report(grid, result, missions, start_latlon, options))
+    gp = plan_on_grid(grid, start, launch_latlon=start_latlon, options=options, sweep=sweep,
+                      algorithm=algorithm, progress=progress)
+    layers = map_layers(grid, gp.missions, start_latlon)
+    return SurveyPlan(grid, gp.result, start_latlon, gp.missions, layers,
+                      plan_fence(grid, start_latlon),
+                      survey_report(grid, gp, start_latlon, options, sweep=sweep))
 
 
 def map_layers(grid: SurveyGrid, missions, launch_latlon) -> MapLayers:
@@ -121,15 +186,46 @@ def covered_area_m2(grid: SurveyGrid, covered: np.ndarray) -> float:
     return float(np.count_nonzero(inside) * s * s + edge)
 
 
-def survey_report(grid: SurveyGrid, result: PlanResult, missions, launch_latlon, options) -> dict:
+def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
+    """The waypoint track the missions sail, in projected metres: the launch point, then every
+    positioned item of every part (a part starts where the last ended: that point once)."""
+    lat = [launch_latlon[0]]
+    lon = [launch_latlon[1]]
+    for m in missions:
+        for it in m.items[1:]:
+            if it.has_position and (it.lat, it.lon) != (lat[-1], lon[-1]):
+                lat.append(it.lat)
+                lon.append(it.lon)
+    e, n = grid.lonlat_to_metres(np.array(lon), np.array(lat))
+    return np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
+
+
+def path_metrics(result: PlanResult, route: Route) -> dict:
+    """The survey-grade figures of a plan, in cells: ``path_length`` (the route),
+    ``length_per_cell`` (path length / covered cells), ``diagonal_moves`` (of the planner's cell
+    path), ``route_turns`` (heading changes of the route over 1 degree), ``transit_length``."""
+    d = np.diff(result.path, axis=0)
+    covered = result.covered_cells
+    return {
+        "path_length": route.length,
+        "length_per_cell": route.length / covered if covered else 0.0,
+        "diagonal_moves": int(np.count_nonzero(np.all(d != 0, axis=1))) if len(d) else 0,
+        "route_turns": route.turns(),
+        "transit_length": route.transit_length,
+    }
+
+
+def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
+                  sweep: str = DEFAULT_SWEEP) -> dict:
     """The JSON report of ``plan`` (see the README, section From a geo-referenced survey for every field)."""
+    result, missions = gp.result, gp.missions
     cells = sailed_cells(result.path)
-    pts = grid.cell_to_metres(cells[turning_points(cells)])
-    le, ln = grid.lonlat_to_metres(launch_latlon[1], launch_latlon[0])
-    pts = np.vstack([[float(le), float(ln)], pts])
-    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    pts = track_metres(grid, missions, launch_latlon)
+    legs = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
+    length = float(legs.sum())
     speed = options.speed or DEFAULT_SPEED_M_S
     m = result.metrics()
+    pm = path_metrics(result, gp.route)
     survey_area = float(grid.area_m.area)
     covered = covered_area_m2(grid, result.covered)
     nav = int(np.count_nonzero(grid.navigable))
@@ -142,7 +238,13 @@ def survey_report(grid: SurveyGrid, result: PlanResult, missions, launch_latlon,
         "survey_area_m2": survey_area, "covered_area_m2": covered,
         "coverage_rate": covered / survey_area if survey_area else 0.0,
         "navigable_coverage_rate": m["covered_cells"] / nav if nav else 0.0,
-        "path_length_m": length, "estimated_duration_s": length / speed,
+        "sweep": sweep,
+        "path_length_m": length, "path_length_cells": pm["path_length"],
+        "transit_length_m": pm["transit_length"] * grid.cell_size,
+        "length_per_cell": pm["length_per_cell"], "diagonal_moves": pm["diagonal_moves"],
+        "turns": int(np.count_nonzero(turn_angles(pts) > np.radians(1.0))),
+        "floor_m": nav * grid.cell_size,
+        "estimated_duration_s": length / speed,
         "speed_m_s": speed, "launch": {"lat": launch_latlon[0], "lon": launch_latlon[1]},
         "start_cell": [int(cells[0, 0]), int(cells[0, 1])],
         "waypoint_count": int(len(pts) - 1),

@@ -15,7 +15,8 @@ from gbnn_mission.geo.gridding import MAX_CELLS
 from gbnn_mission.geo.launch import parse_latlon
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.mission.build import ARDUSUB_MAX_ITEMS, ENDS, MissionOptions
-from gbnn_mission.pipeline import plan_survey
+from gbnn_mission.pipeline import DEFAULT_SWEEP, plan_survey
+from gbnn_mission.planner.base import SWEEPS
 
 
 def register(sub) -> None:
@@ -52,6 +53,9 @@ def register(sub) -> None:
     p.add_argument("--report", metavar="FILE.json", help="write the JSON report")
     p.add_argument("--algorithm", choices=("gbnn", "bnn"), default="gbnn",
                    help="planner: gbnn (default) or bnn, the paper's Sec. 3.3 baseline (the README, section The BNN baseline)")
+    p.add_argument("--sweep", choices=SWEEPS, default=DEFAULT_SWEEP,
+                   help="lanes (default): survey-grade lanes with straight transits; paper: the "
+                        "paper's 8-neighbour rule (the README, section Survey-grade paths)")
     p.add_argument("--png", metavar="FILE.png", help="draw the plan in metres")
     p.add_argument("--html", metavar="FILE.html", help="interactive map, works offline")
     p.add_argument("--json", action="store_true", help="print the report (without lists) as JSON")
@@ -88,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
                        quiet=args.quiet or args.json) as progress:
         plan = plan_survey(survey, cell_size=args.cell_size, lane_angle=args.lane_angle, crs=args.crs,
                            start_latlon=start, options=options, max_cells=args.max_cells,
-                           algorithm=args.algorithm, progress=progress)
+                           algorithm=args.algorithm, sweep=args.sweep, progress=progress)
     files: dict[Path, str | bytes] = dict(render_outputs(args.out, plan.layers, plan.fence,
                                                          cruise_speed=plan.report["speed_m_s"]))
     if args.report:

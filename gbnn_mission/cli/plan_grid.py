@@ -10,7 +10,10 @@ from gbnn_mission.cli.common import cell_arg, write_json
 from gbnn_mission.cli.progress import plan_progress
 from gbnn_mission.errors import ParameterError
 from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.path.route import build_route
+from gbnn_mission.pipeline import path_metrics
 from gbnn_mission.planner import MODES, make_planner
+from gbnn_mission.planner.base import SWEEPS
 from gbnn_mission.planner.bnn import BNNParams, BNNPlanner
 from gbnn_mission.planner.params import GBNNParams
 
@@ -35,6 +38,9 @@ def register(sub) -> None:
     p.add_argument("--alpha", type=float, default=d.alpha, help=f"weight decay, Eq. 3 (default {d.alpha})")
     p.add_argument("--E", dest="E", type=float, default=d.E, help=f"external input, Eq. 4 (default {d.E})")
     p.add_argument("--c", dest="c", type=float, default=d.c, help=f"turn weight, Eq. 5 (default {d.c})")
+    p.add_argument("--sweep", choices=SWEEPS, default="paper",
+                   help="paper (default here): the paper's 8-neighbour rule; lanes: survey-grade "
+                        "lanes, transits pulled taut (the default of plan and serve)")
     p.add_argument("--mode", choices=MODES, default="fast",
                    help="GBNN mode: fast (default; the same moves, see the README, section Scale) or faithful "
                         "(one full network update per move, as in the paper)")
@@ -52,16 +58,19 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--activity-step {args.activity_step} must be >= 0")
     if args.algorithm == "bnn":  # --beta/--alpha are GBNN's; E and c are shared
         planner = BNNPlanner(grid, params=BNNParams(E=args.E, c=args.c),
-                             use_templates=not args.no_templates)
+                             use_templates=not args.no_templates, sweep=args.sweep)
     else:
-        planner = make_planner(grid, mode=args.mode, params=params, use_templates=not args.no_templates)
+        planner = make_planner(grid, mode=args.mode, params=params, use_templates=not args.no_templates,
+                               sweep=args.sweep)
     with plan_progress(grid.width * grid.height, quiet=args.quiet or args.json) as progress:
         result = planner.run(snapshot_step=args.activity_step, progress=progress)
     if args.activity_png and result.activity is None and hasattr(planner, "landscape_at"):
         # the fast mode keeps no landscape: it replays it on demand
         result = planner.result(snapshot=(result.total_steps, planner.landscape_at()))
+    route = build_route(result.path, result.kinds, result.free if args.sweep == "lanes" else None)
     report = {"map": grid.name, "width": grid.width, "height": grid.height,
-              "start": list(result.path[0].tolist()), **result.to_report()}
+              "start": list(result.path[0].tolist()), "sweep": args.sweep, **result.to_report(),
+              **path_metrics(result, route), "route": route.cells.tolist()}
     if args.report:
         write_json(args.report, report)
     if args.png or args.activity_png:
@@ -74,13 +83,15 @@ def run(args: argparse.Namespace) -> int:
             gridplot.plot_activity(result, args.activity_png, title=grid.name)
     m = result.metrics()
     if args.json:
-        brief = {k: v for k, v in report.items() if k not in ("path", "move_kinds", "unreachable")}
+        brief = {k: v for k, v in report.items() if k not in ("path", "move_kinds", "unreachable", "route")}
         json.dump(brief, sys.stdout, indent=1)
         print()
     else:
         print(f"{grid.name}: {m['covered_cells']}/{m['reachable_cells']} cells covered "
               f"({100 * m['coverage_rate']:.2f}%), {m['total_steps']} steps, "
-              f"{m['overlap_steps']} overlapping ({100 * m['overlap_rate']:.2f}%), {m['turns']} turns, "
+              f"{m['overlap_steps']} overlapping ({100 * m['overlap_rate']:.2f}%), "
+              f"path {report['path_length']:.1f} cells ({report['length_per_cell']:.3f} per cell), "
+              f"{report['route_turns']} turns, "
               f"{m['deadlocks']} deadlocks, {m['stays']} stays, {m['unreachable_cells']} unreachable, "
               f"{1000 * m['planning_seconds']:.1f} ms")
     return 0

@@ -81,16 +81,19 @@ class MissionOptions:
 
 
 def turning_points(path) -> np.ndarray:
-    """Indices of the path's first cell, every cell where the heading changes, and the last.
+    """Indices of the path's first vertex, every vertex where the heading changes, and the last.
+    Legs of any length merge when they point the same way (a route's long legs included).
 
-    >>> turning_points([(0, 0), (0, 1), (0, 2), (1, 2), (1, 1)]).tolist()
+    >>> turning_points([(0, 0), (0, 1), (0, 3), (1, 3), (1, 1)]).tolist()
     [0, 2, 3, 4]
     """
     p = np.asarray(path).reshape(-1, 2)
     if len(p) <= 2:
         return np.arange(len(p))
     d = np.diff(p, axis=0)
-    turn = np.flatnonzero(np.any(d[1:] != d[:-1], axis=1)) + 1
+    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
+    dot = d[:-1, 0] * d[1:, 0] + d[:-1, 1] * d[1:, 1]
+    turn = np.flatnonzero((cross != 0) | (dot <= 0)) + 1
     return np.concatenate([[0], turn, [len(p) - 1]])
 
 

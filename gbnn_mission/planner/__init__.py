@@ -12,12 +12,13 @@ MODES = ("fast", "faithful")
 
 
 def make_planner(grid, *, start=None, mode: str = "fast", params=None, covered: np.ndarray | None = None,
-                 heading=None, advance: int | None = None, use_templates: bool = True):
+                 heading=None, advance: int | None = None, use_templates: bool = True,
+                 sweep: str = "paper"):
     """A steppable GBNN planner for ``grid`` (``step``/``run``/``add_obstacles``/
     ``remove_obstacles``/``result``). Raises ParameterError for an unknown ``mode``."""
     from gbnn_mission.errors import ParameterError
     kw = dict(start=start, params=params, covered=covered, heading=heading, advance=advance,
-              use_templates=use_templates)
+              use_templates=use_templates, sweep=sweep)
     if mode == "fast":
         from gbnn_mission.planner.fast import FastGBNNPlanner
         return FastGBNNPlanner(grid, **kw)
@@ -29,7 +30,8 @@ def make_planner(grid, *, start=None, mode: str = "fast", params=None, covered: 
 
 def plan(grid, *, start=None, mode: str = "fast", params=None, covered: np.ndarray | None = None,
          heading=None, advance: int | None = None, use_templates: bool = True,
-         progress: Callable[[int, int], None] | None = None, snapshot_step: int | None = None):
+         progress: Callable[[int, int], None] | None = None, snapshot_step: int | None = None,
+         sweep: str = "paper"):
     """Plan complete coverage of ``grid`` with GBNN; returns a :class:`PlanResult`.
 
     Args:
@@ -41,11 +43,14 @@ def plan(grid, *, start=None, mode: str = "fast", params=None, covered: np.ndarr
             direction (+1 / -1 along x); defaults as in planner/base.py.
         progress: called now and then with (covered cells, reachable cells).
         snapshot_step: keep the landscape after that many moves in the result.
+        sweep: "paper" (the paper's 8-neighbour rule) or "lanes" (survey-grade: sweeping moves
+            along and across the lanes only; see planner/base.py SWEEPS).
 
     >>> from gbnn_mission.grid.gridmap import GridMap
     >>> plan(GridMap.from_text("S..\\n.#.\\n...")).total_steps
     7
     """
     planner = make_planner(grid, start=start, mode=mode, params=params, covered=covered,
-                           heading=heading, advance=advance, use_templates=use_templates)
+                           heading=heading, advance=advance, use_templates=use_templates,
+                           sweep=sweep)
     return planner.run(progress=progress, snapshot_step=snapshot_step)

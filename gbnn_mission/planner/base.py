@@ -13,7 +13,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from gbnn_mission.errors import PlanningError
+from gbnn_mission.errors import ParameterError, PlanningError
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import (
     NEIGHBOURS,
@@ -26,6 +26,24 @@ from gbnn_mission.planner.landscape import COVERED, OBSTACLE, UNCOVERED, UNREACH
 from gbnn_mission.planner.result import Deadlock, Move, PlanResult, count_turns
 
 Cell = tuple[int, int]
+
+
+#: Sweeps: "lanes" (survey-grade: sweeping moves along and across the lanes only, the 4
+#: lane-aligned neighbours; escapes still use all 8) and "paper" (the paper's 8-neighbour rule).
+SWEEPS = ("lanes", "paper")
+#: Indices (into NEIGHBOURS) of the lane-aligned moves: left, up, right, down.
+LANE_MOVES = (1, 3, 5, 7)
+
+
+def sweep_moves(sweep: str) -> tuple[int, ...]:
+    """The neighbour indices a sweep may move to while an uncovered one is in reach.
+    Raises :class:`ParameterError` for an unknown sweep."""
+    if sweep == "paper":
+        return tuple(range(8))
+    if sweep == "lanes":
+        return LANE_MOVES
+    raise ParameterError(f"sweep {sweep!r} is unknown; use one of {', '.join(SWEEPS)} "
+                         "(lanes: survey-grade lanes, paper: the paper's 8-neighbour rule)")
 
 
 def default_heading(grid: GridMap, start: Cell) -> tuple[int, int]:
@@ -49,13 +67,18 @@ class CoveragePlanner:
         advance: +1 or -1, the direction lanes advance in (default: :func:`default_advance`).
         use_templates: apply the obstacle-edge templates of Fig. 3.
         covered: cells already covered (e.g. by the vehicle before a replan), [y, x] bool.
+        sweep: "paper" (default here: the paper's rule over the 8 neighbours) or "lanes" (sweeping
+            moves only to the 4 lane-aligned neighbours; a cell with none uncovered is a deadlock,
+            escaped over all 8). See :data:`SWEEPS`.
     """
 
     algorithm = "base"
 
     def __init__(self, grid: GridMap, *, start: Cell | None = None, heading=None,
                  advance: int | None = None, use_templates: bool = True,
-                 covered: np.ndarray | None = None):
+                 covered: np.ndarray | None = None, sweep: str = "paper"):
+        self.sweep = sweep
+        self._sweep_k = frozenset(sweep_moves(sweep))
         if start is None:
             if grid.start is None:
                 raise PlanningError(f"{grid.name}: the map has no start cell 'S'; give a start (x, y)")
@@ -69,6 +92,8 @@ class CoveragePlanner:
             self.state[covered & grid.free] = COVERED
         self.position: Cell = start
         self.heading = tuple(heading) if heading is not None else default_heading(grid, start)
+        #: dy of the last move along the lanes (+1 / -1; 0 before any): the "lanes" sweep's memory
+        self.lane = int(self.heading[1]) if self.heading[0] == 0 else 0
         self.advance = advance if advance is not None else default_advance(grid, start)
         self.use_templates = use_templates
         self.path: list[Cell] = [start]
@@ -201,15 +226,21 @@ class CoveragePlanner:
             self._uncovered -= 1
         px, py = self.position
         self.heading = (x - px, y - py)
+        if x == px and y != py:
+            self.lane = y - py
         self.position = cell
         self.state[y, x] = COVERED
         self.path.append(cell)
         self.kinds.append(kind)
         self.overlaps.append(bool(overlap))
-        if self._escape is not None:  # escape moves only ever go over covered cells
+        if self._escape is not None:
             self._escape["steps"] += 1
             self._escape["overlap"] += int(overlap)
         self._after_move(cell)
+        if self._escape is not None and not overlap:
+            # the escape reached the frontier itself: a diagonal step into an uncovered cell that
+            # no lane move reaches (sweep "lanes"; with all 8 moves the escape ends beside it)
+            self._close_escape()
         return Move(cell, kind, bool(overlap))
 
     def _after_move(self, cell: Cell) -> None:
@@ -219,7 +250,8 @@ class CoveragePlanner:
         pos = self.position
         passable = self.passable
         cands = allowed_neighbours(passable, pos)
-        uncovered = [(k, c) for k, c in cands if self.state[c[1], c[0]] == UNCOVERED]
+        uncovered = [(k, c) for k, c in cands
+                     if k in self._sweep_k and self.state[c[1], c[0]] == UNCOVERED]
         if uncovered:
             if self._escape is not None:  # an escape that reached the frontier by a rule move
                 self._close_escape()
@@ -240,16 +272,22 @@ class CoveragePlanner:
         pend, self._pending = self._pending, None
         if pend is not None:
             d = (pend[0] - pos[0], pend[1] - pos[1])
-            if max(abs(d[0]), abs(d[1])) == 1 and move_allowed(passable, pos, d) \
+            if max(abs(d[0]), abs(d[1])) == 1 and NEIGHBOURS.index(d) in self._sweep_k \
+                    and move_allowed(passable, pos, d) \
                     and self.state[pend[1], pend[0]] == UNCOVERED:
                 return pend
 
         def uncovered_target(m):
-            if not move_allowed(passable, pos, m):
+            if NEIGHBOURS.index(m) not in self._sweep_k or not move_allowed(passable, pos, m):
                 return False
             return self.state[pos[1] + m[1], pos[0] + m[0]] == UNCOVERED
 
-        hit = templates.match(pos, self.heading, self.advance, self.is_blocked, uncovered_target)
+        lane_end = None
+        if self.sweep == "lanes":
+            def lane_end(c):
+                return self.is_blocked(c) or self.state[c[1], c[0]] == COVERED
+        hit = templates.match(pos, self.heading, self.advance, self.is_blocked, uncovered_target,
+                              lane_end=lane_end)
         if hit is None:
             return None
         _, move, follow = hit
@@ -269,6 +307,7 @@ class CoveragePlanner:
         best = rule.choose(
             ((k, NEIGHBOURS[k], act(c)) for k, c in cands),
             self.heading, self.c, (self.advance, 0),
+            lane=self.lane if self.sweep == "lanes" else None,
         )
         k = best[0]
         return (pos[0] + NEIGHBOURS[k][0], pos[1] + NEIGHBOURS[k][1])

@@ -69,7 +69,8 @@ def _template_table(adv: int) -> np.ndarray:
         b = templates.to_grid(templates.N[t.blocked], adv)
         k = NEIGHBOURS.index(templates.to_grid(templates.N[t.target], adv))
         f = templates.to_grid(templates.N[t.then], adv) if t.then is not None else (99, 99)
-        rows.append((NEIGHBOURS.index(hd), b[0], b[1], k, f[0], f[1]))
+        rows.append((NEIGHBOURS.index(hd), b[0], b[1], k, f[0], f[1],
+                     int(t.name in templates.LANE_END_TEMPLATES)))
     return np.array(rows, dtype=np.int64)
 
 
@@ -105,9 +106,12 @@ class FastGBNNPlanner(CoveragePlanner):
         self._log = np.empty((4, self._uncovered + 16), dtype=np.int32)
         h = tuple(self.heading)
         hi = NEIGHBOURS.index(h) if h in NEIGHBOURS else 8
-        self._regs = np.array([*self.position, hi, -1, -1, 0, 0, self._uncovered], dtype=np.int64)
+        self._regs = np.array([*self.position, hi, -1, -1, 0, 0, self._uncovered, self.lane],
+                              dtype=np.int64)
         self._turn, self._cy = _turn_tables(h, self.c)
         self._tmpl = _template_table(self.advance)
+        self._sweep_ok = np.array([k in self._sweep_k for k in range(8)], dtype=np.bool_)
+        self._lane_cov = self.sweep == "lanes"
         self._win = WindowLandscape(self.params)
         self._scratch = None
         self._fresh: dict[int, None] = {}
@@ -177,6 +181,7 @@ class FastGBNNPlanner(CoveragePlanner):
         self.position = (int(r[0]), int(r[1]))
         self.heading = NEIGHBOURS[r[2]] if r[2] < 8 else self.heading
         self._uncovered = int(r[7])
+        self.lane = int(r[8])
         self._pending = None if r[3] < 0 else (int(r[3]), int(r[4]))
 
     # -- stepping -----------------------------------------------------------------------------
@@ -239,7 +244,8 @@ class FastGBNNPlanner(CoveragePlanner):
             fi, fa = self._fresh_activities()
             st = kernels.sweep(self.state, regs, self.advance, self.use_templates,
                                self._escape is not None, self._tmpl, self._cy, fi, fa,
-                               self._px, self._py, self._kinds, self._over, self._log, n_max)
+                               self._px, self._py, self._kinds, self._over, self._log, n_max,
+                               self._sweep_ok, self._lane_cov)
             if st == kernels.ADJACENT:
                 self._close_escape()
                 continue
@@ -286,12 +292,15 @@ class FastGBNNPlanner(CoveragePlanner):
                 self.state, regs, win["dag"], win["dy0"], win["dx0"], win["x"], win["ival"],
                 win["ly0"], win["lx0"], win["bounds"], self._win.r, self._win.ox, self._win.oy,
                 self._win.ow, self.params.beta, self._turn,
-                self._px, self._py, self._kinds, self._over, self._log, n_max)
+                self._px, self._py, self._kinds, self._over, self._log, n_max, self._sweep_ok)
             win["x"] = x
             esc["steps"] += moves
-            esc["overlap"] += moves
+            esc["overlap"] += moves - (st == kernels.FRONTIER)
             if geo:
                 esc["kind"] = "geodesic"
+            if st == kernels.FRONTIER:
+                self._close_escape()
+                return
             if st == kernels.STUCK:
                 raise PlanningError(f"internal error: the escape from {esc['cell']} left its DAG at "
                                     f"({regs[0]}, {regs[1]})")

@@ -7,7 +7,8 @@ tests/planner/test_fast.py compares them. Conventions shared with planner/fast.p
 - ``state[y, x]``: 0 uncovered, 1 covered, 2 obstacle, 3 unreachable (planner/landscape.py).
 - neighbour k = 0..7 in the paper's Fig. 3 order (grid/moves.py NEIGHBOURS).
 - ``regs`` (int64): 0 x, 1 y, 2 heading index (0..7 a neighbour move, 8 the initial heading),
-  3 pending x, 4 pending y (-1: none), 5 moves so far n, 6 log length, 7 uncovered count.
+  3 pending x, 4 pending y (-1: none), 5 moves so far n, 6 log length, 7 uncovered count,
+  8 dy of the last move along the lanes (base.CoveragePlanner.lane; 0 before any).
 - the input log ``log[:, j]``: move n (1-based) that covers a cell appends the column (n, flat
   index, old code, new code), code +1 = +E, 0 = 0, -1 = -E (Eq. 4).
 
@@ -23,8 +24,8 @@ from numba import njit
 DX = np.array([-1, -1, -1, 0, 1, 1, 1, 0], dtype=np.int64)
 DY = np.array([-1, 0, 1, 1, 1, 0, -1, -1], dtype=np.int64)
 
-#: Kernel exit statuses.
-LIMIT, DONE, DEADLOCK, ADJACENT, STUCK, EDGE = 0, 1, 2, 3, 4, 5
+#: Kernel exit statuses (FRONTIER: an escape move entered an uncovered cell, the escape is over).
+LIMIT, DONE, DEADLOCK, ADJACENT, STUCK, EDGE, FRONTIER = 0, 1, 2, 3, 4, 5, 6
 #: Move kinds, as indices into result.MOVE_KINDS.
 RULE, TEMPLATE, LANDSCAPE, GEODESIC = 0, 1, 2, 3
 
@@ -51,9 +52,10 @@ def _blocked(state, x, y):
 
 
 @njit(cache=True)
-def _any_uncovered(state, x, y):
+def _any_uncovered(state, x, y, sweep_ok):
+    """An uncovered cell among the moves the sweep may make (``sweep_ok[k]``: base.sweep_moves)."""
     for k in range(8):
-        if _allowed(state, x, y, k) and state[y + DY[k], x + DX[k]] == UNC:
+        if sweep_ok[k] and _allowed(state, x, y, k) and state[y + DY[k], x + DX[k]] == UNC:
             return True
     return False
 
@@ -75,16 +77,20 @@ def _apply(state, regs, k, kind, px, py, kinds, overlaps, log):
         regs[6] = j + 1
     state[ny, nx] = COV
     regs[0], regs[1], regs[2], regs[5] = nx, ny, k, n
+    if DX[k] == 0:
+        regs[8] = DY[k]
     px[n], py[n] = nx, ny
     kinds[n - 1] = kind
 
 
 @njit(cache=True)
 def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx, fresh_act,
-          px, py, kinds, overlaps, log, n_max):
+          px, py, kinds, overlaps, log, n_max, sweep_ok, lane_cov):
     """Template and Eq. 5 moves while an uncovered neighbour exists (base.CoveragePlanner._choose).
 
-    ``tmpl`` rows: heading index, blocked dx, dy, target k, follow-up dx, dy (dx = 99: none).
+    ``tmpl`` rows: heading index, blocked dx, dy, target k, follow-up dx, dy (dx = 99: none),
+    lane-end template (1: a covered cell ahead also fires it when ``lane_cov``).
+    ``sweep_ok[k]``: the sweep may move to neighbour k (base.sweep_moves).
     ``cy[h, k]`` = c * y_k (Eq. 6) for heading h and move k. Uncovered cells have activity
     exactly 1 (Eq. 1-2 with I = E >= 1) except the ``fresh_idx`` ones, freed since the last
     network update, whose activity is ``fresh_act``. Returns a status.
@@ -97,7 +103,7 @@ def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx,
         if regs[5] >= n_max or regs[6] >= log_cap:
             return LIMIT
         x, y, h = regs[0], regs[1], regs[2]
-        if not _any_uncovered(state, x, y):
+        if not _any_uncovered(state, x, y, sweep_ok):
             regs[3] = -1
             return DEADLOCK
         if escape_open:
@@ -109,15 +115,20 @@ def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx,
             if qx >= 0:
                 for k in range(8):
                     if x + DX[k] == qx and y + DY[k] == qy:
-                        if _allowed(state, x, y, k) and state[qy, qx] == UNC:
+                        if sweep_ok[k] and _allowed(state, x, y, k) and state[qy, qx] == UNC:
                             move = k
                         break
             if move < 0:
                 for t in range(tmpl.shape[0]):
-                    if tmpl[t, 0] != h or not _blocked(state, x + tmpl[t, 1], y + tmpl[t, 2]):
+                    if tmpl[t, 0] != h:
+                        continue
+                    bx, by = x + tmpl[t, 1], y + tmpl[t, 2]
+                    if not _blocked(state, bx, by) and not (
+                            lane_cov and tmpl[t, 6] == 1 and state[by, bx] == COV):
                         continue
                     k = tmpl[t, 3]
-                    if not (_allowed(state, x, y, k) and state[y + DY[k], x + DX[k]] == UNC):
+                    if not (sweep_ok[k] and _allowed(state, x, y, k)
+                            and state[y + DY[k], x + DX[k]] == UNC):
                         continue
                     move = k
                     if tmpl[t, 4] != 99:
@@ -127,8 +138,15 @@ def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx,
             regs[3] = -1
             kind = RULE
             best_s, best_r = 0.0, 0
+            along = False  # lanes: a move along the lanes comes before any across them
+            if lane_cov:
+                for k in (3, 7):
+                    if _allowed(state, x, y, k) and state[y + DY[k], x + DX[k]] == UNC:
+                        along = True
             for k in range(8):
-                if not _allowed(state, x, y, k):
+                if not sweep_ok[k] or not _allowed(state, x, y, k):
+                    continue
+                if along and DX[k] != 0:
                     continue
                 nx, ny = x + DX[k], y + DY[k]
                 if state[ny, nx] != UNC:
@@ -139,6 +157,8 @@ def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx,
                         act = fresh_act[f]
                 s = act + cy[h, k]
                 r = -(DX[k] * advance)
+                if lane_cov and DX[k] == 0:
+                    r = 1 if (regs[8] != 0 and DY[k] == regs[8]) else 0
                 if move < 0 or s > best_s + TIE_EPS:
                     move, best_s, best_r = k, s, r
                 elif abs(s - best_s) <= TIE_EPS and (r < best_r or (r == best_r and k < move)):
@@ -216,18 +236,20 @@ def simulate(x, ival, codes, ev_t, ev_y, ev_x, ev_c, t_from, t_to, r, ox, oy, ow
 
 @njit(cache=True)
 def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow, beta, turn,
-           px, py, kinds, overlaps, log, n_max):
+           px, py, kinds, overlaps, log, n_max, sweep_ok):
     """Deadlock escape moves (gbnn.GBNNPlanner._deadlock_move): at each move the allowed
     neighbour one DAG level deeper (``dag``: depths from (dx0, dy0), -1 off the DAG) with the
     largest (activity, turn term, -k); one network update of the landscape window (origin
     (lx0, ly0)) after each move. A candidate outside ``bounds`` (window rows i_lo..i_hi-1,
     columns j_lo..j_hi-1) stops the escape with EDGE: the caller replays a window around it.
+    The escape ends (ADJACENT) beside an uncovered cell the sweep may move to (``sweep_ok``), or
+    (FRONTIER) in an uncovered cell it reached by a move the sweep may not make.
     Returns (status, moves made, geodesic moves made, final padded activities)."""
     y2 = x.copy()
     moves, geo = 0, 0
     while True:
         cx, cy_ = regs[0], regs[1]
-        if _any_uncovered(state, cx, cy_):
+        if _any_uncovered(state, cx, cy_, sweep_ok):
             return ADJACENT, moves, geo, x
         if regs[5] >= n_max:
             return LIMIT, moves, geo, x
@@ -251,10 +273,13 @@ def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow,
         if bx <= 0.0:
             kind = GEODESIC
             geo += 1
+        fresh = state[cy_ + DY[best], cx + DX[best]] == UNC
         _apply(state, regs, best, kind, px, py, kinds, overlaps, log)
         moves += 1
         window_step(x, y2, ival, r, ox, oy, ow, beta)
         x, y2 = y2, x
+        if fresh:
+            return FRONTIER, moves, geo, x
 
 
 @njit(cache=True)

@@ -35,18 +35,33 @@ def advance_rank(move: Vec, advance: Vec) -> int:
     return -(move[0] * advance[0] + move[1] * advance[1])
 
 
-def choose(candidates, heading: Vec, c: float, advance: Vec):
+def lane_rank(move: Vec, lane: int) -> int:
+    """Tie-break key of the survey-grade sweep for a move along the lanes: the move back against
+    the last lane sailed (``lane``: its dy, +1 or -1) comes first, as a boustrophedon turns."""
+    return 1 if move[0] == 0 and lane != 0 and move[1] == lane else 0
+
+
+def choose(candidates, heading: Vec, c: float, advance: Vec, *, lane: int | None = None):
     """Apply Eq. 5 to ``candidates``: an iterable of (index, move, activity).
 
     Ties (scores within :data:`TIE_EPS`) go to the move that advances the sweep most, then to the
     lowest neighbour index in the paper's clockwise numbering: runs are reproducible.
+    ``lane`` (the survey-grade sweep, planner/base.py): the dy of the last move along the lanes
+    (0: none yet). Moves along the lanes then come before moves across them whatever their
+    scores (a move across the lanes is a lane change, taken only when no lane move is open), and
+    among lane moves a tie goes to the one back against the last lane.
     Returns the winning (index, move, activity) or None if there are no candidates.
     """
+    if lane is not None:
+        cands = list(candidates)
+        along = [t for t in cands if t[1][0] == 0]
+        candidates = along or cands
     best = None
     best_key = None
     for k, move, act in candidates:
         score = act + c * turn_term(heading, move)
-        key = (score, advance_rank(move, advance), k)
+        rank = advance_rank(move, advance) if lane is None or move[0] != 0 else lane_rank(move, lane)
+        key = (score, rank, k)
         if best is None or score > best_key[0] + TIE_EPS:
             best, best_key = (k, move, act), key
         elif abs(score - best_key[0]) <= TIE_EPS and key[1:] < best_key[1:]:

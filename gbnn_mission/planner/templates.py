@@ -45,23 +45,33 @@ TEMPLATES: tuple[Template, ...] = (
 )
 
 
+#: Templates that end a lane (the cell ahead blocked: step across, then back along the next lane).
+#: The survey-grade sweep ("lanes") fires them at covered cells too, so that it turns back in
+#: lanes against water it has already swept instead of following its edge in a spiral.
+LANE_END_TEMPLATES = frozenset({"a", "b"})
+
+
 def to_grid(v: Vec, advance_x: int) -> Vec:
     """Paper-frame offset to grid offset; the sweep advances along +x (1) or -x (-1)."""
     return (v[0] * advance_x, v[1])
 
 
-def match(cell, heading: Vec, advance_x: int, is_blocked, is_uncovered_target):
+def match(cell, heading: Vec, advance_x: int, is_blocked, is_uncovered_target, *,
+          lane_end=None):
     """The first template that fires at ``cell``, as (template, move, follow-up cell or None).
 
     ``is_blocked(c)`` tells whether cell c is an obstacle or off the map; ``is_uncovered_target(m)``
-    whether the move m from ``cell`` is allowed and lands on an uncovered cell.
+    whether the move m from ``cell`` is allowed and lands on an uncovered cell. ``lane_end(c)``
+    (default ``is_blocked``) is the test for the cell ahead in a and b, the templates that end a
+    lane: the survey-grade sweep also ends a lane at covered water (see LANE_END_TEMPLATES).
     """
     x, y = cell
     for t in TEMPLATES:
         if to_grid(t.heading, advance_x) != tuple(heading):
             continue
         b = to_grid(N[t.blocked], advance_x)
-        if not is_blocked((x + b[0], y + b[1])):
+        test = lane_end if (lane_end is not None and t.name in LANE_END_TEMPLATES) else is_blocked
+        if not test((x + b[0], y + b[1])):
             continue
         move = to_grid(N[t.target], advance_x)
         if not is_uncovered_target(move):

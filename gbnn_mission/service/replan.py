@@ -1,7 +1,8 @@
 """Replan the rest of a survey from where the vehicle is, keeping what it has covered.
 
-Pure computation: map + covered cells + vehicle position in, cell path and mission parts out.
-The safe hand-over to the vehicle is :mod:`gbnn_mission.service.handoff`'s job.
+Pure computation: map + covered cells + vehicle position in, cell path and mission parts out,
+through the same pipeline as ``plan`` (gbnn_mission.pipeline.plan_on_grid). The safe hand-over to
+the vehicle is :mod:`gbnn_mission.transport.handoff`'s job.
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ from shapely.geometry import LineString, Point
 
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import reachable_mask
-from gbnn_mission.mission.build import MissionOptions, build_mission
+from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.mission.items import Mission
+from gbnn_mission.path.route import Route
+from gbnn_mission.pipeline import DEFAULT_SWEEP, plan_on_grid, run_planner
 
 #: the 8 headings, for snapping the vehicle's heading into the grid
 _DIRS = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
@@ -34,7 +37,8 @@ class Replan:
         vehicle_blocked: the vehicle's own cell is not navigable (inside a clearance, or off the grid).
         remaining_cells: navigable cells still uncovered and reachable from the start.
         unreachable_cells: navigable uncovered cells that cannot be reached.
-        planning_seconds: time in the planner.
+        planning_seconds: time in the planner, route and mission building.
+        route: the legs the missions sail (None when nothing is left).
     """
 
     path: np.ndarray
@@ -44,6 +48,7 @@ class Replan:
     remaining_cells: int
     unreachable_cells: int
     planning_seconds: float
+    route: Route | None = None
 
     @property
     def done(self) -> bool:
@@ -87,12 +92,10 @@ def clear_entry(survey_grid, free: np.ndarray, e: float, n: float, hazards_m, *,
     return None
 
 
-def plan_remaining(free: np.ndarray, covered: np.ndarray, u: float, v: float, *, heading=None,
-                   entry=None):
-    """Cell path covering the uncovered reachable cells of ``free`` from grid position (u, v).
-    ``entry(free)`` picks the start cell when the vehicle's own cell is not free (default: the
-    nearest free cell). Returns (path, start_cell, vehicle_blocked, remaining, unreachable, seconds).
-    """
+def start_cell(free: np.ndarray, covered: np.ndarray, u: float, v: float, *, entry=None):
+    """Where a replan from grid position (u, v) starts: the vehicle's cell when it is free, else
+    ``entry(free)`` (default: the nearest free cell). Returns (cell or None, vehicle_blocked,
+    remaining reachable uncovered cells, unreachable uncovered cells)."""
     h, w = free.shape
     cell = (int(math.floor(u)), int(math.floor(v)))
     blocked = not (0 <= cell[0] < w and 0 <= cell[1] < h and free[cell[1], cell[0]])
@@ -100,14 +103,22 @@ def plan_remaining(free: np.ndarray, covered: np.ndarray, u: float, v: float, *,
         cell = (entry(free) if entry is not None else None) or nearest_free(free, u, v)
     todo = free & ~covered
     if cell is None:
-        return np.zeros((0, 2), np.int64), None, True, 0, int(todo.sum()), 0.0
+        return None, True, 0, int(todo.sum())
     reach = reachable_mask(free, cell)
     remaining = int(np.count_nonzero(todo & reach & ~_one(cell, free.shape)))
-    unreachable = int(np.count_nonzero(todo & ~reach))
-    if remaining == 0:
-        return np.zeros((0, 2), np.int64), cell, blocked, 0, unreachable, 0.0
+    return cell, blocked, remaining, int(np.count_nonzero(todo & ~reach))
+
+
+def plan_remaining(free, covered, u, v, *, heading=None, entry=None, sweep: str = DEFAULT_SWEEP):
+    """Cell path covering the uncovered reachable cells of ``free`` from grid position (u, v),
+    through the pipeline's planner call. Returns (path, start_cell, vehicle_blocked, remaining,
+    unreachable, seconds)."""
+    cell, blocked, remaining, unreachable = start_cell(free, covered, u, v, entry=entry)
+    if cell is None or remaining == 0:
+        return np.zeros((0, 2), np.int64), cell, blocked, remaining, unreachable, 0.0
     t0 = time.perf_counter()
-    result = _planner(GridMap(free, name="remaining"), cell, covered & free, heading)
+    result = run_planner(GridMap(free, name="remaining"), cell, covered=covered & free,
+                         heading=heading, sweep=sweep)
     return result.path, cell, blocked, remaining, unreachable, time.perf_counter() - t0
 
 
@@ -117,22 +128,12 @@ def _one(cell, shape) -> np.ndarray:
     return m
 
 
-def _planner(grid: GridMap, start, covered, heading):
-    """The planner call, in one place: the fast mode when the package has it."""
-    try:
-        from gbnn_mission.planner import plan  # the fast mode (issue 6), when present
-    except ImportError:
-        plan = None
-    if plan is not None:
-        return plan(grid, start=start, covered=covered, heading=heading)
-    from gbnn_mission.planner.gbnn import GBNNPlanner
-    return GBNNPlanner(grid, start=start, covered=covered, heading=heading).run()
-
-
 def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: float, *,
            options: MissionOptions, home_latlon: tuple[float, float], heading_deg: float | None = None,
-           hazards_m=None) -> Replan:
-    """Replan from the vehicle at (lon, lat) with compass heading ``heading_deg``.
+           hazards_m=None, sweep: str = DEFAULT_SWEEP) -> Replan:
+    """Replan from the vehicle at (lon, lat) with compass heading ``heading_deg``: the pipeline's
+    :func:`~gbnn_mission.pipeline.plan_on_grid` with the covered cells, the start cell and the
+    heading as inputs (the same sweep, transits and mission building as ``plan``).
 
     ``hazards_m``: every grown obstacle in projected metres; when the vehicle is not in a free
     cell, its first leg goes to the nearest free cell it reaches without crossing one of them.
@@ -151,7 +152,13 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
     if hazards_m is not None:
         def entry(f):
             return clear_entry(survey_grid, f, float(e), float(n), hazards_m)
-    path, cell, blocked, remaining, unreachable, secs = plan_remaining(
-        free, covered, u, v, heading=snap_heading(grid_heading), entry=entry)
-    missions = build_mission(path, survey_grid, options, launch_latlon=home_latlon) if len(path) > 1 else []
-    return Replan(path, missions, cell, blocked, remaining, unreachable, secs)
+    cell, blocked, remaining, unreachable = start_cell(free, covered, u, v, entry=entry)
+    if cell is None or remaining == 0:
+        return Replan(np.zeros((0, 2), np.int64), [], cell, blocked, remaining, unreachable, 0.0)
+    t0 = time.perf_counter()
+    gp = plan_on_grid(survey_grid, cell, launch_latlon=home_latlon, options=options, free=free,
+                      covered=covered & free, heading=snap_heading(grid_heading), sweep=sweep)
+    secs = time.perf_counter() - t0
+    path = gp.result.path
+    missions = list(gp.missions) if len(path) > 1 else []
+    return Replan(path, missions, cell, blocked, remaining, unreachable, secs, gp.route)

@@ -1,0 +1,1 @@
+"""The path stage: the planner's cell path -> the route a vehicle sails (legs, transits pulled taut)."""

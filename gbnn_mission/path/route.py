@@ -1,0 +1,138 @@
+"""Cell path -> route: the legs a vehicle sails, with transits pulled taut and straight runs merged.
+
+The planner's path is a sequence of neighbour moves. A surveyor's track is a sequence of legs:
+sweeping legs along and across the lanes (kept as the planner made them: they are the coverage)
+and transits (deadlock escapes over covered water), which need not follow the cells: they are
+pulled taut (path/transit.py) into any-angle legs in sight over passable cells. Collinear
+consecutive legs then merge, so only turning points remain as vertices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from gbnn_mission.path.transit import pull_path
+
+#: Move kinds (planner/result.py MOVE_KINDS) that are transits rather than sweeping.
+TRANSIT_KINDS = frozenset({"landscape", "geodesic"})
+
+
+@dataclass(frozen=True)
+class Route:
+    """Vertices (cell centres, (M, 2) int x, y) and, per leg, whether it is a transit.
+
+    ``length`` is in cells (one cell = one lane spacing); ``path_index[i]`` is the index in the
+    planner's path of vertex i, so a route can be related back to the moves that made it.
+    """
+
+    cells: np.ndarray
+    transit: np.ndarray
+    path_index: np.ndarray
+
+    @property
+    def legs(self) -> int:
+        return max(len(self.cells) - 1, 0)
+
+    @property
+    def length(self) -> float:
+        if len(self.cells) < 2:
+            return 0.0
+        return float(np.hypot(*np.diff(self.cells, axis=0).T.astype(float)).sum())
+
+    @property
+    def transit_length(self) -> float:
+        if len(self.cells) < 2:
+            return 0.0
+        d = np.hypot(*np.diff(self.cells, axis=0).T.astype(float))
+        return float(d[self.transit].sum())
+
+    def turns(self, min_deg: float = 1.0) -> int:
+        """Heading changes of more than ``min_deg`` between consecutive legs."""
+        return int(np.count_nonzero(turn_angles(self.cells) > np.radians(min_deg)))
+
+
+def turn_angles(points: np.ndarray) -> np.ndarray:
+    """The turn (radians, 0..pi) at each interior vertex of a polyline (zero-length legs skipped)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    d = np.diff(p, axis=0)
+    d = d[np.any(d != 0, axis=1)]
+    if len(d) < 2:
+        return np.zeros(0)
+    a = np.arctan2(d[:, 1], d[:, 0])
+    return np.abs(np.remainder(np.diff(a) + np.pi, 2 * np.pi) - np.pi)
+
+
+def merge_collinear(cells: np.ndarray, transit: np.ndarray, index: np.ndarray):
+    """Drop vertices where the route goes straight on (same direction, same leg kind)."""
+    if len(cells) <= 2:
+        return cells, transit, index
+    d = np.diff(cells, axis=0)
+    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
+    dot = d[:-1, 0] * d[1:, 0] + d[:-1, 1] * d[1:, 1]
+    straight = (cross == 0) & (dot > 0) & (transit[:-1] == transit[1:])
+    keep = np.r_[True, ~straight, True]
+    leg_keep = keep[:-1]  # a leg is kept when its start vertex is
+    # the kind of a merged leg is the kind of the legs it merges (equal by construction)
+    return cells[keep], transit[np.flatnonzero(leg_keep)], index[keep]
+
+
+def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
+                leg_ok: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> Route:
+    """The route of a plan: ``path`` (N, 2) cells, ``kinds`` the N - 1 move kinds.
+
+    With ``passable`` ([y, x] bool, the map the transits sail over), every run of transit moves
+    is pulled taut over it; ``leg_ok(a, b)`` (cells) may veto a pulled leg (e.g. an exact check
+    against the survey polygon), and a vetoed leg is sailed cell by cell as the planner made it.
+    Without ``passable`` the route is the cell path with straight runs merged.
+    """
+    path = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+    if len(path) == 0:
+        return Route(path, np.zeros(0, bool), np.zeros(0, np.int64))
+    # zero-length moves (BNN's stays) are no legs
+    moving = np.r_[True, np.any(path[1:] != path[:-1], axis=1)]
+    idx = np.flatnonzero(moving)
+    kinds = np.asarray(list(kinds), dtype=object)
+    move_kind = kinds[idx[1:] - 1] if len(idx) > 1 else np.zeros(0, dtype=object)
+    cells = path[idx]
+    is_transit = np.array([k in TRANSIT_KINDS for k in move_kind], dtype=bool)
+    out_v, out_t = [0], []
+    i, n = 0, len(cells) - 1
+    while i < n:
+        if not is_transit[i] or passable is None:
+            out_v.append(i + 1)
+            out_t.append(bool(is_transit[i]))
+            i += 1
+            continue
+        j = i
+        while j < n and is_transit[j]:
+            j += 1
+        seg = cells[i:j + 1]
+        for a, b in zip(*(lambda k: (k[:-1], k[1:]))(pull_path(passable, seg))):
+            if leg_ok is not None and b - a > 1 and not leg_ok(seg[a], seg[b]):
+                out_v.extend(range(i + a + 1, i + b + 1))
+                out_t.extend([True] * (b - a))
+            else:
+                out_v.append(i + b)
+                out_t.append(True)
+        i = j
+    v = np.array(out_v, dtype=np.int64)
+    r_cells, r_t, r_i = merge_collinear(cells[v], np.array(out_t, dtype=bool), idx[v])
+    return Route(r_cells, r_t, r_i)
+
+
+def route_clear(cells: np.ndarray, passable: np.ndarray) -> bool:
+    """True if every leg of a route (vertices ``cells``, (M, 2) x, y) is in sight over
+    ``passable`` ([y, x] bool): a route planned before the map changed is still safe to sail."""
+    from gbnn_mission.path.transit import in_sight
+    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    p = np.ascontiguousarray(passable, dtype=np.bool_)
+    h, w = p.shape
+    if len(c) == 0:
+        return True
+    x, y = c[0]
+    if not (0 <= x < w and 0 <= y < h and p[y, x]):
+        return False
+    return all(in_sight(p, int(a[0]), int(a[1]), int(b[0]), int(b[1])) for a, b in zip(c[:-1], c[1:]))
