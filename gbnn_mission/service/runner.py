@@ -10,6 +10,7 @@ Threads (all stopped by :meth:`Service.stop`, every wait bounded):
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -32,6 +33,10 @@ from gbnn_mission.service.state import StateStore, fingerprint
 from gbnn_mission.transport import ArduSubMode, connect, handoff
 
 SAVE_EVERY_S = 0.5
+#: ArduSub's default WPNAV_RADIUS (a waypoint with param2 0 is reached within it)
+WPNAV_RADIUS_M = 2.0
+#: how much farther the last fix before a REACHED may be (one fix of travel at 3 Hz and 2 m/s)
+FINISH_MARGIN_M = 2.0
 log = logging.getLogger("gbnn_mission.service")
 
 
@@ -43,6 +48,10 @@ class _Current:
     path: np.ndarray
     started: float
     seen_active: bool = False
+    #: seq and (lat, lon) of the last survey waypoint (the end item, if any, comes after it)
+    last_wp: tuple[int, float, float] | None = None
+    #: the last survey waypoint was reached while sailing (see :meth:`Service._reached_at_last_wp`)
+    finished: bool = False
 
 
 class Service:
@@ -125,6 +134,10 @@ class Service:
         if name == "OBSTACLE_DISTANCE" and self.cfg.service.sonar:
             with self._lock:
                 self._sonar_msgs.append(fields)
+        elif name == "MISSION_ITEM_REACHED":
+            # judged with the state the vehicle reported just before it (on the reader thread):
+            # a disarmed ArduSub in AUTO reports every remaining item at once, far from them
+            self._reached_at_last_wp(fields.get("seq"), self.link.status() if self.link else None)
 
     def _sonar(self, st) -> None:
         with self._lock:
@@ -298,9 +311,25 @@ class Service:
             self._replan(self._dirty_reason, obstacle_change=True)
         elif self._retry_at is not None and now >= self._retry_at:
             self._replan("retry after failure")
-        elif (self.state == "running" and c is not None and c.seen_active
-              and st.mission_state == mavlink.MISSION_STATE_COMPLETE):
-            self._replan("mission part complete")
+        elif self.state == "running" and c is not None and (
+                c.finished or (c.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE)):
+            # the last survey waypoint reached while sailing (whatever end item follows: a
+            # NAV_LOITER_UNLIM end never completes on ArduSub), or the part COMPLETE
+            self._replan("mission part complete", part_finished=True)
+
+    def _reached_at_last_wp(self, seq, st) -> None:
+        """A MISSION_ITEM_REACHED ``seq`` arrived, ``st`` the state reported just before it: the
+        current part is finished if it is the last survey waypoint, reached while armed in AUTO
+        with the mission active, and the vehicle's last fix is near that waypoint."""
+        c = self.current
+        if c is None or c.last_wp is None or seq != c.last_wp[0] or st is None or st.lat is None:
+            return
+        sailing = (bool(st.armed) and st.mode == ArduSubMode.AUTO
+                   and st.mission_state in (mavlink.MISSION_STATE_ACTIVE, mavlink.MISSION_STATE_COMPLETE))
+        radius = max(self.options.acceptance_radius, WPNAV_RADIUS_M) + FINISH_MARGIN_M
+        if sailing and self.state == "running" and _dist_m((st.lat, st.lon), c.last_wp[1:]) <= radius:
+            c.finished = True
+            self._wake.set()
 
     def _follow(self, st) -> None:
         """Mark the cells the vehicle's track passes over (only while it sails the survey)."""
@@ -346,7 +375,18 @@ class Service:
             return False  # cells were freed: they need covering, so a replan is due
         return bool(np.all(free[c.path[:, 1], c.path[:, 0]]))
 
-    def _replan(self, reason: str, *, obstacle_change: bool = False) -> None:
+    def _plan_rest(self, free: np.ndarray, lat: float, lon: float):
+        with self._lock:
+            covered = self.tracker.covered.copy()
+        return replan(self.grid, free, covered, lon, lat, options=self.options, home_latlon=self.home,
+                      heading_deg=self.link.status().heading_deg, hazards_m=self._hazards(),
+                      sweep=self.cfg.survey.sweep)
+
+    def _replan(self, reason: str, *, obstacle_change: bool = False, part_finished: bool = False) -> None:
+        """Plan what is left from where the vehicle is and hand it over (or report ``done``).
+
+        ``part_finished``: the current part's last survey waypoint was reached; the vehicle may be
+        sailing its end item (surface, RTL, loiter), which is left to run when nothing is left."""
         with self._lock:
             self._dirty = False
         free = self.free()
@@ -359,14 +399,14 @@ class Service:
         try:
             st = self.link.status()
             moving = bool(st.armed) and st.mode == ArduSubMode.AUTO and st.mission_state == mavlink.MISSION_STATE_ACTIVE
-            if moving:
+            if moving and not part_finished:
                 lat, lon = handoff.hold(self.link)  # stop first: nothing old is flown after this
             else:
                 lat, lon = st.lat, st.lon
-            with self._lock:
-                covered = self.tracker.covered.copy()
-            r = replan(self.grid, free, covered, lon, lat, options=self.options, home_latlon=self.home,
-                       heading_deg=self.link.status().heading_deg, hazards_m=self._hazards())
+            r = self._plan_rest(free, lat, lon)
+            if moving and part_finished and not r.done:
+                lat, lon = handoff.hold(self.link)  # cells are left: stop the end item, plan from here
+                r = self._plan_rest(free, lat, lon)
             if r.vehicle_blocked:
                 self.event("inside-obstacle", f"the vehicle at {lat:.7f},{lon:.7f} is not in a navigable cell "
                            f"(inside a clearance or off the grid); the plan leaves towards cell {r.start_cell}")
@@ -391,6 +431,7 @@ class Service:
                                               "handoff_seconds": time.monotonic() - t0, "parts": len(r.missions)})
             self.version = version
             self.current = _Current(version, mission, r.path, time.monotonic())
+            self.current.last_wp = _last_waypoint(mission)
             self._planned_free = free
             self.state = "running" if started else "uploaded"
             self.last_error, self._retry_at, self._attempt = "", None, 0
@@ -405,6 +446,21 @@ class Service:
             self.last_error = str(err)
             self.event("handoff-failed", f"{reason}: {err}; the vehicle is left holding; retry in {delay:.1f} s",
                        result=err.result, call=err.call)
+
+
+def _last_waypoint(mission) -> tuple[int, float, float] | None:
+    """(seq, lat, lon) of the mission's last MAV_CMD_NAV_WAYPOINT (the end item comes after it)."""
+    for it in reversed(mission.items[1:]):
+        if it.command == mavlink.MAV_CMD_NAV_WAYPOINT:
+            return it.seq, it.lat, it.lon
+    return None
+
+
+def _dist_m(a, b) -> float:
+    """Metres between two (lat, lon) points a few hundred metres apart (equirectangular)."""
+    dlat = math.radians(b[0] - a[0])
+    dlon = math.radians(b[1] - a[1]) * math.cos(math.radians(a[0]))
+    return 6371000.0 * math.hypot(dlat, dlon)
 
 
 class _Fields:
