@@ -6,7 +6,22 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUT    ?= demo-output
 
-.PHONY: demo test bench clean venv
+# The SITL tier of `make test` runs against a real ArduSub SITL when ARDUSUB_SITL names one: the
+# binary beside the repo (../shared/sitl/ardusub) unless the user names their own (set it empty to
+# skip the tier). ARDUSUB_SITL_DEFAULTS is its parameter file, likewise.
+SHARED_SITL := $(abspath ../shared/sitl)
+ifeq ($(origin ARDUSUB_SITL),undefined)
+ifneq ($(wildcard $(SHARED_SITL)/ardusub),)
+export ARDUSUB_SITL := $(SHARED_SITL)/ardusub
+endif
+endif
+ifeq ($(origin ARDUSUB_SITL_DEFAULTS),undefined)
+ifneq ($(wildcard $(SHARED_SITL)/sub.parm),)
+export ARDUSUB_SITL_DEFAULTS := $(SHARED_SITL)/sub.parm
+endif
+endif
+
+.PHONY: demo test test-sitl bench clean venv
 
 venv: $(STAMP)
 
@@ -22,7 +37,11 @@ demo: $(STAMP)
 	$(PY) -m gbnn_mission.demo --out $(OUT)
 
 test: $(STAMP)
+	@echo "ArduSub SITL tier: $${ARDUSUB_SITL:-skipped (ARDUSUB_SITL is not set)}"
 	$(PY) -m pytest -q
+
+test-sitl: $(STAMP)
+	$(PY) -m pytest -q -m sitl tests/sitl
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py
