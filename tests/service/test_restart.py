@@ -6,7 +6,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -53,16 +52,18 @@ def test_killed_and_restarted_mid_mission(tmp_path, survey_file, mock):
     try:
         p1 = serve(cfg)
         procs.append(p1)
-        end = time.monotonic() + 60
-        while covered(state).sum() < 20:
-            assert p1.poll() is None, p1.stdout.read()
-            assert time.monotonic() < end, "the first run covered too little in time"
-            time.sleep(0.1)
+        # under way in AUTO on the service's mission, with 20 cells covered
+        assert mock.wait_until(lambda v: (v.armed and v.mode == 3 and v.mission_state == 3
+                                          and covered(state).sum() >= 20) or p1.poll() is not None, 60)
+        assert p1.poll() is None, p1.stdout.read()
+        assert covered(state).sum() >= 20, "the first run covered too little in time"
         p1.send_signal(signal.SIGKILL)
         p1.wait(10)
         before = covered(state).copy()
         assert 20 <= before.sum() < 60
-        time.sleep(0.5)  # the vehicle's GCS failsafe trips (5 s simulated) while nobody is connected
+        # nobody is connected: the vehicle's GCS failsafe (5 s simulated) disarms it
+        assert mock.wait_until(lambda v: not v.armed, 10), "the GCS failsafe did not trip"
+        assert "GCS Failsafe: disarming" in mock.statustexts
         p2 = serve(cfg)
         procs.append(p2)
         out, _ = p2.communicate(timeout=120)

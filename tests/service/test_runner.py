@@ -177,11 +177,18 @@ def test_obstacle_swallowing_the_rest_is_reported(service, mock):
 
 
 def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
+    from shapely.geometry import LineString
+
     service.start()
-    # a rock in the survey the service does not know of; the mock's sonar sees it within 30 m
-    rock = [offset(22, 52), offset(22, 58), offset(28, 58), offset(28, 52)]
-    mock.add_obstacle(rock)
+    # a rock the service does not know of, on the lane the first mission sails (east 60 m, from
+    # north 0 to 50): without the sonar the vehicle would sail through it
+    rock = [offset(23, 58), offset(23, 62), offset(27, 62), offset(27, 58)]
+    rock_en = local_polygon(23, 58, 27, 62)
+    legs = [mock._frame.to_en(it.lat, it.lon) for it in service.current.mission.items[1:] if it.x or it.y]
+    assert any(LineString([a, b]).intersects(rock_en) for a, b in zip(legs, legs[1:])), "v1 crosses the rock"
+    mock.add_obstacle(rock)  # the mock's sonar sees it within 30 m
     wait(lambda: [o for o in service.obstacles.items.values() if o.source == "sonar"], 60, "a sonar obstacle")
+    seen_at = len(mock.track())
     rock_cells = service.grid.blocked_cells(Polygon(rock), 0.0)
     sonar = np.zeros_like(rock_cells)
     for oid, m in service.obstacles.blocked.items():
@@ -193,6 +200,12 @@ def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
     assert abs(xs.mean() - rx.mean()) <= 1.5 and abs(ys.mean() - ry.mean()) <= 1.5
     assert service.wait_done(120)
     assert not mock.entered_obstacle(), "the vehicle never sailed into the rock"
+    after = track_en(mock, seen_at)
+    lane = [(e, n) for e, n in after if abs(e - 60) < 5]
+    assert any(n < 23 for _, n in lane) and any(n > 27 for _, n in lane), "it sailed the rock's lane on both sides"
+    assert max(e for e, _ in after) > 85, "and went on past it to the far lanes"
+    assert min(rock_en.distance(Point(p)) for p in after) < 12, "it came close: the rock was really in its way"
+    assert service.status()["coverage_rate"] == 1.0
 
 
 def test_upload_only_then_the_operator_starts_it(tmp_path, survey_file, mock):

@@ -190,19 +190,21 @@ def scenarios(link) -> dict[str, Seen]:
     stop = fly(link, obs, mission(at(WP, 40, 0, -1.0), name="stop"),
                lambda s, seen: s.fix_time_s is not None and s.speed_m_s is not None and s.speed_m_s > 0.7
                and abs(s.z + 1.0) < 0.3, sim_s=40, then_s=3, wall_s=30)
-    before = link.status()
+    speed_sailing = link.status().speed_m_s
     speeds = []
     link.add_listener(lambda n, f: speeds.append((f["time_boot_ms"] / 1000, math.hypot(f["vx"], f["vy"]) / 100,
                                                   f["lat"] / 1e7, f["lon"] / 1e7))
                       if n == "GLOBAL_POSITION_INT" else None)
     t_wall = time.monotonic()
+    link.set_mode(ArduSubMode.POSHOLD)  # measured from the ACK: the link's latency left out
+    before = link.status()
     handoff.hold(link, timeout=20)
     t_wall = time.monotonic() - t_wall
     held = link.status()
     wait_sim(link, lambda s: False, 2.0, 10)
     after = link.status()
-    stop.extra = dict(speed_before=before.speed_m_s, hold_sim_s=held.fix_time_s - before.fix_time_s,
-                      hold_wall_s=t_wall, speed_held=held.speed_m_s,
+    stop.extra = dict(speed_before=speed_sailing, speed_at_ack=before.speed_m_s,
+                      hold_sim_s=held.fix_time_s - before.fix_time_s, hold_wall_s=t_wall, speed_held=held.speed_m_s,
                       past_m=en(held.lat, held.lon)[1] - en(before.lat, before.lon)[1],
                       drift_after_m=math.dist(en(after.lat, after.lon), en(held.lat, held.lon)),
                       max_speed_after=max(v for t, v, _, _ in speeds if t >= held.fix_time_s),

@@ -77,13 +77,14 @@ def test_upload_start_without_follow_warns_about_the_failsafe(vehicle_factory, t
 
 
 def _sailing_vehicle(vehicle_factory):
-    """A mock sailing a mission in AUTO, kept armed by a ground station's link (returned)."""
+    """A mock sailing a mission in AUTO (past its item 2), kept armed by a ground station's link."""
     from gbnn_mission.transport import connect
     v = vehicle_factory(speedup=5.0)
     gcs = connect(v.url, "pymavlink", heartbeat_hz=5.0)
-    gcs.upload(survey(10, mixed=False, spacing_deg=2e-4))
+    gcs.upload(survey(10, mixed=False, spacing_deg=1e-4))
     gcs.start()
-    assert v.wait_until(lambda v: v.current_seq >= 1 and v.armed, 5.0)
+    # beyond item 1, so that resuming without a set-current (at the stored seq) would show
+    assert v.wait_until(lambda v: v.current_seq >= 2 and v.armed, 10.0)
     return v, gcs
 
 
@@ -102,15 +103,45 @@ def test_upload_to_a_sailing_vehicle_is_refused_and_changes_nothing(vehicle_fact
 
 
 def test_upload_hold_switches_a_sailing_vehicle_safely(vehicle_factory, tmp_path, capsys):
+    import threading
+    import time
+
     v, gcs = _sailing_vehicle(vehicle_factory)
+    samples = []  # (mode, current seq, stored items, true speed) of the mock, all along the CLI's run
+    stop = threading.Event()
+
+    def sample():
+        while not stop.is_set():
+            with v._lock:
+                samples.append((v.mode, v.nav.seq, v.mission(), abs(v.nav.vel[0]) + abs(v.nav.vel[1])))
+            time.sleep(0.002)
+
+    sampler = threading.Thread(target=sample, daemon=True)
     try:
-        new = survey(4, mixed=False, spacing_deg=1e-4)
+        old = v.mission()
+        new = survey(4, mixed=False, spacing_deg=3e-4)  # new item 1 beyond where it holds (11-22 m north)
         f = tmp_path / "new.waypoints"
         f.write_text(render_waypoints(new))
+        sampler.start()
         assert main(["upload", str(f), "--connect", v.url, "--transport", "pymavlink", "--hold"]) == 0
-        out = capsys.readouterr().out
-        assert "held the vehicle in POSHOLD" in out and "resumed in AUTO at item 1" in out
-        check_readback(new, Mission.from_items(v.mission()))
-        assert v.mode == 3 and v.armed and v.current_seq in (1, 2)
+        time.sleep(0.1)
     finally:
+        stop.set()
+        sampler.join(5)
         gcs.close()
+    out = capsys.readouterr().out
+    assert "held the vehicle in POSHOLD" in out and "resumed in AUTO at item 1" in out
+    final = v.mission()
+    check_readback(new, Mission.from_items(final))
+    # every moment the stored mission was neither the old nor the new one, the vehicle held in POSHOLD
+    changing = [i for i, (_, _, m, _) in enumerate(samples) if m != old]
+    assert changing, "the upload was seen"
+    first_change, done = changing[0], next(i for i, s in enumerate(samples) if s[2] == final)
+    assert all(mode == 16 for mode, _, _, _ in samples[first_change:done + 1]), "the upload ran in POSHOLD only"
+    # and it had stopped before the first item was written (reported speed under 0.1 m/s)
+    assert samples[first_change][3] < 0.1
+    # resumed at item 1 of the new mission: the first AUTO sample after the hold is at seq 1
+    resumed = next(i for i in range(done, len(samples)) if samples[i][0] == 3)
+    assert samples[resumed][1] == 1 and samples[resumed][2] == final, samples[resumed][:2]
+    assert all(seq >= 1 for _, seq, _, _ in samples[resumed:])
+    assert v.mode == 3 and v.armed and v.current_seq in (1, 2)

@@ -1,0 +1,91 @@
+"""handoff.hold() against the mock at real time (speed-up 1): it returns only once the vehicle's
+reported speed has stayed low, never on a short slow-looking gap between fixes."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import pytest
+
+from gbnn_mission.errors import TransportError
+from gbnn_mission.mission.items import Mission, MissionItem
+from gbnn_mission.transport import ArduSubMode, connect, handoff
+from sitl.mock_vehicle import DEFAULT_HOME, MockVehicle
+
+
+def sail_north(v: MockVehicle, link, metres: float = 40.0) -> None:
+    lat0, lon0, _ = DEFAULT_HOME
+    link.upload(Mission.from_items([MissionItem.waypoint(0, lat0, lon0, 0.0, frame=0),
+                                    MissionItem.waypoint(1, lat0 + metres / 111_320.0, lon0, -0.5)]))
+    link.start()
+    link.wait_status(lambda s: s.speed_m_s is not None and s.speed_m_s > 0.9, 5.0)
+
+
+def true_speed(v: MockVehicle) -> float:
+    with v._lock:
+        return math.hypot(v.nav.vel[0], v.nav.vel[1])
+
+
+@pytest.fixture
+def real_time():
+    with MockVehicle(speedup=1.0) as v, connect(v.url, "pymavlink", heartbeat_hz=2, connect_timeout=5) as link:
+        yield v, link
+
+
+def test_hold_waits_until_the_vehicle_reports_it_has_stopped(real_time):
+    v, link = real_time
+    sail_north(v, link)
+    samples = []  # (wall time, true speed) all along
+    stop = threading.Event()
+
+    def sample():
+        while not stop.is_set():
+            samples.append((time.monotonic(), true_speed(v)))
+            time.sleep(0.02)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    try:
+        t0, fix0 = time.monotonic(), link.status().fix_time_s
+        lat, lon = handoff.hold(link)
+        t1 = time.monotonic()
+        st = link.status()
+        time.sleep(1.0)
+    finally:
+        stop.set()
+        sampler.join(2)
+    assert v.mode == ArduSubMode.POSHOLD
+    # the mock brakes as the SITL does (0.82 -> under 0.1 m/s in about 1.7 s), and hold() then
+    # wants 0.5 s more of fixes under 0.1 m/s: never the first slow-looking 0.2 s
+    assert t1 - t0 >= 1.8, f"hold() returned after {t1 - t0:.2f} s"
+    assert t1 - t0 < 4.0, f"hold() took {t1 - t0:.2f} s"
+    assert st.fix_time_s - fix0 >= 1.8 and st.speed_m_s < 0.1
+    during = [s for t, s in samples if t1 - 0.5 <= t <= t1]
+    assert during and max(during) < 0.1, f"true speed up to {max(during):.2f} m/s in the last 0.5 s"
+    assert max(s for t, s in samples if t >= t1) < 0.1
+    assert max(s for t, s in samples if t0 <= t <= t0 + 0.3) > 0.5, "it was under way when hold() began"
+    assert (lat, lon) == (st.lat, st.lon) or math.dist((lat, lon), (st.lat, st.lon)) < 1e-6
+
+
+def test_hold_of_a_vehicle_that_does_not_stop_times_out_and_says_so(real_time):
+    v, link = real_time
+    sail_north(v, link)
+    v.nav._brake = lambda dt: v.nav._move(dt)  # a vehicle carried by a current: POSHOLD never stops it
+    t0 = time.monotonic()
+    with pytest.raises(TransportError) as e:
+        handoff.hold(link, timeout=1.5)
+    assert 1.4 <= time.monotonic() - t0 < 3.0
+    assert e.value.result == "NOT_STOPPED" and e.value.call == "hold"
+    assert "0.1 m/s" in str(e.value) and "left in POSHOLD" in str(e.value)
+    assert v.mode == ArduSubMode.POSHOLD
+
+
+def test_hold_of_a_stationary_vehicle_is_quick(real_time):
+    v, link = real_time
+    link.wait_status(lambda s: s.fix_time_s is not None, 5)
+    t0 = time.monotonic()
+    handoff.hold(link)
+    # three fixes at 3 Hz span the 0.5 s wanted
+    assert time.monotonic() - t0 < 1.6 and v.mode == ArduSubMode.POSHOLD
