@@ -188,7 +188,8 @@ def covered_area_m2(grid: SurveyGrid, covered: np.ndarray) -> float:
 
 def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
     """The waypoint track the missions sail, in projected metres: the launch point, then every
-    positioned item of every part (a part starts where the last ended: that point once)."""
+    positioned item of every part (a part starts where the last ended: that point once; points
+    within 1 cm of the last are one point)."""
     lat = [launch_latlon[0]]
     lon = [launch_latlon[1]]
     for m in missions:
@@ -197,7 +198,10 @@ def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
                 lat.append(it.lat)
                 lon.append(it.lon)
     e, n = grid.lonlat_to_metres(np.array(lon), np.array(lat))
-    return np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
+    pts = np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
+    # the launch point at a cell centre and the first waypoint differ by the 1e-7 degree rounding
+    step = np.r_[np.inf, np.hypot(*np.diff(pts, axis=0).T)] if len(pts) > 1 else np.full(len(pts), np.inf)
+    return pts[step > 0.01]
 
 
 def path_metrics(result: PlanResult, route: Route) -> dict:
@@ -247,7 +251,9 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
         "estimated_duration_s": length / speed,
         "speed_m_s": speed, "launch": {"lat": launch_latlon[0], "lon": launch_latlon[1]},
         "start_cell": [int(cells[0, 0]), int(cells[0, 1])],
-        "waypoint_count": int(len(pts) - 1),
+        # NAV_WAYPOINT items; a part starts at the waypoint where the last one ended: once
+        "waypoint_count": int(sum(sum(1 for it in x.items[1:] if it.command == mavlink.MAV_CMD_NAV_WAYPOINT)
+                                  for x in missions) - max(len(missions) - 1, 0)),
         "mission_parts": len(missions), "mission_items": [len(x) for x in missions],
         "frame": mavlink.enums["MAV_FRAME"][options.frame].name, "z_m": options.z,
         "end": options.end,

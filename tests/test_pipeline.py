@@ -27,8 +27,10 @@ def test_lake_bay_coverage_and_report(lake_bay_4m):
     assert r["crs"] == "EPSG:32632" and r["cell_size_m"] == 4
     assert r["navigable_coverage_rate"] == 1.0 and r["unreachable_cells"] == 0
     assert r["coverage_rate"] > 0.97  # of the whole survey area, obstacles and clearances included
-    assert r["mission_parts"] == len(lake_bay_4m.missions) >= 2
+    assert r["mission_parts"] == len(lake_bay_4m.missions) >= 1
     assert all(n <= 655 for n in r["mission_items"])
+    assert r["sweep"] == "lanes" and r["diagonal_moves"] < 0.03 * r["covered_cells"]
+    assert r["path_length_m"] <= 1.08 * r["floor_m"]  # survey-grade: within 8% of the floor
     json.dumps(r, allow_nan=False)
 
 

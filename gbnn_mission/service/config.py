@@ -34,6 +34,8 @@ class SurveySection(_Strict):
     lane_angle: float | Literal["auto"] = "auto"
     clearance_m: float = Field(default=0.0, ge=0)
     crs: str | None = None
+    #: "lanes" (survey-grade, the default) or "paper" (the paper's 8-neighbour rule)
+    sweep: Literal["lanes", "paper"] = "lanes"
 
 
 class MissionSection(_Strict):

@@ -23,10 +23,11 @@ def assert_same_plan(a, b):
     assert np.array_equal(a.covered, b.covered) and np.array_equal(a.reachable, b.reachable)
 
 
+@pytest.mark.parametrize("sweep", ["paper", "lanes"])
 @pytest.mark.parametrize("path", shared_grid_maps() + bundled_grid_maps(), ids=lambda p: p.name)
-def test_same_path_as_faithful_on_every_map(path):
+def test_same_path_as_faithful_on_every_map(path, sweep):
     g = GridMap.from_file(path)
-    fast, faithful = plan(g), plan(g, mode="faithful")
+    fast, faithful = plan(g, sweep=sweep), plan(g, mode="faithful", sweep=sweep)
     assert_same_plan(fast, faithful)
     assert fast.params["mode"] == "fast" and faithful.params["mode"] == "faithful"
     check_plan(fast)
@@ -70,10 +71,10 @@ PARAMS = [GBNNParams(), GBNNParams(c=0.6), GBNNParams(beta=0.3, c=0.2), GBNNPara
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(random_maps(), st.booleans(), st.sampled_from(PARAMS))
-def test_random_maps_same_coverage_and_steps_within_one_percent(grid, templates, params):
-    a = plan(grid, params=params, use_templates=templates)
-    b = plan(grid, params=params, use_templates=templates, mode="faithful")
+@given(random_maps(), st.booleans(), st.sampled_from(PARAMS), st.sampled_from(["paper", "lanes"]))
+def test_random_maps_same_coverage_and_steps_within_one_percent(grid, templates, params, sweep):
+    a = plan(grid, params=params, use_templates=templates, sweep=sweep)
+    b = plan(grid, params=params, use_templates=templates, mode="faithful", sweep=sweep)
     assert a.covered_cells == b.covered_cells and a.reachable_cells == b.reachable_cells
     assert abs(a.total_steps - b.total_steps) <= 0.01 * b.total_steps
     check_moves(a.path, grid.free)
@@ -100,14 +101,15 @@ def _scripts():
     ]
 
 
+@pytest.mark.parametrize("sweep", ["paper", "lanes"])
 @pytest.mark.parametrize("script", _scripts())
-def test_dynamic_changes_give_the_same_plan(script):
+def test_dynamic_changes_give_the_same_plan(script, sweep):
     free = np.ones((16, 16), dtype=bool)
     free[3, 3] = False
     free[12:14, 2:12] = False
     grid = GridMap(free, start=(0, 15))
-    a = _drive(FastGBNNPlanner(grid), script)
-    b = _drive(GBNNPlanner(grid), script)
+    a = _drive(FastGBNNPlanner(grid, sweep=sweep), script)
+    b = _drive(GBNNPlanner(grid, sweep=sweep), script)
     assert_same_plan(a, b)
     assert a.metrics()["coverage_rate"] == 1.0
 

@@ -1,0 +1,60 @@
+"""The route of a plan: transits pulled taut, collinear legs merged (gbnn_mission/path/route.py)."""
+
+import numpy as np
+
+from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.path.route import build_route, route_clear, turn_angles
+from gbnn_mission.planner import plan
+from tests.checkers import check_plan
+from tests.conftest import shared_grid_maps
+
+
+def test_open_water_lanes_have_two_vertices_per_lane_and_no_diagonal():
+    g = GridMap(np.ones((12, 9), bool), start=(0, 0))
+    r = plan(g, sweep="lanes")
+    check_plan(r)
+    d = np.diff(r.path, axis=0)
+    assert not np.any(np.all(d != 0, axis=1))
+    route = build_route(r.path, r.kinds, r.free)
+    assert len(route.cells) == 2 * 9 and route.length == 9 * 11 + 8
+    assert not route.transit.any()
+
+
+def test_transit_runs_are_pulled_and_sweeping_legs_kept():
+    path = np.array([[0, 0], [0, 1], [0, 2], [1, 3], [2, 4], [3, 4], [3, 3]])
+    kinds = ["rule", "rule", "landscape", "landscape", "rule", "rule"]
+    free = np.ones((5, 4), bool)
+    r = build_route(path, kinds, free)
+    assert r.cells.tolist() == [[0, 0], [0, 2], [2, 4], [3, 4], [3, 3]]
+    assert r.transit.tolist() == [False, True, False, False]
+    # a veto keeps the transit cell by cell
+    r2 = build_route(path, kinds, free, leg_ok=lambda a, b: False)
+    assert r2.cells.tolist() == [[0, 0], [0, 2], [2, 4], [3, 4], [3, 3]]  # (1,3) is collinear
+    assert len(r2.path_index) == len(r2.cells)
+
+
+def test_transit_goes_round_an_obstacle():
+    free = np.ones((7, 7), bool)
+    free[2:5, 3] = False  # a wall between (0, 3) and (6, 3)
+    path = np.array([[0, 3], [1, 4], [2, 5], [3, 5], [4, 5], [5, 4], [6, 3]])
+    r = build_route(path, ["landscape"] * 6, free)
+    assert route_clear(r.cells, free)
+    blocked = free.copy()
+    blocked[5, 3] = False
+    assert not route_clear(r.cells, blocked)
+
+
+def test_turn_angles():
+    a = turn_angles(np.array([[0, 0], [0, 2], [1, 2], [1, 0], [1, -1]]))
+    assert np.allclose(a, [np.pi / 2, np.pi / 2, 0.0])
+
+
+def test_lanes_shorter_than_paper_on_shared_maps():
+    for path in shared_grid_maps():
+        g = GridMap.from_file(path)
+        lanes, paper = plan(g, sweep="lanes"), plan(g, sweep="paper")
+        rl = build_route(lanes.path, lanes.kinds, lanes.free)
+        rp = build_route(paper.path, paper.kinds)
+        assert lanes.covered_cells == paper.covered_cells
+        assert rl.length <= rp.length + 1e-9, path.name
+        assert len(rl.cells) <= len(rp.cells) * 1.15, path.name
