@@ -3,8 +3,9 @@
     python bench/run_all.py [--quick]
 
 bench/scale.py's rows (the README, section Scale) are printed as one table; bench/plan_grid.py (fast mode),
-bench/compare_bnn.py, bench/upload.py and bench/replan_latency.py are run when present and their output is appended
-under their names; a missing or failing script is reported and skipped.
+bench/grid_paths.py, bench/survey_paths.py, bench/compare_bnn.py, bench/upload.py and bench/replan_latency.py are
+run when present and their output is appended under their names; a missing or failing script is reported and
+skipped. ``--quick`` is passed to bench/survey_paths.py too (it skips the 2 km survey).
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-OTHERS = (("plan_grid.py", ["--mode", "fast", "--repeat", "3"]), ("compare_bnn.py", []), ("upload.py", []),
-          ("replan_latency.py", []))
+OTHERS = (("plan_grid.py", ["--mode", "fast", "--repeat", "3"]), ("grid_paths.py", []), ("survey_paths.py", []),
+          ("compare_bnn.py", []), ("upload.py", []), ("replan_latency.py", []))
+#: extra arguments under --quick
+QUICK = {"survey_paths.py": ["--quick"]}
 
 
 def run(script: str, args: list[str]) -> subprocess.CompletedProcess:
@@ -40,7 +43,7 @@ def main(argv=None) -> int:
         if not (HERE / script).exists():
             print(f"\n[{script}: not present, skipped]")
             continue
-        res = run(script, extra)
+        res = run(script, extra + (QUICK.get(script, []) if args.quick else []))
         status = "" if res.returncode == 0 else f" (exit {res.returncode})"
         print(f"\n[{script}{status}]\n{res.stdout.rstrip() or res.stderr.strip()[-800:]}")
     return 0

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import resource
 import statistics
 import subprocess
@@ -25,10 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-#: Metres per coordinate unit fed to the peer (see child_survey).
-PEER_UNIT = 10.0
-PY = sys.executable
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common as C  # noqa: E402
+from _common import PY, REPO, survey_files  # noqa: E402
 
 
 def random_grid(n: int, obstacles: int, seed: int = 1):
@@ -77,37 +75,8 @@ def paper30(repeat: int) -> dict:
     return out
 
 
-def survey_files(tmp: Path, side_m: float, obstacles: int, seed: int = 2):
-    """A side_m square survey near Hobart with ``obstacles`` rectangles (10..80 m), as GeoJSON."""
-    rng = np.random.default_rng(seed)
-    lat0, lon0 = -42.95, 147.40
-    dlat = 1 / 111_320.0
-    dlon = 1 / (111_320.0 * math.cos(math.radians(lat0)))
-
-    def ring(x0, y0, x1, y1):
-        pts = [(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)]
-        return [[lon0 + x * dlon, lat0 + y * dlat] for x, y in pts]
-
-    def fc(polys, role=None):
-        feats = [{"type": "Feature", "properties": {"name": f"o{i}", **({"role": role} if role else {})},
-                  "geometry": {"type": "Polygon", "coordinates": [p]}} for i, p in enumerate(polys)]
-        return {"type": "FeatureCollection", "features": feats}
-
-    rects = []
-    for _ in range(obstacles):
-        x, y = rng.uniform(50, side_m - 150, 2)
-        a, b = rng.uniform(10, 80, 2)
-        rects.append((x, y, x + a, y + b))
-    s, o = tmp / "square.survey.geojson", tmp / "square.obstacles.geojson"
-    s.write_text(json.dumps(fc([ring(0, 0, side_m, side_m)], role="survey")))
-    o.write_text(json.dumps(fc([ring(*r) for r in rects])))
-    return s, o
-
-
 def child_survey(side_m: float, obstacles: int, cell: float) -> dict:
     """GBNN through the pipeline (in-process: its path) and the peer on the same survey."""
-    from pyproj import Transformer
-
     from gbnn_mission.geo.survey import Survey
     from gbnn_mission.pipeline import plan_survey
     with tempfile.TemporaryDirectory() as d:
@@ -120,39 +89,15 @@ def child_survey(side_m: float, obstacles: int, cell: float) -> dict:
         res = {"pipeline_seconds": ours_s, "planner_seconds": rep["planner"]["planning_seconds"],
                "cells": rep["grid_width"] * rep["grid_height"], "path_m": rep["path_length_m"],
                "coverage": rep["planner"]["coverage_rate"], "lane_angle_deg": rep["lane_angle_deg"]}
-        try:
-            import coverage_path_planner as cpp
-        except ImportError:
+        if not C.peer_available():
             return {**res, "peer": None}
-        to_m = Transformer.from_crs("EPSG:4326", f"EPSG:{rep['epsg']}", always_xy=True)
-        area = json.loads(s.read_text())["features"][0]["geometry"]["coordinates"][0]
-        ox, oy = (min(v) for v in to_m.transform(*zip(*area)))
-        # the peer wants small local coordinates: past ~1000 units it returns an empty or clipped
-        # path (measured), so it gets units of PEER_UNIT metres (its result is scale-free)
-
-        def poly(coords):
-            xs, ys = to_m.transform(*zip(*coords[:-1]))
-            return cpp.Polygon([cpp.Point((x - ox) / PEER_UNIT, (y - oy) / PEER_UNIT)
-                                for x, y in zip(xs, ys)])
-        env = cpp.Environment(poly(area))
-        for f in json.loads(o.read_text())["features"]:
-            env.addObstacle(poly(f["geometry"]["coordinates"][0]))
-        sx, sy = to_m.transform(rep["launch"]["lon"], rep["launch"]["lat"])
-        sx, sy = (sx - ox) / PEER_UNIT, (sy - oy) / PEER_UNIT
-        best = None
-        for angle in (0.0, math.pi / 2):  # the peer gets its better lane direction
-            st = cpp.PathSettings()
-            st.pattern, st.offset, st.angle = "lines", cell / PEER_UNIT, angle
-            st.distanceToBorder, st.mowArea = cell / 2 / PEER_UNIT, True
-            st.mowBorder, st.mowExclusionsBorder = False, False
-            t0 = time.perf_counter()
-            r = cpp.PathService().computeFullTask(env, st, cpp.Point(float(sx), float(sy)))
-            dt = time.perf_counter() - t0
-            p = PEER_UNIT * np.array([(q.x, q.y) for q in r.path.getPoints()])
-            length = float(np.hypot(*np.diff(p, axis=0).T).sum())
-            if best is None or length < best["path_m"]:
-                best = {"path_m": length, "seconds": dt, "angle_rad": angle}
-        return {**res, "peer": best}
+        e, n = sp.grid.lonlat_to_metres(rep["launch"]["lon"], rep["launch"]["lat"])
+        # the same water (survey minus the grid's grown keepouts), the better of its lane directions
+        peer = C.peer_plan(sp.grid, (float(e), float(n)))
+        if "error" in peer:
+            return {**res, "peer": None, "peer_error": peer["error"]}
+        return {**res, "peer": {"path_m": peer["length_m"], "seconds": peer["seconds"],
+                                "angle_deg": peer["angle_deg"], "unit_m": peer["unit_m"]}}
 
 
 def cli_plan(side_m: float, obstacles: int, cell: float) -> dict:
