@@ -79,6 +79,9 @@ def child_survey(side_m: float, obstacles: int, cell: float) -> dict:
     """GBNN through the pipeline (in-process: its path) and the peer on the same survey."""
     from gbnn_mission.geo.survey import Survey
     from gbnn_mission.pipeline import plan_survey
+    # load (or, after an edit of the planner, compile) the kernels before the clock starts
+    plan_survey(Survey.from_file(C.EXAMPLES / "harbour.survey.geojson",
+                                 obstacles=[C.EXAMPLES / "harbour.obstacles.geojson"]), cell_size=4)
     with tempfile.TemporaryDirectory() as d:
         s, o = survey_files(Path(d), side_m, obstacles)
         survey = Survey.from_file(s, obstacles=[o])
