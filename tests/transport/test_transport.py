@@ -116,11 +116,12 @@ def test_sail_to_the_end(vehicle_factory, link_factory):
     link.start()
     st = link.wait_status(lambda s: s.mission_state == mavlink.MISSION_STATE_COMPLETE, 30.0)
     assert st.armed and st.mode == ArduSubMode.AUTO  # ArduSub holds in AUTO at the end
-    assert v.reached == list(range(1, 7))
+    # item 3 is a DO_CHANGE_SPEED: as on ArduSub, its REACHED replaces that of waypoint 2 before it
+    assert v.reached == [1, 3, 4, 5, 6]
     deadline = time.monotonic() + 2
     while link.reached() != v.reached and time.monotonic() < deadline:
         time.sleep(0.02)
-    assert link.reached() == list(range(1, 7))
+    assert link.reached() == [1, 3, 4, 5, 6]
     assert v.armed
     lat, lon, z = v.position
     last = sent.items[-1]
