@@ -179,3 +179,16 @@ def block_ahead_and_finish(planner, *, moves: int, width: int, depth: int):
     for bx, by in block:
         assert not free[by, bx]
     return result, free, before
+
+
+def check_track_covers(route_cells, covered: np.ndarray, *, tol: float = 0.5) -> None:
+    """Every covered cell's centre lies within ``tol`` cells of the route's track (vertices
+    ``route_cells`` (M, 2) x, y at cell centres): the vehicle really sails over what is counted."""
+    import shapely
+    c = np.asarray(route_cells, float).reshape(-1, 2) + 0.5
+    ys, xs = np.nonzero(covered)
+    pts = shapely.points(xs + 0.5, ys + 0.5)
+    track = shapely.LineString(c) if len(c) > 1 else shapely.Point(c[0])
+    d = shapely.distance(pts, track)
+    far = np.flatnonzero(d > tol + 1e-9)
+    assert not len(far), f"{len(far)} covered cells off the track, e.g. {(int(xs[far[0]]), int(ys[far[0]]))}"

@@ -8,7 +8,7 @@ from gbnn_mission.geo.survey import Survey
 from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.pipeline import plan_survey
 from gbnn_mission.service.replan import replan
-from tests.checkers import check_legs_clear
+from tests.checkers import check_legs_clear, check_track_covers
 
 LAT0, LON0 = -33.85, 151.25  # southern and eastern hemisphere, UTM 56S
 
@@ -50,6 +50,13 @@ def test_paper_sweep_still_available_and_longer_on_obstacles(shared_scenarios):
     d = np.diff(lanes.result.path, axis=0)
     sweeping = np.isin(np.array(lanes.result.kinds), ["rule", "template"])
     assert not np.any(np.all(d[sweeping] != 0, axis=1)), "lanes: only transits move diagonally"
+    # the exported waypoints, back in cells, pass over every covered cell
+    for p in (lanes, paper):
+        wps = [(it.lon, it.lat) for m in p.missions for it in m.items[1:] if it.command == 16]
+        e, n = p.grid.lonlat_to_metres(np.array([w[0] for w in wps]), np.array([w[1] for w in wps]))
+        u, v = p.grid.frame.to_grid(e, n)
+        cells = np.column_stack([np.asarray(u), np.asarray(v)]) / p.grid.cell_size - 0.5
+        check_track_covers(cells, p.result.covered, tol=0.5 + 1e-3)
     keep = [k.geometry for k in lanes.layers.keepouts]
     for p in (lanes, paper):
         n = check_legs_clear(list(p.missions), s.area, keep, p.grid.epsg, launch=p.launch_latlon)

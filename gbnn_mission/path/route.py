@@ -80,13 +80,17 @@ def merge_collinear(cells: np.ndarray, transit: np.ndarray, index: np.ndarray):
 
 
 def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
-                leg_ok: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> Route:
-    """The route of a plan: ``path`` (N, 2) cells, ``kinds`` the N - 1 move kinds.
+                overlaps=None, leg_ok: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> Route:
+    """The route of a plan: ``path`` (N, 2) cells, ``kinds`` the N - 1 move kinds, ``overlaps``
+    (optional) for each move whether its cell was covered already.
 
     With ``passable`` ([y, x] bool, the map the transits sail over), every run of transit moves
     is pulled taut over it; ``leg_ok(a, b)`` (cells) may veto a pulled leg (e.g. an exact check
     against the survey polygon), and a vetoed leg is sailed cell by cell as the planner made it.
-    Without ``passable`` the route is the cell path with straight runs merged.
+    A transit move into a cell not covered before (an escape that reaches the frontier by a move
+    the sweep may not make) ends its run: that cell stays a vertex, so the track passes over it.
+    Without ``overlaps`` every transit move counts as one over covered water (true of the paper's
+    sweep). Without ``passable`` the route is the cell path with straight runs merged.
     """
     path = np.asarray(path, dtype=np.int64).reshape(-1, 2)
     if len(path) == 0:
@@ -98,6 +102,10 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
     move_kind = kinds[idx[1:] - 1] if len(idx) > 1 else np.zeros(0, dtype=object)
     cells = path[idx]
     is_transit = np.array([k in TRANSIT_KINDS for k in move_kind], dtype=bool)
+    if overlaps is not None and len(idx) > 1:
+        fresh = ~np.asarray(overlaps, dtype=bool)[idx[1:] - 1]
+    else:
+        fresh = np.zeros(len(is_transit), dtype=bool)
     out_v, out_t = [0], []
     i, n = 0, len(cells) - 1
     while i < n:
@@ -109,6 +117,8 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
         j = i
         while j < n and is_transit[j]:
             j += 1
+            if fresh[j - 1]:
+                break
         seg = cells[i:j + 1]
         for a, b in zip(*(lambda k: (k[:-1], k[1:]))(pull_path(passable, seg))):
             if leg_ok is not None and b - a > 1 and not leg_ok(seg[a], seg[b]):

@@ -5,8 +5,12 @@ import numpy as np
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.path.route import build_route, route_clear, turn_angles
 from gbnn_mission.planner import plan
-from tests.checkers import check_plan
-from tests.conftest import shared_grid_maps
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+from tests.checkers import check_plan, check_track_covers
+from tests.conftest import bundled_grid_maps, shared_grid_maps
+from tests.planner.test_fast import random_maps
 
 
 def test_open_water_lanes_have_two_vertices_per_lane_and_no_diagonal():
@@ -58,3 +62,28 @@ def test_lanes_shorter_than_paper_on_shared_maps():
         assert lanes.covered_cells == paper.covered_cells
         assert rl.length <= rp.length + 1e-9, path.name
         assert len(rl.cells) <= len(rp.cells) * 1.15, path.name
+
+
+def test_a_frontier_cell_reached_by_a_transit_stays_on_the_track():
+    # the escape enters the uncovered (2, 0) diagonally, then a new escape leaves it
+    path = np.array([[0, 2], [1, 1], [2, 0], [1, 0], [0, 0]])
+    kinds = ["landscape"] * 4
+    r = build_route(path, kinds, np.ones((3, 3), bool), overlaps=[True, False, True, True])
+    assert [2, 0] in r.cells.tolist()
+    assert [2, 0] not in build_route(path, kinds, np.ones((3, 3), bool)).cells.tolist()
+
+
+@pytest.mark.parametrize("path", shared_grid_maps() + bundled_grid_maps(), ids=lambda p: p.name)
+def test_every_covered_cell_is_on_the_track(path):
+    g = GridMap.from_file(path)
+    r = plan(g, sweep="lanes")
+    check_track_covers(build_route(r.path, r.kinds, r.free, overlaps=r.overlaps).cells, r.covered)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_maps())
+def test_random_maps_every_covered_cell_on_the_pulled_track(grid):
+    r = plan(grid, sweep="lanes")
+    route = build_route(r.path, r.kinds, r.free, overlaps=r.overlaps)
+    check_track_covers(route.cells, r.covered)
+    assert route_clear(route.cells, r.free)
