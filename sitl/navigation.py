@@ -19,6 +19,8 @@ Measured on the SITL and followed here (tests/sitl/test_mock_vs_sitl.py):
 - Outside AUTO (POSHOLD, GUIDED without a target...) the vehicle brakes as POSHOLD does: the speed
   decays with a time constant of 0.75 s (SITL: 0.82 m/s -> 0.07 m/s in 1.7 s, 0.63 m past the
   command point) and it holds; the mission stays ACTIVE.
+- At the end of the mission (COMPLETE) it stays in AUTO and sails on to the last target itself
+  (it was reached 2 m short, at WPNAV_RADIUS), and holds there.
 - Disarmed in AUTO, it reports every remaining item REACHED in one burst while nowhere near them.
 """
 
@@ -72,6 +74,7 @@ class Navigator:
         self.hold_until: float | None = None
         self.guided_chase = False    # a set-current in GUIDED sails towards the item
         self.landing = False         # a NAV_LAND at its position, rising
+        self.final: MissionItem | None = None  # where a COMPLETE mission holds, in AUTO
         self._reached, self._text, self._disarm = reached, text, disarm
 
     # -- mission bookkeeping -------------------------------------------------------------------
@@ -89,6 +92,7 @@ class Navigator:
         while True:
             if seq >= len(items):
                 self._flush(pending)
+                self.final = self.active or self.final  # ArduSub holds on the last target reached
                 self.active = None
                 self.state = F.MISSION_STATE_COMPLETE
                 return
@@ -146,10 +150,13 @@ class Navigator:
         if in_auto and not armed and self.state == F.MISSION_STATE_ACTIVE:
             for s in range(self.seq, len(items)):
                 self._reached(s)
-            self.active, self.state = None, F.MISSION_STATE_COMPLETE
+            self.active, self.state, self.final = None, F.MISSION_STATE_COMPLETE, None
         sailing = armed and self.active is not None and (in_auto or (mode == F.SUB_MODE_GUIDED and self.guided_chase))
         if not sailing:
-            self._brake(dt)
+            if armed and in_auto and self.state == F.MISSION_STATE_COMPLETE and self.final is not None:
+                self._hold_on(self.final, dt)  # SITL: on to the last waypoint itself, not 2 m short
+            else:
+                self._brake(dt)
             return
         t = self.active
         if t.command == F.MAV_CMD_NAV_LAND:
@@ -198,6 +205,16 @@ class Navigator:
             return
         self.vel = (0.0, 0.0, min(ASCENT_M_S, (SURFACE_DEPTH - self.z) / dt + 1e-9) if dt > 0 else 0.0)
         self._move(dt)
+
+    def _hold_on(self, t: MissionItem, dt: float) -> None:
+        te, tn = self.frame.to_en(t.lat, t.lon)
+        tz = self.z if t.command == F.MAV_CMD_NAV_LAND else t.z
+        d = (te - self.east, tn - self.north, tz - self.z)
+        dist = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+        if dist > LOITER_AT_M:
+            self._toward(d, dist, dt)
+        else:
+            self.vel = (0.0, 0.0, 0.0)
 
     def _toward(self, d, dist: float, dt: float) -> None:
         v = min(self.speed, dist / dt) if dt > 0 else 0.0

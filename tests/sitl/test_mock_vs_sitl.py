@@ -259,14 +259,14 @@ def test_mock_rtl_item_is_skipped_and_the_vehicle_holds(mock_seen):
     # SITL: "Bad alt frame" (home is an absolute altitude), no REACHED for it, COMPLETE, holds at item 1
     assert s.reached == [1] and s.current == [(1, ACTIVE), (2, COMPLETE)], s
     assert "Bad alt frame" in s.texts and s.modes == [(ArduSubMode.AUTO, True)], s
-    assert math.dist(s.end[:2], (6.0, 6.0)) < 2.5, f"not sailed home (or to 0, 0): {s.end}"
+    assert math.dist(s.end[:2], (6.0, 6.0)) < 0.3, f"holds on item 1, not sailed home (or to 0, 0): {s.end}"
 
 
 def test_mock_land_surfaces_then_completes(mock_seen):
     s = mock_seen["land"]
     assert s.reached == [1, 2] and s.current == [(1, ACTIVE), (2, ACTIVE), (2, COMPLETE)], s
     assert s.modes == [(ArduSubMode.AUTO, True)] and s.end[2] > -0.3, s  # SITL: -0.11 m, armed in AUTO
-    assert math.dist(s.end[:2], (0.0, 6.0)) < 2.5, s
+    assert math.dist(s.end[:2], (0.0, 6.0)) < 0.3, s
 
 
 def test_mock_poshold_stops_as_the_sitl_does(mock_seen):
@@ -298,7 +298,7 @@ def test_sitl_mission_ends_like_the_mock(sitl_seen, mock_seen, scenario):
     assert s.reached == m.reached, (s, m)
     assert s.current == m.current, (s, m)
     assert s.modes == m.modes, (s, m)
-    assert math.dist(s.end[:2], m.end[:2]) < 2.5 and abs(s.end[2] - m.end[2]) < 0.5, (s.end, m.end)
+    assert math.dist(s.end[:2], m.end[:2]) < 1.0 and abs(s.end[2] - m.end[2]) < 0.3, (s.end, m.end)
     if scenario == "rtl":
         assert "Bad alt frame" in s.texts
 
