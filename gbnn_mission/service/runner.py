@@ -234,6 +234,9 @@ class Service:
         self._retry_at = None
         self._attempt = 0
         self._replan("resumed" if self.store.resumed else "initial plan")
+        # the first obstacle check may load compiled code (over a second on a busy machine): pay
+        # that now, not while the vehicle sails towards the first new obstacle
+        self._old_mission_clear(self.free())
         self._spawn(self._loop, "control")
         return self
 
