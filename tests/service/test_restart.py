@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 pytestmark = pytest.mark.slow
 
@@ -53,7 +54,8 @@ def test_killed_and_restarted_mid_mission(tmp_path, survey_file, mock):
         p1 = serve(cfg)
         procs.append(p1)
         # under way in AUTO on the service's mission, with 20 cells covered
-        assert mock.wait_until(lambda v: (v.armed and v.mode == 3 and v.mission_state == 3
+        assert mock.wait_until(lambda v: (v.armed and v.mode == mavlink.SUB_MODE_AUTO
+                                          and v.mission_state == mavlink.MISSION_STATE_ACTIVE
                                           and covered(state).sum() >= 20) or p1.poll() is not None, 60)
         assert p1.poll() is None, p1.stdout.read()
         assert covered(state).sum() >= 20, "the first run covered too little in time"

@@ -63,8 +63,9 @@ WP, SPEED, LOITER, LAND, RTL = (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_DO_CHANGE_SPEE
 
 #: Every kind of item the project writes, and what Mission Planner / QGroundControl write.
 READBACK = mission(
-    at(SPEED, frame=M.MAV_FRAME_MISSION, param1=1.0, param2=1.5, param3=-1.0),          # the project
-    at(SPEED, 4, 4, -2.0, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT, param1=1.0, param2=1.2, param3=-1.0),  # Mission Planner
+    at(SPEED, frame=M.MAV_FRAME_MISSION, param1=1.0, param2=1.5, param3=-1.0),  # as the project writes it
+    at(SPEED, 4, 4, -2.0, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT, param1=1.0, param2=1.2,
+       param3=-1.0),  # as Mission Planner writes it
     at(WP, 4, 4, -2.0074, param2=1.5),
     at(WP, 5, 4, -2.995, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT, param1=2.5, param4=math.nan),  # QGC: NaN yaw
     at(WP, 6, 4, -0.004),

@@ -106,6 +106,8 @@ def test_upload_hold_switches_a_sailing_vehicle_safely(vehicle_factory, tmp_path
     import threading
     import time
 
+    from gbnn_mission.transport import ArduSubMode
+
     v, gcs = _sailing_vehicle(vehicle_factory)
     samples = []  # (mode, current seq, stored items, true speed) of the mock, all along the CLI's run
     stop = threading.Event()
@@ -137,11 +139,12 @@ def test_upload_hold_switches_a_sailing_vehicle_safely(vehicle_factory, tmp_path
     changing = [i for i, (_, _, m, _) in enumerate(samples) if m != old]
     assert changing, "the upload was seen"
     first_change, done = changing[0], next(i for i, s in enumerate(samples) if s[2] == final)
-    assert all(mode == 16 for mode, _, _, _ in samples[first_change:done + 1]), "the upload ran in POSHOLD only"
+    assert all(mode == ArduSubMode.POSHOLD for mode, _, _, _ in samples[first_change:done + 1]), \
+        "the upload ran in POSHOLD only"
     # and it had stopped before the first item was written (reported speed under 0.1 m/s)
     assert samples[first_change][3] < 0.1
     # resumed at item 1 of the new mission: the first AUTO sample after the hold is at seq 1
-    resumed = next(i for i in range(done, len(samples)) if samples[i][0] == 3)
+    resumed = next(i for i in range(done, len(samples)) if samples[i][0] == ArduSubMode.AUTO)
     assert samples[resumed][1] == 1 and samples[resumed][2] == final, samples[resumed][:2]
     assert all(seq >= 1 for _, seq, _, _ in samples[resumed:])
-    assert v.mode == 3 and v.armed and v.current_seq in (1, 2)
+    assert v.mode == ArduSubMode.AUTO and v.armed and v.current_seq in (1, 2)
