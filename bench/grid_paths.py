@@ -80,6 +80,12 @@ def row(name: str, path: Path, sweep, repeat: int) -> dict:
         times.append(time.perf_counter() - t0)
     m = res.metrics()
     f = path_figures(res.path)
+    # what the vehicle sails: the route (lanes: transits pulled taut), as plan-grid reports it
+    from gbnn_mission.path.route import build_route
+    route = build_route(res.path, res.kinds, res.free if sweep == "lanes" else None, overlaps=res.overlaps)
+    f["cell_path_length"] = f["path_length_cells"]
+    f["path_length_cells"] = route.length
+    f["route_vertices"] = len(route.cells)
     out = {"map": name, "sweep": sweep or "current", "cells": grid.width * grid.height,
            "start": None if grid.start is None else list(grid.start),
            "coverage": m["coverage_rate"], "covered_cells": m["covered_cells"],
@@ -122,12 +128,13 @@ def run(repeat: int) -> dict:
 
 
 def fmt(res: dict) -> str:
-    head = ("| map | sweep | cells | coverage | steps | overlap | length (cells) | length / covered cell "
-            "| diagonal moves | turns | deadlocks | time ms |")
+    head = ("| map | sweep | cells | coverage | steps | overlap | sailed length (cells) | cell path "
+            "| length / covered cell | vertices | diagonal moves | turns | deadlocks | time ms |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in res["rows"]:
         lines.append(f"| {r['map']} | {r['sweep']} | {r['cells']} | {100 * r['coverage']:.2f}% | {r['steps']} | "
-                     f"{100 * r['overlap_rate']:.2f}% | {r['path_length_cells']:.1f} | {r['length_per_cell']:.3f} | "
+                     f"{100 * r['overlap_rate']:.2f}% | {r['path_length_cells']:.1f} | "
+                     f"{r['cell_path_length']:.1f} | {r['length_per_cell']:.3f} | {r['route_vertices']} | "
                      f"{r['diagonal_moves']} ({100 * r['diagonal_moves'] / max(r['moves'], 1):.0f}%) | "
                      f"{r['turns']} | {r['deadlocks']} | {1000 * r['seconds']:.1f} |")
     lines.append("")

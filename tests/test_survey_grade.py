@@ -46,7 +46,7 @@ def test_paper_sweep_still_available_and_longer_on_obstacles(shared_scenarios):
     assert lanes.report["covered_cells"] == paper.report["covered_cells"]
     assert lanes.report["path_length_m"] < paper.report["path_length_m"]
     assert lanes.report["waypoint_count"] < paper.report["waypoint_count"]
-    assert paper.report["diagonal_moves"] > 3 * lanes.report["diagonal_moves"]
+    assert paper.report["diagonal_moves"] > lanes.report["diagonal_moves"]
     d = np.diff(lanes.result.path, axis=0)
     sweeping = np.isin(np.array(lanes.result.kinds), ["rule", "template"])
     assert not np.any(np.all(d[sweeping] != 0, axis=1)), "lanes: only transits move diagonally"

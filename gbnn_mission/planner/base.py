@@ -33,6 +33,10 @@ Cell = tuple[int, int]
 SWEEPS = ("lanes", "paper")
 #: Indices (into NEIGHBOURS) of the lane-aligned moves: left, up, right, down.
 LANE_MOVES = (1, 3, 5, 7)
+#: The "lanes" sweep's extension template: at a lane end, when the next lane reaches at most this
+#: many cells beyond it, sail that extension first and back down over it (at most this many cells)
+#: instead of leaving it as a pocket to escape to later (README, section Survey-grade paths).
+EXTENSION_CELLS = 5
 
 
 def sweep_moves(sweep: str) -> tuple[int, ...]:
@@ -94,6 +98,8 @@ class CoveragePlanner:
         self.heading = tuple(heading) if heading is not None else default_heading(grid, start)
         #: dy of the last move along the lanes (+1 / -1; 0 before any): the "lanes" sweep's memory
         self.lane = int(self.heading[1]) if self.heading[0] == 0 else 0
+        self.climb = 0   # lanes: sailing up a lane's extension, in this dy (0: not)
+        self.ret = 0     # lanes: sailing back down over the extension, in this dy (0: not)
         self.advance = advance if advance is not None else default_advance(grid, start)
         self.use_templates = use_templates
         self.path: list[Cell] = [start]
@@ -246,15 +252,67 @@ class CoveragePlanner:
     def _after_move(self, cell: Cell) -> None:
         """Hook for subclasses: update the network after the vehicle moved into ``cell``."""
 
+    def _extension_move(self, pos: Cell, passable: np.ndarray, *, start: bool) -> Cell | None:
+        """The "lanes" sweep's extension template (:data:`EXTENSION_CELLS`), or None: the next
+        move up or back down an extension, or (``start``) the move into one."""
+        x, y = pos
+        h, w = self.state.shape
+        st = self.state
+        if self.ret:
+            d = self.ret
+            if move_allowed(passable, pos, (0, d)):
+                if st[y + d, x] == UNCOVERED:
+                    self.ret = 0
+                return (x, y + d)
+            self.ret = 0
+        if self.climb:
+            d = self.climb
+            if move_allowed(passable, pos, (0, d)) and st[y + d, x] == UNCOVERED:
+                return (x, y + d)
+            self.climb = 0
+            yy = y - d  # back over the extension to the lane's first uncovered cell
+            while 0 <= yy < h and st[yy, x] == COVERED:
+                yy -= d
+            if 0 <= yy < h and st[yy, x] == UNCOVERED and abs(yy - y) <= EXTENSION_CELLS:
+                self.ret = -d
+                return self._extension_move(pos, passable, start=False)
+        hx, hy = self.heading
+        if not start or hx != 0 or hy == 0:
+            return None
+        ahead = (x, y + hy)
+        if not (self.is_blocked(ahead) or st[ahead[1], ahead[0]] == COVERED):
+            return None
+        r = (x + self.advance, y)
+        if not (move_allowed(passable, pos, (self.advance, 0)) and st[r[1], r[0]] == UNCOVERED):
+            return None
+        n, cy = 0, r[1] + hy  # the next lane's uncovered cells beyond this lane's end
+        while 0 <= cy < h and st[cy, r[0]] == UNCOVERED and n <= EXTENSION_CELLS:
+            n += 1
+            cy += hy
+        if not 0 < n <= EXTENSION_CELLS:
+            return None
+        self.climb = hy
+        self._pending = None
+        return r
+
     def _choose(self) -> tuple[Cell, str]:
         pos = self.position
         passable = self.passable
+        extension = self.sweep == "lanes" and self.use_templates
+        if extension and self._escape is None:
+            ext = self._extension_move(pos, passable, start=False)
+            if ext is not None:
+                return ext, "template"
         cands = allowed_neighbours(passable, pos)
         uncovered = [(k, c) for k, c in cands
                      if k in self._sweep_k and self.state[c[1], c[0]] == UNCOVERED]
         if uncovered:
             if self._escape is not None:  # an escape that reached the frontier by a rule move
                 self._close_escape()
+            if extension:
+                ext = self._extension_move(pos, passable, start=True)
+                if ext is not None:
+                    return ext, "template"
             if self.use_templates:
                 t = self._template_move(pos, passable)
                 if t is not None:

@@ -32,7 +32,7 @@ from gbnn_mission.errors import PlanningError
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import NEIGHBOURS
 from gbnn_mission.planner import kernels, rule, templates
-from gbnn_mission.planner.base import CoveragePlanner
+from gbnn_mission.planner.base import EXTENSION_CELLS, CoveragePlanner
 from gbnn_mission.planner.landscape import COVERED, OBSTACLE
 from gbnn_mission.planner.params import GBNNParams
 from gbnn_mission.planner.result import MOVE_KINDS, Deadlock, Move, PlanResult
@@ -106,8 +106,8 @@ class FastGBNNPlanner(CoveragePlanner):
         self._log = np.empty((4, self._uncovered + 16), dtype=np.int32)
         h = tuple(self.heading)
         hi = NEIGHBOURS.index(h) if h in NEIGHBOURS else 8
-        self._regs = np.array([*self.position, hi, -1, -1, 0, 0, self._uncovered, self.lane],
-                              dtype=np.int64)
+        self._regs = np.array([*self.position, hi, -1, -1, 0, 0, self._uncovered, self.lane,
+                               self.climb, self.ret], dtype=np.int64)
         self._turn, self._cy = _turn_tables(h, self.c)
         self._tmpl = _template_table(self.advance)
         self._sweep_ok = np.array([k in self._sweep_k for k in range(8)], dtype=np.bool_)
@@ -181,7 +181,7 @@ class FastGBNNPlanner(CoveragePlanner):
         self.position = (int(r[0]), int(r[1]))
         self.heading = NEIGHBOURS[r[2]] if r[2] < 8 else self.heading
         self._uncovered = int(r[7])
-        self.lane = int(r[8])
+        self.lane, self.climb, self.ret = int(r[8]), int(r[9]), int(r[10])
         self._pending = None if r[3] < 0 else (int(r[3]), int(r[4]))
 
     # -- stepping -----------------------------------------------------------------------------
@@ -245,7 +245,7 @@ class FastGBNNPlanner(CoveragePlanner):
             st = kernels.sweep(self.state, regs, self.advance, self.use_templates,
                                self._escape is not None, self._tmpl, self._cy, fi, fa,
                                self._px, self._py, self._kinds, self._over, self._log, n_max,
-                               self._sweep_ok, self._lane_cov)
+                               self._sweep_ok, self._lane_cov, EXTENSION_CELLS)
             if st == kernels.ADJACENT:
                 self._close_escape()
                 continue

@@ -8,7 +8,8 @@ tests/planner/test_fast.py compares them. Conventions shared with planner/fast.p
 - neighbour k = 0..7 in the paper's Fig. 3 order (grid/moves.py NEIGHBOURS).
 - ``regs`` (int64): 0 x, 1 y, 2 heading index (0..7 a neighbour move, 8 the initial heading),
   3 pending x, 4 pending y (-1: none), 5 moves so far n, 6 log length, 7 uncovered count,
-  8 dy of the last move along the lanes (base.CoveragePlanner.lane; 0 before any).
+  8 dy of the last move along the lanes (base.CoveragePlanner.lane; 0 before any),
+  9 climb, 10 ret (base.CoveragePlanner.climb / .ret: the extension template's state).
 - the input log ``log[:, j]``: move n (1-based) that covers a cell appends the column (n, flat
   index, old code, new code), code +1 = +E, 0 = 0, -1 = -E (Eq. 4).
 
@@ -84,8 +85,60 @@ def _apply(state, regs, k, kind, px, py, kinds, overlaps, log):
 
 
 @njit(cache=True)
+def _extension(state, regs, advance, ext_cells):
+    """base.CoveragePlanner._extension_move: the move k of the "lanes" sweep's extension
+    template, or -1."""
+    h, w = state.shape
+    x, y = regs[0], regs[1]
+    if regs[10] != 0:
+        d = regs[10]
+        k = 3 if d > 0 else 7
+        if _allowed(state, x, y, k):
+            if state[y + d, x] == UNC:
+                regs[10] = 0
+            return k
+        regs[10] = 0
+    if regs[9] != 0:
+        d = regs[9]
+        k = 3 if d > 0 else 7
+        if _allowed(state, x, y, k) and state[y + d, x] == UNC:
+            return k
+        regs[9] = 0
+        yy = y - d
+        while yy >= 0 and yy < h and state[yy, x] == COV:
+            yy -= d
+        if yy >= 0 and yy < h and state[yy, x] == UNC and abs(yy - y) <= ext_cells:
+            regs[10] = -d  # the first step back (the return branch above, for this move)
+            k = 3 if -d > 0 else 7
+            if _allowed(state, x, y, k):
+                if state[y - d, x] == UNC:
+                    regs[10] = 0
+                return k
+            regs[10] = 0
+    hd = regs[2]
+    if hd >= 8 or DX[hd] != 0:
+        return -1
+    hy = DY[hd]
+    if not (_blocked(state, x, y + hy) or state[y + hy, x] == COV):
+        return -1
+    kr = 5 if advance > 0 else 1
+    rx = x + advance
+    if not (_allowed(state, x, y, kr) and state[y, rx] == UNC):
+        return -1
+    n, cy = 0, y + hy
+    while cy >= 0 and cy < h and state[cy, rx] == UNC and n <= ext_cells:
+        n += 1
+        cy += hy
+    if not (n > 0 and n <= ext_cells):
+        return -1
+    regs[9] = hy
+    regs[3] = -1
+    return kr
+
+
+@njit(cache=True)
 def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx, fresh_act,
-          px, py, kinds, overlaps, log, n_max, sweep_ok, lane_cov):
+          px, py, kinds, overlaps, log, n_max, sweep_ok, lane_cov, ext_cells):
     """Template and Eq. 5 moves while an uncovered neighbour exists (base.CoveragePlanner._choose).
 
     ``tmpl`` rows: heading index, blocked dx, dy, target k, follow-up dx, dy (dx = 99: none),
@@ -103,6 +156,11 @@ def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx,
         if regs[5] >= n_max or regs[6] >= log_cap:
             return LIMIT
         x, y, h = regs[0], regs[1], regs[2]
+        if lane_cov and use_templates and not escape_open:
+            k = _extension(state, regs, advance, ext_cells)
+            if k >= 0:
+                _apply(state, regs, k, TEMPLATE, px, py, kinds, overlaps, log)
+                continue
         if not _any_uncovered(state, x, y, sweep_ok):
             regs[3] = -1
             return DEADLOCK
