@@ -99,3 +99,30 @@ def test_templates_keep_lanes_on_an_empty_map(templates):
         assert m["overlap_steps"] == 0 and m["total_steps"] == 99
         # boustrophedon: vertical lanes, 2 turns per lane change
         assert m["turns"] == 2 * 9
+
+
+def test_lanes_extension_template_sails_a_short_extension_first_and_back():
+    """The survey-grade sweep's extension template (planner/base.py EXTENSION_CELLS): lane x=1
+    reaches 2 cells beyond the end of lane x=0; it is sailed up and back at once, no pocket."""
+    from gbnn_mission.grid.gridmap import GridMap
+    from gbnn_mission.planner import plan
+    free = np.ones((6, 3), bool)
+    free[4:, 0] = False
+    g = GridMap(free, start=(0, 0))
+    for mode in ("faithful", "fast"):
+        r = plan(g, sweep="lanes", mode=mode)
+        head = [tuple(c) for c in r.path[:11].tolist()]
+        assert head == [(0, 0), (0, 1), (0, 2), (0, 3), (1, 3), (1, 4), (1, 5), (1, 4), (1, 3),
+                        (1, 2), (1, 1)], mode
+        assert r.overlap_steps == 2 and len(r.deadlocks) == 0 and r.metrics()["coverage_rate"] == 1.0
+
+
+def test_lanes_extension_longer_than_the_limit_is_left_to_the_sweep():
+    from gbnn_mission.grid.gridmap import GridMap
+    from gbnn_mission.planner import plan
+    from gbnn_mission.planner.base import EXTENSION_CELLS
+    h = 4 + EXTENSION_CELLS + 1
+    free = np.ones((h, 3), bool)
+    free[4:, 0] = False
+    r = plan(GridMap(free, start=(0, 0)), sweep="lanes")
+    assert [tuple(c) for c in r.path[3:6].tolist()] == [(0, 3), (1, 3), (1, 2)]  # turns down at once
