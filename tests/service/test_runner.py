@@ -198,8 +198,9 @@ def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
     ys, xs = np.nonzero(sonar)
     ry, rx = np.nonzero(rock_cells)
     assert abs(xs.mean() - rx.mean()) <= 1.5 and abs(ys.mean() - ry.mean()) <= 1.5
-    assert service.wait_done(120)
-    assert not mock.entered_obstacle(), "the vehicle never sailed into the rock"
+    done = service.wait_done(80)
+    assert not mock.entered_obstacle(), "the vehicle sailed into the rock"
+    assert done, service.status()
     after = track_en(mock, seen_at)
     lane = [(e, n) for e, n in after if abs(e - 60) < 5]
     assert any(n < 23 for _, n in lane) and any(n > 27 for _, n in lane), "it sailed the rock's lane on both sides"
