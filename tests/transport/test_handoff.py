@@ -89,3 +89,14 @@ def test_hold_of_a_stationary_vehicle_is_quick(real_time):
     handoff.hold(link)
     # three fixes at 3 Hz span the 0.5 s wanted
     assert time.monotonic() - t0 < 1.6 and v.mode == ArduSubMode.POSHOLD
+
+
+@pytest.mark.parametrize("transport", ["pymavlink", "mavsdk"])
+def test_both_transports_report_speed_and_the_vehicles_clock(transport):
+    with MockVehicle(speedup=5.0) as v, connect(v.url, transport, heartbeat_hz=5, connect_timeout=10) as link:
+        sail_north(v, link)
+        st = link.wait_status(lambda s: s.vn is not None and s.vn > 0.9, 5.0)
+        assert abs(st.ve) < 0.05 and abs(st.speed_m_s - math.hypot(st.vn, st.ve)) < 1e-9
+        # the fix time is the vehicle's clock (simulated seconds), not this machine's
+        later = link.wait_status(lambda s: s.fix_time_s >= st.fix_time_s + 1.0, 2.0)
+        assert abs(later.fix_time_s - v.sim_time) < 1.0
