@@ -133,20 +133,15 @@ PARAMS: dict[int, tuple[tuple, bool]] = {
     M.MAV_CMD_DO_LAND_START: ((_, _, _, _), True),
     M.MAV_CMD_DO_SET_ROI: ((_u16, _, _, _), True),
 }
-#: Params that may be NaN at upload (``AP_Mission::sanity_check_params``); any other NaN is refused.
-NAN_ALLOWED = {M.MAV_CMD_NAV_WAYPOINT: (4,), M.MAV_CMD_NAV_LAND: (4,)}
-
-
-def keeps_position(command: int) -> bool:
-    """True if ArduSub stores a location for ``command`` (and so keeps its frame, x, y and z)."""
-    return PARAMS.get(command, (None, True))[1]
 
 
 def _param_back(conv, v: float) -> float:
     if conv is None:
         return 0.0
     if not math.isfinite(v):
-        return conv(v) if conv in (_sign_pm1, _flag_positive) else v  # NaN: refused unless allowed
+        # ArduSub refuses a NaN param at upload (sanity_check_params) except WAYPOINT / LAND param4,
+        # which are not stored or stored as a flag; an expected NaN never matches a read-back
+        return conv(v) if conv in (_sign_pm1, _flag_positive) else v
     return conv(v)
 
 
