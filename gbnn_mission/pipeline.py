@@ -76,7 +76,8 @@ def make_route(grid: SurveyGrid, result: PlanResult, sweep: str = DEFAULT_SWEEP)
     grown obstacles); with the paper's sweep, the cell path as the paper sails it."""
     passable = result.free if sweep == "lanes" else None
     return build_route(result.path, result.kinds, passable, overlaps=result.overlaps,
-                       leg_ok=leg_check(grid) if passable is not None else None)
+                       leg_ok=leg_check(grid) if passable is not None else None,
+                       see_through=~grid.navigable)
 
 
 @dataclass(frozen=True)

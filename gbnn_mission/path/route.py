@@ -18,6 +18,9 @@ from gbnn_mission.path.transit import pull_path
 
 #: Move kinds (planner/result.py MOVE_KINDS) that are transits rather than sweeping.
 TRANSIT_KINDS = frozenset({"landscape", "geodesic"})
+#: Moves into and up a lane's extension (planner/base.py EXTENSION_CELLS): the way back down
+#: sweeps those cells again, so the way up may be one straight leg (a lane-to-lane connection).
+EXTENSION_KIND = "extension"
 
 
 @dataclass(frozen=True)
@@ -79,8 +82,16 @@ def merge_collinear(cells: np.ndarray, transit: np.ndarray, index: np.ndarray):
     return cells[keep], transit[np.flatnonzero(leg_keep)], index[keep]
 
 
+def _swept_again(seg: np.ndarray, after: np.ndarray) -> bool:
+    """Every cell of an extension run but its first (the lane end) and last (the top, where the
+    way back starts) is sailed again in ``after``: pulling the way up then loses no coverage."""
+    again = {tuple(c) for c in after.tolist()}
+    return all(tuple(c) in again for c in seg[1:-1].tolist())
+
+
 def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
-                overlaps=None, leg_ok: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> Route:
+                overlaps=None, leg_ok: Callable[[np.ndarray, np.ndarray], bool] | None = None,
+                see_through: np.ndarray | None = None) -> Route:
     """The route of a plan: ``path`` (N, 2) cells, ``kinds`` the N - 1 move kinds, ``overlaps``
     (optional) for each move whether its cell was covered already.
 
@@ -90,7 +101,11 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
     A transit move into a cell not covered before (an escape that reaches the frontier by a move
     the sweep may not make) ends its run: that cell stays a vertex, so the track passes over it.
     Without ``overlaps`` every transit move counts as one over covered water (true of the paper's
-    sweep). Without ``passable`` the route is the cell path with straight runs merged.
+    sweep). Runs of extension moves are pulled too (the way back sweeps their cells); over
+    ``passable | see_through`` when both ``see_through`` (cells whose geometry ``leg_ok`` checks
+    exactly, e.g. those outside the survey) and ``leg_ok`` are given, so that a lane-to-lane
+    connection along a boundary may cross the squares of cells that are not navigable but whose
+    water is. Without ``passable`` the route is the cell path with straight runs merged.
     """
     path = np.asarray(path, dtype=np.int64).reshape(-1, 2)
     if len(path) == 0:
@@ -102,6 +117,10 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
     move_kind = kinds[idx[1:] - 1] if len(idx) > 1 else np.zeros(0, dtype=object)
     cells = path[idx]
     is_transit = np.array([k in TRANSIT_KINDS for k in move_kind], dtype=bool)
+    is_ext = np.array([k == EXTENSION_KIND for k in move_kind], dtype=bool)
+    wide = passable
+    if passable is not None and see_through is not None and leg_ok is not None:
+        wide = passable | see_through
     if overlaps is not None and len(idx) > 1:
         fresh = ~np.asarray(overlaps, dtype=bool)[idx[1:] - 1]
     else:
@@ -109,24 +128,32 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
     out_v, out_t = [0], []
     i, n = 0, len(cells) - 1
     while i < n:
-        if not is_transit[i] or passable is None:
+        if not (is_transit[i] or is_ext[i]) or passable is None:
             out_v.append(i + 1)
             out_t.append(bool(is_transit[i]))
             i += 1
             continue
+        kind = is_transit if is_transit[i] else is_ext
         j = i
-        while j < n and is_transit[j]:
+        while j < n and kind[j]:
             j += 1
-            if fresh[j - 1]:
+            if fresh[j - 1] and kind is is_transit:
                 break
         seg = cells[i:j + 1]
-        for a, b in zip(*(lambda k: (k[:-1], k[1:]))(pull_path(passable, seg))):
+        if kind is is_ext and not _swept_again(seg, cells[j + 1:j + len(seg) + 1]):
+            # no way back down followed (the lane below was covered): sail it as planned
+            out_v.extend(range(i + 1, j + 1))
+            out_t.extend([False] * (j - i))
+            i = j
+            continue
+        mask = passable if kind is is_transit else wide
+        for a, b in zip(*(lambda k: (k[:-1], k[1:]))(pull_path(mask, seg))):
             if leg_ok is not None and b - a > 1 and not leg_ok(seg[a], seg[b]):
                 out_v.extend(range(i + a + 1, i + b + 1))
-                out_t.extend([True] * (b - a))
+                out_t.extend([bool(is_transit[i])] * (b - a))
             else:
                 out_v.append(i + b)
-                out_t.append(True)
+                out_t.append(bool(is_transit[i]))
         i = j
     v = np.array(out_v, dtype=np.int64)
     r_cells, r_t, r_i = merge_collinear(cells[v], np.array(out_t, dtype=bool), idx[v])

@@ -252,6 +252,11 @@ class CoveragePlanner:
     def _after_move(self, cell: Cell) -> None:
         """Hook for subclasses: update the network after the vehicle moved into ``cell``."""
 
+    def _extension_kind(self, pos: Cell, cell: Cell) -> str:
+        """"extension" into and up an extension (the route may pull these legs taut: the way
+        back sweeps the cells), "template" back down over it."""
+        return "template" if self.ret or (cell[0] == pos[0] and not self.climb) else "extension"
+
     def _extension_move(self, pos: Cell, passable: np.ndarray, *, start: bool) -> Cell | None:
         """The "lanes" sweep's extension template (:data:`EXTENSION_CELLS`), or None: the next
         move up or back down an extension, or (``start``) the move into one."""
@@ -302,7 +307,7 @@ class CoveragePlanner:
         if extension and self._escape is None:
             ext = self._extension_move(pos, passable, start=False)
             if ext is not None:
-                return ext, "template"
+                return ext, self._extension_kind(pos, ext)
         cands = allowed_neighbours(passable, pos)
         uncovered = [(k, c) for k, c in cands
                      if k in self._sweep_k and self.state[c[1], c[0]] == UNCOVERED]
@@ -312,7 +317,7 @@ class CoveragePlanner:
             if extension:
                 ext = self._extension_move(pos, passable, start=True)
                 if ext is not None:
-                    return ext, "template"
+                    return ext, self._extension_kind(pos, ext)
             if self.use_templates:
                 t = self._template_move(pos, passable)
                 if t is not None:

@@ -28,7 +28,7 @@ DY = np.array([-1, 0, 1, 1, 1, 0, -1, -1], dtype=np.int64)
 #: Kernel exit statuses (FRONTIER: an escape move entered an uncovered cell, the escape is over).
 LIMIT, DONE, DEADLOCK, ADJACENT, STUCK, EDGE, FRONTIER = 0, 1, 2, 3, 4, 5, 6
 #: Move kinds, as indices into result.MOVE_KINDS.
-RULE, TEMPLATE, LANDSCAPE, GEODESIC = 0, 1, 2, 3
+RULE, TEMPLATE, LANDSCAPE, GEODESIC, EXTENSION = 0, 1, 2, 3, 4
 
 UNC, COV, OBS = 0, 1, 2
 TIE_EPS = 1e-12
@@ -159,7 +159,9 @@ def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx,
         if lane_cov and use_templates and not escape_open:
             k = _extension(state, regs, advance, ext_cells)
             if k >= 0:
-                _apply(state, regs, k, TEMPLATE, px, py, kinds, overlaps, log)
+                # into and up an extension: "extension"; back down over it: "template"
+                _apply(state, regs, k, TEMPLATE if regs[10] != 0 or DX[k] == 0 and regs[9] == 0
+                       else EXTENSION, px, py, kinds, overlaps, log)
                 continue
         if not _any_uncovered(state, x, y, sweep_ok):
             regs[3] = -1

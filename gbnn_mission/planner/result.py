@@ -9,7 +9,7 @@ import numpy as np
 Cell = tuple[int, int]
 
 #: How a move was chosen.
-MOVE_KINDS = ("rule", "template", "landscape", "geodesic")
+MOVE_KINDS = ("rule", "template", "landscape", "geodesic", "extension")
 
 
 @dataclass(frozen=True)

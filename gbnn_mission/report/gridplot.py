@@ -18,6 +18,7 @@ _KIND_STYLE = {
     "template": dict(color="tab:green", lw=1.6, label="template (Fig. 3)"),
     "landscape": dict(color="tab:red", lw=1.6, ls="--", label="deadlock escape (landscape)"),
     "geodesic": dict(color="tab:purple", lw=1.6, ls=":", label="deadlock escape (geodesic)"),
+    "extension": dict(color="tab:olive", lw=1.6, label="lane extension (lanes sweep)"),
 }
 
 
