@@ -22,6 +22,7 @@ from gbnn_mission.geo.launch import entry_cell
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.mission.build import MissionOptions, build_mission
+from gbnn_mission.mission.duration import estimate_duration_s
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.route import Route, build_route, turn_angles
 from gbnn_mission.planner import bnn, plan
@@ -250,7 +251,12 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
         "length_per_cell": pm["length_per_cell"], "diagonal_moves": pm["diagonal_moves"],
         "turns": int(np.count_nonzero(turn_angles(pts) > np.radians(1.0))),
         "floor_m": nav * grid.cell_size,
-        "estimated_duration_s": length / speed,
+        # ArduSub stops at every waypoint and loses time at each turn: mission/duration.py,
+        # measured on the SITL; "length_duration_s" is the plain length / speed
+        "estimated_duration_s": estimate_duration_s(
+            pts, speed_m_s=options.speed,
+            depth_m=-options.z if options.altitude is None else None),
+        "length_duration_s": length / speed,
         "speed_m_s": speed, "launch": {"lat": launch_latlon[0], "lon": launch_latlon[1]},
         "start_cell": [int(cells[0, 0]), int(cells[0, 1])],
         # NAV_WAYPOINT items; a part starts at the waypoint where the last one ended: once

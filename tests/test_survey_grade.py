@@ -34,6 +34,12 @@ def test_lane_aligned_open_survey_two_waypoints_per_lane_and_no_diagonal():
     assert r["waypoint_count"] == 2 * lanes
     assert r["path_length_m"] == pytest.approx(r["floor_m"] - 10, abs=0.5)  # one cell fewer moves than cells
     assert r["turns"] == 2 * lanes - 2
+    # the duration counts ArduSub's stop at every waypoint and its turns (mission/duration.py)
+    from gbnn_mission.mission.duration import estimate_duration_s
+    from gbnn_mission.pipeline import track_metres
+    track = track_metres(p.grid, p.missions, p.launch_latlon)
+    assert r["estimated_duration_s"] == pytest.approx(estimate_duration_s(track, depth_m=3.0))
+    assert r["estimated_duration_s"] > r["length_duration_s"] + 2 * lanes * 1.0
 
 
 def test_paper_sweep_still_available_and_longer_on_obstacles(shared_scenarios):
