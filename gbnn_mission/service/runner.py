@@ -85,6 +85,7 @@ class Service:
         self.last_error = ""
         self._dirty = False                  # the obstacle map changed since the last plan
         self._dirty_reason = ""
+        self._obstacles_unsaved = False
         self._sonar_msgs: list = []
         self._connect_fn, self._topts = connect_fn, dict(transport_options or {})
         #: True once the service starts missions itself (vehicle.start) or the operator started one
@@ -124,11 +125,13 @@ class Service:
             self._changed(f"{source}: {len(layer)} obstacle(s)")
 
     def _changed(self, reason: str) -> None:
-        self.store.save_obstacles(self.obstacles.collection())
-        self.event("obstacles", reason)
+        # the control loop first (it holds the vehicle if the obstacle is in its way); the file
+        # is written by the loop after that (an fsync can take a second on a busy disk)
         self._dirty = True
         self._dirty_reason = reason
+        self._obstacles_unsaved = True
         self._wake.set()
+        self.event("obstacles", reason)
 
     def _on_message(self, name: str, fields: dict) -> None:
         if name == "OBSTACLE_DISTANCE" and self.cfg.service.sonar:
@@ -300,7 +303,8 @@ class Service:
         st = self.link.status()
         self._follow(st)
         self._sonar(st)
-        self._persist()
+        if not self._dirty:
+            self._persist()  # after the replan when an obstacle changed (see _changed)
         now = time.monotonic()
         c = self.current
         if c is not None and st.mission_state == mavlink.MISSION_STATE_ACTIVE and now - c.started > 0.3:
@@ -312,6 +316,7 @@ class Service:
             self.event("operator-start", f"mission v{c.version} started by the operator; tracking and replanning it")
         if self._dirty:
             self._replan(self._dirty_reason, obstacle_change=True)
+            self._persist(force=self._obstacles_unsaved)
         elif self._retry_at is not None and now >= self._retry_at:
             self._replan("retry after failure")
         elif self.state == "running" and c is not None and (
@@ -357,6 +362,9 @@ class Service:
             return
         self._last_save = now
         with self._lock:
+            if self._obstacles_unsaved or force:
+                self.store.save_obstacles(self.obstacles.collection())
+                self._obstacles_unsaved = False
             if self.tracker.changed or force:
                 self.store.save_covered(self.tracker.covered)
                 self.tracker.changed = False
