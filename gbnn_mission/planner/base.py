@@ -345,10 +345,7 @@ class CoveragePlanner:
                 return False
             return self.state[pos[1] + m[1], pos[0] + m[0]] == UNCOVERED
 
-        lane_end = None
-        if self.sweep == "lanes":
-            def lane_end(c):
-                return self.is_blocked(c) or self.state[c[1], c[0]] == COVERED
+        lane_end = self._lane_end if self.sweep == "lanes" else None
         hit = templates.match(pos, self.heading, self.advance, self.is_blocked, uncovered_target,
                               lane_end=lane_end)
         if hit is None:
@@ -356,6 +353,10 @@ class CoveragePlanner:
         _, move, follow = hit
         self._pending = follow
         return (pos[0] + move[0], pos[1] + move[1])
+
+    def _lane_end(self, c: Cell) -> bool:
+        """The "lanes" sweep ends a lane (templates a, b) at an obstacle, the edge or covered water."""
+        return self.is_blocked(c) or self.state[c[1], c[0]] == COVERED
 
     def _rule_move(self, pos: Cell, cands) -> Cell:
         """Eq. 5 over the allowed uncovered neighbours.
