@@ -18,6 +18,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -74,6 +75,7 @@ class Fix:
     speed: float    # horizontal, m/s
     armed: bool
     mode: int
+    wall: float = 0.0  # time.time() when it arrived here
 
 
 @dataclass
@@ -95,7 +97,7 @@ class Recorder:
             elif name == "GLOBAL_POSITION_INT":
                 self.fixes.append(Fix(f["time_boot_ms"] / 1000, f["lat"] / 1e7, f["lon"] / 1e7,
                                       f["relative_alt"] / 1000, math.hypot(f["vx"], f["vy"]) / 100,
-                                      self.armed, self.mode))
+                                      self.armed, self.mode, time.time()))
             elif name == "MISSION_ITEM_REACHED":
                 self.reached.append((f["seq"], self.now))
             elif name == "STATUSTEXT":
@@ -146,8 +148,25 @@ def reset_vehicle(sitl: ArduSubSITL) -> None:
             link.clear()
 
 
+@pytest.fixture(scope="session")
+def compiled_kernels(tmp_path_factory):
+    """Plan one tiny survey first: loading (or, after an edit, compiling) the planner's numba
+    kernels holds the interpreter for seconds to minutes, and must not happen while a service
+    in this process sails a sped-up SITL (its link would miss ACKs and heartbeats)."""
+    from gbnn_mission.geo.survey import Survey
+    from gbnn_mission.mission.build import MissionOptions
+    from gbnn_mission.pipeline import plan_survey
+
+    f = box_geojson(tmp_path_factory.mktemp("warm") / "warm.geojson", 0, 0, 20, 20)
+    survey = Survey.from_file(f, obstacles=[box_geojson(f.parent / "rock.geojson", 8, 8, 12, 12)])
+    plan = plan_survey(survey, cell_size=4.0, options=MissionOptions(depth=2.0))
+    from gbnn_mission.path.route import route_clear  # the service's obstacle check
+    route_clear(np.array([[0, 0], [1, 1]]), np.ones((2, 2), bool))
+    return plan
+
+
 @pytest.fixture(scope="module")
-def sitl():
+def sitl(compiled_kernels):
     """A booted ArduSub SITL (EKF on GPS) for the tests of one module; stopped after them."""
     reason = sitl_reason()
     if reason:
@@ -189,3 +208,28 @@ def open_link(vehicle):
     yield open_
     for link in links:
         link.close()
+
+
+def box_geojson(path, n0: float, e0: float, n1: float, e1: float, **props) -> Path:
+    """Write a GeoJSON Feature: the box north n0..n1, east e0..e1 (metres from HOME)."""
+    import json
+
+    ring = [ll(n0, e0), ll(n0, e1), ll(n1, e1), ll(n1, e0), ll(n0, e0)]
+    path = Path(path)
+    path.write_text(json.dumps({"type": "Feature", "properties": {"name": path.stem, **props},
+                                "geometry": {"type": "Polygon",
+                                             "coordinates": [[[lon, lat] for lat, lon in ring]]}}))
+    return path
+
+
+def service_config(tmp_path, survey: Path, url: str, *, transport: str = "pymavlink", end: str = "loiter",
+                   cell: float = 4.0, depth: float = 2.0, max_items: int = 655, **service):
+    """A ServiceConfig for ``survey`` on the SITL at ``url`` (lanes north, API on a free port)."""
+    from gbnn_mission.service.config import ServiceConfig
+
+    return ServiceConfig.from_dict({
+        "survey": {"file": str(survey), "cell_size_m": cell, "lane_angle": 0.0},
+        "mission": {"depth_m": depth, "end": end, "max_items": max_items},
+        "vehicle": {"connect": url, "transport": transport, "timeout_s": 30.0, "heartbeat_hz": HEARTBEAT_HZ},
+        "service": {"state_dir": str(tmp_path / "state"), "port": 0, "retry_delay_s": 0.5, **service},
+    })

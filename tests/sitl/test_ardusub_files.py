@@ -18,7 +18,7 @@ from gbnn_mission.transport import ArduSubMode
 from tests.checkers import check_readback
 from tests.sitl.conftest import HOME, ll, ne, sim_wait, sitl_tier, wait_for
 
-pytestmark = sitl_tier
+pytestmark = [*sitl_tier, pytest.mark.timeout(300)]
 
 DEPTH = 2.0
 
@@ -89,6 +89,7 @@ def test_file_uploads_verifies_and_runs(files, kind, transport, open_link, vehic
     """``gbnn-mission upload FILE --start`` (the CLI, in-process), then the vehicle runs it: armed
     in AUTO, reaches the first waypoint at depth, and heads for the next one."""
     watch, rec = open_link("pymavlink", url=vehicle.urls[1])  # a second GCS: keeps the heartbeat going
+    t0 = rec.now  # (the vehicle may already be at the first waypoint: its REACHED comes at once)
     rc = main(["upload", str(files[kind]), "--connect", vehicle.url, "--transport", transport, "--start",
                "--heartbeat-hz", "10", "--timeout", "30"])
     out = capsys.readouterr()
@@ -98,7 +99,6 @@ def test_file_uploads_verifies_and_runs(files, kind, transport, open_link, vehic
     on_vehicle = watch.download()
     check_readback(sent, on_vehicle)
     wp = first_waypoint(sent)
-    t0 = rec.now
     wait_for(lambda: rec.reached_at(wp.seq, t0), sim_wait(120), f"REACHED {wp.seq} (first waypoint)", sitl=vehicle)
     st = watch.status()
     assert st.armed and st.mode == ArduSubMode.AUTO, st
@@ -117,27 +117,35 @@ def test_depth_not_whole_centimetres(open_link, vehicle):
                                MissionItem.waypoint(0, *a, -2.0074), MissionItem.waypoint(0, *b, -2.0074)])
     got = link.upload(sent)
     assert [round(it.z, 4) for it in got.items[1:]] == [-2.0, -2.0]
-    link.start()
     t0 = rec.now
+    link.start()
     wait_for(lambda: rec.reached_at(2, t0), sim_wait(60), "REACHED 2")
     depths = [-f.z for f in rec.track(rec.reached_at(1, t0))]
     assert all(1.9 < d < 2.1 for d in depths), (min(depths), max(depths))
 
 
 def test_item_limit_655_and_656_refused(open_link, vehicle):
-    """655 items (home included) upload and verify; 656 are refused (NO_SPACE, "Only 655 items are
-    supported") and the 655 stay on the vehicle; over both transports in one test (one SITL)."""
+    """655 items (home included) upload and verify (MAVSDK); 656 are refused over both transports
+    (NO_SPACE, "Only 655 items are supported") and the stored mission stays intact (655 items
+    after MAVSDK's refusal, a 10-item mission after pymavlink's: its read-back of 655 items alone
+    takes 20 s on a busy machine)."""
+    import time
+
     def mission(n):
         items = [MissionItem.waypoint(0, *HOME, 0.0, frame=mavlink.MAV_FRAME_GLOBAL)]
         items += [MissionItem.waypoint(0, *ll(i % 25, i // 25), -1.5) for i in range(n - 1)]
         return Mission.from_items(items, name=f"{n} items")
-    for transport in ("pymavlink", "mavsdk"):
+    for transport, before in (("mavsdk", 655), ("pymavlink", 10)):
         link, rec = open_link(transport)
-        got = link.upload(mission(655))
-        assert len(got) == 655
+        t0 = time.monotonic()
+        got = link.upload(mission(before))
+        dt = time.monotonic() - t0
+        assert len(got) == before
         with pytest.raises(TransportError) as err:
             link.upload(mission(656))
         assert err.value.result == "MAV_MISSION_NO_SPACE", err.value
         assert any("Only 655 items are supported" in t for t in link.statustexts())
-        assert len(err.value.on_vehicle) == 655, "the stored mission stays intact"
+        assert err.value.on_vehicle is not None and len(err.value.on_vehicle) == before, "the stored mission stays"
+        assert [it.x for it in err.value.on_vehicle.items[1:]] == [it.x for it in got.items[1:]]
+        print(f"{transport}: {before} items uploaded and verified in {dt:.2f} s (speed-up {vehicle.speedup:g})")
         link.close()
