@@ -154,8 +154,8 @@ def test_obstacle_ahead_handover_keeps_the_clearance(tmp_path, vehicle, open_lin
             wait_for(lambda: any(e["version"] == 2 for e in events(service, "mission")), sim_wait(60),
                      "mission v2 handed over")
         except AssertionError:
-            raise AssertionError(f"no mission v2: {[(round(e['t'] - time.time(), 1), e['kind'], e['message'][:200])
-                                                    for e in service.store.events(50)]}, state {service.state}") from None
+            evs = [(round(e["t"] - time.time(), 1), e["kind"], e["message"][:200]) for e in service.store.events(50)]
+            raise AssertionError(f"no mission v2: {evs}, state {service.state}") from None
         wall_v2 = time.monotonic() - wall_post
         held = wait_for(lambda: next((f.t for f in rec.track(t_post) if f.mode == ArduSubMode.POSHOLD), None),
                         10, "POSHOLD on the vehicle")

@@ -6,12 +6,11 @@ from __future__ import annotations
 import os
 import stat
 import sys
-import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.transport import connect
+from gbnn_mission.transport import ArduSubMode, connect
 from sitl.ardusub_sitl import ENV, ArduSubSITL, netns_available
 from tests.checkers import check_readback
 from tests.transport.conftest import survey
@@ -31,23 +30,37 @@ def test_launcher_forwards_out_of_a_private_namespace(tmp_path):
             check_readback(sent, link.upload(sent))
 
 
+def test_launcher_command_line(tmp_path, monkeypatch):
+    """--defaults from the constructor, else ARDUSUB_SITL_DEFAULTS, else sub.parm beside the
+    binary; -I N shifts the three ports by 10 N; -w wipes the EEPROM."""
+    binary = tmp_path / "ardusub"
+    binary.write_text("")
+    monkeypatch.delenv("ARDUSUB_SITL_DEFAULTS", raising=False)
+    assert ArduSubSITL(str(binary)).defaults is None
+    (tmp_path / "sub.parm").write_text("")
+    s = ArduSubSITL(str(binary), speedup=10, instance=2)
+    cmd = s.command()
+    assert cmd[cmd.index("--defaults") + 1] == str(tmp_path / "sub.parm")
+    assert cmd[cmd.index("-I") + 1] == "2" and "-w" in cmd and cmd[cmd.index("--speedup") + 1] == "10"
+    assert s.ports == (5780, 5782, 5783)
+    monkeypatch.setenv("ARDUSUB_SITL_DEFAULTS", "/elsewhere/my.parm")
+    assert ArduSubSITL(str(binary)).defaults == "/elsewhere/my.parm"
+    assert ArduSubSITL(str(binary), defaults="/given.parm").defaults == "/given.parm"
+
+
 @pytest.mark.sitl
-@pytest.mark.slow
 @needs_sitl
-def test_sitl_upload_readback_and_sail():
-    with ArduSubSITL.from_env(speedup=1) as sitl, connect(sitl.url, "mavsdk", connect_timeout=60) as link:
-        st = link.wait_status(lambda s: s.lat is not None and s.home is not None, 90)
+def test_sitl_upload_readback_and_sail(sitl):
+    """Boot to the EKF on GPS (the fixture), upload over MAVSDK, sail three waypoints."""
+    with connect(sitl.url, "mavsdk", connect_timeout=60, heartbeat_hz=10) as link:
+        sitl.wait_ready(link)
+        st = link.wait_status(lambda s: s.lat is not None, 30)
+        assert st.mode is not None and not st.armed
         sent = survey(4, spacing_deg=5e-5, mixed=False)
         check_readback(sent, link.upload(sent))
-        deadline = time.monotonic() + 120  # the EKF needs about 37 s before AUTO is accepted
-        while True:
-            try:
-                link.start()
-                break
-            except Exception:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(2)
-        st = link.wait_status(lambda s: s.mission_state == mavlink.MISSION_STATE_COMPLETE or not s.armed, 300)
+        link.start()
+        st = link.wait_status(lambda s: s.mission_state == mavlink.MISSION_STATE_COMPLETE or not s.armed, 60)
         assert st.armed, f"disarmed during the mission: {link.statustexts()[-5:]}"
         assert link.reached() == [1, 2, 3]
+        link.set_mode(ArduSubMode.MANUAL)
+        link.disarm()
