@@ -113,11 +113,12 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
     # zero-length moves (BNN's stays) are no legs
     moving = np.r_[True, np.any(path[1:] != path[:-1], axis=1)]
     idx = np.flatnonzero(moving)
-    kinds = np.asarray(list(kinds), dtype=object)
-    move_kind = kinds[idx[1:] - 1] if len(idx) > 1 else np.zeros(0, dtype=object)
+    kinds = list(kinds)
+    all_transit = np.fromiter((k in TRANSIT_KINDS for k in kinds), dtype=bool, count=len(kinds))
+    all_ext = np.fromiter((k == EXTENSION_KIND for k in kinds), dtype=bool, count=len(kinds))
+    moves = idx[1:] - 1
     cells = path[idx]
-    is_transit = np.array([k in TRANSIT_KINDS for k in move_kind], dtype=bool)
-    is_ext = np.array([k == EXTENSION_KIND for k in move_kind], dtype=bool)
+    is_transit, is_ext = all_transit[moves], all_ext[moves]
     wide = passable
     if passable is not None and see_through is not None and leg_ok is not None:
         wide = passable | see_through
@@ -125,13 +126,18 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
         fresh = ~np.asarray(overlaps, dtype=bool)[idx[1:] - 1]
     else:
         fresh = np.zeros(len(is_transit), dtype=bool)
-    out_v, out_t = [0], []
+    out_v, out_t = [np.zeros(1, np.int64)], []
     i, n = 0, len(cells) - 1
+    special = np.flatnonzero(is_transit | is_ext) if passable is not None else np.zeros(0, np.int64)
+    si = 0
     while i < n:
-        if not (is_transit[i] or is_ext[i]) or passable is None:
-            out_v.append(i + 1)
-            out_t.append(bool(is_transit[i]))
-            i += 1
+        while si < len(special) and special[si] < i:
+            si += 1
+        nxt = int(special[si]) if si < len(special) else n
+        if nxt > i:  # sweeping moves up to the next transit or extension: kept as they are
+            out_v.append(np.arange(i + 1, nxt + 1))
+            out_t.append(is_transit[i:nxt])
+            i = nxt
             continue
         kind = is_transit if is_transit[i] else is_ext
         j = i
@@ -142,21 +148,24 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
         seg = cells[i:j + 1]
         if kind is is_ext and not _swept_again(seg, cells[j + 1:j + len(seg) + 1]):
             # no way back down followed (the lane below was covered): sail it as planned
-            out_v.extend(range(i + 1, j + 1))
-            out_t.extend([False] * (j - i))
+            out_v.append(np.arange(i + 1, j + 1))
+            out_t.append(np.zeros(j - i, bool))
             i = j
             continue
         mask = passable if kind is is_transit else wide
-        for a, b in zip(*(lambda k: (k[:-1], k[1:]))(pull_path(mask, seg))):
+        tr = bool(is_transit[i])
+        keep = pull_path(mask, seg)
+        for a, b in zip(keep[:-1].tolist(), keep[1:].tolist()):
             if leg_ok is not None and b - a > 1 and not leg_ok(seg[a], seg[b]):
-                out_v.extend(range(i + a + 1, i + b + 1))
-                out_t.extend([bool(is_transit[i])] * (b - a))
+                out_v.append(np.arange(i + a + 1, i + b + 1))
+                out_t.append(np.full(b - a, tr))
             else:
-                out_v.append(i + b)
-                out_t.append(bool(is_transit[i]))
+                out_v.append(np.array([i + b]))
+                out_t.append(np.array([tr]))
         i = j
-    v = np.array(out_v, dtype=np.int64)
-    r_cells, r_t, r_i = merge_collinear(cells[v], np.array(out_t, dtype=bool), idx[v])
+    v = np.concatenate(out_v).astype(np.int64)
+    t = np.concatenate(out_t).astype(bool) if out_t else np.zeros(0, bool)
+    r_cells, r_t, r_i = merge_collinear(cells[v], t, idx[v])
     return Route(r_cells, r_t, r_i)
 
 
