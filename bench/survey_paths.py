@@ -183,6 +183,11 @@ def peer_row(plan, png_dir: Path | None, tag: str, inner) -> dict:
         (png_dir / f"{tag}.png").write_bytes(mapplot.render_png(layers))
     out = {k: v for k, v in res.items() if k != "path_m"}
     out["waypoints"] = res["points"] - 1   # its path after its start point (= our launch)
+    # its track flown by ArduSub: the same SITL-measured model as our report's estimate
+    from gbnn_mission.mission.duration import estimate_duration_s
+    o = plan.report
+    out["model_duration_s"] = estimate_duration_s(
+        res["path_m"], speed_m_s=o["speed_m_s"], depth_m=-o["z_m"] if o["z_m"] < 0 else None)
     out.update(cov)
     return out
 
@@ -248,7 +253,8 @@ def figures(case: Case, sweep: str, start, ours: dict, peer: dict | None, floor:
     if ok_peer:
         r["len_peer"] = ours["length_m"] / peer["length_m"]
         r["wps_peer"] = ours["waypoints"] / peer["waypoints"]
-        peer["estimated_duration_s"] = peer["length_m"] / ours["speed_m_s"] + cost * peer["turns"]
+        peer["estimated_duration_s"] = peer.get("model_duration_s",
+                                               peer["length_m"] / ours["speed_m_s"] + cost * peer["turns"])
     checks = {"len_floor": r["len_floor"] <= TARGETS["len_floor"],
               "swept": ours["unswept_covered_cells"] == 0,
               "legs": ours["legs_outside"] == 0 and ours["legs_in_keepout"] == 0}
