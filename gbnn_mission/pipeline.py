@@ -81,6 +81,71 @@ def make_route(grid: SurveyGrid, result: PlanResult, sweep: str = DEFAULT_SWEEP)
                        see_through=~grid.navigable)
 
 
+def _home_cell(grid: SurveyGrid, free: np.ndarray, lat: float, lon: float, *, candidates: int = 400):
+    """The free cell nearest home (lat, lon) whose straight leg to home stays inside the survey,
+    clear of every grown obstacle and of every cell blocked since gridding (a dynamic obstacle);
+    None if none of the nearest ``candidates`` is."""
+    e, n = (float(v) for v in grid.lonlat_to_metres(lon, lat))
+    ys, xs = np.nonzero(free)
+    if not len(xs):
+        return None
+    cells = np.column_stack([xs, ys])
+    centres = grid.cell_to_metres(cells)
+    order = np.argsort(np.hypot(centres[:, 0] - e, centres[:, 1] - n))[:candidates]
+    area, keep = grid.area_m, grid.keepout_union_m()
+    shapely.prepare(area)
+    dynamic = grid.navigable & ~free
+    s = grid.cell_size
+    for i in order:
+        leg = shapely.LineString([(e, n), tuple(centres[i])])
+        if leg.length and not (area.covers(leg) and (keep.is_empty or not keep.intersects(leg))):
+            continue
+        if dynamic.any():  # sample the leg every quarter cell against the dynamic obstacles
+            k = max(int(leg.length / (0.25 * s)), 1)
+            pts = np.array([leg.interpolate(t, normalized=True).coords[0] for t in np.linspace(0, 1, k + 1)])
+            u, v = grid.frame.to_grid(pts[:, 0], pts[:, 1])
+            cx, cy = np.floor(np.asarray(u) / s).astype(int), np.floor(np.asarray(v) / s).astype(int)
+            inside = (cx >= 0) & (cy >= 0) & (cx < grid.width) & (cy < grid.height)
+            if dynamic[cy[inside], cx[inside]].any():
+                continue
+        return (int(cells[i, 0]), int(cells[i, 1]))
+    return None
+
+
+def return_route(grid: SurveyGrid, free: np.ndarray, frm: tuple[int, int],
+                 home_latlon: tuple[float, float]) -> np.ndarray:
+    """The cells (vertices, after ``frm``) of a clear route from cell ``frm`` back to the cell
+    from which home is in straight sight: a shortest path over the free cells, pulled taut
+    (each leg in sight and checked exactly, as transits are). Raises :class:`MissionError` when
+    home cannot be reached that way (e.g. home outside the survey): choose another end."""
+    from gbnn_mission.errors import MissionError
+    from gbnn_mission.grid.moves import geodesic_path
+    from gbnn_mission.path.transit import pull_path
+    target = _home_cell(grid, free, *home_latlon)
+    where = f"--end rtl: home {home_latlon[0]:.7f},{home_latlon[1]:.7f}"
+    if target is None:
+        raise MissionError(f"{where} is not in straight, clear sight of any navigable cell (outside "
+                           "the survey or behind an obstacle); use --end surface or loiter")
+    if tuple(target) == tuple(frm):
+        return np.zeros((0, 2), np.int64)
+    goal = np.zeros_like(free)
+    goal[target[1], target[0]] = True
+    path = geodesic_path(free, tuple(frm), goal)
+    if path is None:
+        raise MissionError(f"{where}: no navigable route from the end of the survey back to it; "
+                           "use --end surface or loiter")
+    cells = np.asarray([tuple(frm)] + [tuple(c) for c in path], dtype=np.int64)
+    keep = pull_path(free, cells)
+    ok = leg_check(grid)
+    out = []
+    for a, b in zip(keep[:-1].tolist(), keep[1:].tolist()):
+        if b - a > 1 and not ok(cells[a], cells[b]):
+            out.extend(cells[a + 1:b + 1].tolist())
+        else:
+            out.append(cells[b].tolist())
+    return np.asarray(out, dtype=np.int64).reshape(-1, 2)
+
+
 @dataclass(frozen=True)
 class GridPlan:
     """One planning run on a grid: the planner's result, the route, the mission parts."""
@@ -102,7 +167,11 @@ def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tup
     result = run_planner(grid_map, start, algorithm=algorithm, sweep=sweep, covered=covered,
                          heading=heading, progress=progress)
     route = make_route(grid, result, sweep)
-    missions = tuple(build_mission(route.cells, grid, options, launch_latlon=launch_latlon))
+    back = None
+    if options.end == "rtl":
+        back = return_route(grid, result.free, tuple(route.cells[-1]), launch_latlon)
+    missions = tuple(build_mission(route.cells, grid, options, launch_latlon=launch_latlon,
+                                   return_cells=back))
     return GridPlan(result, route, missions)
 
 

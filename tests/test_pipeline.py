@@ -56,4 +56,9 @@ def test_split_vs_no_split_and_terrain_frame(shared_scenarios):
     assert len(p.missions) > 1
     wps = [it for m in p.missions for it in m.items[1:] if it.command == mavlink.MAV_CMD_NAV_WAYPOINT]
     assert {it.frame for it in wps} == {mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
-    assert p.missions[-1].items[-1].command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    # rtl is written as a clear route back to home, then LAND there (ArduSub skips an RTL item)
+    last = p.missions[-1].items
+    assert last[-1].command == mavlink.MAV_CMD_NAV_LAND
+    assert (last[-2].lat, last[-2].lon) == pytest.approx(p.launch_latlon, abs=1e-7)
+    keep = [k.geometry for k in p.layers.keepouts]
+    check_legs_clear(list(p.missions), s.area, keep, p.grid.epsg, launch=p.launch_latlon)

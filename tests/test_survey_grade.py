@@ -94,3 +94,16 @@ def test_replan_mid_survey_keeps_lanes_and_the_covered_cells():
     visited[r.path[:, 1], r.path[:, 0]] = True
     assert (visited | covered)[free].all()
     assert visited[:, :6].sum() <= 2  # the swept lanes are not sailed again
+
+
+def test_rtl_end_sails_back_round_the_obstacles_and_surfaces_at_home(shared_scenarios):
+    """ArduSub skips a RETURN_TO_LAUNCH item (measured on the SITL): rtl is a clear route back."""
+    geo = shared_scenarios / "geo"
+    s = Survey.from_file(geo / "lake-bay.survey.geojson", obstacles=[geo / "lake-bay.obstacles.geojson"],
+                         clearance=2)
+    p = plan_survey(s, cell_size=8, start_latlon=(47.3030, 8.5530), options=MissionOptions(depth=3, end="rtl"))
+    last = p.missions[-1].items
+    assert last[-1].command == 21 and (last[-2].lat, last[-2].lon) == pytest.approx((47.3030, 8.5530), abs=1e-7)
+    assert all(it.command != 20 for m in p.missions for it in m.items)  # no RETURN_TO_LAUNCH item
+    keep = [k.geometry for k in p.layers.keepouts]
+    check_legs_clear(list(p.missions), s.area, keep, p.grid.epsg, launch=p.launch_latlon)

@@ -98,11 +98,19 @@ def turning_points(path) -> np.ndarray:
 
 
 def build_mission(path_cells, survey_grid, options: MissionOptions = MissionOptions(), *,
-                  launch_latlon: tuple[float, float] | None = None) -> list[Mission]:
+                  launch_latlon: tuple[float, float] | None = None,
+                  return_cells=None) -> list[Mission]:
     """The mission parts for a cell path on ``survey_grid`` (any object with ``cell_to_lonlat``).
 
+    ``end="rtl"``: ArduSub skips a NAV_RETURN_TO_LAUNCH mission item (it is stored without a
+    position, in frame 0, and AUTO refuses it with "Bad alt frame": measured on the SITL), so the
+    return is written as waypoints: ``return_cells`` (the cells of a clear route from the end of
+    the path back to a cell in straight sight of home, pipeline.return_route), then home at the
+    survey depth, then NAV_LAND there (surface at home).
+
     Returns one Mission per part (one unless it had to be split). Raises :class:`MissionError`
-    if the path is empty or the mission exceeds ``max_items`` with ``split=False``.
+    if the path is empty, the mission exceeds ``max_items`` with ``split=False``, or ``rtl``
+    comes without its return route.
     """
     cells = np.asarray(path_cells).reshape(-1, 2)
     if len(cells) == 0:
@@ -110,6 +118,14 @@ def build_mission(path_cells, survey_grid, options: MissionOptions = MissionOpti
     ll = survey_grid.cell_to_lonlat(cells[turning_points(cells)])
     wps = [(float(lat), float(lon)) for lon, lat in ll]
     home = launch_latlon if launch_latlon is not None else wps[0]
+    if options.end == "rtl":
+        if return_cells is None:
+            raise MissionError(f"{options.name}: --end rtl needs the route back home (ArduSub skips "
+                               "a RETURN_TO_LAUNCH item); plan it with gbnn_mission.pipeline")
+        back = np.asarray(return_cells).reshape(-1, 2)
+        if len(back):
+            wps += [(float(lat), float(lon)) for lon, lat in survey_grid.cell_to_lonlat(back)]
+        wps.append((float(home[0]), float(home[1])))
     return split_waypoints(wps, home, options)
 
 
@@ -146,13 +162,10 @@ def _part(wps, home, o: MissionOptions, last: bool, k: int, n: int) -> Mission:
                                    acceptance_radius=o.acceptance_radius) for lat, lon in wps]
     if last:
         lat, lon = wps[-1]
-        if o.end == "surface":
+        if o.end in ("surface", "rtl"):  # rtl: the last waypoint is home (build_mission)
             items.append(MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                                      command=mavlink.MAV_CMD_NAV_LAND, x=deg_to_e7(lat),
                                      y=deg_to_e7(lon), z=0.0))
-        elif o.end == "rtl":
-            items.append(MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                     command=mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH))
         else:
             items.append(MissionItem(seq=0, frame=o.frame, command=mavlink.MAV_CMD_NAV_LOITER_UNLIM,
                                      x=deg_to_e7(lat), y=deg_to_e7(lon), z=o.z))

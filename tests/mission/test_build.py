@@ -48,8 +48,15 @@ def test_home_speed_and_ends():
     assert m.items[2].param2 == 1.5
     assert m.items[-1].command == mavlink.MAV_CMD_NAV_LAND and m.items[-1].z == 0.0
     assert m.items[-1].x == m.items[-2].x
-    rtl, = build_mission(path, FlatGrid(), MissionOptions(end="rtl"))
-    assert rtl.items[-1].command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    # rtl: ArduSub skips a RETURN_TO_LAUNCH item, so the way back is waypoints, then home, then LAND
+    with pytest.raises(MissionError, match="route back home"):
+        build_mission(path, FlatGrid(), MissionOptions(end="rtl"))
+    rtl, = build_mission(path, FlatGrid(), MissionOptions(end="rtl"), launch_latlon=(44.9999, -0.0001),
+                         return_cells=[(1, 1), (0, 0)])
+    assert mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH not in [it.command for it in rtl.items]
+    assert rtl.items[-1].command == mavlink.MAV_CMD_NAV_LAND
+    assert (rtl.items[-2].lat, rtl.items[-2].lon) == (44.9999, -0.0001) == (rtl.items[-1].lat, rtl.items[-1].lon)
+    assert rtl.items[-2].command == mavlink.MAV_CMD_NAV_WAYPOINT and rtl.items[-2].z == -2.0
     loi, = build_mission(path, FlatGrid(), MissionOptions(end="loiter", depth=4))
     assert loi.items[-1].command == mavlink.MAV_CMD_NAV_LOITER_UNLIM and loi.items[-1].z == -4
 

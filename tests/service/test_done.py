@@ -44,7 +44,7 @@ def test_done_after_the_last_survey_waypoint_whatever_the_end(tmp_path, small_su
         last_wp = service.current.last_wp[0]
         assert service.current.mission.items[last_wp + 1].command == {
             "loiter": mavlink.MAV_CMD_NAV_LOITER_UNLIM, "surface": mavlink.MAV_CMD_NAV_LAND,
-            "rtl": mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH}[end]
+            "rtl": mavlink.MAV_CMD_NAV_LAND}[end]  # rtl: waypoints back to home, LAND there
         assert service.wait_done(60), service.status()
         st = service.status()
         assert st["coverage_rate"] == 1.0
