@@ -99,10 +99,11 @@ def test_file_uploads_verifies_and_runs(files, kind, transport, open_link, vehic
     on_vehicle = watch.download()
     check_readback(sent, on_vehicle)
     wp = first_waypoint(sent)
-    wait_for(lambda: rec.reached_at(wp.seq, t0), sim_wait(120), f"REACHED {wp.seq} (first waypoint)", sitl=vehicle)
+    t_wp = wait_for(lambda: rec.reached_at(wp.seq, t0), sim_wait(120), f"REACHED {wp.seq} (first waypoint)",
+                    sitl=vehicle)
     st = watch.status()
     assert st.armed and st.mode == ArduSubMode.AUTO, st
-    here = rec.fixes[-1]
+    here = [f for f in rec.track(t0) if f.t <= t_wp][-1]  # the last fix before the REACHED
     dn, de = (a - b for a, b in zip(ne(here.lat, here.lon), ne(wp.lat, wp.lon)))
     assert math.hypot(dn, de) < 3.0, f"REACHED {wp.seq} {math.hypot(dn, de):.1f} m from it"
     assert abs(here.z + DEPTH) < 0.3, f"depth {-here.z:.2f} m, mission depth {DEPTH}"

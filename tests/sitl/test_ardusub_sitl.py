@@ -50,12 +50,12 @@ def test_launcher_command_line(tmp_path, monkeypatch):
 
 @pytest.mark.sitl
 @needs_sitl
-def test_sitl_upload_readback_and_sail(sitl):
-    """Boot to the EKF on GPS (the fixture), upload over MAVSDK, sail three waypoints."""
-    with connect(sitl.url, "mavsdk", connect_timeout=60, heartbeat_hz=10) as link:
-        sitl.wait_ready(link)
-        st = link.wait_status(lambda s: s.lat is not None, 30)
-        assert st.mode is not None and not st.armed
+@pytest.mark.parametrize("transport", ["pymavlink", "mavsdk"])
+def test_sitl_upload_readback_and_sail(vehicle, transport):
+    """Upload, verify and sail three waypoints; the link's own HEARTBEAT keeps the GCS failsafe
+    quiet (the fixture's earlier ground station of sysid 255 has gone)."""
+    with connect(vehicle.url, transport, connect_timeout=60, heartbeat_hz=10) as link:
+        vehicle.wait_ready(link)
         sent = survey(4, spacing_deg=5e-5, mixed=False)
         check_readback(sent, link.upload(sent))
         link.start()
