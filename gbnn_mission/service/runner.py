@@ -442,7 +442,9 @@ class Service:
                                               "handoff_seconds": time.monotonic() - t0, "parts": len(r.missions)})
             self.version = version
             self.current = _Current(version, mission, r.path, time.monotonic())
-            self.current.last_wp = _last_waypoint(mission)
+            lon_end, lat_end = self.grid.cell_to_lonlat(np.asarray(r.path)[-1:])[0]
+            self.current.last_wp = _last_waypoint(  # the path's end is in this part if it is the last
+                mission, (float(lat_end), float(lon_end)) if len(r.missions) == 1 else None)
             self._planned_free = free
             self.state = "running" if started else "uploaded"
             self.last_error, self._retry_at, self._attempt = "", None, 0
@@ -459,12 +461,17 @@ class Service:
                        result=err.result, call=err.call)
 
 
-def _last_waypoint(mission) -> tuple[int, float, float] | None:
-    """(seq, lat, lon) of the mission's last MAV_CMD_NAV_WAYPOINT (the end item comes after it)."""
-    for it in reversed(mission.items[1:]):
-        if it.command == mavlink.MAV_CMD_NAV_WAYPOINT:
-            return it.seq, it.lat, it.lon
-    return None
+def _last_waypoint(mission, path_end: tuple[float, float] | None = None) -> tuple[int, float, float] | None:
+    """(seq, lat, lon) of the mission's last survey waypoint: the last MAV_CMD_NAV_WAYPOINT on
+    the planned path's last cell ``path_end`` (lat, lon) when there is one (with ``end = "rtl"``
+    the way home follows it as waypoints), else the last MAV_CMD_NAV_WAYPOINT (a part of a split
+    mission ends on its own last waypoint; the end item, if any, comes after it)."""
+    wps = [it for it in mission.items[1:] if it.command == mavlink.MAV_CMD_NAV_WAYPOINT]
+    if not wps:
+        return None
+    on_end = [it for it in wps if path_end is not None and _dist_m((it.lat, it.lon), path_end) < 0.5]
+    it = (on_end or wps)[-1]
+    return it.seq, it.lat, it.lon
 
 
 def _dist_m(a, b) -> float:

@@ -42,9 +42,13 @@ def test_done_after_the_last_survey_waypoint_whatever_the_end(tmp_path, small_su
     try:
         service.start()
         last_wp = service.current.last_wp[0]
-        assert service.current.mission.items[last_wp + 1].command == {
-            "loiter": mavlink.MAV_CMD_NAV_LOITER_UNLIM, "surface": mavlink.MAV_CMD_NAV_LAND,
-            "rtl": mavlink.MAV_CMD_NAV_LAND}[end]  # rtl: waypoints back to home, LAND there
+        items = service.current.mission.items
+        assert items[-1].command == {"loiter": mavlink.MAV_CMD_NAV_LOITER_UNLIM, "surface": mavlink.MAV_CMD_NAV_LAND,
+                                     "rtl": mavlink.MAV_CMD_NAV_LAND}[end]
+        if end == "rtl":  # the way home is waypoints after the last survey waypoint, then LAND at home
+            assert items[last_wp + 1].command == mavlink.MAV_CMD_NAV_WAYPOINT and last_wp + 2 < len(items)
+        else:
+            assert last_wp == len(items) - 2
         assert service.wait_done(60), service.status()
         st = service.status()
         assert st["coverage_rate"] == 1.0
@@ -54,6 +58,8 @@ def test_done_after_the_last_survey_waypoint_whatever_the_end(tmp_path, small_su
         if end == "loiter":
             assert mock.mission_state == mavlink.MISSION_STATE_ACTIVE, "the loiter never completes"
             assert mock.current_seq == last_wp + 1
+        if end == "rtl":  # done at the last survey waypoint: the way home was left to run
+            assert mock.current_seq > last_wp
     finally:
         service.stop()
 
