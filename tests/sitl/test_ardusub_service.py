@@ -45,16 +45,17 @@ def events(service, kind):
 
 @pytest.mark.parametrize("end", ["loiter", "surface", "rtl"])
 def test_end_action_flown_to_the_end(tmp_path, vehicle, open_link, end):
-    """16 m x 8 m at 4 m cells; the service reports done at the last survey waypoint whatever
+    """16 m x 12 m at 4 m cells; the service reports done at the last survey waypoint whatever
     the end item, and the vehicle then does what ArduSub does with that end item."""
     watch, rec = open_link("pymavlink", url=vehicle.urls[1])
-    survey = near_vehicle(tmp_path, rec, 0, -4, 16, 4)
+    survey = near_vehicle(tmp_path, rec, -2, -6, 14, 6)  # the vehicle (home for rtl) inside, on a cell
     service = Service(service_config(tmp_path, survey, vehicle.url, end=end))
     try:
         service.start()
         mission = service.current.mission
         last_wp = service.current.last_wp[0]
-        assert len(mission) == last_wp + 2, "one end item after the last survey waypoint"
+        if end != "rtl":
+            assert len(mission) == last_wp + 2, "one end item after the last survey waypoint"
         assert service.wait_done(sim_wait(200)), service.status()
         t_done = rec.now
         st = service.status()
@@ -78,12 +79,18 @@ def test_end_action_flown_to_the_end(tmp_path, vehicle, open_link, end):
             assert last.z > -0.3, f"still at {-last.z:.2f} m 30 s after the surface item"
             assert off < 1.5 and v.armed and v.mission_state == mavlink.MISSION_STATE_COMPLETE, (off, v)
         else:
-            # measured: ArduSub skips a mission RTL ("Bad alt frame": home is an absolute-altitude
-            # location, which Sub's AUTO refuses), completes the mission and holds at the last
-            # waypoint at depth; it never heads home
-            assert v.armed and v.mission_state == mavlink.MISSION_STATE_COMPLETE, v
-            assert any("Bad alt frame" in t for _, t in rec.texts), rec.texts[-5:]
-            assert off < 1.5 and abs(last.z + 2.0) < 0.2, (off, last.z)
+            # rtl is written as waypoints back home (ArduSub skips a RETURN_TO_LAUNCH item: "Bad alt
+            # frame"), then NAV_LAND there: the service is done before it, the vehicle sails home
+            # and surfaces, and the mission completes
+            land = mission.items[-1]
+            assert land.command == mavlink.MAV_CMD_NAV_LAND and last_wp + 2 < len(mission)
+            wait_for(lambda: watch.status().mission_state == mavlink.MISSION_STATE_COMPLETE, sim_wait(120),
+                     "the way home and the surfacing")
+            wait_for(lambda: rec.fixes[-1].z > -0.3, sim_wait(30), "at the surface")
+            last, v = rec.fixes[-1], watch.status()
+            off = math.dist(ne(last.lat, last.lon), ne(land.lat, land.lon))
+            assert off < 1.5 and v.armed, (off, v)
+            assert not any("Bad alt frame" in t for _, t in rec.texts)
         print(f"end {end}: after done {v.mode_name} armed={v.armed} state={v.mission_state} seq={v.mission_seq} "
               f"{off:.1f} m from the last waypoint, z {last.z:.2f}; texts {[t for _, t in rec.texts][-4:]}")
     finally:
