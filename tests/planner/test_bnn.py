@@ -36,8 +36,9 @@ def check_bnn_plan(r) -> None:
 
 
 def _maps():
-    slow = {"blobs-100.map"}  # ~20 s: 11 000 moves of ten network steps on 100 x 100 cells
-    return [pytest.param(p, marks=pytest.mark.slow) if p.name in slow else p
+    slow = {"blobs-100.map"}  # ~20-40 s: 11 000 moves of ten network steps on 100 x 100 cells
+    # (three times that on a machine shared with other work: the bound is wider than the default)
+    return [pytest.param(p, marks=[pytest.mark.slow, pytest.mark.timeout(400)]) if p.name in slow else p
             for p in shared_grid_maps() + bundled_grid_maps()]
 
 
