@@ -23,6 +23,7 @@ from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import MissionOptions
+from gbnn_mission.path.route import route_clear
 from gbnn_mission.service import obstacles as obs
 from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
@@ -131,6 +132,8 @@ class Service:
         self._dirty_reason = reason
         self._obstacles_unsaved = True
         self._wake.set()
+        if not any(t.is_alive() for t in self._threads):
+            self._persist(force=True)  # no control loop to do it (not started, or stopped)
         self.event("obstacles", reason)
 
     def _on_message(self, name: str, fields: dict) -> None:
@@ -384,7 +387,7 @@ class Service:
             return False
         if np.any(free & ~self._planned_free):
             return False  # cells were freed: they need covering, so a replan is due
-        return bool(np.all(free[c.path[:, 1], c.path[:, 0]]))
+        return route_clear(c.path, free)  # c.path: the route's vertices; every leg in sight
 
     def _plan_rest(self, free: np.ndarray, lat: float, lon: float):
         with self._lock:
@@ -438,10 +441,11 @@ class Service:
             else:
                 self.link.upload(mission)
             self.store.save_mission(version, {"reason": reason, "items": views.mission_items(mission),
-                                              "path": r.path.tolist(), "planning_seconds": r.planning_seconds,
+                                              "path": r.path.tolist(), "route": r.route.cells.tolist(),
+                                              "planning_seconds": r.planning_seconds,
                                               "handoff_seconds": time.monotonic() - t0, "parts": len(r.missions)})
             self.version = version
-            self.current = _Current(version, mission, r.path, time.monotonic())
+            self.current = _Current(version, mission, r.route.cells, time.monotonic())
             lon_end, lat_end = self.grid.cell_to_lonlat(np.asarray(r.path)[-1:])[0]
             self.current.last_wp = _last_waypoint(  # the path's end is in this part if it is the last
                 mission, (float(lat_end), float(lon_end)) if len(r.missions) == 1 else None)
