@@ -34,8 +34,9 @@ SWEEPS = ("lanes", "paper")
 #: Indices (into NEIGHBOURS) of the lane-aligned moves: left, up, right, down.
 LANE_MOVES = (1, 3, 5, 7)
 #: The "lanes" sweep's extension template: at a lane end, when the next lane reaches at most this
-#: many cells beyond it, sail that extension first and back down over it (at most this many cells)
-#: instead of leaving it as a pocket to escape to later (README, section Survey-grade paths).
+#: many cells beyond it, sail that extension first and back down over it (to the cell below the
+#: lane change: at most this many cells + 1) instead of leaving it as a pocket to escape to later
+#: (README, section Survey-grade paths).
 EXTENSION_CELLS = 5
 
 
@@ -278,7 +279,7 @@ class CoveragePlanner:
             yy = y - d  # back over the extension to the lane's first uncovered cell
             while 0 <= yy < h and st[yy, x] == COVERED:
                 yy -= d
-            if 0 <= yy < h and st[yy, x] == UNCOVERED and abs(yy - y) <= EXTENSION_CELLS:
+            if 0 <= yy < h and st[yy, x] == UNCOVERED and abs(yy - y) <= EXTENSION_CELLS + 1:
                 self.ret = -d
                 return self._extension_move(pos, passable, start=False)
         hx, hy = self.heading

@@ -107,7 +107,7 @@ def _extension(state, regs, advance, ext_cells):
         yy = y - d
         while yy >= 0 and yy < h and state[yy, x] == COV:
             yy -= d
-        if yy >= 0 and yy < h and state[yy, x] == UNC and abs(yy - y) <= ext_cells:
+        if yy >= 0 and yy < h and state[yy, x] == UNC and abs(yy - y) <= ext_cells + 1:
             regs[10] = -d  # the first step back (the return branch above, for this move)
             k = 3 if -d > 0 else 7
             if _allowed(state, x, y, k):
