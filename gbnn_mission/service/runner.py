@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.errors import GBNNMissionError, InputError, TransportError
+from gbnn_mission.errors import GBNNMissionError, InputError, MissionError, TransportError
 from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.moves import reachable_mask
@@ -463,6 +463,16 @@ class Service:
             self.last_error = str(err)
             self.event("handoff-failed", f"{reason}: {err}; the vehicle is left holding; retry in {delay:.1f} s",
                        result=err.result, call=err.call)
+        except MissionError as err:  # e.g. --end rtl with home cut off by a new obstacle
+            if self.current is None:
+                raise  # the first plan: serve says why and uploads nothing
+            self._attempt += 1
+            delay = min(self.cfg.service.retry_delay_s * self._attempt, self.cfg.service.retry_max_s)
+            self._retry_at = time.monotonic() + delay
+            self.state = "held"
+            self.last_error = str(err)
+            self.event("plan-failed", f"{reason}: {err}; the vehicle is left holding (the old mission is "
+                       f"not resumed); retry in {delay:.1f} s")
 
 
 def _last_waypoint(mission, path_end: tuple[float, float] | None = None) -> tuple[int, float, float] | None:

@@ -11,6 +11,7 @@ import pytest
 from shapely.geometry import Point, Polygon
 
 from gbnn_mission.service.runner import Service
+from gbnn_mission.transport import ArduSubMode
 from sitl.faults import Faults
 from tests.service.conftest import make_config, offset, polygon_feature
 
@@ -226,3 +227,26 @@ def test_upload_only_then_the_operator_starts_it(tmp_path, survey_file, mock):
         assert s.status()["coverage_rate"] == 1.0
     finally:
         s.stop()
+
+
+def test_a_replan_that_cannot_be_planned_leaves_the_vehicle_holding(service, mock, monkeypatch):
+    """A planning error mid-mission (e.g. --end rtl with home cut off by a new obstacle) is
+    reported and retried; the vehicle holds and the old mission is not resumed."""
+    import gbnn_mission.service.runner as runner
+    from gbnn_mission.errors import MissionError
+    service.start()
+    wait(lambda: service.status()["coverage_rate"] > 0.2, 60, "a fifth covered")
+
+    def cannot(*a, **k):
+        raise MissionError("--end rtl: home is not in straight, clear sight of any navigable cell")
+    monkeypatch.setattr(runner, "replan", cannot)
+    service.add_obstacles(json.dumps({"type": "FeatureCollection", "features": [
+        polygon_feature(15, 45, 35, 65, id="boat", buffer_m=2.0)]}), source="api")
+    wait(lambda: events(service, "plan-failed"), 15, "the plan-failed event")
+    assert service.status()["state"] == "held" and "home" in service.last_error
+    wait(lambda: mock.mode == ArduSubMode.POSHOLD, 5, "the vehicle in POSHOLD")
+    lat0, lon0, _ = mock.position
+    time.sleep(1.0)  # 20 s of the mock's time at speed-up 20: it would sail 20 m in AUTO
+    lat1, lon1, _ = mock.position
+    moved = np.hypot((lat1 - lat0) * 111_320.0, (lon1 - lon0) * 111_320.0 * np.cos(np.radians(lat0)))
+    assert mock.mode == ArduSubMode.POSHOLD and moved < 1.0, f"it held ({moved:.2f} m)"
