@@ -16,12 +16,18 @@ CAPABILITIES = (F.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | F.MAV_PROTOCOL_CAPABIL
 FLIGHT_SW_VERSION = (4 << 24) | (7 << 16) | (0 << 8) | F.FIRMWARE_VERSION_TYPE_DEV
 
 
+#: ArduSub's SYSID_MYGCS default: the ground station whose HEARTBEATs the GCS failsafe counts
+MYGCS_SYSID = 255
+
+
 def handle(v, key, msg) -> None:
     """Dispatch one received message (called under the vehicle's lock, in its loop)."""
     t = msg.get_type()
     p = v.protocol
     if t == "HEARTBEAT":
-        if msg.type == F.MAV_TYPE_GCS:
+        # ArduSub's GCS failsafe counts only the HEARTBEATs of SYSID_MYGCS (255 by default):
+        # another ground station's (e.g. sysid 245, MAVSDK's default) does not keep it quiet
+        if msg.type == F.MAV_TYPE_GCS and msg.get_srcSystem() == MYGCS_SYSID:
             v._last_gcs_hb = v.sim_time
     elif t in ("COMMAND_LONG", "COMMAND_INT"):
         _command(v, key, msg)

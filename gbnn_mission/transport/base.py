@@ -26,6 +26,12 @@ from gbnn_mission.transport.verify import differences
 ProgressFn = Callable[[int, int], None]
 
 
+#: Our ground station's MAVLink ids, on both transports: ArduSub's GCS failsafe counts only the
+#: HEARTBEATs of SYSID_MYGCS (255 by default; spec/ardusub.md), so a link of any other sysid (MAVSDK's
+#: ground-station default is 245) lets the vehicle disarm 5 s after the last ground station left.
+GCS_SYSID, GCS_COMPID = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
+
+
 class ArduSubMode(enum.IntEnum):
     """ArduSub's custom modes (pymavlink's SUB_MODE_* values)."""
     STABILIZE = mavlink.SUB_MODE_STABILIZE

@@ -16,7 +16,7 @@ import logging
 import threading
 from typing import Sequence
 
-from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk, log_subscribe
+from mavsdk import Configuration, ConnectionResult, Mavsdk, log_subscribe
 from mavsdk.cmavsdk_loader import _cmavsdk_lib
 from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkMessage
 from mavsdk.plugins.mission_raw import MissionItem as RawItem
@@ -26,6 +26,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gbnn_mission.errors import TransportError
 from gbnn_mission.mission.items import MissionItem
 from gbnn_mission.transport.base import (
+    GCS_COMPID,
+    GCS_SYSID,
     MissionTransport,
     ProgressFn,
     RawFailure,
@@ -81,7 +83,9 @@ class MavsdkTransport(MissionTransport):
         super().__init__(**options)
         self.url, self.transfer_timeout = url, transfer_timeout
         log_subscribe(_route_mavsdk_log)
-        self._mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        # sysid 255 (SYSID_MYGCS), not MAVSDK's ground-station default of 245: ArduSub's GCS
+        # failsafe counts only the HEARTBEATs of sysid 255 and disarms 5 s after the last one
+        self._mavsdk = Mavsdk(Configuration.create_manual(GCS_SYSID, GCS_COMPID, False))
         _cmavsdk_lib.mavsdk_set_timeout_s(self._mavsdk._handle, mavsdk_timeout)
         res = self._mavsdk.add_any_connection(url)
         if res != ConnectionResult.SUCCESS:

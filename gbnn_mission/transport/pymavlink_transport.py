@@ -19,6 +19,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gbnn_mission.errors import TransportError
 from gbnn_mission.mission.items import MissionItem
 from gbnn_mission.transport.base import (
+    GCS_COMPID,
+    GCS_SYSID,
     MissionTransport,
     ProgressFn,
     RawFailure,
@@ -28,7 +30,6 @@ from gbnn_mission.transport.urls import to_pymavlink
 
 M = mavlink
 MISSION_MESSAGES = {"MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT"}
-GCS_SYSID, GCS_COMPID = 255, M.MAV_COMP_ID_MISSIONPLANNER
 
 
 class _Writer:

@@ -123,3 +123,30 @@ def test_sonar_sees_an_obstacle_and_track_avoids_it(mock):
 def test_listen_url_must_be_loopback():
     with pytest.raises(ValueError, match="127.0.0.1"):
         MockVehicle("tcp://0.0.0.0:0")
+
+
+def test_gcs_failsafe_counts_only_the_heartbeats_of_sysid_255():
+    """As ArduSub (spec/ardusub.md): once a ground station of sysid 255 has been seen (ArduPilot
+    arms the GCS failsafe only then), one of another sysid does not keep the vehicle armed."""
+    from pymavlink import mavutil
+    for sysid, stays_armed in ((251, False), (245, False), (255, True)):
+        with MockVehicle(speedup=20.0) as v:
+            first = mavutil.mavlink_connection(v.url.replace("tcpout://", "tcp:"), source_system=255,
+                                               source_component=190, autoreconnect=False)
+            first.wait_heartbeat(timeout=5)
+            first.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            time.sleep(0.05)
+            first.close()  # the first ground station leaves
+            conn = mavutil.mavlink_connection(v.url.replace("tcpout://", "tcp:"), source_system=sysid,
+                                              source_component=190, autoreconnect=False)
+            try:
+                conn.wait_heartbeat(timeout=5)
+                conn.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+                assert v.wait_until(lambda v: v.armed, 2.0), "armed"
+                end = time.monotonic() + 0.6  # 12 simulated s, over the 5 s failsafe
+                while time.monotonic() < end:
+                    conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                    time.sleep(0.05)
+                assert v.armed == stays_armed, f"sysid {sysid}"
+            finally:
+                conn.close()
