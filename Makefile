@@ -25,7 +25,10 @@ endif
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+NATIVE := $(wildcard gbnn_mission/native/*.c gbnn_mission/native/*.h)
+
+# pip builds the C kernels (setup.py) too; a changed C source rebuilds them
+$(STAMP): pyproject.toml setup.py $(NATIVE)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'

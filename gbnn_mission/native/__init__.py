@@ -1,0 +1,63 @@
+"""The compiled kernels in C (gbnn_mission/native/*.c), built at install time into the shared
+library ``gbnn_mission.native._gbnn`` (setup.py) and called through ctypes.
+
+Why C beside numba: a process that plans pays numba's import and the loading of its cached
+kernels, about 1.3 s, before the first move (README, section Start-up); this library loads in
+about a millisecond and runs the same arithmetic in the same order (no fused multiply-add, no
+fast-math: the same bits, tested against the numba kernels on every map). The build is optional:
+without a C compiler the planner runs on numba, and :func:`why_unavailable` says why.
+
+>>> lib = library()
+>>> lib is None or lib.gbnn_abi() == ABI
+True
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import importlib.util
+from pathlib import Path
+
+#: The signature version the Python side expects (gbnn.h GBNN_ABI).
+ABI = 1
+
+_HERE = Path(__file__).resolve().parent
+_why: list[str] = []
+
+
+def _locate() -> Path | None:
+    spec = importlib.util.find_spec("gbnn_mission.native._gbnn")
+    return Path(spec.origin) if spec is not None and spec.origin else None
+
+
+@functools.lru_cache(maxsize=1)
+def library() -> ctypes.CDLL | None:
+    """The loaded library, or None (then :func:`why_unavailable` says why)."""
+    path = _locate()
+    if path is None:
+        _why.append("the C kernels were not built (no C compiler at install time?): "
+                    "install a C compiler and run `make venv` (or `pip install -e .`)")
+        return None
+    sources = sorted(_HERE.glob("*.[ch]"))
+    stale = [s.name for s in sources if s.stat().st_mtime > path.stat().st_mtime]
+    if stale:
+        _why.append(f"the built C kernels ({path.name}) are older than {', '.join(stale)}: "
+                    "rebuild them with `make venv` (or `python setup.py build_ext --inplace`)")
+        return None
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError as exc:
+        _why.append(f"the C kernels ({path}) could not be loaded: {exc}")
+        return None
+    lib.gbnn_abi.restype = ctypes.c_longlong
+    if lib.gbnn_abi() != ABI:
+        _why.append(f"the C kernels ({path.name}) were built from other sources (ABI "
+                    f"{lib.gbnn_abi()}, expected {ABI}): rebuild them with `make venv`")
+        return None
+    return lib
+
+
+def why_unavailable() -> str | None:
+    """Why :func:`library` is None (None when it loads)."""
+    return None if library() is not None else _why[-1]
