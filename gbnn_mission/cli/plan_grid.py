@@ -44,7 +44,8 @@ def register(sub) -> None:
                    help="GBNN mode: fast (default; the same moves, see the README, section Scale) or faithful "
                         "(one full network update per move, as in the paper)")
     p.add_argument("--engine", choices=ENGINES, default="auto",
-                   help=f"how the fast mode runs: numba (compiled kernels), numpy, or auto (default: "
+                   help=f"how the fast mode runs: c (compiled kernels, built at install), numba (the "
+                        f"same kernels compiled by numba), numpy, or auto (default: c when built; else "
                         f"numpy up to {NUMPY_CELLS} cells, where loading numba costs more than the plan)")
     p.add_argument("--json", action="store_true", help="print the report (without the path) as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

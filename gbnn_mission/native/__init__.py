@@ -17,6 +17,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import importlib.util
+import os
 from pathlib import Path
 
 #: The signature version the Python side expects (gbnn.h GBNN_ABI).
@@ -33,7 +34,11 @@ def _locate() -> Path | None:
 
 @functools.lru_cache(maxsize=1)
 def library() -> ctypes.CDLL | None:
-    """The loaded library, or None (then :func:`why_unavailable` says why)."""
+    """The loaded library, or None (then :func:`why_unavailable` says why). The environment
+    variable GBNN_MISSION_NATIVE=0 turns it off (the planner then runs on numba or numpy)."""
+    if os.environ.get("GBNN_MISSION_NATIVE", "").strip() == "0":
+        _why.append("the C kernels are turned off by GBNN_MISSION_NATIVE=0")
+        return None
     path = _locate()
     if path is None:
         _why.append("the C kernels were not built (no C compiler at install time?): "
@@ -60,4 +65,6 @@ def library() -> ctypes.CDLL | None:
 
 def why_unavailable() -> str | None:
     """Why :func:`library` is None (None when it loads)."""
-    return None if library() is not None else _why[-1]
+    if library() is not None:
+        return None
+    return _why[-1] if _why else "the C kernels are not loaded"

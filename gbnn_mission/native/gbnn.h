@@ -1,4 +1,4 @@
-/* Shared declarations of the compiled kernels (gbnn_mission/native/*.c). */
+/* Shared declarations of the compiled kernels (the C files of gbnn_mission/native). */
 #ifndef GBNN_H
 #define GBNN_H
 

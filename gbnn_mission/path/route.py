@@ -178,7 +178,7 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
             continue
         mask = passable if transit_run else wide
         tr = transit_run
-        from gbnn_mission.path.transit import pull_path  # numba: only for routes with transits
+        from gbnn_mission.path.transit import pull_path  # compiled: only for routes with transits
         keep = pull_path(mask, seg)
         for a, b in zip(keep[:-1].tolist(), keep[1:].tolist()):
             if leg_ok is not None and b - a > 1:  # decided below, once every leg is known

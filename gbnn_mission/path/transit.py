@@ -7,74 +7,68 @@ cell whose closed square the leg touches is passable: navigable squares never to
 obstacle (geo/gridding.py), so such a leg keeps every clearance, and corner contacts count as
 touches, which is the planner's no-corner-cutting rule for legs of any length.
 
-Compiled with numba (cached): string pulling a long escape on a million-cell map costs
-O(escape length x leg length) cell tests.
+Compiled: string pulling a long escape on a million-cell map costs O(escape length x leg length)
+cell tests. The C library (gbnn_mission/native/transit.c) runs it when built, numba
+(path/transit_numba.py, the same statements) otherwise; tests/path/test_transit.py runs both.
 """
 
 from __future__ import annotations
 
-import math
+import ctypes
+import functools
 
 import numpy as np
-from numba import njit
+
+from gbnn_mission.native import library
 
 #: Contacts within this distance (in cells) of a cell edge count as touching it (conservative).
 EPS = 1e-9
 
+_P, _I = ctypes.c_void_p, ctypes.c_int64
 
-@njit(cache=True)
-def in_sight(passable, ax, ay, bx, by):
+
+@functools.lru_cache(maxsize=1)
+def _c():
+    """The C functions (in_sight, pull), or None without the library."""
+    lib = library()
+    if lib is None:
+        return None
+    sight, pull = lib.gbnn_in_sight, lib.gbnn_pull
+    sight.argtypes, sight.restype = [_P, _I, _I, _I, _I, _I, _I], _I
+    pull.argtypes, pull.restype = [_P, _I, _I, _P, _P, _I, _P], _I
+    return sight, pull
+
+
+def _passable(passable: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(passable, dtype=np.bool_)
+
+
+def in_sight(passable: np.ndarray, ax: int, ay: int, bx: int, by: int, *, engine: str = "auto") -> bool:
     """True if the leg from the centre of cell (ax, ay) to the centre of (bx, by) touches only
-    passable cells (closed squares: a leg through a corner touches all four cells there)."""
-    h, w = passable.shape
-    x0, y0, x1, y1 = ax + 0.5, ay + 0.5, bx + 0.5, by + 0.5
-    if x0 > x1:
-        x0, y0, x1, y1 = x1, y1, x0, y0
-    i_lo = int(math.floor(x0 + EPS)) if x0 == x1 else int(math.ceil(x0 - EPS)) - 1
-    i_hi = int(math.floor(x1 + EPS))
-    for i in range(i_lo, i_hi + 1):
-        if x0 == x1:
-            ya, yb = y0, y1
-            # a vertical leg on a column edge touches both columns
-            if i < math.floor(x0 - EPS) or i > math.floor(x0 + EPS):
-                continue
-        else:
-            s0 = max(float(i), x0)
-            s1 = min(float(i + 1), x1)
-            if s0 > s1 + EPS:
-                continue
-            ya = y0 + (s0 - x0) * (y1 - y0) / (x1 - x0)
-            yb = y0 + (s1 - x0) * (y1 - y0) / (x1 - x0)
-        lo, hi = min(ya, yb), max(ya, yb)
-        for j in range(int(math.ceil(lo - EPS)) - 1, int(math.floor(hi + EPS)) + 1):
-            if i < 0 or j < 0 or i >= w or j >= h or not passable[j, i]:
-                return False
-    return True
+    ``passable`` ([y, x] bool) cells (closed squares: a leg through a corner touches all four
+    cells there). ``engine``: "auto" (C when built), "c" or "numba"."""
+    p = _passable(passable)
+    fns = _c() if engine != "numba" else None
+    if fns is None:
+        from gbnn_mission.path.transit_numba import in_sight as nb
+        return bool(nb(p, ax, ay, bx, by))
+    return bool(fns[0](p.ctypes.data, p.shape[0], p.shape[1], int(ax), int(ay), int(bx), int(by)))
 
 
-@njit(cache=True)
-def pull(passable, xs, ys):
-    """Indices of the vertices of the taut version of the cell path (xs, ys): from each kept
-    vertex, the farthest later cell still in sight (greedy). First and last are always kept."""
-    n = xs.shape[0]
-    keep = np.empty(n, dtype=np.int64)
-    keep[0] = 0
-    m = 1
-    a = 0
-    while a < n - 1:
-        b = a + 1
-        while b + 1 < n and in_sight(passable, xs[a], ys[a], xs[b + 1], ys[b + 1]):
-            b += 1
-        keep[m] = b
-        m += 1
-        a = b
-    return keep[:m]
-
-
-def pull_path(passable: np.ndarray, cells: np.ndarray) -> np.ndarray:
+def pull_path(passable: np.ndarray, cells: np.ndarray, *, engine: str = "auto") -> np.ndarray:
     """The taut vertices (indices into ``cells``, (N, 2) x, y) of a cell path over ``passable``
-    ([y, x] bool). Every leg between consecutive kept vertices is :func:`in_sight`."""
+    ([y, x] bool): from each kept vertex, the farthest later cell still in sight (greedy); first
+    and last are always kept. Every leg between consecutive kept vertices is :func:`in_sight`."""
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     if len(cells) <= 2:
         return np.arange(len(cells))
-    return pull(np.ascontiguousarray(passable, dtype=np.bool_), cells[:, 0].copy(), cells[:, 1].copy())
+    p = _passable(passable)
+    xs, ys = cells[:, 0].copy(), cells[:, 1].copy()
+    fns = _c() if engine != "numba" else None
+    if fns is None:
+        from gbnn_mission.path.transit_numba import pull
+        return pull(p, xs, ys)
+    keep = np.empty(len(cells), dtype=np.int64)
+    m = fns[1](p.ctypes.data, p.shape[0], p.shape[1], xs.ctypes.data, ys.ctypes.data, len(cells),
+               keep.ctypes.data)
+    return keep[:m]

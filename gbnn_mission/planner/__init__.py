@@ -7,13 +7,25 @@ from typing import Callable
 #: Planning modes: "fast" (default; same decisions, see planner/fast.py) and "faithful" (one full
 #: network update per move, as in the paper; for study and the paper's figures).
 MODES = ("fast", "faithful")
-#: How the fast mode runs: "numba" (the compiled kernels of planner/fast.py), "numpy" (the
-#: faithful planner's numpy network: the same moves, tests/planner/test_fast.py) or "auto"
-#: (numpy on maps of at most :data:`NUMPY_CELLS` cells, where loading numba and the kernels costs
-#: more than the whole plan; numba above). The faithful mode always runs on numpy.
-ENGINES = ("auto", "numba", "numpy")
-#: "auto" plans maps of at most this many cells (width x height) on numpy (README, section Start-up).
+#: How the fast mode runs: "c" (the compiled kernels of planner/fast.py in C: gbnn_mission/native,
+#: built at install time), "numba" (the same kernels compiled by numba), "numpy" (the faithful
+#: planner's numpy network) or "auto". All three make the same moves (tests/planner/test_fast.py,
+#: tests/planner/test_ckernels.py). "auto" takes C whenever the library is built: it loads in a
+#: millisecond and plans a 30x30 map in about one; without it, numpy on maps of at most
+#: :data:`NUMPY_CELLS` cells (where loading numba and its kernels costs more than the whole plan)
+#: and numba above. The faithful mode always runs on numpy.
+ENGINES = ("auto", "c", "numba", "numpy")
+#: Without the C library, "auto" plans maps of at most this many cells (width x height) on numpy
+#: (README, section Start-up).
 NUMPY_CELLS = 1_600
+
+
+def auto_engine(cells: int) -> str:
+    """The engine "auto" picks for a map of ``cells`` cells (see :data:`ENGINES`)."""
+    from gbnn_mission.native import library
+    if library() is not None:
+        return "c"
+    return "numpy" if cells <= NUMPY_CELLS else "numba"
 
 
 def make_planner(grid, *, start=None, mode: str = "fast", params=None, covered=None,
@@ -30,15 +42,22 @@ def make_planner(grid, *, start=None, mode: str = "fast", params=None, covered=N
     kw = dict(start=start, params=params, covered=covered, heading=heading, advance=advance,
               use_templates=use_templates, sweep=sweep)
     if mode == "faithful":
-        if engine == "numba":
-            raise ParameterError("the faithful mode runs on numpy only; use engine 'auto' or 'numpy'")
+        if engine in ("c", "numba"):
+            raise ParameterError(f"the faithful mode runs on numpy only, not {engine}; use engine 'auto' or 'numpy'")
         from gbnn_mission.planner.gbnn import GBNNPlanner
         return GBNNPlanner(grid, **kw)
-    if engine == "numpy" or (engine == "auto" and grid.width * grid.height <= NUMPY_CELLS):
+    if engine == "auto":
+        engine = auto_engine(grid.width * grid.height)
+    if engine == "numpy":
         from gbnn_mission.planner.gbnn import NumpyFastPlanner
         return NumpyFastPlanner(grid, **kw)
+    if engine == "c":
+        from gbnn_mission.native import library, why_unavailable
+        if library() is None:
+            raise ParameterError(f"planning engine 'c' is not available: {why_unavailable()}; "
+                                 "use engine 'auto' (numba or numpy instead)")
     from gbnn_mission.planner.fast import FastGBNNPlanner
-    return FastGBNNPlanner(grid, **kw)
+    return FastGBNNPlanner(grid, engine=engine, **kw)
 
 
 def plan(grid, *, start=None, mode: str = "fast", params=None, covered=None,

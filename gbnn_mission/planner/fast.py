@@ -58,20 +58,30 @@ EXACT_SNAPSHOT = 5e7
 _WARM_UP_MAP = "..#..\nS.#..\n.....\n..#.."
 
 
-@functools.lru_cache(maxsize=1)
-def _kernels():
-    """The compiled kernels (planner/kernels.py): importing them imports numba."""
+#: The compiled engines of the fast mode: the C library (planner/ckernels.py) and numba
+#: (planner/kernels.py), the same kernels with the same results.
+COMPILED = ("c", "numba")
+
+
+@functools.lru_cache(maxsize=2)
+def _kernels(engine: str = "numba"):
+    """The kernels of a compiled ``engine``: "c" loads the C library, "numba" imports numba."""
+    if engine == "c":
+        from gbnn_mission.planner import ckernels
+        return ckernels
     from gbnn_mission.planner import kernels
     return kernels
 
 
-@functools.lru_cache(maxsize=1)
-def _load_kernels() -> None:
+@functools.lru_cache(maxsize=2)
+def _load_kernels(engine: str = "numba") -> None:
     """Load every kernel the planner calls, once per process, by planning a small map with a
     deadlock in both sweeps (with a snapshot): numba loads a kernel from its on-disk cache, or
-    compiles it after an edit, at its first call, which would otherwise be timed as planning."""
+    compiles it after an edit, at its first call, which would otherwise be timed as planning
+    (the C library is loaded whole with its module; the warm-up costs it a millisecond)."""
     for sweep in SWEEPS:
-        FastGBNNPlanner(GridMap.from_text(_WARM_UP_MAP), sweep=sweep, _warm_up=True).run(snapshot_step=1)
+        FastGBNNPlanner(GridMap.from_text(_WARM_UP_MAP), sweep=sweep, engine=engine,
+                        _warm_up=True).run(snapshot_step=1)
 
 
 @functools.lru_cache(maxsize=64)
@@ -114,11 +124,14 @@ class FastGBNNPlanner(CoveragePlanner):
     algorithm = "gbnn"
 
     def __init__(self, grid: GridMap, *, params: GBNNParams | None = None, budget: float = BUDGET,
-                 _warm_up: bool = False, **kw):
+                 engine: str = "numba", _warm_up: bool = False, **kw):
+        if engine not in COMPILED:
+            raise PlanningError(f"the fast planner's engine {engine!r} is unknown; use one of {', '.join(COMPILED)}")
         t0 = time.perf_counter()
-        self._k = _kernels()
+        self.engine = engine
+        self._k = _kernels(engine)
         if not _warm_up:  # (the warm-up's own planners: _load_kernels)
-            _load_kernels()
+            _load_kernels(engine)
         #: seconds this planner spent loading the kernels (0 once loaded in the process)
         self.kernel_load_seconds = time.perf_counter() - t0
         self.params = params or GBNNParams()
@@ -142,7 +155,7 @@ class FastGBNNPlanner(CoveragePlanner):
         self._tmpl = _template_table(self.advance)
         self._sweep_ok = np.array([k in self._sweep_k for k in range(8)], dtype=np.bool_)
         self._lane_cov = self.sweep == "lanes"
-        self._win = WindowLandscape(self.params)
+        self._win = WindowLandscape(self.params, self._k)
         self._scratch = None
         self._fresh: dict[int, None] = {}
         self._ready = True
@@ -403,7 +416,7 @@ class FastGBNNPlanner(CoveragePlanner):
         return self.landscape_at()
 
     def params_dict(self) -> dict:
-        return {**self.params.as_dict(), "mode": "fast", "engine": "numba", "templates": self.use_templates}
+        return {**self.params.as_dict(), "mode": "fast", "engine": self.engine, "templates": self.use_templates}
 
     def result(self, *, snapshot=None) -> PlanResult:
         """The plan so far. The fast mode keeps no landscape: ``activity`` is None unless a

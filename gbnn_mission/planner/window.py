@@ -29,8 +29,9 @@ class WindowLandscape:
         params: the GBNN parameters (weights, beta, E).
     """
 
-    def __init__(self, params: GBNNParams):
+    def __init__(self, params: GBNNParams, kernels=None):
         self.params = params
+        self._kernels = kernels  # planner/kernels.py (numba, the default) or planner/ckernels.py
         offs = params.weights()
         self.r = params.radius
         self.ox = np.array([o[0] for o in offs], dtype=np.int64)
@@ -50,8 +51,9 @@ class WindowLandscape:
         0 if the history reaches the first move), its pad from the saturated values of the state
         now (no neuron off the map); then Eq. 1-2 runs to t with the logged changes applied.
         """
-        from gbnn_mission.planner import kernels  # numba: imported by the fast planner first
-
+        kernels = self._kernels
+        if kernels is None:
+            from gbnn_mission.planner import kernels  # numba: imported by the fast planner first
         y0, y1, x0, x1 = (int(v) for v in box)
         return kernels.replay(state, log, nlog, y0, y1, x0, x1, int(t), int(history), self.r,
                               self.ox, self.oy, self.ow, float(self.params.beta),

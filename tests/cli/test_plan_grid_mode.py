@@ -6,6 +6,7 @@ import pytest
 
 from gbnn_mission.cli import main
 from tests.conftest import bundled_grid_maps
+from tests.native.conftest import require_native
 
 
 def _report(tmp_path, capsys, *extra):
@@ -20,9 +21,12 @@ def test_modes_print_the_same_plan(tmp_path, capsys):
     faithful = _report(tmp_path, capsys, "--mode", "faithful")
     assert fast["params"]["mode"] == "fast" and faithful["params"]["mode"] == "faithful"
     assert fast["path"] == faithful["path"] and fast["total_steps"] == faithful["total_steps"] == 831
-    numba = _report(tmp_path, capsys, "--engine", "numba")
-    assert (fast["params"]["engine"], numba["params"]["engine"]) == ("numpy", "numba")
-    assert numba["path"] == fast["path"] and numba["kernel_load_seconds"] >= 0.0
+    for engine in ("numba", "numpy", "c"):
+        if engine == "c":
+            require_native()
+        other = _report(tmp_path, capsys, "--engine", engine)
+        assert other["params"]["engine"] == engine
+        assert other["path"] == fast["path"] and other["kernel_load_seconds"] >= 0.0
 
 
 def test_unknown_mode_is_refused(capsys):

@@ -7,6 +7,7 @@ a behaviour test, not a timing one (bench/startup.py times them).
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -16,6 +17,7 @@ import pytest
 from gbnn_mission.cli import COMMANDS, build_parser
 from gbnn_mission.planner import NUMPY_CELLS
 from tests.conftest import EXAMPLES
+from tests.native.conftest import require_native
 
 HEAVY = ("numba", "scipy", "shapely", "pyproj", "pymavlink", "mavsdk", "fastapi", "uvicorn", "pydantic",
          "matplotlib", "tqdm")
@@ -31,10 +33,12 @@ print(json.dumps({"rc": rc, "modules": sorted({m.split(".")[0] for m in sys.modu
 """
 
 
-def imported_by(*argv: str) -> tuple[int, set[str]]:
-    """(exit code, top-level packages imported) of ``gbnn-mission ARGV`` in a fresh interpreter."""
+def imported_by(*argv: str, native: bool = True) -> tuple[int, set[str]]:
+    """(exit code, top-level packages imported) of ``gbnn-mission ARGV`` in a fresh interpreter;
+    ``native=False``: with the C kernels turned off (GBNN_MISSION_NATIVE=0)."""
+    env = {**os.environ, "GBNN_MISSION_NATIVE": "1" if native else "0"}
     out = subprocess.run([sys.executable, "-c", _RUN, *argv], capture_output=True, text=True,
-                         timeout=300, check=True)
+                         timeout=300, check=True, env=env)
     res = json.loads(out.stdout.strip().splitlines()[-1])
     return res["rc"], set(res["modules"])
 
@@ -45,16 +49,7 @@ def test_help_imports_no_sub_command_and_no_library():
     assert not mods & {*HEAVY, "numpy"}, mods & {*HEAVY, "numpy"}
 
 
-def test_plan_grid_on_a_small_map_needs_numpy_only(tmp_path):
-    rep = tmp_path / "r.json"
-    rc, mods = imported_by("plan-grid", str(EXAMPLES / "paper-like-30.map"), "--report", str(rep))
-    assert rc == 0 and "numpy" in mods
-    assert not mods & set(HEAVY), mods & set(HEAVY)
-    r = json.loads(rep.read_text())
-    assert r["params"]["engine"] == "numpy" and r["kernel_load_seconds"] == 0.0
-
-
-def test_plan_grid_on_a_bigger_map_loads_the_kernels_apart_from_planning(tmp_path):
+def _bigger_map(tmp_path):
     n = int(NUMPY_CELLS ** 0.5) + 2  # just above the numpy engine's limit
     free = np.ones((n, n), dtype=bool)
     free[n // 3:2 * n // 3, n // 3] = False
@@ -62,8 +57,35 @@ def test_plan_grid_on_a_bigger_map_loads_the_kernels_apart_from_planning(tmp_pat
     rows[-1] = "S" + rows[-1][1:]
     m = tmp_path / "big.map"
     m.write_text("\n".join(rows) + "\n")
+    return m
+
+
+@pytest.mark.parametrize("bigger", [False, True], ids=["30x30", "above-1600-cells"])
+def test_plan_grid_on_the_c_kernels_needs_numpy_only(tmp_path, bigger):
+    require_native()
     rep = tmp_path / "r.json"
+    m = _bigger_map(tmp_path) if bigger else EXAMPLES / "paper-like-30.map"
     rc, mods = imported_by("plan-grid", str(m), "--report", str(rep))
+    assert rc == 0 and "numpy" in mods
+    assert not mods & set(HEAVY), mods & set(HEAVY)
+    r = json.loads(rep.read_text())
+    assert r["params"]["engine"] == "c" and r["coverage_rate"] == 1.0
+    assert r["kernel_load_seconds"] < 0.5 and r["planning_seconds"] > 0.0
+
+
+def test_plan_grid_on_a_small_map_without_the_c_kernels_needs_numpy_only(tmp_path):
+    rep = tmp_path / "r.json"
+    rc, mods = imported_by("plan-grid", str(EXAMPLES / "paper-like-30.map"), "--report", str(rep),
+                           native=False)
+    assert rc == 0 and "numpy" in mods
+    assert not mods & set(HEAVY), mods & set(HEAVY)
+    r = json.loads(rep.read_text())
+    assert r["params"]["engine"] == "numpy" and r["kernel_load_seconds"] == 0.0
+
+
+def test_plan_grid_on_a_bigger_map_without_the_c_kernels_loads_numba_apart_from_planning(tmp_path):
+    rep = tmp_path / "r.json"
+    rc, mods = imported_by("plan-grid", str(_bigger_map(tmp_path)), "--report", str(rep), native=False)
     assert rc == 0 and "numba" in mods
     r = json.loads(rep.read_text())
     assert r["params"]["engine"] == "numba" and r["coverage_rate"] == 1.0

@@ -72,3 +72,20 @@ def test_pulled_transits_never_cut_an_obstacle_or_leave_the_map(case):
         assert inside.covers(shapely.LineString([p + 0.5, q + 0.5]))
         length += float(np.hypot(*(q - p)))
     assert length <= float(np.hypot(*np.diff(cells, axis=0).T).sum()) + 1e-9  # never longer
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(3, 25), st.integers(3, 25), st.floats(0.0, 0.4))
+def test_the_c_and_numba_engines_agree(seed, w, h, density):
+    from tests.native.conftest import require_native
+    require_native()
+    rng = np.random.default_rng(seed)
+    free = rng.random((h, w)) >= density
+    for _ in range(30):
+        ax, bx = rng.integers(-1, w + 1, 2)
+        ay, by = rng.integers(-1, h + 1, 2)
+        assert in_sight(free, ax, ay, bx, by, engine="c") == in_sight(free, ax, ay, bx, by, engine="numba")
+    cells = np.argwhere(free)[:, ::-1]
+    if len(cells) >= 3:
+        path = cells[rng.permutation(len(cells))[:12]]
+        assert np.array_equal(pull_path(free, path, engine="c"), pull_path(free, path, engine="numba"))

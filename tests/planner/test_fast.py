@@ -174,6 +174,8 @@ def test_steppable_interface_and_modes():
         plan(g, engine="gpu")
     with pytest.raises(ParameterError, match="numpy only"):
         plan(g, mode="faithful", engine="numba")
+    with pytest.raises(ParameterError, match="numpy only"):
+        plan(g, mode="faithful", engine="c")
     with pytest.raises(PlanningError, match="vehicle's own cell"):
         pl.add_obstacles([pl.position])
 
@@ -186,7 +188,9 @@ def test_progress_is_reported(engine):
     assert seen and seen[-1][0] == seen[-1][1]
 
 
-def test_auto_engine_is_numpy_on_small_maps_and_numba_above():
+def test_auto_engine_without_the_c_library_is_numpy_on_small_maps_and_numba_above(monkeypatch):
+    import gbnn_mission.native
+    monkeypatch.setattr(gbnn_mission.native, "library", lambda: None)
     small = GridMap(np.ones((NUMPY_CELLS // 50, 50), dtype=bool), start=(0, 0))
     big = GridMap(np.ones((NUMPY_CELLS // 50 + 1, 50), dtype=bool), start=(0, 0))
     a, b = make_planner(small), make_planner(big)
@@ -195,6 +199,16 @@ def test_auto_engine_is_numpy_on_small_maps_and_numba_above():
     assert ra.params["mode"] == rb.params["mode"] == "fast"
     assert (ra.params["engine"], rb.params["engine"]) == ("numpy", "numba")
     assert ra.kernel_load_seconds == 0.0
+    with pytest.raises(ParameterError, match="engine 'c' is not available"):
+        make_planner(small, engine="c")
+
+
+def test_auto_engine_is_c_on_every_map_when_the_library_is_built():
+    from tests.native.conftest import require_native
+    require_native()
+    for rows in (2, NUMPY_CELLS // 50 + 1):
+        r = make_planner(GridMap(np.ones((rows, 50), dtype=bool), start=(0, 0))).run()
+        assert r.params["engine"] == "c" and r.metrics()["coverage_rate"] == 1.0
 
 
 def test_kernel_loading_is_reported_apart_from_planning():

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -26,7 +27,7 @@ from gbnn_mission.transport import ArduSubMode, handoff
 from gbnn_mission.transport.base import VehicleStatus
 from tests.checkers import check_mission_seq, check_moves
 from tests.service.conftest import make_config, offset, polygon_feature
-from tests.service.test_runner import events, local_polygon, track_en, vehicle_en, wait
+from tests.service.test_runner import FAST_M_S, events, local_polygon, track_en, vehicle_en, wait
 
 LAT0, LON0 = -33.85, 151.25
 END_ITEMS = (mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_LOITER_UNLIM)
@@ -130,21 +131,35 @@ def test_stopping_point_is_the_fix_plus_the_braking_run():
     assert handoff.stopping_point(VehicleStatus(lat=47.0, lon=8.0)) == (47.0, 8.0)  # no speed reported
 
 
-def test_warm_up_loads_the_kernels_a_replan_needs():
-    """In a fresh process: the deadlock escape's kernels and string pulling load in warm_up."""
+@pytest.mark.parametrize("native", [True, False], ids=["c", "numba"])
+def test_warm_up_loads_the_kernels_a_replan_needs(native):
+    """In a fresh process: on numba, the deadlock escape's kernels and string pulling load in
+    warm_up; on the C library there is nothing to load, and numba is not imported at all."""
+    if native:
+        from tests.native.conftest import require_native
+        require_native()
     code = """
-import json
-from gbnn_mission.planner import kernels
-from gbnn_mission.path import transit
+import json, sys
 from gbnn_mission.service.replan import warm_up
-fns = (kernels.escape_dag, kernels.replay, kernels.escape, transit.pull)
+if "%s" == "c":
+    warm_up((100, 100))
+    print(json.dumps(["numba" in sys.modules]))
+    raise SystemExit(0)
+from gbnn_mission.planner import kernels
+from gbnn_mission.path import transit_numba
+fns = (kernels.escape_dag, kernels.replay, kernels.escape, transit_numba.pull)
 before = [len(f.signatures) for f in fns]
 warm_up((100, 100))
 print(json.dumps([before, [len(f.signatures) for f in fns]]))
-"""
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+""" % ("c" if native else "numba")
+    env = {**os.environ, "GBNN_MISSION_NATIVE": "1" if native else "0"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
     assert out.returncode == 0, out.stderr
-    before, after = json.loads(out.stdout.strip().splitlines()[-1])
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    if native:
+        assert got == [False], "warm_up on the C library imported numba"
+        return
+    before, after = got
     assert before == [0, 0, 0, 0] and all(n >= 1 for n in after), out.stdout
 
 
@@ -192,7 +207,7 @@ def test_the_replan_starts_in_the_cell_the_vehicle_stopped_in(tmp_path, survey_f
     predicted = []
     real = handoff.stopping_point
     monkeypatch.setattr(handoff, "stopping_point", lambda st: predicted.append(real(st)) or predicted[-1])
-    service = Service(make_config(tmp_path, survey_file, mock))
+    service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S))
     try:
         service.start()
         with _Sampler(mock) as s:
@@ -221,7 +236,7 @@ def test_a_plan_made_while_braking_from_another_cell_is_not_used(tmp_path, surve
         lon, lat = offset(n, e + 25 if e < 45 else e - 25)
         return lat, lon
     monkeypatch.setattr(handoff, "stopping_point", elsewhere)
-    service = Service(make_config(tmp_path, survey_file, mock))
+    service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S))
     try:
         service.start()
         with _Sampler(mock) as s:
@@ -237,7 +252,7 @@ def test_a_plan_made_while_braking_from_another_cell_is_not_used(tmp_path, surve
 
 @pytest.mark.slow
 def test_a_horizon_part_is_followed_by_the_rest_to_full_coverage(tmp_path, survey_file, mock):
-    service = Service(make_config(tmp_path, survey_file, mock), horizon_moves=8)
+    service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S), horizon_moves=8)
     try:
         service.start()
         assert service.store.load_mission(1)["complete"] is True  # the first plan goes to the end

@@ -1,0 +1,567 @@
+/* The fast GBNN mode's inner loops in C: the sweep, the escape, the shortest-path DAG and the
+ * landscape window (gbnn_mission/planner/kernels.py, the numba kernels, documents each function
+ * and the conventions; this file is the same code, statement for statement, and
+ * gbnn_mission/planner/ckernels.py calls it through ctypes with the same arguments).
+ *
+ * Arrays are C-contiguous and passed as pointers with their sizes: state[y * w + x] (uint8),
+ * log[r * cap + j] (int32, 4 rows), a padded window x[i * (ww + 2r) + j] (float64).
+ * Arithmetic follows planner/landscape.py operation for operation: the same summation order,
+ * no fused multiply-add (setup.py compiles with -ffp-contract=off), so the activities are the
+ * numba kernels' bits. */
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "gbnn.h"
+
+enum { LIMIT = 0, DONE = 1, DEADLOCK = 2, ADJACENT = 3, STUCK = 4, EDGE = 5, FRONTIER = 6 };
+enum { RULE = 0, TEMPLATE = 1, LANDSCAPE = 2, GEODESIC = 3, EXTENSION = 4 };
+enum { UNC = 0, COV = 1, OBS = 2 };
+enum { ERR_MEMORY = -1 };
+
+static const int64_t DX[8] = {-1, -1, -1, 0, 1, 1, 1, 0};
+static const int64_t DY[8] = {-1, 0, 1, 1, 1, 0, -1, -1};
+#define TIE_EPS 1e-12
+#define UNDERFLOW 1e-300
+
+typedef struct {
+    uint8_t *s;
+    int64_t h, w;
+} Map;
+
+#define AT(m, x, y) ((m)->s[(y) * (m)->w + (x)])
+
+static inline int allowed(const Map *m, int64_t x, int64_t y, int k) {
+    int64_t nx = x + DX[k], ny = y + DY[k];
+    if (nx < 0 || ny < 0 || nx >= m->w || ny >= m->h || AT(m, nx, ny) == OBS) return 0;
+    if (DX[k] != 0 && DY[k] != 0) return AT(m, nx, y) != OBS && AT(m, x, ny) != OBS;
+    return 1;
+}
+
+static inline int blocked(const Map *m, int64_t x, int64_t y) {
+    return x < 0 || y < 0 || x >= m->w || y >= m->h || AT(m, x, y) == OBS;
+}
+
+static int any_uncovered(const Map *m, int64_t x, int64_t y, const uint8_t *sweep_ok) {
+    for (int k = 0; k < 8; k++)
+        if (sweep_ok[k] && allowed(m, x, y, k) && AT(m, x + DX[k], y + DY[k]) == UNC) return 1;
+    return 0;
+}
+
+typedef struct {
+    int32_t *px, *py;
+    uint8_t *kinds, *overlaps;
+    int32_t *log;
+    int64_t log_cap;
+} Out;
+
+static void apply(Map *m, int64_t *regs, int k, int kind, Out *o) {
+    int64_t x = regs[0], y = regs[1];
+    int64_t nx = x + DX[k], ny = y + DY[k];
+    int64_t n = regs[5] + 1;
+    uint8_t st = AT(m, nx, ny);
+    o->overlaps[n - 1] = st == COV;
+    if (st == UNC) {
+        regs[7] -= 1;
+        int64_t j = regs[6];
+        o->log[0 * o->log_cap + j] = (int32_t)n;
+        o->log[1 * o->log_cap + j] = (int32_t)(ny * m->w + nx);
+        o->log[2 * o->log_cap + j] = 1;
+        o->log[3 * o->log_cap + j] = 0;
+        regs[6] = j + 1;
+    }
+    AT(m, nx, ny) = COV;
+    regs[0] = nx;
+    regs[1] = ny;
+    regs[2] = k;
+    regs[5] = n;
+    if (DX[k] == 0) regs[8] = DY[k];
+    o->px[n] = (int32_t)nx;
+    o->py[n] = (int32_t)ny;
+    o->kinds[n - 1] = (uint8_t)kind;
+}
+
+static inline int64_t iabs(int64_t v) { return v < 0 ? -v : v; }
+
+/* base.CoveragePlanner._extension_move: the move k of the "lanes" sweep's extension template,
+ * or -1 (kernels._extension). */
+static int extension(Map *m, int64_t *regs, int64_t advance, int64_t ext_cells) {
+    int64_t h = m->h;
+    int64_t x = regs[0], y = regs[1];
+    if (regs[10] != 0) {
+        int64_t d = regs[10];
+        int k = d > 0 ? 3 : 7;
+        if (allowed(m, x, y, k)) {
+            if (AT(m, x, y + d) == UNC) regs[10] = 0;
+            return k;
+        }
+        regs[10] = 0;
+    }
+    if (regs[9] != 0) {
+        int64_t d = regs[9];
+        int k = d > 0 ? 3 : 7;
+        if (allowed(m, x, y, k) && AT(m, x, y + d) == UNC) return k;
+        regs[9] = 0;
+        int64_t yy = y - d;
+        while (yy >= 0 && yy < h && AT(m, x, yy) == COV) yy -= d;
+        if (yy >= 0 && yy < h && AT(m, x, yy) == UNC && iabs(yy - y) <= ext_cells + 1) {
+            regs[10] = -d;
+            k = -d > 0 ? 3 : 7;
+            if (allowed(m, x, y, k)) {
+                if (AT(m, x, y - d) == UNC) regs[10] = 0;
+                return k;
+            }
+            regs[10] = 0;
+        }
+    }
+    int64_t hd = regs[2];
+    if (hd >= 8 || DX[hd] != 0) return -1;
+    int64_t hy = DY[hd];
+    if (!(blocked(m, x, y + hy) || AT(m, x, y + hy) == COV)) return -1;
+    int kr = advance > 0 ? 5 : 1;
+    int64_t rx = x + advance;
+    if (!(allowed(m, x, y, kr) && AT(m, rx, y) == UNC)) return -1;
+    int64_t n = 0, cy = y + hy;
+    while (cy >= 0 && cy < h && AT(m, rx, cy) == UNC && n <= ext_cells) {
+        n += 1;
+        cy += hy;
+    }
+    if (!(n > 0 && n <= ext_cells)) return -1;
+    regs[9] = hy;
+    regs[3] = -1;
+    return kr;
+}
+
+/* kernels.sweep: template and Eq. 5 moves while an uncovered neighbour exists. tmpl: ntmpl rows
+ * of 7; cy: 9 x 8. Returns a status. */
+int64_t gbnn_sweep(uint8_t *state, int64_t h, int64_t w, int64_t *regs, int64_t advance,
+                   int64_t use_templates, int64_t escape_open, const int64_t *tmpl, int64_t ntmpl,
+                   const double *cy, const int64_t *fresh_idx, const double *fresh_act,
+                   int64_t nfresh, int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps,
+                   int32_t *log, int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
+                   int64_t lane_cov, int64_t ext_cells) {
+    Map mm = {state, h, w}, *m = &mm;
+    Out o = {px, py, kinds, overlaps, log, log_cap};
+    for (;;) {
+        if (regs[7] == 0) return DONE;
+        if (regs[5] >= n_max || regs[6] >= log_cap) return LIMIT;
+        int64_t x = regs[0], y = regs[1], hh = regs[2];
+        if (lane_cov && use_templates && !escape_open) {
+            int k = extension(m, regs, advance, ext_cells);
+            if (k >= 0) {
+                apply(m, regs, k, (regs[10] != 0 || (DX[k] == 0 && regs[9] == 0)) ? TEMPLATE : EXTENSION, &o);
+                continue;
+            }
+        }
+        if (!any_uncovered(m, x, y, sweep_ok)) {
+            regs[3] = -1;
+            return DEADLOCK;
+        }
+        if (escape_open) return ADJACENT;
+        int move = -1, kind = TEMPLATE;
+        if (use_templates) {
+            int64_t qx = regs[3], qy = regs[4];
+            regs[3] = -1;
+            if (qx >= 0) {
+                for (int k = 0; k < 8; k++) {
+                    if (x + DX[k] == qx && y + DY[k] == qy) {
+                        if (sweep_ok[k] && allowed(m, x, y, k) && AT(m, qx, qy) == UNC) move = k;
+                        break;
+                    }
+                }
+            }
+            if (move < 0) {
+                for (int64_t t = 0; t < ntmpl; t++) {
+                    const int64_t *row = tmpl + 7 * t;
+                    if (row[0] != hh) continue;
+                    int64_t bx = x + row[1], by = y + row[2];
+                    if (!blocked(m, bx, by) && !(lane_cov && row[6] == 1 && AT(m, bx, by) == COV)) continue;
+                    int k = (int)row[3];
+                    if (!(sweep_ok[k] && allowed(m, x, y, k) && AT(m, x + DX[k], y + DY[k]) == UNC)) continue;
+                    move = k;
+                    if (row[4] != 99) {
+                        regs[3] = x + row[4];
+                        regs[4] = y + row[5];
+                    }
+                    break;
+                }
+            }
+        }
+        if (move < 0) { /* Eq. 5 over the allowed uncovered neighbours (rule.choose's tie order) */
+            regs[3] = -1;
+            kind = RULE;
+            double best_s = 0.0;
+            int64_t best_r = 0;
+            int along = 0;
+            if (lane_cov) {
+                static const int ks[2] = {3, 7};
+                for (int q = 0; q < 2; q++) {
+                    int k = ks[q];
+                    if (allowed(m, x, y, k) && AT(m, x + DX[k], y + DY[k]) == UNC) along = 1;
+                }
+            }
+            for (int k = 0; k < 8; k++) {
+                if (!sweep_ok[k] || !allowed(m, x, y, k)) continue;
+                if (along && DX[k] != 0) continue;
+                int64_t nx = x + DX[k], ny = y + DY[k];
+                if (AT(m, nx, ny) != UNC) continue;
+                double act = 1.0;
+                for (int64_t f = 0; f < nfresh; f++)
+                    if (fresh_idx[f] == ny * w + nx) act = fresh_act[f];
+                double s = act + cy[hh * 8 + k];
+                int64_t r = -(DX[k] * advance);
+                if (lane_cov && DX[k] == 0) r = (regs[8] != 0 && DY[k] == regs[8]) ? 1 : 0;
+                if (move < 0 || s > best_s + TIE_EPS) {
+                    move = k;
+                    best_s = s;
+                    best_r = r;
+                } else {
+                    double dd = s - best_s;
+                    if (dd < 0) dd = -dd;
+                    if (dd <= TIE_EPS && (r < best_r || (r == best_r && k < move))) {
+                        move = k;
+                        best_s = s;
+                        best_r = r;
+                    }
+                }
+            }
+        }
+        apply(m, regs, move, kind, &o);
+    }
+}
+
+/* ---- the landscape window (Eq. 1-2) ------------------------------------------------------ */
+
+static inline double g_of(double v, double beta) {
+    double a = beta * v;
+    a = a < UNDERFLOW ? 0.0 : a;
+    a = v >= 1.0 ? 1.0 : a;
+    return v < 0.0 ? -1.0 : a;
+}
+
+static inline double pos(double v) { return 0.0 > v ? 0.0 : v; } /* Python's max(v, 0.0) */
+
+typedef struct {
+    int64_t r, nw;
+    const int64_t *ox, *oy;
+    const double *ow;
+    double beta;
+} Net;
+
+/* The update loop is compiled for AVX-512, AVX2 and plain x86-64, picked at load time by the CPU
+ * (as numba compiles for the host): elementwise, the same operations in the same order, so the
+ * same bits on each. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define GBNN_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define GBNN_CLONES
+#endif
+
+/* kernels.window_step: one update of a window of hh x ww cells padded by r (row stride ww + 2r).
+ * Reads the positive parts xp, writes the activities out and their positive parts outp. */
+GBNN_CLONES
+static void window_step(const double *restrict xp, double *restrict out, double *restrict outp,
+                        const double *restrict ival, int64_t hh, int64_t ww, const Net *n) {
+    const int64_t r = n->r, W = ww + 2 * r;
+    const double beta = n->beta;
+    if (r == 1 && n->nw == 8) {
+        const double *ow = n->ow;
+        const double w0 = ow[0], w1 = ow[1], w2 = ow[2], w3 = ow[3], w4 = ow[4], w5 = ow[5],
+                     w6 = ow[6], w7 = ow[7];
+        for (int64_t i = 0; i < hh; i++) {
+            const double *a = xp + i * W, *b = xp + (i + 1) * W, *c = xp + (i + 2) * W;
+            double *o = out + (i + 1) * W, *op = outp + (i + 1) * W;
+            const double *iv = ival + i * ww;
+            for (int64_t j = 0; j < ww; j++) {
+                double s = 0.0;
+                s += w0 * a[j];
+                s += w1 * a[j + 1];
+                s += w2 * a[j + 2];
+                s += w3 * b[j];
+                s += w4 * b[j + 2];
+                s += w5 * c[j];
+                s += w6 * c[j + 1];
+                s += w7 * c[j + 2];
+                double g = g_of(s + iv[j], beta);
+                o[j + 1] = g;
+                op[j + 1] = pos(g);
+            }
+        }
+        return;
+    }
+    for (int64_t i = 0; i < hh; i++) {
+        for (int64_t j = 0; j < ww; j++) {
+            double s = 0.0;
+            for (int64_t k = 0; k < n->nw; k++) s += n->ow[k] * xp[(i + r + n->oy[k]) * W + j + r + n->ox[k]];
+            double g = g_of(s + ival[i * ww + j], beta);
+            out[(i + r) * W + j + r] = g;
+            outp[(i + r) * W + j + r] = pos(g);
+        }
+    }
+}
+
+/* kernels.replay: the landscape x(t) on rows y0..y1-1, columns x0..x1-1, replayed over the last
+ * `history` moves. Writes the padded activities into x_out ((y1-y0+2r) x (x1-x0+2r)) and the
+ * window's input as it is now into ival_out ((y1-y0) x (x1-x0)). Returns 0, or ERR_MEMORY. */
+int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *log, int64_t log_cap,
+                    int64_t nlog, int64_t y0, int64_t y1, int64_t x0, int64_t x1, int64_t t,
+                    int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
+                    int64_t nw, double beta, double E, double *x_out, double *ival_out) {
+    const int32_t *lt = log, *lc = log + log_cap, *lo_ = log + 2 * log_cap, *ln = log + 3 * log_cap;
+    const int64_t hh = y1 - y0, ww = x1 - x0, W = ww + 2 * r, H = hh + 2 * r;
+    const Net net = {r, nw, ox, oy, ow, beta};
+    int64_t t0 = t - history > -1 ? t - history : -1;
+    int64_t lo = 0, hi = nlog;
+    while (lo < hi) {
+        int64_t mid = (lo + hi) / 2;
+        if (lt[mid] <= t0) lo = mid + 1;
+        else hi = mid;
+    }
+    int64_t ne = 0;
+    for (int64_t j = lo; j < nlog; j++) {
+        int64_t c = lc[j], fy = c / w, fx = c % w;
+        if (fy >= y0 && fy < y1 && fx >= x0 && fx < x1) ne++;
+    }
+    int64_t *ev = malloc(sizeof(int64_t) * 3 * (ne > 0 ? ne : 1)); /* t, flat window index, new code */
+    int8_t *ev_o = malloc(ne > 0 ? ne : 1);
+    int8_t *codes = malloc(hh * ww > 0 ? hh * ww : 1);
+    double *y = malloc(sizeof(double) * H * W);
+    double *xp = malloc(sizeof(double) * H * W);
+    double *yp = malloc(sizeof(double) * H * W);
+    if (!ev || !ev_o || !codes || !y || !xp || !yp) {
+        free(ev); free(ev_o); free(codes); free(y); free(xp); free(yp);
+        return ERR_MEMORY;
+    }
+    int64_t e = 0;
+    for (int64_t j = lo; j < nlog; j++) {
+        int64_t c = lc[j], fy = c / w, fx = c % w;
+        if (fy >= y0 && fy < y1 && fx >= x0 && fx < x1) {
+            ev[3 * e] = lt[j];
+            ev[3 * e + 1] = (fy - y0) * ww + (fx - x0);
+            ev[3 * e + 2] = ln[j];
+            ev_o[e] = (int8_t)lo_[j];
+            e++;
+        }
+    }
+    for (int64_t i = 0; i < hh; i++)
+        for (int64_t j = 0; j < ww; j++) {
+            uint8_t s = state[(y0 + i) * w + x0 + j];
+            codes[i * ww + j] = s == UNC ? 1 : (s == OBS ? -1 : 0);
+        }
+    for (e = ne - 1; e >= 0; e--) codes[ev[3 * e + 1]] = ev_o[e];
+    double *x = x_out;
+    memset(x, 0, sizeof(double) * H * W);
+    int64_t ilo = y0 - r > 0 ? y0 - r : 0, ihi = y1 + r < h ? y1 + r : h;
+    int64_t jlo = x0 - r > 0 ? x0 - r : 0, jhi = x1 + r < w ? x1 + r : w;
+    for (int64_t i = ilo; i < ihi; i++)
+        for (int64_t j = jlo; j < jhi; j++)
+            x[(i - y0 + r) * W + j - x0 + r] = state[i * w + j] == UNC ? 1.0 : 0.0;
+    double *ival = ival_out;
+    for (int64_t i = 0; i < hh; i++)
+        for (int64_t j = 0; j < ww; j++) {
+            int8_t c = codes[i * ww + j];
+            x[(i + r) * W + j + r] = t0 >= 0 ? (double)c : 0.0;
+            ival[i * ww + j] = c > 0 ? E : (c < 0 ? -E : 0.0);
+        }
+    /* kernels.simulate from t0 to t */
+    memcpy(y, x, sizeof(double) * H * W);
+    for (int64_t q = 0; q < H * W; q++) xp[q] = pos(x[q]);
+    memcpy(yp, xp, sizeof(double) * H * W);
+    e = 0;
+    while (e < ne && ev[3 * e] <= t0) e++;
+    double *cur = x, *nxt = y, *curp = xp, *nxtp = yp;
+    for (int64_t tt = t0 + 1; tt <= t; tt++) {
+        while (e < ne && ev[3 * e] == tt) {
+            int64_t c = ev[3 * e + 2];
+            codes[ev[3 * e + 1]] = (int8_t)c;
+            ival[ev[3 * e + 1]] = c != 0 ? E * (double)c : 0.0;
+            e++;
+        }
+        window_step(curp, nxt, nxtp, ival, hh, ww, &net);
+        double *s = cur; cur = nxt; nxt = s;
+        s = curp; curp = nxtp; nxtp = s;
+    }
+    if (cur != x_out) memcpy(x_out, cur, sizeof(double) * H * W);
+    for (e = 0; e < ne; e++)
+        if (ev[3 * e] > t) {
+            int64_t c = ev[3 * e + 2];
+            ival[ev[3 * e + 1]] = c > 0 ? E : (c < 0 ? -E : 0.0);
+        }
+    free(ev); free(ev_o); free(codes); free(y); free(xp); free(yp);
+    return 0;
+}
+
+/* kernels.escape: deadlock escape moves over the DAG, one window update after each move. x (the
+ * padded window, hh x ww inside) is updated in place to the final activities; out2 receives
+ * (moves made, geodesic moves made). Returns a status, or ERR_MEMORY. */
+int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
+                    int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, double *x, const double *ival,
+                    int64_t hh, int64_t ww, int64_t ly0, int64_t lx0, const int64_t *bounds, int64_t r,
+                    const int64_t *ox, const int64_t *oy, const double *ow, int64_t nw, double beta,
+                    const double *turn, int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps,
+                    int32_t *log, int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
+                    int64_t *out2) {
+    Map mm = {state, h, w}, *m = &mm;
+    Out o = {px, py, kinds, overlaps, log, log_cap};
+    const Net net = {r, nw, ox, oy, ow, beta};
+    const int64_t W = ww + 2 * r, HW = (hh + 2 * r) * W;
+    double *y2 = malloc(sizeof(double) * HW), *xp = malloc(sizeof(double) * HW),
+           *y2p = malloc(sizeof(double) * HW);
+    if (!y2 || !xp || !y2p) {
+        free(y2); free(xp); free(y2p);
+        return ERR_MEMORY;
+    }
+    memcpy(y2, x, sizeof(double) * HW);
+    for (int64_t q = 0; q < HW; q++) xp[q] = pos(x[q]);
+    memcpy(y2p, xp, sizeof(double) * HW);
+    double *cur = x, *nxt = y2, *curp = xp, *nxtp = y2p;
+    int64_t moves = 0, geo = 0, status;
+    for (;;) {
+        int64_t cx = regs[0], cy_ = regs[1];
+        if (any_uncovered(m, cx, cy_, sweep_ok)) { status = ADJACENT; break; }
+        if (regs[5] >= n_max) { status = LIMIT; break; }
+        int64_t d = dag[(cy_ - dy0) * dw + cx - dx0] + 1;
+        int best = -1;
+        double bx = 0.0, bt = 0.0;
+        int edge = 0;
+        for (int k = 0; k < 8; k++) {
+            if (!allowed(m, cx, cy_, k)) continue;
+            int64_t i = cy_ + DY[k] - dy0, j = cx + DX[k] - dx0;
+            if (i < 0 || j < 0 || i >= dh || j >= dw || dag[i * dw + j] != d) continue;
+            i = cy_ + DY[k] - ly0;
+            j = cx + DX[k] - lx0;
+            if (i < bounds[0] || i >= bounds[1] || j < bounds[2] || j >= bounds[3]) { edge = 1; break; }
+            double a = cur[(i + r) * W + j + r], t = turn[regs[2] * 8 + k];
+            if (best < 0 || a > bx || (a == bx && t > bt)) {
+                best = k;
+                bx = a;
+                bt = t;
+            }
+        }
+        if (edge) { status = EDGE; break; }
+        if (best < 0) { status = STUCK; break; }
+        int kind = LANDSCAPE;
+        if (bx <= 0.0) {
+            kind = GEODESIC;
+            geo += 1;
+        }
+        int fresh = AT(m, cx + DX[best], cy_ + DY[best]) == UNC;
+        apply(m, regs, best, kind, &o);
+        moves += 1;
+        window_step(curp, nxt, nxtp, ival, hh, ww, &net);
+        double *s = cur; cur = nxt; nxt = s;
+        s = curp; curp = nxtp; nxtp = s;
+        if (fresh) { status = FRONTIER; break; }
+    }
+    if (cur != x) memcpy(x, cur, sizeof(double) * HW);
+    free(y2); free(xp); free(y2p);
+    out2[0] = moves;
+    out2[1] = geo;
+    return status;
+}
+
+/* ---- the shortest-path DAG --------------------------------------------------------------- */
+
+/* kernels.shortest_path_dag, first half of kernels.escape_dag: the breadth-first search from
+ * (sx, sy) and the marking of the DAG cells. dist (all -1), queue and mark (all 0) are flat
+ * scratch of the map's size. On return queue[0..n) holds the n DAG cells (flat indices, in
+ * queue order) with their depths still in dist; every other cell's dist is -1 again and its
+ * mark 0 (gbnn_dag_fill restores the rest). info receives ymin, ymax, xmin, xmax, depth.
+ * Returns n (0: no uncovered cell is reachable). */
+int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, int64_t sy,
+                        int32_t *dist, int32_t *queue, uint8_t *mark, int64_t *info) {
+    Map mm = {(uint8_t *)state, h, w}, *m = &mm;
+    int64_t s = sy * w + sx;
+    dist[s] = 0;
+    queue[0] = (int32_t)s;
+    int64_t head = 0, tail = 1, depth = 0;
+    int found = 0;
+    while (head < tail && !found) {
+        int64_t layer_end = tail;
+        while (head < layer_end) {
+            int64_t c = queue[head++];
+            int64_t x = c % w, y = c / w;
+            for (int k = 0; k < 8; k++) {
+                if (!allowed(m, x, y, k)) continue;
+                int64_t n = (y + DY[k]) * w + x + DX[k];
+                if (dist[n] != -1) continue;
+                dist[n] = (int32_t)(depth + 1);
+                queue[tail++] = (int32_t)n;
+                if (AT(m, x + DX[k], y + DY[k]) == UNC) found = 1;
+            }
+        }
+        depth += 1;
+    }
+    if (found) {
+        for (int64_t q = head; q < tail; q++) {
+            int64_t c = queue[q];
+            if (state[c] == UNC) mark[c] = 1;
+        }
+        for (int64_t q = tail - 1; q >= 0; q--) {
+            int64_t c = queue[q];
+            if (mark[c] == 0) continue;
+            int64_t x = c % w, y = c / w, dc = dist[c];
+            for (int k = 0; k < 8; k++) {
+                if (allowed(m, x, y, k)) {
+                    int64_t n = (y + DY[k]) * w + x + DX[k];
+                    if (dist[n] == dc - 1) mark[n] = 1;
+                }
+            }
+        }
+    }
+    int64_t cnt = 0, ymin = 0, ymax = 0, xmin = 0, xmax = 0, dmax = 0;
+    for (int64_t q = 0; q < tail; q++) {
+        int64_t c = queue[q];
+        if (mark[c]) {
+            int64_t x = c % w, y = c / w, d = dist[c];
+            if (cnt == 0) {
+                ymin = ymax = y;
+                xmin = xmax = x;
+                dmax = d;
+            } else {
+                ymin = y < ymin ? y : ymin;
+                ymax = y > ymax ? y : ymax;
+                xmin = x < xmin ? x : xmin;
+                xmax = x > xmax ? x : xmax;
+                dmax = d > dmax ? d : dmax;
+            }
+            queue[cnt++] = (int32_t)c; /* cnt <= q: a cell not yet read is never overwritten */
+        } else {
+            dist[c] = -1;
+        }
+    }
+    info[0] = ymin;
+    info[1] = ymax;
+    info[2] = xmin;
+    info[3] = xmax;
+    info[4] = dmax;
+    return cnt;
+}
+
+/* Second half of kernels.escape_dag: dag[(y - y0) * dw + x - x0] = depth of each of the n DAG
+ * cells left in queue by gbnn_dag_search (dag is all -1 on entry); resets their dist and mark. */
+void gbnn_dag_fill(int64_t w, const int32_t *queue, int64_t n, int32_t *dist, uint8_t *mark,
+                   int32_t *dag, int64_t dw, int64_t y0, int64_t x0) {
+    for (int64_t q = 0; q < n; q++) {
+        int64_t c = queue[q];
+        dag[(c / w - y0) * dw + c % w - x0] = dist[c];
+        dist[c] = -1;
+        mark[c] = 0;
+    }
+}
+
+/* kernels.path_turns: changes of heading along the cells i = first..last, stays skipped. */
+int64_t gbnn_path_turns(const int32_t *px, const int32_t *py, int64_t first, int64_t last) {
+    if (last - first + 1 < 3) return 0;
+    int64_t turns = 0, pdx = 0, pdy = 0;
+    int have = 0;
+    for (int64_t i = first + 1; i <= last; i++) {
+        int64_t dx = (int64_t)px[i] - px[i - 1], dy = (int64_t)py[i] - py[i - 1];
+        if (dx == 0 && dy == 0) continue;
+        if (have && (dx != pdx || dy != pdy)) turns += 1;
+        pdx = dx;
+        pdy = dy;
+        have = 1;
+    }
+    return turns;
+}

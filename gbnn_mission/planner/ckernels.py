@@ -1,0 +1,120 @@
+"""The fast mode's kernels on the C library (gbnn_mission/native/kernels.c), with the numba
+kernels' signatures and results (planner/kernels.py documents each), so planner/fast.py runs on
+either: ``FastGBNNPlanner(engine="c")``. The C functions take pointers and sizes; arrays are
+checked to be C-contiguous and of the kernels' dtypes, since the kernels write into them.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from gbnn_mission.errors import PlanningError
+from gbnn_mission.native import library, why_unavailable
+
+#: Kernel exit statuses and move kinds: the same numbers as planner/kernels.py.
+LIMIT, DONE, DEADLOCK, ADJACENT, STUCK, EDGE, FRONTIER = 0, 1, 2, 3, 4, 5, 6
+RULE, TEMPLATE, LANDSCAPE, GEODESIC, EXTENSION = 0, 1, 2, 3, 4
+ERR_MEMORY = -1
+
+_P, _I, _D = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
+_SIGNATURES = {
+    "gbnn_sweep": [_P, _I, _I, _P, _I, _I, _I, _P, _I, _P, _P, _P, _I, _P, _P, _P, _P, _P, _I, _I,
+                   _P, _I, _I],
+    "gbnn_replay": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D, _P,
+                    _P],
+    "gbnn_escape": [_P, _I, _I, _P, _P, _I, _I, _I, _I, _P, _P, _I, _I, _I, _I, _P, _I, _P, _P, _P,
+                    _I, _D, _P, _P, _P, _P, _P, _P, _I, _I, _P, _P],
+    "gbnn_dag_search": [_P, _I, _I, _I, _I, _P, _P, _P, _P],
+    "gbnn_dag_fill": [_I, _P, _I, _P, _P, _P, _I, _I, _I],
+    "gbnn_path_turns": [_P, _P, _I, _I],
+}
+
+
+def _bind():
+    lib = library()
+    if lib is None:
+        raise PlanningError(f"engine 'c' is not available: {why_unavailable()}")
+    fns = {}
+    for name, args in _SIGNATURES.items():
+        fn = getattr(lib, name)
+        fn.argtypes = args
+        fn.restype = None if name == "gbnn_dag_fill" else ctypes.c_int64
+        fns[name] = fn
+    return fns
+
+
+_F = _bind()
+_sweep, _replay, _escape = _F["gbnn_sweep"], _F["gbnn_replay"], _F["gbnn_escape"]
+_dag_search, _dag_fill, _path_turns = _F["gbnn_dag_search"], _F["gbnn_dag_fill"], _F["gbnn_path_turns"]
+
+
+def _ptr(a: np.ndarray, dtype) -> int:
+    """The data pointer of ``a``, which the kernel reads or writes in place."""
+    if a.dtype != dtype or not a.flags.c_contiguous:
+        raise PlanningError(f"internal error: a kernel array is {a.dtype}, "
+                            f"{'' if a.flags.c_contiguous else 'not '}C-contiguous; expected {np.dtype(dtype)}")
+    return a.ctypes.data
+
+
+def _check(status: int, what: str) -> int:
+    if status == ERR_MEMORY:
+        raise PlanningError(f"out of memory in the C kernel {what}")
+    return status
+
+
+def sweep(state, regs, advance, use_templates, escape_open, tmpl, cy, fresh_idx, fresh_act,
+          px, py, kinds, overlaps, log, n_max, sweep_ok, lane_cov, ext_cells):
+    h, w = state.shape
+    return _sweep(_ptr(state, np.uint8), h, w, _ptr(regs, np.int64), int(advance), int(use_templates),
+                  int(escape_open), _ptr(tmpl, np.int64), tmpl.shape[0], _ptr(cy, np.float64),
+                  _ptr(fresh_idx, np.int64), _ptr(fresh_act, np.float64), fresh_idx.shape[0],
+                  _ptr(px, np.int32), _ptr(py, np.int32), _ptr(kinds, np.uint8),
+                  _ptr(overlaps, np.bool_), _ptr(log, np.int32), log.shape[1], int(n_max),
+                  _ptr(sweep_ok, np.bool_), int(lane_cov), int(ext_cells))
+
+
+def replay(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E):
+    h, w = state.shape
+    hh, ww = y1 - y0, x1 - x0
+    x = np.empty((hh + 2 * r, ww + 2 * r))
+    ival = np.empty((hh, ww))
+    _check(_replay(_ptr(state, np.uint8), h, w, _ptr(log, np.int32), log.shape[1], int(nlog), y0, y1,
+                   x0, x1, int(t), int(history), int(r), _ptr(ox, np.int64), _ptr(oy, np.int64),
+                   _ptr(ow, np.float64), ow.shape[0], float(beta), float(E), x.ctypes.data,
+                   ival.ctypes.data), "replay")
+    return x, ival
+
+
+def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow, beta, turn,
+           px, py, kinds, overlaps, log, n_max, sweep_ok):
+    h, w = state.shape
+    out = np.zeros(2, dtype=np.int64)
+    st = _check(_escape(
+        _ptr(state, np.uint8), h, w, _ptr(regs, np.int64), _ptr(dag, np.int32), dag.shape[0],
+        dag.shape[1], int(dy0), int(dx0), _ptr(x, np.float64), _ptr(ival, np.float64),
+        ival.shape[0], ival.shape[1], int(ly0), int(lx0), _ptr(bounds, np.int64), int(r),
+        _ptr(ox, np.int64), _ptr(oy, np.int64), _ptr(ow, np.float64), ow.shape[0], float(beta),
+        _ptr(turn, np.float64), _ptr(px, np.int32), _ptr(py, np.int32), _ptr(kinds, np.uint8),
+        _ptr(overlaps, np.bool_), _ptr(log, np.int32), log.shape[1], int(n_max),
+        _ptr(sweep_ok, np.bool_), out.ctypes.data), "escape")
+    return st, int(out[0]), int(out[1]), x
+
+
+def escape_dag(state, sx, sy, dist, queue, mark):
+    h, w = state.shape
+    info = np.zeros(5, dtype=np.int64)
+    n = _dag_search(_ptr(state, np.uint8), h, w, int(sx), int(sy), _ptr(dist, np.int32),
+                    _ptr(queue, np.int32), _ptr(mark, np.uint8), info.ctypes.data)
+    if n == 0:
+        return np.full((1, 1), -1, dtype=np.int32), 0, 0, 0, 0
+    ymin, ymax, xmin, xmax, depth = info.tolist()
+    dag = np.full((ymax - ymin + 1, xmax - xmin + 1), -1, dtype=np.int32)
+    _dag_fill(w, queue.ctypes.data, n, dist.ctypes.data, mark.ctypes.data, dag.ctypes.data,
+              dag.shape[1], ymin, xmin)
+    return dag, ymin, xmin, depth, int(n)
+
+
+def path_turns(px, py, first, last):
+    return int(_path_turns(_ptr(px, np.int32), _ptr(py, np.int32), int(first), int(last)))
