@@ -38,11 +38,14 @@ sum w = 4.78 < A = 20, so the cell's own activity falls below its largest neighb
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from gbnn_mission import native
 from gbnn_mission.errors import ParameterError, PlanningError
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import NEIGHBOURS, geodesic_path
@@ -109,18 +112,117 @@ class BNNParams:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
-class ShuntingNetwork:
-    """The activity array ``x[y, x]`` of (S1) and its exponential-Euler integration."""
+#: The network's engines: "c" is gbnn_mission/native/bnn.c, "numpy" the code below; "auto" takes
+#: C when the library is built and loaded. Both give the same bits (tests/planner/test_bnn.py).
+ENGINES = ("auto", "c", "numpy")
 
-    def __init__(self, shape: tuple[int, int], params: BNNParams):
+# How bnn.c computes exp(-lam h) (its GBNN_BNN_EXP_*), or None: numpy does it between two C calls.
+_EXP_LIBM, _EXP_VEC8 = 0, 1
+
+
+@dataclass(frozen=True)
+class _NativeStep:
+    """bnn.c's functions with their argument types set, and the exp that equals numpy's."""
+
+    advance: object
+    prepare: object
+    finish: object
+    exp_kind: int | None
+    exp_fn: int | None
+
+
+def _numpy_vec8_exp() -> int | None:
+    """The address of the AVX-512 exp numpy calls for float64 (Intel SVML's, exported by numpy's
+    core library), or None when numpy has none."""
+    try:
+        from numpy._core import _multiarray_umath as core
+    except ImportError:  # numpy < 2
+        from numpy.core import _multiarray_umath as core
+    try:
+        return ctypes.cast(ctypes.CDLL(core.__file__).__svml_exp8_ha, ctypes.c_void_p).value
+    except (OSError, AttributeError):
+        return None
+
+
+def _exp_probe() -> np.ndarray:
+    """Arguments on which the exps are compared: the network's lam * -h for h = 0.005 lies in
+    [-0.63, -0.1]; the wider range covers other parameters. glibc's exp and SVML's differ in the
+    last bit on about 4% of these, so a wrong choice cannot pass."""
+    rng = np.random.default_rng(13)
+    return np.concatenate([-rng.uniform(0.0, 1.0, 1 << 16), -rng.uniform(0.0, 50.0, 1 << 14),
+                           np.linspace(-1.0, 0.0, 4097)])
+
+
+def _choose_exp(lib, probe: np.ndarray) -> tuple[int | None, int | None]:
+    """The first of bnn.c's exps that gives numpy's bits on every value of ``probe``, as
+    (kind, function address); (None, None) when none does (numpy then computes the exp)."""
+    want = probe.copy()
+    np.exp(want, out=want)  # as ShuntingNetwork.step calls it: in place, contiguous
+    candidates = [(_EXP_LIBM, None)]
+    vec8 = _numpy_vec8_exp()
+    if vec8 is not None and lib.gbnn_bnn_vec8_usable():
+        candidates.insert(0, (_EXP_VEC8, vec8))  # the one numpy calls when it has it
+    got = np.empty_like(probe)
+    for kind, fn in candidates:
+        if lib.gbnn_bnn_exp(probe.size, probe.ctypes.data, got.ctypes.data, kind, fn) == 0 \
+                and np.array_equal(got.view(np.int64), want.view(np.int64)):
+            return kind, fn
+    return None, None
+
+
+@functools.lru_cache(maxsize=1)
+def _native_step() -> tuple[_NativeStep | None, str | None]:
+    """bnn.c's functions, or None and why they are not available."""
+    lib = native.library()
+    if lib is None:
+        return None, native.why_unavailable()
+    P, I, D, L = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double, ctypes.c_longlong
+    signatures = {
+        "gbnn_bnn_vec8_usable": ([], L),
+        "gbnn_bnn_exp": ([I, P, P, L, P], L),
+        "gbnn_bnn_advance": ([I, I, P, P, P, P, P, P, P, P, P, P, P, P, D, D, D, D, D, I, L, L,
+                              P], L),
+        "gbnn_bnn_prepare": ([I, I, P, P, P, P, P, P, D, D, D, D, P, P], None),
+        "gbnn_bnn_finish": ([I, P, P, P, D], None),
+    }
+    fns = {}
+    for name, (args, res) in signatures.items():
+        try:
+            fn = getattr(lib, name)
+        except AttributeError:
+            return None, (f"the C library has no {name} (built without gbnn_mission/native/bnn.c): "
+                          "rebuild it with `make venv` (or `python setup.py build_ext --inplace`)")
+        fn.argtypes, fn.restype = args, res
+        fns[name] = fn
+    kind, fn = _choose_exp(lib, _exp_probe())
+    return _NativeStep(fns["gbnn_bnn_advance"], fns["gbnn_bnn_prepare"], fns["gbnn_bnn_finish"],
+                       kind, fn), None
+
+
+class ShuntingNetwork:
+    """The activity array ``x[y, x]`` of (S1) and its exponential-Euler integration.
+
+    ``engine`` (:data:`ENGINES`): "c" runs the steps in gbnn_mission/native/bnn.c (an error when
+    the library is not built), "numpy" in numpy, "auto" in C when it loads; the same bits. Each
+    step makes a new array ``x`` (an array taken from it is never changed)."""
+
+    def __init__(self, shape: tuple[int, int], params: BNNParams, *, engine: str = "auto"):
+        if engine not in ENGINES:
+            raise ParameterError(f"BNN engine {engine!r} is unknown: use one of {', '.join(ENGINES)}")
+        self._c, why = (None, None) if engine == "numpy" else _native_step()
+        if engine == "c" and self._c is None:
+            raise PlanningError(f"BNN engine 'c' is not available: {why}")
+        self.engine = "numpy" if self._c is None else "c"
         self.params = params
         self.x = np.zeros(shape)
         self._w = params.weights()
-        self._pad = np.zeros((shape[0] + 2, shape[1] + 2))
+        self._pad = np.zeros((shape[0] + 2, shape[1] + 2))  # border 0: no neuron outside the map
         # work arrays: the same operations in the same order as written out in step(), without
         # a new array for every intermediate (the BNN baseline runs 10 steps a move)
         self._s, self._t = np.zeros(shape), np.zeros(shape)
         self._lam, self._xinf = np.zeros(shape), np.zeros(shape)
+        if self._c is not None:
+            self._init_c(shape)
 
     def lateral(self) -> np.ndarray:
         """sum_j w_ij [x_j]^+ for every cell; cells outside the map have no neuron."""
@@ -137,7 +239,11 @@ class ShuntingNetwork:
     def step(self, I: np.ndarray, h: float, *, pos: np.ndarray | None = None,
              neg: np.ndarray | None = None) -> None:
         """One exponential-Euler step of length ``h`` (module doc) with external input ``I``
-        (``pos``/``neg``: [I]^+ and [-I]^+ when the caller has them)."""
+        (``pos``/``neg``: [I]^+ and [-I]^+ when the caller has them; the C engine takes them
+        from ``I``)."""
+        if self._c is not None:
+            self._advance_c(I, h, 1)
+            return
         p = self.params
         pos = np.maximum(I, 0.0) if pos is None else pos
         s_i = np.maximum(-I, 0.0) if neg is None else neg
@@ -158,9 +264,60 @@ class ShuntingNetwork:
 
     def advance(self, I: np.ndarray, duration: float) -> None:
         """Integrate for ``duration`` of network time in steps of ``params.dt``."""
+        n = int(round(duration / self.params.dt))
+        if self._c is not None:
+            self._advance_c(I, self.params.dt, n)
+            return
         pos, neg = np.maximum(I, 0.0), np.maximum(-I, 0.0)  # I is constant over the advance
-        for _ in range(int(round(duration / self.params.dt))):
+        for _ in range(n):
             self.step(I, self.params.dt, pos=pos, neg=neg)
+
+    # -- the C engine (gbnn_mission/native/bnn.c) -----------------------------------------------
+
+    def _init_c(self, shape: tuple[int, int]) -> None:
+        rows, cols = shape
+        if any(abs(dx) > 1 or abs(dy) > 1 for dx, dy, _ in self._w):
+            raise PlanningError("internal error: bnn.c takes neighbours at most one cell away")
+        self._dx = np.array([d[0] for d in self._w], dtype=np.int64)
+        self._dy = np.array([d[1] for d in self._w], dtype=np.int64)
+        self._wt = np.array([d[2] for d in self._w], dtype=np.float64)
+        # bnn.c's state between calls (gbnn_bnn_advance): x and I of the last call, the columns
+        # of each row that changed in the last step; the key is what makes it recompute all
+        self._prev, self._Iprev = np.zeros(shape), np.zeros(shape)
+        self._cpad = np.zeros((rows + 2, cols + 2))  # [x]^+ of prev, border 0
+        self._lo, self._hi = np.zeros(rows, dtype=np.int64), np.zeros(rows, dtype=np.int64)
+        self._need, self._work = np.zeros(2 * rows, dtype=np.int64), np.zeros(3 * cols)
+        self._key = None
+        self._ptrs = tuple(a.ctypes.data for a in (
+            self._prev, self._Iprev, self._cpad, self._lo, self._hi, self._need, self._work,
+            self._dx, self._dy, self._wt))
+
+    def _advance_c(self, I: np.ndarray, h: float, n: int) -> None:
+        """``n`` steps in bnn.c: the numpy step's operations in its order, cell by cell, into a
+        new array x."""
+        c, p = self._c, self.params
+        x = np.array(self.x, dtype=np.float64, order="C")  # a copy
+        I = np.ascontiguousarray(I, dtype=np.float64)
+        if not x.shape == I.shape == self._s.shape:
+            raise PlanningError(f"internal error: BNN arrays x {x.shape} and I {I.shape} for a "
+                                f"network of {self._s.shape}")
+        rows, cols = x.shape
+        if c.exp_kind is not None:
+            key = (h, p.A, p.B, p.D)
+            reset, self._key = key != self._key, key
+            status = c.advance(rows, cols, x.ctypes.data, I.ctypes.data, *self._ptrs, p.A, p.B,
+                               p.D, h, UNDERFLOW, n, reset, c.exp_kind, c.exp_fn)
+            if status != 0:
+                raise PlanningError(f"internal error: gbnn_bnn_advance failed ({status})")
+        else:  # no exp of bnn.c gives numpy's bits: numpy's between the two halves of each step
+            xinf, e = self._xinf, self._t
+            X, Ii, Xi, E = x.ctypes.data, I.ctypes.data, xinf.ctypes.data, e.ctypes.data
+            pad, dx, dy, wt = self._ptrs[2], *self._ptrs[7:]
+            for _ in range(n):
+                c.prepare(rows, cols, X, Ii, pad, dx, dy, wt, p.A, p.B, p.D, h, Xi, E)
+                np.exp(e, out=e)
+                c.finish(x.size, X, Xi, E, UNDERFLOW)
+        self.x = x
 
 
 class BNNPlanner(CoveragePlanner):
@@ -174,11 +331,12 @@ class BNNPlanner(CoveragePlanner):
 
     algorithm = "bnn"
 
-    def __init__(self, grid: GridMap, *, params: BNNParams | None = None, **kw):
+    def __init__(self, grid: GridMap, *, params: BNNParams | None = None, engine: str = "auto",
+                 **kw):
         self.params = params or BNNParams()
         self.c = self.params.c
         super().__init__(grid, **kw)
-        self.net = ShuntingNetwork(self.state.shape, self.params)
+        self.net = ShuntingNetwork(self.state.shape, self.params, engine=engine)
         self._I = external_input(self.state, self.params.E)
         self.net.advance(self._I, self.params.warmup)
 
