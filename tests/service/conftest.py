@@ -69,10 +69,11 @@ def sim_sleep(mock, seconds: float, *, timeout: float = 30.0) -> None:
 
 
 def make_config(tmp_path, survey_file, mock, *, transport: str = "pymavlink", max_items: int = 655,
-                **service) -> ServiceConfig:
+                speed_m_s: float = 2.0, **service) -> ServiceConfig:
+    """``speed_m_s``: the mission's speed (a DO_CHANGE_SPEED item); the mock sails at it."""
     return ServiceConfig.from_dict({
         "survey": {"file": str(survey_file), "cell_size_m": 10.0, "lane_angle": 0.0},
-        "mission": {"depth_m": 2.0, "speed_m_s": 2.0, "max_items": max_items},
+        "mission": {"depth_m": 2.0, "speed_m_s": speed_m_s, "max_items": max_items},
         "vehicle": {"connect": mock.url, "transport": transport, "timeout_s": 10.0,
                     "heartbeat_hz": heartbeat_hz(mock)},
         "service": {"state_dir": str(tmp_path / "state"), "port": 0, "retry_delay_s": 0.2, **service},

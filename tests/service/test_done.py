@@ -6,8 +6,7 @@ the waypoint), whatever end item follows. A NAV_LOITER_UNLIM end never completes
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
+import signal
 import time
 from dataclasses import replace
 
@@ -18,7 +17,7 @@ from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import ArduSubMode
 from gbnn_mission.transport.base import VehicleStatus
 from tests.service.conftest import heartbeat_hz, make_config, polygon_feature
-from tests.service.test_runner import events, wait
+from tests.service.test_runner import FAST_M_S, events, wait
 
 pytestmark = pytest.mark.slow
 
@@ -32,7 +31,7 @@ def small_survey(tmp_path):
 
 
 def config(tmp_path, survey, mock, end, **kw):
-    cfg = make_config(tmp_path, survey, mock, **kw)
+    cfg = make_config(tmp_path, survey, mock, speed_m_s=FAST_M_S, **kw)
     return cfg.model_copy(update={"mission": cfg.mission.model_copy(update={"end": end})})
 
 
@@ -64,8 +63,9 @@ def test_done_after_the_last_survey_waypoint_whatever_the_end(tmp_path, small_su
         service.stop()
 
 
-@pytest.mark.parametrize("mock", [20.0], indirect=True)  # the service in its own process: see test_restart
-def test_serve_exit_when_done_exits_with_a_loiter_end(tmp_path, small_survey, mock):
+def test_serve_exit_when_done_exits_with_a_loiter_end(tmp_path, small_survey, mock, capsys):
+    """``serve --exit-when-done`` returns at done (run in this process: what is tested is the
+    command's loop and its report, not a process; test_restart kills a real one)."""
     toml = tmp_path / "service.toml"
     toml.write_text(f"""
 [survey]
@@ -74,7 +74,7 @@ cell_size_m = 10.0
 lane_angle = 0.0
 [mission]
 depth_m = 2.0
-speed_m_s = 2.0
+speed_m_s = {FAST_M_S}
 end = "loiter"
 [vehicle]
 connect = "{mock.url}"
@@ -84,10 +84,15 @@ heartbeat_hz = {heartbeat_hz(mock)}
 state_dir = "{tmp_path / 'state'}"
 port = 0
 """)
-    r = subprocess.run([sys.executable, "-m", "gbnn_mission.cli", "serve", "--config", str(toml), "--exit-when-done"],
-                       capture_output=True, text=True, timeout=90)
-    assert r.returncode == 0, r.stderr
-    assert "gbnn-mission serve: done, coverage 100.0%" in r.stdout, r.stdout
+    from gbnn_mission.cli import main
+    sigterm = signal.getsignal(signal.SIGTERM)  # serve sets its own: put pytest's back
+    try:
+        code = main(["serve", "--config", str(toml), "--exit-when-done"])
+    finally:
+        signal.signal(signal.SIGTERM, sigterm)
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "gbnn-mission serve: done, coverage 100.0%" in out, out
     done = [json.loads(line) for line in (tmp_path / "state" / "events.jsonl").read_text().splitlines()
             if '"done"' in line]
     assert done and done[0]["message"].startswith("mission part complete"), done

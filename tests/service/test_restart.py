@@ -12,6 +12,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from tests.service.conftest import heartbeat_hz
+from tests.service.test_runner import FAST_M_S
 
 pytestmark = pytest.mark.slow
 
@@ -25,7 +26,7 @@ cell_size_m = 10.0
 lane_angle = 0.0
 [mission]
 depth_m = 2.0
-speed_m_s = 2.0
+speed_m_s = {FAST_M_S}
 [vehicle]
 connect = "{mock.url}"
 transport = "pymavlink"

@@ -17,6 +17,13 @@ from tests.service.conftest import make_config, offset, polygon_feature, sim_sle
 
 pytestmark = pytest.mark.slow
 
+#: The mission speed (m/s) of the service tests (ArduSub's default is 1 m/s; make_config's 2): the
+#: same survey in 2.5 times less of the mock's time and CPU. A faster vehicle brakes farther (0.75 s
+#: of its speed) and sails farther while the service reacts, so no check gets easier: the sonar
+#: test's vehicle, seen 30 m from the rock, is held 28.3 m from it (measured, two tests at once).
+#: A test whose obstacle is drawn around the vehicle's position sails at make_config's 2 m/s.
+FAST_M_S = 5.0
+
 
 def wait(pred, timeout: float, what: str):
     end = time.monotonic() + timeout
@@ -49,14 +56,14 @@ def track_en(mock, since: int = 0):
 
 @pytest.fixture
 def service(tmp_path, survey_file, mock):
-    s = Service(make_config(tmp_path, survey_file, mock))
+    s = Service(make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S))
     yield s
     s.stop()
 
 
 @pytest.mark.parametrize("transport", ["pymavlink", "mavsdk"])
 def test_covers_the_survey_and_reports_it(tmp_path, survey_file, mock, transport):
-    service = Service(make_config(tmp_path, survey_file, mock, transport=transport))
+    service = Service(make_config(tmp_path, survey_file, mock, transport=transport, speed_m_s=FAST_M_S))
     try:
         service.start()
         assert events(service, "mission")[0]["version"] == 1
@@ -69,7 +76,7 @@ def test_covers_the_survey_and_reports_it(tmp_path, survey_file, mock, transport
 
 
 def test_a_survey_longer_than_the_board_holds_is_flown_part_by_part(tmp_path, survey_file, mock):
-    service = Service(make_config(tmp_path, survey_file, mock, max_items=8))  # 5 waypoints a part
+    service = Service(make_config(tmp_path, survey_file, mock, max_items=8, speed_m_s=FAST_M_S))  # 5 waypoints a part
     try:
         service.start()
         assert service.store.load_mission(1)["parts"] > 2
@@ -155,7 +162,17 @@ def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
     assert service.status()["coverage_rate"] == 1.0
 
 
-def test_vehicle_inside_a_new_clearance_is_led_out(service, mock):
+def test_vehicle_inside_a_new_clearance_is_led_out(tmp_path, survey_file, mock):
+    # at 2 m/s: the box is drawn around where the vehicle was when read; faster, it may have
+    # sailed out of it before the service holds it (at 5 m/s, 10 ms of wall time are 2.5 m)
+    service = Service(make_config(tmp_path, survey_file, mock))
+    try:
+        _inside_a_new_clearance(service, mock)
+    finally:
+        service.stop()
+
+
+def _inside_a_new_clearance(service, mock):
     service.start()
     wait(lambda: service.status()["coverage_rate"] > 0.1, 60, "under way")
     e, n = vehicle_en(mock)
@@ -211,7 +228,7 @@ def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
 
 
 def test_upload_only_then_the_operator_starts_it(tmp_path, survey_file, mock):
-    cfg = make_config(tmp_path, survey_file, mock)
+    cfg = make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S)
     cfg = cfg.model_copy(update={"vehicle": cfg.vehicle.model_copy(update={"start": False})})
     s = Service(cfg)
     try:
@@ -246,7 +263,7 @@ def test_a_replan_that_cannot_be_planned_leaves_the_vehicle_holding(service, moc
     assert service.status()["state"] == "held" and "home" in service.last_error
     wait(lambda: mock.mode == ArduSubMode.POSHOLD, 5, "the vehicle in POSHOLD")
     lat0, lon0, _ = mock.position
-    sim_sleep(mock, 20.0)  # 20 s of the mock's time: it would sail 40 m in AUTO at 2 m/s
+    sim_sleep(mock, 20.0)  # 20 s of the mock's time: it would sail 100 m in AUTO at 5 m/s
     lat1, lon1, _ = mock.position
     moved = np.hypot((lat1 - lat0) * 111_320.0, (lon1 - lon0) * 111_320.0 * np.cos(np.radians(lat0)))
     assert mock.mode == ArduSubMode.POSHOLD and moved < 1.0, f"it held ({moved:.2f} m)"
