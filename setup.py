@@ -14,7 +14,7 @@ setup(ext_modules=[Extension(
     "gbnn_mission.native._gbnn",
     sources=sorted(glob("gbnn_mission/native/*.c")),
     depends=sorted(glob("gbnn_mission/native/*.h")),
-    libraries=["m"],
+    libraries=["m", "pthread"],
     extra_compile_args=["-O3", "-std=c11", "-ffp-contract=off", "-fno-fast-math", "-Wall"],
     optional=True,
 )])

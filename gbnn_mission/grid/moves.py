@@ -6,6 +6,8 @@ the paper's cell 1): bottom-left, left, top-left, top, top-right, right, bottom-
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from collections import deque
 
 import numpy as np
@@ -53,13 +55,20 @@ def reachable_mask(passable: np.ndarray, start: Cell) -> np.ndarray:
 
     A diagonal move needs both cells beside it passable, so it can always be replaced by two
     orthogonal ones: the reachable set is the 4-connected component of ``start``, which
-    scipy.ndimage.label finds in one linear pass. Maps of at most :data:`SMALL_FILL` cells are
-    flooded in Python instead: importing scipy costs more than their whole plan (README, section
+    the C library floods (gbnn_mission/native/grid.c; a million cells in milliseconds). Without it,
+    scipy.ndimage.label finds it in one linear pass, and maps of at most :data:`SMALL_FILL` cells
+    are flooded in Python: importing scipy costs more than their whole plan (README, section
     Start-up).
     """
     h, w = passable.shape
     seen = np.zeros((h, w), dtype=bool)
     if not (0 <= start[0] < w and 0 <= start[1] < h) or not passable[start[1], start[0]]:
+        return seen
+    lib = _native()
+    if lib is not None:
+        p = np.ascontiguousarray(passable, dtype=np.bool_)
+        if lib.gbnn_flood4(p.ctypes.data, h, w, int(start[0]), int(start[1]), seen.ctypes.data) < 0:
+            raise MemoryError(f"no memory to flood a {w} x {h} map")
         return seen
     if h * w <= SMALL_FILL:
         return _flood4(passable, start)
@@ -67,6 +76,17 @@ def reachable_mask(passable: np.ndarray, start: Cell) -> np.ndarray:
 
     labels, _ = ndimage.label(passable)  # default structure: the 4-neighbourhood
     return labels == labels[start[1], start[0]]
+
+
+@functools.lru_cache(maxsize=1)
+def _native():
+    """The C library's flood fill (gbnn_mission/native/grid.c), or None without the library."""
+    from gbnn_mission.native import library
+    lib = library()
+    if lib is not None:
+        p, i = ctypes.c_void_p, ctypes.c_int64
+        lib.gbnn_flood4.argtypes, lib.gbnn_flood4.restype = [p, i, i, i, i, p], i
+    return lib
 
 
 def _flood4(passable: np.ndarray, start: Cell) -> np.ndarray:

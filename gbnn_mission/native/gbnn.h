@@ -10,4 +10,33 @@
 
 long long gbnn_abi(void);
 
+/* The network of the landscape window (kernels.c): weight radius r, nw weights (ox, oy, ow), beta. */
+typedef struct {
+    int64_t r, nw;
+    const int64_t *ox, *oy;
+    const double *ow;
+    double beta;
+} Net;
+
+/* One network update of a window, to be shared among threads (threads.c). */
+typedef struct {
+    const double *xp;
+    double *out, *outp;
+    const double *ival;
+    int64_t hh, ww;
+    const Net *net;
+} StepJob;
+
+/* Windows of at least this many cells are updated by the pool's threads together. */
+#define GBNN_PARALLEL_CELLS 6000
+
+/* kernels.c: update the rows of chunk c of `chunks` of the job's window. */
+void gbnn_step_chunk(const StepJob *job, int64_t c, int64_t chunks);
+/* threads.c: the number of threads that update a window (1: the caller alone). */
+int64_t gbnn_pool_size(void);
+/* threads.c: one update of the job's window by the caller and the helper threads. */
+void gbnn_pool_step(const StepJob *job);
+/* threads.c: no more updates for now (the end of a replay or an escape): helpers may sleep. */
+void gbnn_pool_sleep(void);
+
 #endif

@@ -241,12 +241,6 @@ static inline double g_of(double v, double beta) {
 
 static inline double pos(double v) { return 0.0 > v ? 0.0 : v; } /* Python's max(v, 0.0) */
 
-typedef struct {
-    int64_t r, nw;
-    const int64_t *ox, *oy;
-    const double *ow;
-    double beta;
-} Net;
 
 /* The update loop is compiled for AVX-512, AVX2 and plain x86-64, picked at load time by the CPU
  * (as numba compiles for the host): elementwise, the same operations in the same order, so the
@@ -257,18 +251,20 @@ typedef struct {
 #define GBNN_CLONES
 #endif
 
-/* kernels.window_step: one update of a window of hh x ww cells padded by r (row stride ww + 2r).
- * Reads the positive parts xp, writes the activities out and their positive parts outp. */
+/* kernels.window_step on rows i0..i1-1 of a window of hh x ww cells padded by r (row stride
+ * ww + 2r). Reads the positive parts xp, writes the activities out and their positive parts outp.
+ * Each cell's update reads only xp, so rows can be updated in any order, by any thread. */
 GBNN_CLONES
-static void window_step(const double *restrict xp, double *restrict out, double *restrict outp,
-                        const double *restrict ival, int64_t hh, int64_t ww, const Net *n) {
+static void window_rows(const double *restrict xp, double *restrict out, double *restrict outp,
+                        const double *restrict ival, int64_t i0, int64_t i1, int64_t ww,
+                        const Net *n) {
     const int64_t r = n->r, W = ww + 2 * r;
     const double beta = n->beta;
     if (r == 1 && n->nw == 8) {
         const double *ow = n->ow;
         const double w0 = ow[0], w1 = ow[1], w2 = ow[2], w3 = ow[3], w4 = ow[4], w5 = ow[5],
                      w6 = ow[6], w7 = ow[7];
-        for (int64_t i = 0; i < hh; i++) {
+        for (int64_t i = i0; i < i1; i++) {
             const double *a = xp + i * W, *b = xp + (i + 1) * W, *c = xp + (i + 2) * W;
             double *o = out + (i + 1) * W, *op = outp + (i + 1) * W;
             const double *iv = ival + i * ww;
@@ -289,7 +285,7 @@ static void window_step(const double *restrict xp, double *restrict out, double 
         }
         return;
     }
-    for (int64_t i = 0; i < hh; i++) {
+    for (int64_t i = i0; i < i1; i++) {
         for (int64_t j = 0; j < ww; j++) {
             double s = 0.0;
             for (int64_t k = 0; k < n->nw; k++) s += n->ow[k] * xp[(i + r + n->oy[k]) * W + j + r + n->ox[k]];
@@ -298,6 +294,24 @@ static void window_step(const double *restrict xp, double *restrict out, double 
             outp[(i + r) * W + j + r] = pos(g);
         }
     }
+}
+
+/* kernels.window_step: one update of the whole window, shared with the helper threads
+ * (threads.c) when it is big enough to pay for them. */
+static void window_step(const double *xp, double *out, double *outp, const double *ival,
+                        int64_t hh, int64_t ww, const Net *n) {
+    if (hh * ww >= GBNN_PARALLEL_CELLS && gbnn_pool_size() > 1) {
+        StepJob job = {xp, out, outp, ival, hh, ww, n};
+        gbnn_pool_step(&job);
+        return;
+    }
+    window_rows(xp, out, outp, ival, 0, hh, ww, n);
+}
+
+/* The helper threads' entry: rows of chunk c of CHUNKS (threads.c). */
+void gbnn_step_chunk(const StepJob *job, int64_t c, int64_t chunks) {
+    int64_t i0 = job->hh * c / chunks, i1 = job->hh * (c + 1) / chunks;
+    if (i1 > i0) window_rows(job->xp, job->out, job->outp, job->ival, i0, i1, job->ww, job->net);
 }
 
 /* kernels.replay: the landscape x(t) on rows y0..y1-1, columns x0..x1-1, replayed over the last
@@ -388,6 +402,7 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
             ival[ev[3 * e + 1]] = c > 0 ? E : (c < 0 ? -E : 0.0);
         }
     free(ev); free(ev_o); free(codes); free(y); free(xp); free(yp);
+    gbnn_pool_sleep();
     return 0;
 }
 
@@ -455,6 +470,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
     }
     if (cur != x) memcpy(x, cur, sizeof(double) * HW);
     free(y2); free(xp); free(y2p);
+    gbnn_pool_sleep();
     out2[0] = moves;
     out2[1] = geo;
     return status;

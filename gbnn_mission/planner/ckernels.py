@@ -7,10 +7,11 @@ checked to be C-contiguous and of the kernels' dtypes, since the kernels write i
 from __future__ import annotations
 
 import ctypes
+import os
 
 import numpy as np
 
-from gbnn_mission.errors import PlanningError
+from gbnn_mission.errors import ParameterError, PlanningError
 from gbnn_mission.native import library, why_unavailable
 
 #: Kernel exit statuses and move kinds: the same numbers as planner/kernels.py.
@@ -45,17 +46,55 @@ def _bind():
     return fns
 
 
+def threads_wanted() -> int:
+    """GBNN_MISSION_THREADS if set, else 1 (no helper threads). Helpers pay on an idle machine
+    (README, section Scale) and cost time on a busy one, where a helper that is not running holds
+    up the update it has started; so they are asked for, not assumed."""
+    raw = os.environ.get("GBNN_MISSION_THREADS", "").strip()
+    if raw:
+        try:
+            n = int(raw)
+        except ValueError:
+            raise ParameterError(f"GBNN_MISSION_THREADS={raw!r} is not a whole number; set it to 1 "
+                                 "or more (1: no helper threads), or unset it") from None
+        if n < 1:
+            raise ParameterError(f"GBNN_MISSION_THREADS={raw!r} must be 1 or more (1: no helper threads)")
+        return n
+    return 1
+
+
+def set_threads(n: int) -> int:
+    """Share each big window's update among ``n`` threads (1: the caller alone); the number set
+    (at most 8). The activities are the same bits with any number (kernels.c, threads.c)."""
+    return int(library().gbnn_set_threads(int(n)))
+
+
 _F = _bind()
+library().gbnn_set_threads.argtypes, library().gbnn_set_threads.restype = [_I], _I
+set_threads(threads_wanted())
 _sweep, _replay, _escape = _F["gbnn_sweep"], _F["gbnn_replay"], _F["gbnn_escape"]
 _dag_search, _dag_fill, _path_turns = _F["gbnn_dag_search"], _F["gbnn_dag_fill"], _F["gbnn_path_turns"]
 
 
+#: id -> (array, pointer) of the arrays seen lately: a planner passes the same buffers at every
+#: call, and ``ndarray.ctypes.data`` costs microseconds (a tenth of a second on a million-cell
+#: plan). Holding the array keeps its id from being reused; the cache is emptied when it grows.
+_POINTERS: dict[int, tuple[np.ndarray, int]] = {}
+
+
 def _ptr(a: np.ndarray, dtype) -> int:
     """The data pointer of ``a``, which the kernel reads or writes in place."""
+    hit = _POINTERS.get(id(a))
+    if hit is not None and hit[0] is a:
+        return hit[1]
     if a.dtype != dtype or not a.flags.c_contiguous:
         raise PlanningError(f"internal error: a kernel array is {a.dtype}, "
                             f"{'' if a.flags.c_contiguous else 'not '}C-contiguous; expected {np.dtype(dtype)}")
-    return a.ctypes.data
+    if len(_POINTERS) > 256:
+        _POINTERS.clear()
+    p = a.ctypes.data
+    _POINTERS[id(a)] = (a, p)
+    return p
 
 
 def _check(status: int, what: str) -> int:

@@ -81,3 +81,29 @@ def test_small_maps_flood_to_the_same_component_as_scipy_labels():
         assert np.array_equal(_flood4(passable, start), expect)
         assert np.array_equal(reachable_mask(passable, start), expect)
     assert 40 * 40 <= SMALL_FILL
+
+
+def test_the_c_flood_and_the_fallbacks_find_the_same_component(monkeypatch):
+    # with the C library (any size), without it: Python up to SMALL_FILL cells, scipy above
+    from scipy import ndimage
+
+    import gbnn_mission.grid.moves as moves
+    from tests.native.conftest import require_native
+    require_native()
+    rng = np.random.default_rng(5)
+    cases = [(int(h), int(w)) for h, w in rng.integers(1, 60, (60, 2))] + [(180, 150)]
+    for h, w in cases:
+        passable = rng.random((h, w)) < rng.random()
+        ys, xs = np.nonzero(passable)
+        if not len(xs):
+            continue
+        i = int(rng.integers(len(xs)))
+        start = (int(xs[i]), int(ys[i]))
+        labels, _ = ndimage.label(passable)
+        expect = labels == labels[start[1], start[0]]
+        assert np.array_equal(moves.reachable_mask(passable, start), expect)  # C
+        with monkeypatch.context() as m:
+            m.setattr(moves, "_native", lambda: None)
+            assert np.array_equal(moves.reachable_mask(passable, start), expect)  # Python or scipy
+    assert 180 * 150 > moves.SMALL_FILL  # the last case takes scipy without the library
+    assert not moves.reachable_mask(np.ones((3, 3), bool), (5, 0)).any()  # off the map

@@ -87,3 +87,41 @@ def test_flat_landscape_corridor_gives_numbas_geodesic_escape():
     a, b = plan(g, covered=cov, engine="c"), plan(g, covered=cov, engine="numba")
     assert_same_plan(a, b)
     assert a.deadlocks[0].kind == "geodesic"
+
+
+def test_helper_threads_give_the_same_plan_and_activities():
+    from gbnn_mission.planner import ckernels
+    rng = np.random.default_rng(3)
+    free = np.ones((160, 160), dtype=bool)
+    for _ in range(30):
+        x, y = rng.integers(0, 160, 2)
+        a, b = rng.integers(4, 30, 2)
+        free[y:y + b, x:x + a] = False
+    free[0, 0] = True
+    g = GridMap(free, start=(0, 0))
+    was = ckernels.set_threads(1)
+    try:
+        alone = FastGBNNPlanner(g, engine="c")
+        a = alone.run()
+        assert ckernels.set_threads(3) == 3
+        shared = FastGBNNPlanner(g, engine="c")
+        b = shared.run()
+        # some escapes replayed windows big enough to be shared (kernels.c GBNN_PARALLEL_CELLS)
+        assert max(d.steps for d in a.deadlocks) >= 20
+        assert np.array_equal(alone.landscape_at(a.total_steps // 2), shared.landscape_at(a.total_steps // 2))
+    finally:
+        ckernels.set_threads(was)
+    assert_same_plan(a, b)
+
+
+def test_a_bad_thread_count_is_refused_with_the_variable_named(monkeypatch):
+    from gbnn_mission.errors import ParameterError
+    from gbnn_mission.planner import ckernels
+    for bad in ("two", "0"):
+        monkeypatch.setenv("GBNN_MISSION_THREADS", bad)
+        with pytest.raises(ParameterError, match="GBNN_MISSION_THREADS"):
+            ckernels.threads_wanted()
+    monkeypatch.setenv("GBNN_MISSION_THREADS", "2")
+    assert ckernels.threads_wanted() == 2
+    monkeypatch.delenv("GBNN_MISSION_THREADS")
+    assert ckernels.threads_wanted() == 1
