@@ -5,14 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from gbnn_mission.errors import ParameterError
+from gbnn_mission.errors import ParameterError, PlanningError
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import allowed_neighbours
 from gbnn_mission.planner import gbnn
 from gbnn_mission.planner.bnn import BNNParams, BNNPlanner, ShuntingNetwork, plan_grid
 from gbnn_mission.planner.landscape import UNCOVERED
 from tests.checkers import block_ahead_and_finish, check_complete, check_moves
-from tests.conftest import EXAMPLES, bundled_grid_maps, shared_grid_maps
+from tests.conftest import EXAMPLES, SHARED, bundled_grid_maps, shared_grid_maps
+from tests.native.conftest import require_native
 
 PAPER_LIKE = EXAMPLES / "paper-like-30.map"
 
@@ -36,8 +37,8 @@ def check_bnn_plan(r) -> None:
 
 
 def _maps():
-    slow = {"blobs-100.map"}  # ~20-40 s: 11 000 moves of ten network steps on 100 x 100 cells
-    # (three times that on a machine shared with other work: the bound is wider than the default)
+    slow = {"blobs-100.map"}  # 11 000 moves of ten network steps on 100 x 100 cells: ~5 s on the
+    # C engine, ~50 s on numpy (no C library; three times that on a busy machine: a wider bound)
     return [pytest.param(p, marks=[pytest.mark.slow, pytest.mark.timeout(400)]) if p.name in slow else p
             for p in shared_grid_maps() + bundled_grid_maps()]
 
@@ -239,15 +240,19 @@ def test_pipeline_drops_stays_from_the_sailed_path():
     assert np.array_equal(sailed_cells(g_path), g_path)  # GBNN: unchanged
 
 
-def test_in_place_step_is_bit_for_bit_the_written_out_formula():
-    """ShuntingNetwork.step works in place (speed); each value must be exactly what the
-    module doc's formula gives written out with fresh arrays, in the same order."""
+@pytest.mark.parametrize("engine", ["numpy", "c"])
+def test_in_place_step_is_bit_for_bit_the_written_out_formula(engine):
+    """ShuntingNetwork.step works in place (numpy) or in C (speed); each value must be exactly
+    what the module doc's formula gives written out with fresh arrays, in the same order."""
     from gbnn_mission.planner.bnn import UNDERFLOW, ShuntingNetwork
+    if engine == "c":
+        require_native()
     p = BNNParams()
     rng = np.random.default_rng(7)
-    for shape in [(3, 4), (17, 29), (40, 33)]:
+    for shape in [(1, 1), (3, 4), (17, 29), (40, 33)]:
         I = rng.choice([0.0, p.E, -p.E], size=shape, p=[.6, .3, .1])
-        net = ShuntingNetwork(shape, p)
+        net = ShuntingNetwork(shape, p, engine=engine)
+        assert net.engine == engine
         net.x = rng.normal(size=shape)
         for _ in range(12):
             x, h = net.x.copy(), p.dt
@@ -264,3 +269,71 @@ def test_in_place_step_is_bit_for_bit_the_written_out_formula():
             want[np.abs(want) < UNDERFLOW] = 0.0
             net.advance(I, p.dt)
             assert np.array_equal(net.x, want)
+
+
+# -- the engines: C (gbnn_mission/native/bnn.c) and numpy make the same plans ----------------
+
+def _same_plan(a, b) -> None:
+    assert np.array_equal(a.path, b.path) and a.kinds == b.kinds
+    assert a.deadlocks == b.deadlocks and a.metrics() == {**b.metrics(),
+                                                          "planning_seconds": a.metrics()["planning_seconds"]}
+
+
+def test_auto_takes_the_c_engine_when_the_library_loads():
+    require_native()  # fails (does not skip) where a C compiler exists but the library did not load
+    pl = BNNPlanner(GridMap.from_text("S..\n..."))
+    assert pl.net.engine == "c"
+    assert BNNPlanner(GridMap.from_text("S..\n..."), engine="numpy").net.engine == "numpy"
+
+
+@pytest.mark.parametrize("name", ["paper-like-30.map", "pocket-12.map"])
+def test_the_c_engine_makes_numpys_plan_with_numpys_activities(name):
+    require_native()
+    g = GridMap.from_file(EXAMPLES / name)
+    a, b = BNNPlanner(g, engine="c"), BNNPlanner(g, engine="numpy")
+    while True:  # move by move, every cell's activity the same bits
+        ma, mb = a.step(), b.step()
+        assert ma == mb
+        assert np.array_equal(a.net.x.view(np.int64), b.net.x.view(np.int64))
+        if ma is None:
+            break
+    ra, rb = a.result(), b.result()
+    assert ra.stay_steps == rb.stay_steps > 0
+    _same_plan(ra, rb)
+
+
+def test_the_c_engine_follows_numpy_on_blobs_100():
+    # numpy takes ~50 s for the whole map: the first 400 moves (sweeps, deadlocks and stays)
+    require_native()
+    path = SHARED / "grid" / "blobs-100.map"
+    if not path.exists():
+        pytest.skip(f"{path} is missing (../shared)")
+    g = GridMap.from_file(path)
+    a, b = BNNPlanner(g, engine="c"), BNNPlanner(g, engine="numpy")
+    for _ in range(400):
+        assert a.step() == b.step()
+        assert np.array_equal(a.net.x.view(np.int64), b.net.x.view(np.int64))
+    assert sum(p == q for p, q in zip(a.path, a.path[1:])) > 0  # stays among them
+
+
+def test_the_c_engine_follows_numpy_through_a_dynamic_obstacle():
+    require_native()
+    free = np.ones((12, 12), dtype=bool)
+    ra, fa, ia = block_ahead_and_finish(BNNPlanner(GridMap(free), start=(0, 11), engine="c"),
+                                        moves=4, width=3, depth=2)
+    rb, fb, ib = block_ahead_and_finish(BNNPlanner(GridMap(free), start=(0, 11), engine="numpy"),
+                                        moves=4, width=3, depth=2)
+    assert ia == ib and np.array_equal(fa, fb)
+    _same_plan(ra, rb)
+
+
+def test_an_unknown_or_missing_engine_is_an_error(monkeypatch):
+    from gbnn_mission.planner import bnn
+    with pytest.raises(ParameterError, match="engine 'fortran' is unknown"):
+        ShuntingNetwork((2, 2), BNNParams(), engine="fortran")
+    monkeypatch.setattr(bnn, "_native_step", lambda: (None, "the C kernels were not built"))
+    with pytest.raises(PlanningError, match="engine 'c' is not available: the C kernels were not built"):
+        ShuntingNetwork((2, 2), BNNParams(), engine="c")
+    assert ShuntingNetwork((2, 2), BNNParams()).engine == "numpy"  # auto: numpy, as without C
+    r = plan_grid(GridMap.from_file(EXAMPLES / "pocket-12.map"))
+    check_bnn_plan(r)
