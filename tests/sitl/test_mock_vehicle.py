@@ -163,6 +163,8 @@ def test_streams_keep_their_simulated_rates_at_any_speedup(speedup):
         first = c.wait("GLOBAL_POSITION_INT", timeout=5.0)
         assert first is not None
         t0 = first.time_boot_ms
+        # the fixes that came in the same read as the first (several on a busy machine) count too
+        times["GLOBAL_POSITION_INT"] += [m.time_boot_ms for m in c.buf if m.get_type() == "GLOBAL_POSITION_INT"]
         end = time.monotonic() + 20.0
         while time.monotonic() < end and (not times["GLOBAL_POSITION_INT"]
                                           or times["GLOBAL_POSITION_INT"][-1] < t0 + 30_000):

@@ -30,9 +30,13 @@ M = mavlink
 ACTIVE, COMPLETE = M.MISSION_STATE_ACTIVE, M.MISSION_STATE_COMPLETE
 SITL_PARM = Path(__file__).resolve().parents[3] / "shared" / "sitl" / "sub.parm"
 SITL_SPEEDUP = 5.0
-MOCK_SPEEDUP = 10.0
+MOCK_SPEEDUP = 50.0
 needs_sitl = pytest.mark.skipif(not os.environ.get(ENV), reason=f"{ENV} is not set: no ArduSub SITL binary to run")
 LINK = dict(heartbeat_hz=10.0, command_timeout=1.0, readback_timeout=10.0)
+#: The mock's link: a heartbeat per simulated second (the GCS failsafe counts 5 of them), and a
+#: short wait per protocol step (the mock answers in milliseconds; ArduSub is silent for an unknown
+#: parameter, so the "unknown" scenario waits out every try: 6 x 1.5 s by default)
+MOCK_LINK = {**LINK, "heartbeat_hz": MOCK_SPEEDUP, "item_timeout": 0.2}
 
 
 def latlon(north: float, east: float) -> tuple[int, int]:
@@ -218,7 +222,7 @@ def scenarios(link) -> dict[str, Seen]:
 
 @pytest.fixture(scope="module")
 def mock_seen():
-    with MockVehicle(speedup=MOCK_SPEEDUP) as v, connect(v.url, "pymavlink", connect_timeout=10, **LINK) as link:
+    with MockVehicle(speedup=MOCK_SPEEDUP) as v, connect(v.url, "pymavlink", connect_timeout=10, **MOCK_LINK) as link:
         yield scenarios(link)
 
 
@@ -382,7 +386,7 @@ def radius_scenarios(link) -> dict:
 
 @pytest.fixture(scope="module")
 def mock_radius():
-    with MockVehicle(speedup=MOCK_SPEEDUP) as v, connect(v.url, "pymavlink", connect_timeout=10, **LINK) as link:
+    with MockVehicle(speedup=MOCK_SPEEDUP) as v, connect(v.url, "pymavlink", connect_timeout=10, **MOCK_LINK) as link:
         yield radius_scenarios(link)
 
 

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
+import socket
+import threading
+import time
+
+import pytest
 
 from gbnn_mission.cli import main
 from gbnn_mission.export.waypoints import read_waypoints, render_waypoints
@@ -38,17 +41,26 @@ def test_upload_error_is_one_line(vehicle_factory, transport, tmp_path, capsys):
     assert err.count("\n") == 0 and "NO_SPACE" in err and "holds 1 items" in err
 
 
-def test_mock_vehicle_command_runs_and_stops(tmp_path):
-    p = subprocess.Popen([sys.executable, "-m", "gbnn_mission.cli", "mock-vehicle", "--listen",
-                          "tcp://127.0.0.1:0", "--duration", "1.5"], stdout=subprocess.PIPE, text=True)
+def test_mock_vehicle_command_runs_and_stops(capsys):
+    """The command prints where to connect, listens there until --duration is over, then stops
+    (in this process: the command's code, not the interpreter, is what is tested)."""
+    done = []
+    t = threading.Thread(target=lambda: done.append(main(["mock-vehicle", "--listen", "tcp://127.0.0.1:0",
+                                                          "--duration", "0.5"])), daemon=True)
+    t.start()
     try:
-        line = p.stdout.readline()
-        assert "connect with tcpout://127.0.0.1:" in line
-        assert p.wait(10) == 0
+        end, out = time.monotonic() + 10, ""
+        while "\n" not in out and time.monotonic() < end:
+            out += capsys.readouterr().out
+            time.sleep(0.01)
+        assert "connect with tcpout://127.0.0.1:" in out, out
+        port = int(out.split("tcpout://127.0.0.1:")[1].split()[0])
+        socket.create_connection(("127.0.0.1", port), timeout=2).close()  # listening while it runs
     finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait(5)
+        t.join(10)
+    assert not t.is_alive() and done == [0]
+    with pytest.raises(OSError):  # and stopped listening
+        socket.create_connection(("127.0.0.1", port), timeout=2).close()
 
 
 def test_mock_vehicle_refuses_other_hosts(capsys):
@@ -79,8 +91,8 @@ def test_upload_start_without_follow_warns_about_the_failsafe(vehicle_factory, t
 def _sailing_vehicle(vehicle_factory):
     """A mock sailing a mission in AUTO (past its item 2), kept armed by a ground station's link."""
     from gbnn_mission.transport import connect
-    v = vehicle_factory(speedup=5.0)
-    gcs = connect(v.url, "pymavlink", heartbeat_hz=5.0)
+    v = vehicle_factory(speedup=20.0)
+    gcs = connect(v.url, "pymavlink", heartbeat_hz=20.0)  # one heartbeat per simulated second
     gcs.upload(survey(10, mixed=False, spacing_deg=1e-4))
     gcs.start()
     # beyond item 1, so that resuming without a set-current (at the stored seq) would show
@@ -103,9 +115,6 @@ def test_upload_to_a_sailing_vehicle_is_refused_and_changes_nothing(vehicle_fact
 
 
 def test_upload_hold_switches_a_sailing_vehicle_safely(vehicle_factory, tmp_path, capsys):
-    import threading
-    import time
-
     from gbnn_mission.transport import ArduSubMode
 
     v, gcs = _sailing_vehicle(vehicle_factory)

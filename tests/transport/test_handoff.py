@@ -1,5 +1,5 @@
-"""handoff.hold() against the mock at real time (speed-up 1): it returns only once the vehicle's
-reported speed has stayed low, never on a short slow-looking gap between fixes."""
+"""handoff.hold() against the mock (speed-up 5, times on its clock): it returns only once the
+vehicle's reported speed has stayed low, never on a short slow-looking gap between fixes."""
 
 from __future__ import annotations
 
@@ -28,39 +28,50 @@ def true_speed(v: MockVehicle) -> float:
         return math.hypot(v.nav.vel[0], v.nav.vel[1])
 
 
+#: The mock's speed-up here: the braking and hold() run on the vehicle's clock (fix times), so
+#: only how long the test waits changes; one heartbeat per simulated second
+SPEEDUP = 5.0
+
+
 @pytest.fixture
 def real_time():
-    with MockVehicle(speedup=1.0) as v, connect(v.url, "pymavlink", heartbeat_hz=2, connect_timeout=5) as link:
+    with MockVehicle(speedup=SPEEDUP) as v, connect(v.url, "pymavlink", heartbeat_hz=SPEEDUP, connect_timeout=5) as link:
         yield v, link
+
+
+def sim_wait(v: MockVehicle, seconds: float) -> None:
+    """Let ``seconds`` of the vehicle's clock pass (bounded in wall time)."""
+    assert v.wait_until(lambda v, end=v.sim_time + seconds: v.sim_time >= end, 10 * seconds / SPEEDUP + 2)
 
 
 def test_hold_waits_until_the_vehicle_reports_it_has_stopped(real_time):
     v, link = real_time
     sail_north(v, link)
-    samples = []  # (wall time, true speed) all along
+    samples = []  # (the vehicle's time, true speed) all along, every 0.1 s of it
     stop = threading.Event()
 
     def sample():
         while not stop.is_set():
-            samples.append((time.monotonic(), true_speed(v)))
-            time.sleep(0.02)
+            with v._lock:
+                samples.append((v.sim_time, true_speed(v)))
+            time.sleep(0.1 / SPEEDUP)
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
     try:
-        t0, fix0 = time.monotonic(), link.status().fix_time_s
+        t0, fix0 = v.sim_time, link.status().fix_time_s
         lat, lon = handoff.hold(link)
-        t1 = time.monotonic()
+        t1 = v.sim_time
         st = link.status()
-        time.sleep(1.0)
+        sim_wait(v, 1.0)
     finally:
         stop.set()
         sampler.join(2)
     assert v.mode == ArduSubMode.POSHOLD
     # the mock brakes as the SITL does (0.82 -> under 0.1 m/s in about 1.7 s), and hold() then
     # wants 0.5 s more of fixes under 0.1 m/s: never the first slow-looking 0.2 s
-    assert t1 - t0 >= 1.8, f"hold() returned after {t1 - t0:.2f} s"
-    assert t1 - t0 < 4.0, f"hold() took {t1 - t0:.2f} s"
+    assert t1 - t0 >= 1.8, f"hold() returned after {t1 - t0:.2f} simulated s"
+    assert t1 - t0 < 4.0, f"hold() took {t1 - t0:.2f} simulated s"
     assert st.fix_time_s - fix0 >= 1.8 and st.speed_m_s < 0.1
     during = [s for t, s in samples if t1 - 0.5 <= t <= t1]
     assert during and max(during) < 0.1, f"true speed up to {max(during):.2f} m/s in the last 0.5 s"
@@ -75,8 +86,8 @@ def test_hold_of_a_vehicle_that_does_not_stop_times_out_and_says_so(real_time):
     v.nav._brake = lambda dt: v.nav._move(dt)  # a vehicle carried by a current: POSHOLD never stops it
     t0 = time.monotonic()
     with pytest.raises(TransportError) as e:
-        handoff.hold(link, timeout=1.5)
-    assert 1.4 <= time.monotonic() - t0 < 3.0
+        handoff.hold(link, timeout=0.5)  # wall seconds
+    assert 0.45 <= time.monotonic() - t0 < 2.0
     assert e.value.result == "NOT_STOPPED" and e.value.call == "hold"
     assert "0.1 m/s" in str(e.value) and "left in POSHOLD" in str(e.value)
     assert v.mode == ArduSubMode.POSHOLD
@@ -85,10 +96,10 @@ def test_hold_of_a_vehicle_that_does_not_stop_times_out_and_says_so(real_time):
 def test_hold_of_a_stationary_vehicle_is_quick(real_time):
     v, link = real_time
     link.wait_status(lambda s: s.fix_time_s is not None, 5)
-    t0 = time.monotonic()
+    t0 = v.sim_time
     handoff.hold(link)
     # three fixes at 3 Hz span the 0.5 s wanted
-    assert time.monotonic() - t0 < 1.6 and v.mode == ArduSubMode.POSHOLD
+    assert v.sim_time - t0 < 1.6 and v.mode == ArduSubMode.POSHOLD
 
 
 @pytest.mark.parametrize("transport", ["pymavlink", "mavsdk"])

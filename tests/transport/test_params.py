@@ -39,7 +39,9 @@ def test_set_acceptance_radius_reports_what_the_vehicle_holds(vehicle, link_fact
 
 def test_an_unknown_parameter_times_out_with_the_call_named(vehicle, link_factory, transport):
     # ArduSub sends nothing for a name it lacks: the only answer is a bounded timeout
-    link = link_factory(vehicle, **({"item_timeout": 0.2, "item_retries": 1} if transport == "pymavlink" else {}))
+    # short tries: each is waited out in full (MAVSDK makes 6 of mavsdk_timeout)
+    link = link_factory(vehicle, **({"item_timeout": 0.2, "item_retries": 1} if transport == "pymavlink"
+                                    else {"mavsdk_timeout": 0.1}))
     t0 = time.monotonic()
     with pytest.raises(TransportError) as e:
         link.get_param("NO_SUCH_PARAM")

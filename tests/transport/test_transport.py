@@ -31,9 +31,12 @@ def test_round_trip(vehicle, link_factory, n):
 
 @pytest.mark.slow
 def test_upload_verified_under_20_percent_loss(vehicle_factory, link_factory, transport):
-    v = vehicle_factory(faults=Faults(loss=0.2), seed=4)
-    opts = dict(mavsdk_timeout=0.3, transfer_timeout=30.0) if transport == "mavsdk" else {}
-    link = link_factory(v, attempts=8, connect_timeout=10.0, readback_timeout=30.0, **opts)
+    # a lost message costs one protocol timeout of each side: ArduSub's 1 s (simulated: 20 ms at
+    # speed-up 50) re-request and the client's resend, here after 50 ms (100 ms for MAVSDK, which
+    # logs "Timeout: retries exceeded" as it gives a step up); both are waited out, not the work
+    v = vehicle_factory(faults=Faults(loss=0.2), seed=4, speedup=50.0)
+    opts = (dict(mavsdk_timeout=0.1, transfer_timeout=30.0) if transport == "mavsdk" else dict(item_timeout=0.05))
+    link = link_factory(v, attempts=8, connect_timeout=10.0, readback_timeout=30.0, heartbeat_hz=50, **opts)
     sent = survey(30)
     got = link.upload(sent)
     check_readback(sent, got)
@@ -42,8 +45,10 @@ def test_upload_verified_under_20_percent_loss(vehicle_factory, link_factory, tr
 
 
 def test_duplicates_and_latency(vehicle_factory, link_factory, transport):
-    v = vehicle_factory(faults=Faults(duplicate=0.3, latency_s=0.01), seed=1)
-    link = link_factory(v, attempts=3)
+    # speed-up 50: after MAVSDK's abort the vehicle waits out its 8 s upload timeout (simulated)
+    # before it answers the read-back
+    v = vehicle_factory(faults=Faults(duplicate=0.3, latency_s=0.01), seed=1, speedup=50.0)
+    link = link_factory(v, attempts=3, heartbeat_hz=50)
     sent = survey(60)
     if transport == "pymavlink":  # ignores the INVALID_SEQUENCE ArduPilot sends for a doubled item
         check_readback(sent, link.upload(sent))
