@@ -21,7 +21,7 @@ import os
 from pathlib import Path
 
 #: The signature version the Python side expects (gbnn.h GBNN_ABI).
-ABI = 1
+ABI = 2
 
 _HERE = Path(__file__).resolve().parent
 _why: list[str] = []

@@ -6,7 +6,7 @@
 
 /* Bumped whenever a function's signature changes: the loader refuses a library built from other
  * sources (gbnn_mission/native/__init__.py ABI). */
-#define GBNN_ABI 1
+#define GBNN_ABI 2
 
 long long gbnn_abi(void);
 
@@ -18,12 +18,13 @@ typedef struct {
     double beta;
 } Net;
 
-/* One network update of a window, to be shared among threads (threads.c). */
+/* One network update of a window, to be shared among threads (threads.c): the interior rows
+ * i0..i1-1 and columns j0..j1-1 of a window of hh x ww cells (row stride ww + 2r). */
 typedef struct {
     const double *xp;
     double *out, *outp;
     const double *ival;
-    int64_t hh, ww;
+    int64_t hh, ww, i0, i1, j0, j1;
     const Net *net;
 } StepJob;
 

@@ -256,8 +256,8 @@ static inline double pos(double v) { return 0.0 > v ? 0.0 : v; } /* Python's max
  * Each cell's update reads only xp, so rows can be updated in any order, by any thread. */
 GBNN_CLONES
 static void window_rows(const double *restrict xp, double *restrict out, double *restrict outp,
-                        const double *restrict ival, int64_t i0, int64_t i1, int64_t ww,
-                        const Net *n) {
+                        const double *restrict ival, int64_t i0, int64_t i1, int64_t j0,
+                        int64_t j1, int64_t ww, const Net *n) {
     const int64_t r = n->r, W = ww + 2 * r;
     const double beta = n->beta;
     if (r == 1 && n->nw == 8) {
@@ -268,7 +268,7 @@ static void window_rows(const double *restrict xp, double *restrict out, double 
             const double *a = xp + i * W, *b = xp + (i + 1) * W, *c = xp + (i + 2) * W;
             double *o = out + (i + 1) * W, *op = outp + (i + 1) * W;
             const double *iv = ival + i * ww;
-            for (int64_t j = 0; j < ww; j++) {
+            for (int64_t j = j0; j < j1; j++) {
                 double s = 0.0;
                 s += w0 * a[j];
                 s += w1 * a[j + 1];
@@ -286,7 +286,7 @@ static void window_rows(const double *restrict xp, double *restrict out, double 
         return;
     }
     for (int64_t i = i0; i < i1; i++) {
-        for (int64_t j = 0; j < ww; j++) {
+        for (int64_t j = j0; j < j1; j++) {
             double s = 0.0;
             for (int64_t k = 0; k < n->nw; k++) s += n->ow[k] * xp[(i + r + n->oy[k]) * W + j + r + n->ox[k]];
             double g = g_of(s + ival[i * ww + j], beta);
@@ -296,22 +296,80 @@ static void window_rows(const double *restrict xp, double *restrict out, double 
     }
 }
 
-/* kernels.window_step: one update of the whole window, shared with the helper threads
- * (threads.c) when it is big enough to pay for them. */
+/* Which cells an update can change. A covered cell (input 0) whose neighbours' positive parts
+ * are all 0 stays exactly 0 (g(0) = 0); an obstacle (input -E) stays -1 once it is -1, and an
+ * uncovered cell (input E) 1 once it is 1, whatever its neighbours, when the weights sum to less
+ * than E (Eq. 1-2: s + I stays on its side of 0 and 1). So an update need only compute the cells
+ * within r of the cells that are not at such a fixed value or that feed their neighbours (x > 0):
+ * the Active box, which grows by r per update and by the cells whose input changes. Skipped cells
+ * would have been given the value they hold, so the activities are the same bits. */
+typedef struct {
+    int64_t i0, i1, j0, j1; /* padded coordinates, half-open; empty when i0 >= i1 */
+    int on;                 /* 0: every update is of the whole window */
+} Active;
+
+static void active_add(Active *a, int64_t pi, int64_t pj) {
+    if (a->i0 >= a->i1) {
+        a->i0 = pi; a->i1 = pi + 1; a->j0 = pj; a->j1 = pj + 1;
+        return;
+    }
+    a->i0 = pi < a->i0 ? pi : a->i0;
+    a->i1 = pi + 1 > a->i1 ? pi + 1 : a->i1;
+    a->j0 = pj < a->j0 ? pj : a->j0;
+    a->j1 = pj + 1 > a->j1 ? pj + 1 : a->j1;
+}
+
+/* The Active box of the padded activities x (hh x ww inside, padded by r) and inputs ival. */
+static Active active_start(const double *x, const double *ival, int64_t hh, int64_t ww, const Net *n,
+                           double E) {
+    double wsum = 0.0;
+    for (int64_t k = 0; k < n->nw; k++) wsum += n->ow[k] > 0 ? n->ow[k] : -n->ow[k];
+    Active a = {0, 0, 0, 0, E - wsum >= 1.0}; /* (s + I stays below 0 for E, above 1 for -E) */
+    if (!a.on) return a;
+    const int64_t r = n->r, W = ww + 2 * r, H = hh + 2 * r;
+    for (int64_t pi = 0; pi < H; pi++)
+        for (int64_t pj = 0; pj < W; pj++) {
+            double v = x[pi * W + pj];
+            int inside = pi >= r && pi < hh + r && pj >= r && pj < ww + r;
+            int fixed = !inside;
+            if (inside) {
+                double iv = ival[(pi - r) * ww + pj - r];
+                fixed = iv > 0 ? v == 1.0 : (iv < 0 ? v == -1.0 : v == 0.0);
+            }
+            if (v > 0.0 || !fixed) active_add(&a, pi, pj);
+        }
+    return a;
+}
+
+/* kernels.window_step: one update of the window (of the cells the Active box can change, when
+ * it is on), shared with the helper threads (threads.c) when it is big enough to pay for them. */
 static void window_step(const double *xp, double *out, double *outp, const double *ival,
-                        int64_t hh, int64_t ww, const Net *n) {
-    if (hh * ww >= GBNN_PARALLEL_CELLS && gbnn_pool_size() > 1) {
-        StepJob job = {xp, out, outp, ival, hh, ww, n};
+                        int64_t hh, int64_t ww, const Net *n, Active *a) {
+    int64_t i0 = 0, i1 = hh, j0 = 0, j1 = ww, r = n->r;
+    if (a != NULL && a->on) {
+        if (a->i0 >= a->i1) return; /* nothing can change */
+        /* interior rows/columns within r of the box (padded -> interior: minus r) */
+        i0 = a->i0 - 2 * r > 0 ? a->i0 - 2 * r : 0;
+        i1 = a->i1 < hh ? a->i1 : hh;
+        j0 = a->j0 - 2 * r > 0 ? a->j0 - 2 * r : 0;
+        j1 = a->j1 < ww ? a->j1 : ww;
+        if (i0 >= i1 || j0 >= j1) return;
+        active_add(a, i0 + r, j0 + r);
+        active_add(a, i1 - 1 + r, j1 - 1 + r);
+    }
+    if ((i1 - i0) * (j1 - j0) >= GBNN_PARALLEL_CELLS && gbnn_pool_size() > 1) {
+        StepJob job = {xp, out, outp, ival, hh, ww, i0, i1, j0, j1, n};
         gbnn_pool_step(&job);
         return;
     }
-    window_rows(xp, out, outp, ival, 0, hh, ww, n);
+    window_rows(xp, out, outp, ival, i0, i1, j0, j1, ww, n);
 }
 
 /* The helper threads' entry: rows of chunk c of CHUNKS (threads.c). */
 void gbnn_step_chunk(const StepJob *job, int64_t c, int64_t chunks) {
-    int64_t i0 = job->hh * c / chunks, i1 = job->hh * (c + 1) / chunks;
-    if (i1 > i0) window_rows(job->xp, job->out, job->outp, job->ival, i0, i1, job->ww, job->net);
+    int64_t rows = job->i1 - job->i0;
+    int64_t i0 = job->i0 + rows * c / chunks, i1 = job->i0 + rows * (c + 1) / chunks;
+    if (i1 > i0) window_rows(job->xp, job->out, job->outp, job->ival, i0, i1, job->j0, job->j1, job->ww, job->net);
 }
 
 /* kernels.replay: the landscape x(t) on rows y0..y1-1, columns x0..x1-1, replayed over the last
@@ -384,14 +442,16 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
     e = 0;
     while (e < ne && ev[3 * e] <= t0) e++;
     double *cur = x, *nxt = y, *curp = xp, *nxtp = yp;
+    Active act = active_start(x, ival, hh, ww, &net, E);
     for (int64_t tt = t0 + 1; tt <= t; tt++) {
         while (e < ne && ev[3 * e] == tt) {
-            int64_t c = ev[3 * e + 2];
-            codes[ev[3 * e + 1]] = (int8_t)c;
-            ival[ev[3 * e + 1]] = c != 0 ? E * (double)c : 0.0;
+            int64_t c = ev[3 * e + 2], q = ev[3 * e + 1];
+            codes[q] = (int8_t)c;
+            ival[q] = c != 0 ? E * (double)c : 0.0;
+            active_add(&act, q / ww + r, q % ww + r);
             e++;
         }
-        window_step(curp, nxt, nxtp, ival, hh, ww, &net);
+        window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act);
         double *s = cur; cur = nxt; nxt = s;
         s = curp; curp = nxtp; nxtp = s;
     }
@@ -413,7 +473,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
                     int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, double *x, const double *ival,
                     int64_t hh, int64_t ww, int64_t ly0, int64_t lx0, const int64_t *bounds, int64_t r,
                     const int64_t *ox, const int64_t *oy, const double *ow, int64_t nw, double beta,
-                    const double *turn, int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps,
+                    double E, const double *turn, int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps,
                     int32_t *log, int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
                     int64_t *out2) {
     Map mm = {state, h, w}, *m = &mm;
@@ -430,6 +490,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
     for (int64_t q = 0; q < HW; q++) xp[q] = pos(x[q]);
     memcpy(y2p, xp, sizeof(double) * HW);
     double *cur = x, *nxt = y2, *curp = xp, *nxtp = y2p;
+    Active act = active_start(x, ival, hh, ww, &net, E);
     int64_t moves = 0, geo = 0, status;
     for (;;) {
         int64_t cx = regs[0], cy_ = regs[1];
@@ -463,7 +524,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
         int fresh = AT(m, cx + DX[best], cy_ + DY[best]) == UNC;
         apply(m, regs, best, kind, &o);
         moves += 1;
-        window_step(curp, nxt, nxtp, ival, hh, ww, &net);
+        window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act);
         double *s = cur; cur = nxt; nxt = s;
         s = curp; curp = nxtp; nxtp = s;
         if (fresh) { status = FRONTIER; break; }

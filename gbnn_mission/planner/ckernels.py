@@ -26,7 +26,7 @@ _SIGNATURES = {
     "gbnn_replay": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D, _P,
                     _P],
     "gbnn_escape": [_P, _I, _I, _P, _P, _I, _I, _I, _I, _P, _P, _I, _I, _I, _I, _P, _I, _P, _P, _P,
-                    _I, _D, _P, _P, _P, _P, _P, _P, _I, _I, _P, _P],
+                    _I, _D, _D, _P, _P, _P, _P, _P, _P, _I, _I, _P, _P],
     "gbnn_dag_search": [_P, _I, _I, _I, _I, _P, _P, _P, _P],
     "gbnn_dag_fill": [_I, _P, _I, _P, _P, _P, _I, _I, _I],
     "gbnn_path_turns": [_P, _P, _I, _I],
@@ -127,7 +127,9 @@ def replay(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E)
 
 
 def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow, beta, turn,
-           px, py, kinds, overlaps, log, n_max, sweep_ok):
+           px, py, kinds, overlaps, log, n_max, sweep_ok, E=0.0):
+    """kernels.escape; ``E`` (the input of an uncovered cell, Eq. 4) lets the C update skip the
+    cells that cannot change (kernels.c, Active); with the default 0 every cell is updated."""
     h, w = state.shape
     out = np.zeros(2, dtype=np.int64)
     st = _check(_escape(
@@ -135,7 +137,7 @@ def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow,
         dag.shape[1], int(dy0), int(dx0), _ptr(x, np.float64), _ptr(ival, np.float64),
         ival.shape[0], ival.shape[1], int(ly0), int(lx0), _ptr(bounds, np.int64), int(r),
         _ptr(ox, np.int64), _ptr(oy, np.int64), _ptr(ow, np.float64), ow.shape[0], float(beta),
-        _ptr(turn, np.float64), _ptr(px, np.int32), _ptr(py, np.int32), _ptr(kinds, np.uint8),
+        float(E), _ptr(turn, np.float64), _ptr(px, np.int32), _ptr(py, np.int32), _ptr(kinds, np.uint8),
         _ptr(overlaps, np.bool_), _ptr(log, np.int32), log.shape[1], int(n_max),
         _ptr(sweep_ok, np.bool_), out.ctypes.data), "escape")
     return st, int(out[0]), int(out[1]), x

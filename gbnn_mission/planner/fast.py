@@ -156,6 +156,8 @@ class FastGBNNPlanner(CoveragePlanner):
         self._sweep_ok = np.array([k in self._sweep_k for k in range(8)], dtype=np.bool_)
         self._lane_cov = self.sweep == "lanes"
         self._win = WindowLandscape(self.params, self._k)
+        # the C escape skips the cells that cannot change if it knows E (ckernels.escape)
+        self._escape_kw = {"E": float(self.params.E)} if engine == "c" else {}
         self._scratch = None
         self._fresh: dict[int, None] = {}
         self._ready = True
@@ -334,7 +336,8 @@ class FastGBNNPlanner(CoveragePlanner):
                 self.state, regs, win["dag"], win["dy0"], win["dx0"], win["x"], win["ival"],
                 win["ly0"], win["lx0"], win["bounds"], self._win.r, self._win.ox, self._win.oy,
                 self._win.ow, self.params.beta, self._turn,
-                self._px, self._py, self._kinds, self._over, self._log, n_max, self._sweep_ok)
+                self._px, self._py, self._kinds, self._over, self._log, n_max, self._sweep_ok,
+                **self._escape_kw)
             win["x"] = x
             esc["steps"] += moves
             esc["overlap"] += moves - (st == self._k.FRONTIER)
