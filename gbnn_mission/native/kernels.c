@@ -557,7 +557,7 @@ int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, 
         int64_t layer_end = tail;
         while (head < layer_end) {
             int64_t c = queue[head++];
-            int64_t x = c % w, y = c / w;
+            int64_t y = (int32_t)c / (int32_t)w, x = c - y * w; /* 32-bit division: maps < 2^31 cells */
             for (int k = 0; k < 8; k++) {
                 if (!allowed(m, x, y, k)) continue;
                 int64_t n = (y + DY[k]) * w + x + DX[k];
@@ -577,7 +577,7 @@ int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, 
         for (int64_t q = tail - 1; q >= 0; q--) {
             int64_t c = queue[q];
             if (mark[c] == 0) continue;
-            int64_t x = c % w, y = c / w, dc = dist[c];
+            int64_t y = (int32_t)c / (int32_t)w, x = c - y * w, dc = dist[c];
             for (int k = 0; k < 8; k++) {
                 if (allowed(m, x, y, k)) {
                     int64_t n = (y + DY[k]) * w + x + DX[k];
@@ -590,7 +590,7 @@ int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, 
     for (int64_t q = 0; q < tail; q++) {
         int64_t c = queue[q];
         if (mark[c]) {
-            int64_t x = c % w, y = c / w, d = dist[c];
+            int64_t y = (int32_t)c / (int32_t)w, x = c - y * w, d = dist[c];
             if (cnt == 0) {
                 ymin = ymax = y;
                 xmin = xmax = x;
