@@ -199,41 +199,51 @@ static void widen(int64_t *lo, int64_t *hi, int64_t f, int64_t l) {
     }
 }
 
-/* ``steps`` steps of length h with the exp ``kind``, x updated in place, recomputing only what
+/* ``steps`` steps of length h from xin with the exp ``kind``, into out, recomputing only what
  * can change (file comment). The state between calls, which the caller allocates and keeps:
- * prev (rows * cols): x after the last call; Iprev (rows * cols): I of the last call; pad;
- * lo, hi (rows each): the columns of each row that changed in the last step. The caller sets
- * ``reset`` on the first call and whenever h, A, B, D or wt differ from the last call's (then
- * every cell is recomputed); a change of x or I between calls is found here. work: 3 * cols
- * doubles, need: 2 * rows. Returns 0; -1 when that exp cannot run here, -2 when an offset is not
- * -1, 0 or 1 (x untouched). */
-long long gbnn_bnn_advance(int64_t rows, int64_t cols, double *x, const double *I, double *prev,
-                           double *Iprev, double *pad, int64_t *lo, int64_t *hi, int64_t *need,
-                           double *work, const int64_t *dx, const int64_t *dy, const double *wt,
-                           double A, double B, double D, double h, double underflow, int64_t steps,
-                           long long reset, long long kind, void *fn) {
+ * x (rows * cols): x after the last call, the one the steps update; Iprev (rows * cols): I of
+ * the last call; pad; lo, hi (rows each): the columns of each row that changed in the last step.
+ * The caller sets ``reset`` on the first call and whenever h, A, B, D or wt differ from the last
+ * call's (then every cell is recomputed); where xin or I differ from the last call's is found
+ * here. work: 3 * cols doubles, need: 2 * rows. Returns 0; -1 when that exp cannot run here, -2
+ * when an offset is not -1, 0 or 1 (nothing written). */
+long long gbnn_bnn_advance(int64_t rows, int64_t cols, const double *xin, double *x, double *out,
+                           const double *I, double *Iprev, double *pad, int64_t *lo, int64_t *hi,
+                           int64_t *need, double *work, const int64_t *dx, const int64_t *dy,
+                           const double *wt, double A, double B, double D, double h,
+                           double underflow, int64_t steps, long long reset, long long kind,
+                           void *fn) {
     if (!exp_ok(kind, fn))
         return -1;
     for (int k = 0; k < 8; k++)
         if (dx[k] < -1 || dx[k] > 1 || dy[k] < -1 || dy[k] > 1)
             return -2;
     const int64_t pw = cols + 2;
+    const size_t row_bytes = (size_t)cols * sizeof(double);
     double *xinf = work, *e = work + cols, *xn = work + 2 * cols;
     int64_t f, l;
     for (int64_t r = 0; r < rows; r++) {  /* what changed since the last call */
-        double *xr = x + r * cols, *pr = pad + (r + 1) * pw + 1;
+        const int64_t o = r * cols;
+        double *xr = x + o, *pr = pad + (r + 1) * pw + 1;
         if (reset) {
+            memcpy(xr, xin + o, row_bytes);
+            memcpy(Iprev + o, I + o, row_bytes);
             lo[r] = 0, hi[r] = cols - 1;
             pad_row(xr, pr, 0, cols - 1);
-        } else {
-            differ(cols, xr, prev + r * cols, &f, &l);
+            continue;
+        }
+        if (memcmp(xr, xin + o, row_bytes) != 0) {  /* x changed by the caller */
+            differ(cols, xin + o, xr, &f, &l);
+            memcpy(xr + f, xin + o + f, (size_t)(l - f + 1) * sizeof(double));
             widen(lo + r, hi + r, f, l);
             pad_row(xr, pr, f, l);
         }
-        differ(cols, I + r * cols, Iprev + r * cols, &f, &l);
-        widen(lo + r, hi + r, f, l);
+        if (memcmp(Iprev + o, I + o, row_bytes) != 0) {
+            differ(cols, I + o, Iprev + o, &f, &l);
+            memcpy(Iprev + o + f, I + o + f, (size_t)(l - f + 1) * sizeof(double));
+            widen(lo + r, hi + r, f, l);
+        }
     }
-    memcpy(Iprev, I, (size_t)(rows * cols) * sizeof(double));
     for (int64_t t = 0; t < steps; t++) {
         for (int64_t r = 0; r < rows; r++) {  /* the cells to recompute, from the last step's */
             int64_t a = cols, b = -1;
@@ -254,8 +264,8 @@ long long gbnn_bnn_advance(int64_t rows, int64_t cols, double *x, const double *
                 row_prepare(r, cols, a, n, pad, I, dx, dy, wt, A, B, D, h, xinf, e);
                 exp_apply(kind, fn, e, n);
                 row_finish(n, xr + a, xinf, e, underflow, xn);
-                differ(n, xn, xr + a, &f, &l);
-                if (f <= l) {
+                if (memcmp(xn, xr + a, (size_t)n * sizeof(double)) != 0) {
+                    differ(n, xn, xr + a, &f, &l);
                     memcpy(xr + a + f, xn + f, (size_t)(l - f + 1) * sizeof(double));
                     lo[r] = a + f, hi[r] = a + l;
                 }
@@ -267,7 +277,7 @@ long long gbnn_bnn_advance(int64_t rows, int64_t cols, double *x, const double *
         if (lo[rows - 1] <= hi[rows - 1])
             pad_row(x + (rows - 1) * cols, pad + rows * pw + 1, lo[rows - 1], hi[rows - 1]);
     }
-    memcpy(prev, x, (size_t)(rows * cols) * sizeof(double));
+    memcpy(out, x, (size_t)(rows * cols) * sizeof(double));
     return 0;
 }
 

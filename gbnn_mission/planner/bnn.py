@@ -180,8 +180,8 @@ def _native_step() -> tuple[_NativeStep | None, str | None]:
     signatures = {
         "gbnn_bnn_vec8_usable": ([], L),
         "gbnn_bnn_exp": ([I, P, P, L, P], L),
-        "gbnn_bnn_advance": ([I, I, P, P, P, P, P, P, P, P, P, P, P, P, D, D, D, D, D, I, L, L,
-                              P], L),
+        "gbnn_bnn_advance": ([I, I, P, P, P, P, P, P, P, P, P, P, P, P, P, D, D, D, D, D, I, L,
+                              L, P], L),
         "gbnn_bnn_prepare": ([I, I, P, P, P, P, P, P, D, D, D, D, P, P], None),
         "gbnn_bnn_finish": ([I, P, P, P, D], None),
     }
@@ -283,20 +283,20 @@ class ShuntingNetwork:
         self._wt = np.array([d[2] for d in self._w], dtype=np.float64)
         # bnn.c's state between calls (gbnn_bnn_advance): x and I of the last call, the columns
         # of each row that changed in the last step; the key is what makes it recompute all
-        self._prev, self._Iprev = np.zeros(shape), np.zeros(shape)
-        self._cpad = np.zeros((rows + 2, cols + 2))  # [x]^+ of prev, border 0
+        self._cx, self._Iprev = np.zeros(shape), np.zeros(shape)
+        self._cpad = np.zeros((rows + 2, cols + 2))  # [x]^+ of _cx, border 0
         self._lo, self._hi = np.zeros(rows, dtype=np.int64), np.zeros(rows, dtype=np.int64)
         self._need, self._work = np.zeros(2 * rows, dtype=np.int64), np.zeros(3 * cols)
         self._key = None
         self._ptrs = tuple(a.ctypes.data for a in (
-            self._prev, self._Iprev, self._cpad, self._lo, self._hi, self._need, self._work,
-            self._dx, self._dy, self._wt))
+            self._Iprev, self._cpad, self._lo, self._hi, self._need, self._work, self._dx,
+            self._dy, self._wt))
 
     def _advance_c(self, I: np.ndarray, h: float, n: int) -> None:
         """``n`` steps in bnn.c: the numpy step's operations in its order, cell by cell, into a
         new array x."""
         c, p = self._c, self.params
-        x = np.array(self.x, dtype=np.float64, order="C")  # a copy
+        x = np.ascontiguousarray(self.x, dtype=np.float64)
         I = np.ascontiguousarray(I, dtype=np.float64)
         if not x.shape == I.shape == self._s.shape:
             raise PlanningError(f"internal error: BNN arrays x {x.shape} and I {I.shape} for a "
@@ -305,18 +305,23 @@ class ShuntingNetwork:
         if c.exp_kind is not None:
             key = (h, p.A, p.B, p.D)
             reset, self._key = key != self._key, key
-            status = c.advance(rows, cols, x.ctypes.data, I.ctypes.data, *self._ptrs, p.A, p.B,
-                               p.D, h, UNDERFLOW, n, reset, c.exp_kind, c.exp_fn)
+            out = np.empty_like(x)
+            status = c.advance(rows, cols, x.ctypes.data, self._cx.ctypes.data, out.ctypes.data,
+                               I.ctypes.data, *self._ptrs, p.A, p.B, p.D, h, UNDERFLOW, n, reset,
+                               c.exp_kind, c.exp_fn)
             if status != 0:
                 raise PlanningError(f"internal error: gbnn_bnn_advance failed ({status})")
-        else:  # no exp of bnn.c gives numpy's bits: numpy's between the two halves of each step
-            xinf, e = self._xinf, self._t
-            X, Ii, Xi, E = x.ctypes.data, I.ctypes.data, xinf.ctypes.data, e.ctypes.data
-            pad, dx, dy, wt = self._ptrs[2], *self._ptrs[7:]
-            for _ in range(n):
-                c.prepare(rows, cols, X, Ii, pad, dx, dy, wt, p.A, p.B, p.D, h, Xi, E)
-                np.exp(e, out=e)
-                c.finish(x.size, X, Xi, E, UNDERFLOW)
+            self.x = out
+            return
+        # no exp of bnn.c gives numpy's bits: numpy's between the two halves of each step
+        x = x.copy()
+        xinf, e = self._xinf, self._t
+        X, Ii, Xi, E = x.ctypes.data, I.ctypes.data, xinf.ctypes.data, e.ctypes.data
+        pad, dx, dy, wt = self._ptrs[1], *self._ptrs[6:]
+        for _ in range(n):
+            c.prepare(rows, cols, X, Ii, pad, dx, dy, wt, p.A, p.B, p.D, h, Xi, E)
+            np.exp(e, out=e)
+            c.finish(x.size, X, Xi, E, UNDERFLOW)
         self.x = x
 
 

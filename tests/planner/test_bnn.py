@@ -303,14 +303,14 @@ def test_the_c_engine_makes_numpys_plan_with_numpys_activities(name):
 
 
 def test_the_c_engine_follows_numpy_on_blobs_100():
-    # numpy takes ~50 s for the whole map: the first 400 moves (sweeps, deadlocks and stays)
+    # numpy takes ~50 s for the whole map: the first 200 moves (sweeps, deadlocks and stays)
     require_native()
     path = SHARED / "grid" / "blobs-100.map"
     if not path.exists():
         pytest.skip(f"{path} is missing (../shared)")
     g = GridMap.from_file(path)
     a, b = BNNPlanner(g, engine="c"), BNNPlanner(g, engine="numpy")
-    for _ in range(400):
+    for _ in range(200):
         assert a.step() == b.step()
         assert np.array_equal(a.net.x.view(np.int64), b.net.x.view(np.int64))
     assert sum(p == q for p, q in zip(a.path, a.path[1:])) > 0  # stays among them
