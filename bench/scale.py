@@ -53,9 +53,10 @@ def random_grid(n: int, obstacles: int, seed: int = 1):
     return GridMap(free, start=(0, 0), name=f"random-{n}")
 
 
-def child_grid(n: int, obstacles: int) -> dict:
-    """Plan the n x n map (on numba: the map is far above the numpy engine's limit). Works on the
-    baseline's code too (its own gbnn_mission comes first on the path)."""
+def child_grid(n: int, obstacles: int, engine: str = "") -> dict:
+    """Plan the n x n map on ``engine`` (default: the planner's own choice, which on the baseline's
+    code is numba: the map is far above the numpy engine's limit). Works on the baseline's code
+    too (its own gbnn_mission comes first on the path)."""
     import gbnn_mission
     from gbnn_mission.grid.gridmap import GridMap
     from gbnn_mission.planner import plan
@@ -65,12 +66,14 @@ def child_grid(n: int, obstacles: int) -> dict:
     for sweep in ("paper", "lanes"):
         FastGBNNPlanner(GridMap.from_text("..#..\nS.#..\n.....\n..#.."), sweep=sweep).run(snapshot_step=1)
     import scipy.ndimage  # noqa: F401
+    kw = {"engine": engine} if engine else {}
+    plan(GridMap.from_text("..#..\nS.#..\n.....\n..#.."), **kw)  # (the chosen engine's kernels too)
     grid = random_grid(n, obstacles)
     t0, c0 = time.perf_counter(), time.process_time()
-    r = plan(grid)
+    r = plan(grid, **kw)
     m = r.metrics()
     return {"seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
-            "planning_seconds": m["planning_seconds"],
+            "planning_seconds": m["planning_seconds"], "engine": r.params.get("engine", "numba"),
             "coverage": m["coverage_rate"], "steps": m["total_steps"], "overlap_rate": m["overlap_rate"],
             "deadlocks": m["deadlocks"], "source": str(Path(gbnn_mission.__file__).parent),
             "path_digest": int(np.bitwise_xor.reduce(r.path.ravel() * np.arange(1, r.path.size + 1)))}
@@ -101,8 +104,12 @@ def paper30(repeat: int) -> dict:
     from gbnn_mission.planner import plan
     g = GridMap.from_file(REPO / "gbnn_mission" / "examples" / "paper-like-30.map")
     out = {}
-    for key, kw, n in (("numba", dict(engine="numba"), repeat), ("numpy", dict(engine="numpy"), 3),
-                       ("faithful", dict(mode="faithful"), 3)):
+    from gbnn_mission.native import library
+    runs = [("numba", dict(engine="numba"), repeat), ("numpy", dict(engine="numpy"), 3),
+            ("faithful", dict(mode="faithful"), 3)]
+    if library() is not None:
+        runs.insert(0, ("c", dict(engine="c"), repeat))
+    for key, kw, n in runs:
         plan(g, **kw)
         times = []
         for _ in range(n):
@@ -157,16 +164,24 @@ def figures(quick: bool, baseline: str | None = BASELINE) -> list[tuple[str, str
     n1, n2, side = (200, 400, 400.0) if quick else (1000, 2000, 2000.0)
     rows = []
     p = paper30(5 if quick else 20)
+    if "c" in p:
+        rows.append(("paper-like-30: fast planning, C (auto's; warm)", f"{1000 * p['c']:.1f} ms", "<= 10 ms"))
     rows.append(("paper-like-30: fast planning, numba (warm)", f"{1000 * p['numba']:.1f} ms", "<= 10 ms"))
-    rows.append(("paper-like-30: fast planning, numpy (auto's here)", f"{1000 * p['numpy']:.1f} ms",
+    rows.append(("paper-like-30: fast planning, numpy (auto's without C)", f"{1000 * p['numpy']:.1f} ms",
                  "no kernels to load (README, Start-up)"))
     rows.append(("paper-like-30: faithful planning", f"{1000 * p['faithful']:.1f} ms",
                  f"numba is {p['faithful'] / p['numba']:.0f}x faster"))
     for n, obs, target in ((n1, 300 * n1 * n1 // 10**6 or 12, "<= 2 s (issue 13), <= 1 GB"),
                            (n2, 1200 * n2 * n2 // (4 * 10**6) or 40, "completes")):
         g = in_child("grid", n, obs)
-        rows.append((f"{n}x{n}, {obs} obstacles: time / peak RSS",
+        rows.append((f"{n}x{n}, {obs} obstacles: time / peak RSS ({g['engine']})",
                      f"{g['seconds']:.2f} s (cpu {g['cpu_seconds']:.2f} s) / {g['peak_mb']:.0f} MB", target))
+        if n == n1 and g["engine"] == "c":
+            nb = in_child("grid", n, obs, "numba")
+            same = "same path" if nb["path_digest"] == g["path_digest"] else "PATH DIFFERS"
+            rows.append(("  the same map on numba, same run",
+                         f"{nb['seconds']:.2f} s (cpu {nb['cpu_seconds']:.2f} s) / {nb['peak_mb']:.0f} MB",
+                         f"C {nb['cpu_seconds'] / g['cpu_seconds']:.2f}x less cpu; {same}"))
         if n == n1 and baseline:
             with tempfile.TemporaryDirectory() as d:
                 b = in_child("grid", n, obs, source=baseline_source(baseline, Path(d)))
@@ -204,7 +219,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.child:
         kind, *nums = args.child
-        fn = {"grid": lambda: child_grid(int(nums[0]), int(nums[1])),
+        fn = {"grid": lambda: child_grid(int(nums[0]), int(nums[1]), *nums[2:]),
               "survey": lambda: child_survey(float(nums[0]), int(nums[1]), float(nums[2]))}[kind]
         res = fn()
         res["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
