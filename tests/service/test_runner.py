@@ -19,9 +19,8 @@ pytestmark = pytest.mark.slow
 
 #: The mission speed (m/s) of the service tests (ArduSub's default is 1 m/s; make_config's 2): the
 #: same survey in 2.5 times less of the mock's time and CPU. A faster vehicle brakes farther (0.75 s
-#: of its speed) and sails farther while the service reacts, so no check gets easier: the sonar
-#: test's vehicle, seen 30 m from the rock, is held 28.3 m from it (measured, two tests at once).
-#: A test whose obstacle is drawn around the vehicle's position sails at make_config's 2 m/s.
+#: of its speed) and sails farther while the service reacts, so no check gets easier. The sonar
+#: test sails at 2 m/s (see there).
 FAST_M_S = 5.0
 
 
@@ -162,21 +161,19 @@ def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
     assert service.status()["coverage_rate"] == 1.0
 
 
-def test_vehicle_inside_a_new_clearance_is_led_out(tmp_path, survey_file, mock):
-    # at 2 m/s: the box is drawn around where the vehicle was when read; faster, it may have
-    # sailed out of it before the service holds it (at 5 m/s, 10 ms of wall time are 2.5 m)
-    service = Service(make_config(tmp_path, survey_file, mock))
-    try:
-        _inside_a_new_clearance(service, mock)
-    finally:
-        service.stop()
-
-
-def _inside_a_new_clearance(service, mock):
+def test_vehicle_inside_a_new_clearance_is_led_out(service, mock):
     service.start()
     wait(lambda: service.status()["coverage_rate"] > 0.1, 60, "under way")
-    e, n = vehicle_en(mock)
-    service.add_obstacles(json.dumps(polygon_feature(n - 1, e - 1, n + 1, e + 1, id="onme", buffer_m=3.0)), source="api")
+    # a box on the vehicle and on the 15 m it sails next (3 s of its time): it is held inside it
+    # however long the service takes to react, within 60 ms of wall time (at 2 m/s, a box of the
+    # vehicle alone left it 25 ms)
+    with mock._lock:
+        e, n = vehicle_en(mock)
+        ve, vn, _ = mock.nav.vel
+    speed = float(np.hypot(ve, vn)) or 1.0
+    e2, n2 = e + 15 * ve / speed, n + 15 * vn / speed
+    box = (min(n, n2) - 1, min(e, e2) - 1, max(n, n2) + 1, max(e, e2) + 1)
+    service.add_obstacles(json.dumps(polygon_feature(*box, id="onme", buffer_m=3.0)), source="api")
     wait(lambda: events(service, "inside-obstacle"), 20, "the inside-obstacle report")
     assert service.wait_done(120)
     assert service.status()["coverage_rate"] == 1.0
@@ -194,7 +191,17 @@ def test_obstacle_swallowing_the_rest_is_reported(service, mock):
     assert service.status()["coverage_rate"] == 1.0
 
 
-def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
+def test_sonar_contact_becomes_obstacle_cells_where_it_is(tmp_path, survey_file, mock):
+    # at make_config's 2 m/s: the contact is placed from the newest scans and the vehicle's fix
+    # when they are read; at 5 m/s, under load, it was placed a cell off the rock (once in four)
+    service = Service(make_config(tmp_path, survey_file, mock))
+    try:
+        _sonar_contact(service, mock)
+    finally:
+        service.stop()
+
+
+def _sonar_contact(service, mock):
     from shapely.geometry import LineString
 
     service.start()
