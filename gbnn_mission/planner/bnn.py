@@ -282,47 +282,74 @@ class ShuntingNetwork:
         self._dy = np.array([d[1] for d in self._w], dtype=np.int64)
         self._wt = np.array([d[2] for d in self._w], dtype=np.float64)
         # bnn.c's state between calls (gbnn_bnn_advance): x and I of the last call, the columns
-        # of each row that changed in the last step; the key is what makes it recompute all
+        # of each row that changed in the last step
         self._cx, self._Iprev = np.zeros(shape), np.zeros(shape)
         self._cpad = np.zeros((rows + 2, cols + 2))  # [x]^+ of _cx, border 0
         self._lo, self._hi = np.zeros(rows, dtype=np.int64), np.zeros(rows, dtype=np.int64)
         self._need, self._work = np.zeros(2 * rows, dtype=np.int64), np.zeros(3 * cols)
-        self._key = None
+        self._bind_c()
+
+    def _bind_c(self) -> None:
+        """The addresses bnn.c is given, kept (a lookup costs more than a move's other work);
+        the arrays behind them are held by this object, so they stay valid."""
         self._ptrs = tuple(a.ctypes.data for a in (
-            self._Iprev, self._cpad, self._lo, self._hi, self._need, self._work, self._dx,
-            self._dy, self._wt))
+            self._cx, self._Iprev, self._cpad, self._lo, self._hi, self._need, self._work,
+            self._dx, self._dy, self._wt))
+        self._key = None  # what, when it changes, makes bnn.c recompute every cell
+        self._given = self._given_ptr = self._I_in = self._I_ptr = None
+
+    def __getstate__(self) -> dict:
+        # functions and addresses are this process's and this object's: copies bind their own
+        state = dict(self.__dict__)
+        for k in ("_c", "_ptrs", "_given", "_given_ptr", "_I_in", "_I_ptr"):
+            state.pop(k, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._c = None
+        if self.engine == "c":
+            self._c, why = _native_step()
+            if self._c is None:
+                raise PlanningError(f"BNN engine 'c' is not available: {why}")
+            self._bind_c()
 
     def _advance_c(self, I: np.ndarray, h: float, n: int) -> None:
         """``n`` steps in bnn.c: the numpy step's operations in its order, cell by cell, into a
         new array x."""
         c, p = self._c, self.params
-        x = np.ascontiguousarray(self.x, dtype=np.float64)
+        x = self.x
+        if x is self._given:  # the array of the last call (bnn.c finds any change made to it)
+            X = self._given_ptr
+        else:
+            x = np.ascontiguousarray(x, dtype=np.float64)
+            X = x.ctypes.data
         I = np.ascontiguousarray(I, dtype=np.float64)
+        if I is not self._I_in:
+            self._I_in, self._I_ptr = I, I.ctypes.data
         if not x.shape == I.shape == self._s.shape:
             raise PlanningError(f"internal error: BNN arrays x {x.shape} and I {I.shape} for a "
                                 f"network of {self._s.shape}")
         rows, cols = x.shape
+        out = np.empty_like(self._cx)
+        O = out.ctypes.data
         if c.exp_kind is not None:
             key = (h, p.A, p.B, p.D)
             reset, self._key = key != self._key, key
-            out = np.empty_like(x)
-            status = c.advance(rows, cols, x.ctypes.data, self._cx.ctypes.data, out.ctypes.data,
-                               I.ctypes.data, *self._ptrs, p.A, p.B, p.D, h, UNDERFLOW, n, reset,
-                               c.exp_kind, c.exp_fn)
+            status = c.advance(rows, cols, X, self._ptrs[0], O, self._I_ptr, *self._ptrs[1:],
+                               p.A, p.B, p.D, h, UNDERFLOW, n, reset, c.exp_kind, c.exp_fn)
             if status != 0:
                 raise PlanningError(f"internal error: gbnn_bnn_advance failed ({status})")
-            self.x = out
-            return
-        # no exp of bnn.c gives numpy's bits: numpy's between the two halves of each step
-        x = x.copy()
-        xinf, e = self._xinf, self._t
-        X, Ii, Xi, E = x.ctypes.data, I.ctypes.data, xinf.ctypes.data, e.ctypes.data
-        pad, dx, dy, wt = self._ptrs[1], *self._ptrs[6:]
-        for _ in range(n):
-            c.prepare(rows, cols, X, Ii, pad, dx, dy, wt, p.A, p.B, p.D, h, Xi, E)
-            np.exp(e, out=e)
-            c.finish(x.size, X, Xi, E, UNDERFLOW)
-        self.x = x
+        else:  # no exp of bnn.c gives numpy's bits: numpy's between the two halves of each step
+            out[...] = x
+            xinf, e = self._xinf, self._t
+            Xi, E = xinf.ctypes.data, e.ctypes.data
+            pad, dx, dy, wt = self._ptrs[2], *self._ptrs[7:]
+            for _ in range(n):
+                c.prepare(rows, cols, O, self._I_ptr, pad, dx, dy, wt, p.A, p.B, p.D, h, Xi, E)
+                np.exp(e, out=e)
+                c.finish(out.size, O, Xi, E, UNDERFLOW)
+        self.x, self._given, self._given_ptr = out, out, O
 
 
 class BNNPlanner(CoveragePlanner):

@@ -139,3 +139,22 @@ def test_the_step_refuses_an_exp_it_cannot_run_and_a_far_neighbour():
         with pytest.raises(bnn.PlanningError, match="failed"):
             net.advance(np.full((3, 4), p.E), p.move_time)
         assert not net.x.any()
+
+
+def test_a_copied_or_pickled_planner_binds_its_own_arrays():
+    import copy
+    import pickle
+
+    from gbnn_mission.grid.gridmap import GridMap
+    from gbnn_mission.planner.bnn import BNNPlanner
+    from tests.conftest import EXAMPLES
+    require_native()
+    a = BNNPlanner(GridMap.from_file(EXAMPLES / "pocket-12.map"), engine="c")
+    for _ in range(40):
+        a.step()
+    b, c = copy.deepcopy(a), pickle.loads(pickle.dumps(a))
+    assert b.net._ptrs[0] != a.net._ptrs[0] and b.net.engine == c.net.engine == "c"
+    ra, rb, rc = a.run(), b.run(), c.run()  # each on its own buffers: the same plan
+    want = BNNPlanner(GridMap.from_file(EXAMPLES / "pocket-12.map"), engine="numpy").run()
+    for r in (ra, rb, rc):
+        assert np.array_equal(r.path, want.path)
