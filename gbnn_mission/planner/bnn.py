@@ -19,6 +19,11 @@ h < 2 / (A + E) ~ 0.017 here. Its equilibria are those of (S1) exactly (they rep
 +-0.8333 = +-E / (A + E)); the only error is the explicit lateral term, O(h). The default h is
 0.005 (lam h <= 0.63); halving it or doubling it changes paper-like-30's step count by < 0.5%.
 
+Engines (:data:`ENGINES`): the steps run in C (gbnn_mission/native/bnn.c) when the optional C
+library is built, else in numpy, with the same bits: the same operations in the same order, and
+numpy's own exp (found in numpy's library and checked against ``np.exp`` at load time). The C
+step recomputes only the cells whose value can change (bnn.c's header says why that is exact).
+
 The vehicle makes one move per ``move_time`` of network time, default 0.05 = 1/A, the passive
 decay's time constant (ten steps of h). Neither paper gives a figure, and the number of stays
 scales with 1/move_time: the README, section The BNN baseline measures the sensitivity.
