@@ -218,6 +218,8 @@ long long gbnn_bnn_advance(int64_t rows, int64_t cols, const double *xin, double
     for (int k = 0; k < 8; k++)
         if (dx[k] < -1 || dx[k] > 1 || dy[k] < -1 || dy[k] > 1)
             return -2;
+    if (rows <= 0 || cols <= 0)
+        return 0;  /* no cell */
     const int64_t pw = cols + 2;
     const size_t row_bytes = (size_t)cols * sizeof(double);
     double *xinf = work, *e = work + cols, *xn = work + 2 * cols;
