@@ -83,7 +83,7 @@ def make_route(grid: SurveyGrid, result: PlanResult, sweep: str = DEFAULT_SWEEP)
     the final map's navigable cells (each pulled leg checked exactly against the survey and the
     grown obstacles); with the paper's sweep, the cell path as the paper sails it."""
     passable = result.free if sweep == "lanes" else None
-    return build_route(result.path, result.kinds, passable, overlaps=result.overlaps,
+    return build_route(result.path, result.move_kind_codes, passable, overlaps=result.move_overlaps,
                        leg_ok=leg_check(grid) if passable is not None else None,
                        see_through=~grid.navigable)
 

@@ -3,8 +3,6 @@ without loading the geo stack)."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from gbnn_mission.path.route import Route
 
 
@@ -13,12 +11,12 @@ def path_metrics(result, route: Route) -> dict:
     ``path_length`` (the route), ``length_per_cell`` (path length / covered cells),
     ``diagonal_moves`` (of the planner's cell path), ``route_turns`` (heading changes of the route
     over 1 degree), ``transit_length``."""
-    d = np.diff(result.path, axis=0)
     covered = result.covered_cells
+    length = route.length
     return {
-        "path_length": route.length,
-        "length_per_cell": route.length / covered if covered else 0.0,
-        "diagonal_moves": int(np.count_nonzero(np.all(d != 0, axis=1))) if len(d) else 0,
+        "path_length": length,
+        "length_per_cell": length / covered if covered else 0.0,
+        "diagonal_moves": result.diagonal_steps,
         "route_turns": route.turns(),
         "transit_length": route.transit_length,
     }

@@ -16,6 +16,8 @@ from typing import Callable
 
 import numpy as np
 
+from gbnn_mission.planner.result import MOVE_KINDS, unit_step_codes
+
 #: Move kinds (planner/result.py MOVE_KINDS) that are transits rather than sweeping.
 TRANSIT_KINDS = frozenset({"landscape", "geodesic"})
 #: Moves into and up a lane's extension (planner/base.py EXTENSION_CELLS): the way back down
@@ -23,6 +25,8 @@ TRANSIT_KINDS = frozenset({"landscape", "geodesic"})
 EXTENSION_KIND = "extension"
 #: kind -> 1 (transit), 2 (extension), 0 (any other kind)
 _KIND_CODE = {**{k: 1 for k in TRANSIT_KINDS}, EXTENSION_KIND: 2}
+#: the transit kinds' codes (indices into MOVE_KINDS, as PlanResult.move_kind_codes holds them)
+_TRANSIT_CODES = tuple(i for i, k in enumerate(MOVE_KINDS) if k in TRANSIT_KINDS)
 
 
 @dataclass(frozen=True)
@@ -70,14 +74,33 @@ def turn_angles(points: np.ndarray) -> np.ndarray:
     return np.abs(np.remainder(np.diff(a) + np.pi, 2 * np.pi) - np.pi)
 
 
+def _straight(d: np.ndarray, transit: np.ndarray) -> np.ndarray:
+    """For each interior vertex of a polyline whose legs are ``d`` ((M, 2) int steps) of kinds
+    ``transit``: whether the route goes straight on there (the legs either side in the same
+    direction and of the same kind)."""
+    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
+    dot = d[:-1, 0] * d[1:, 0] + d[:-1, 1] * d[1:, 1]
+    return (cross == 0) & (dot > 0) & (transit[:-1] == transit[1:])
+
+
+def _straight_moves(d: np.ndarray, code: np.ndarray | None, transit: np.ndarray) -> np.ndarray:
+    """:func:`_straight` for the legs ``d`` of a cell path (a million moves, none of zero
+    length): with their :func:`unit_step_codes` ``code``, two legs go the same way exactly when they
+    are the same step, so one comparison of small codes (step and kind) decides; else the cross
+    and dot products of :func:`_straight`. The same answer either way."""
+    if len(d) < 2:
+        return np.zeros(0, dtype=bool)
+    if code is None:
+        return _straight(d, transit)
+    code = code + transit.view(np.int8) * 9   # -4..4 sweeping, 5..13 transit
+    return code[1:] == code[:-1]
+
+
 def merge_collinear(cells: np.ndarray, transit: np.ndarray, index: np.ndarray):
     """Drop vertices where the route goes straight on (same direction, same leg kind)."""
     if len(cells) <= 2:
         return cells, transit, index
-    d = np.diff(cells, axis=0)
-    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
-    dot = d[:-1, 0] * d[1:, 0] + d[:-1, 1] * d[1:, 1]
-    straight = (cross == 0) & (dot > 0) & (transit[:-1] == transit[1:])
+    straight = _straight(np.diff(cells, axis=0), transit)
     keep = np.r_[True, ~straight, True]
     leg_keep = keep[:-1]  # a leg is kept when its start vertex is
     # the kind of a merged leg is the kind of the legs it merges (equal by construction)
@@ -108,8 +131,9 @@ def _swept_again(seg: np.ndarray, after: np.ndarray) -> bool:
 def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
                 overlaps=None, leg_ok: Callable[[np.ndarray, np.ndarray], bool] | None = None,
                 see_through: np.ndarray | None = None) -> Route:
-    """The route of a plan: ``path`` (N, 2) cells, ``kinds`` the N - 1 move kinds, ``overlaps``
-    (optional) for each move whether its cell was covered already.
+    """The route of a plan: ``path`` (N, 2) cells, ``kinds`` the N - 1 move kinds (strings, or
+    an integer array of indices into MOVE_KINDS: PlanResult.move_kind_codes), ``overlaps``
+    (optional; bools or a bool array) for each move whether its cell was covered already.
 
     With ``passable`` ([y, x] bool, the map the transits sail over), every run of transit moves
     is pulled taut over it; ``leg_ok(a, b)`` (cells) may veto a pulled leg (e.g. an exact check
@@ -126,27 +150,42 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
     path = np.asarray(path, dtype=np.int64).reshape(-1, 2)
     if len(path) == 0:
         return Route(path, np.zeros(0, bool), np.zeros(0, np.int64))
+    d = path[1:] - path[:-1]
+    step = unit_step_codes(d)
     # zero-length moves (BNN's stays) are no legs
-    moving = np.r_[True, np.any(path[1:] != path[:-1], axis=1)]
-    idx = np.flatnonzero(moving)
-    kinds = kinds if isinstance(kinds, (list, tuple)) else list(kinds)
-    # one C-level pass over a million moves (no Python frame per move): 1 transit, 2 extension
-    code = np.fromiter(map(_KIND_CODE.get, kinds, repeat(0)), dtype=np.int8, count=len(kinds))
-    all_transit, all_ext = code == 1, code == 2
-    if len(idx) == len(path):  # no stays (GBNN): no copies of the million moves (the route's
+    moved = step != 0 if step is not None else (d[:, 0] != 0) | (d[:, 1] != 0)
+    if isinstance(kinds, np.ndarray) and kinds.dtype.kind in "ui":
+        # the planner's codes: no pass over a million strings
+        all_transit = np.isin(kinds, _TRANSIT_CODES) if len(_TRANSIT_CODES) != 2 else \
+            (kinds == _TRANSIT_CODES[0]) | (kinds == _TRANSIT_CODES[1])
+        all_ext = kinds == MOVE_KINDS.index(EXTENSION_KIND)
+    else:
+        kinds = kinds if isinstance(kinds, (list, tuple)) else list(kinds)
+        # one C-level pass over a million moves (no Python frame per move): 1 transit, 2 extension
+        code = np.fromiter(map(_KIND_CODE.get, kinds, repeat(0)), dtype=np.int8, count=len(kinds))
+        all_transit, all_ext = code == 1, code == 2
+    idx = None   # the path index of each vertex of ``cells``: themselves when nothing stays
+    if moved.all():  # no stays (GBNN): no copies of the million moves (the route's
         cells, is_transit, is_ext = path, all_transit, all_ext   # are indexed copies, below)
     else:
+        idx = np.r_[0, np.flatnonzero(moved) + 1]
         moves = idx[1:] - 1
         cells = path[idx]
         is_transit, is_ext = all_transit[moves], all_ext[moves]
+        d = d[moved]
+        step = step[moved] if step is not None else None
     wide = passable
     if passable is not None and see_through is not None and leg_ok is not None:
         wide = passable | see_through
-    if overlaps is not None and len(idx) > 1:
+    if overlaps is not None and len(cells) > 1:
         fresh = ~_bools(overlaps)
-        fresh = fresh if len(idx) == len(path) else fresh[idx[1:] - 1]
+        fresh = fresh if idx is None else fresh[idx[1:] - 1]
     else:
         fresh = np.zeros(len(is_transit), dtype=bool)
+    # The vertices where the cell path does not go straight on: only these can stay vertices of
+    # the runs kept as the planner made them (merge_collinear would drop the others; dropping
+    # them first leaves it the same decisions, since a merged leg has its legs' direction).
+    turning = (np.flatnonzero(~_straight_moves(d, step, is_transit)) + 1).tolist()
     out_v, out_t = [np.zeros(1, np.int64)], []   # out_v[k + 1] holds the vertices of legs out_t[k]
     pending = []   # (slot in out_t, from, to, transit) of the pulled legs leg_ok must decide
     i, n = 0, len(cells) - 1
@@ -158,8 +197,10 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
         si = bisect_left(special, i, si)
         nxt = special[si] if si < len(special) else n
         if nxt > i:  # sweeping moves up to the next transit or extension: kept as they are
-            out_v.append(np.arange(i + 1, nxt + 1))
-            out_t.append(is_transit[i:nxt])
+            a, b = bisect_left(turning, i + 1), bisect_left(turning, nxt)
+            v = np.array(turning[a:b] + [nxt], dtype=np.int64)
+            out_v.append(v)
+            out_t.append(is_transit[v - 1])   # the kind of a merged leg is its last move's
             i = nxt
             continue
         transit_run = bool(tr_b[i])
@@ -202,7 +243,7 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
                 out_v[slot + 1], out_t[slot] = np.arange(a + 1, b + 1), np.full(b - a, tr)
     v = np.concatenate(out_v).astype(np.int64, copy=False)
     t = np.concatenate(out_t).astype(bool, copy=False) if out_t else np.zeros(0, bool)
-    r_cells, r_t, r_i = merge_collinear(cells[v], t, idx[v])
+    r_cells, r_t, r_i = merge_collinear(cells[v], t, v if idx is None else idx[v])
     return Route(r_cells, r_t, r_i)
 
 

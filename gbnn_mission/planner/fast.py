@@ -438,4 +438,5 @@ class FastGBNNPlanner(CoveragePlanner):
             deadlocks=tuple(self.deadlocks), activity=snapshot[1], activity_step=snapshot[0],
             planning_seconds=self._elapsed, params=self.params_dict(), algorithm=self.algorithm,
             kernel_load_seconds=self.kernel_load_seconds,
+            kind_codes=self._kinds[:n].copy(), overlap_flags=self._over[:n].copy(),
         )

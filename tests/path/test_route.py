@@ -5,8 +5,10 @@ import numpy as np
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.path.route import build_route, route_clear, turn_angles
 from gbnn_mission.planner import plan
+from gbnn_mission.planner.result import MOVE_KINDS
 import pytest
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from tests.checkers import check_plan, check_track_covers
 from tests.conftest import bundled_grid_maps, shared_grid_maps
@@ -120,3 +122,72 @@ def test_legs_checked_together_give_the_route_of_legs_checked_one_by_one():
     # overlaps as a numpy array or a tuple of bools: the same route
     r3 = build_route(path, tuple(kinds), free, overlaps=np.array(overlaps), leg_ok=one)
     assert r3.cells.tolist() == r1.cells.tolist()
+
+
+# -- the route against the code it replaced (tests/path/reference_route.py) ------------------
+
+def _same_route(a, b):
+    assert a.cells.tolist() == b.cells.tolist()
+    assert a.transit.tolist() == b.transit.tolist()
+    assert a.path_index.tolist() == b.path_index.tolist()
+    assert (a.cells.dtype, a.transit.dtype, a.path_index.dtype) == (b.cells.dtype, b.transit.dtype, b.path_index.dtype)
+
+
+def _veto(a, b):
+    return bool((a[0] * 7 + b[1]) % 4)
+
+
+def _routes_both_ways(path, kinds, codes, passable, overlaps, *, leg_ok=None, see_through=None):
+    """build_route with kind strings and with codes, against the reference: all the same."""
+    from tests.path.reference_route import build_route as reference
+    ref = reference(path, kinds, passable, overlaps=overlaps, leg_ok=leg_ok, see_through=see_through)
+    for k in (kinds, codes):
+        _same_route(build_route(path, k, passable, overlaps=overlaps, leg_ok=leg_ok,
+                                see_through=see_through), ref)
+    return ref
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_maps(), st.sampled_from(["paper", "lanes"]), st.integers(0, 2**31 - 1))
+def test_random_plans_give_the_route_of_the_replaced_code(grid, sweep, seed):
+    """Random maps, both sweeps, with the planner's codes and with strings; with vetoed legs,
+    see-through cells, and BNN-like stays inserted: the same route as before, move for move."""
+    r = plan(grid, sweep=sweep, engine="c")
+    assert r.kind_codes is not None  # the C planner hands its codes over
+    passable = r.free if sweep == "lanes" else None
+    codes, overlaps = r.move_kind_codes, r.move_overlaps
+    _routes_both_ways(r.path, r.kinds, codes, passable, r.overlaps)
+    _routes_both_ways(r.path, r.kinds, codes, passable, overlaps, leg_ok=_veto, see_through=~r.free)
+    _routes_both_ways(r.path, r.kinds, codes, r.free, None)
+    rng = np.random.default_rng(seed)
+    rep = rng.integers(1, 3, len(r.path))
+    path = np.repeat(r.path, rep, axis=0)  # stays, as BNN makes: the move that leaves keeps its kind
+    at = np.cumsum(rep)[:-1] - 1
+    kc = np.zeros(len(path) - 1, np.uint8)
+    ov = np.ones(len(path) - 1, bool)
+    kc[at], ov[at] = codes, overlaps
+    kinds = [MOVE_KINDS[k] for k in kc.tolist()]
+    _routes_both_ways(path, kinds, kc, r.free, ov.tolist(), leg_ok=_veto)
+    _routes_both_ways(path, kinds, kc, None, ov)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.booleans())
+def test_random_walks_and_jumps_give_the_route_of_the_replaced_code(seed, jumps):
+    """Paths the planner does not make: random kinds on random 8-neighbour walks with stays, and
+    (``jumps``) steps longer than a neighbour's (the cross and dot products decide there)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 300))
+    steps = rng.integers(-1, 2, (n - 1, 2))
+    if jumps:
+        steps[rng.random(n - 1) < 0.1] *= rng.integers(2, 4)
+    steps[rng.random(n - 1) < 0.2] = 0   # stays
+    path = np.cumsum(np.r_[[[20, 20]], steps], axis=0)
+    path -= path.min(axis=0)
+    free = np.ones((path[:, 1].max() + 1, path[:, 0].max() + 1), bool)
+    codes = rng.choice(np.array([0, 0, 0, 1, 2, 3, 4], np.uint8), n - 1)
+    kinds = tuple(MOVE_KINDS[k] for k in codes.tolist())
+    overlaps = rng.random(n - 1) < 0.8
+    for passable in (None, free):
+        _routes_both_ways(path, kinds, codes, passable, overlaps)
+        _routes_both_ways(path, kinds, codes, passable, None, leg_ok=_veto, see_through=~free)
