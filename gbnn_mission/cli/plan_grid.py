@@ -61,8 +61,10 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--activity-step {args.activity_step} must be >= 0")
     if args.algorithm == "bnn":  # --beta/--alpha are GBNN's; E and c are shared
         from gbnn_mission.planner.bnn import BNNParams, BNNPlanner
+        if args.engine == "numba":
+            raise ParameterError("--engine numba is GBNN's only; BNN runs on c or numpy (or auto)")
         planner = BNNPlanner(grid, params=BNNParams(E=args.E, c=args.c),
-                             use_templates=not args.no_templates, sweep=args.sweep)
+                             use_templates=not args.no_templates, sweep=args.sweep, engine=args.engine)
     else:
         planner = make_planner(grid, mode=args.mode, params=params, use_templates=not args.no_templates,
                                sweep=args.sweep, engine=args.engine)

@@ -33,3 +33,14 @@ def test_unknown_mode_is_refused(capsys):
     with pytest.raises(SystemExit) as err:
         main(["plan-grid", str(bundled_grid_maps()[0]), "--mode", "quick"])
     assert err.value.code == 2 and "invalid choice" in capsys.readouterr().err
+
+
+def test_bnn_takes_the_engine_and_refuses_numba(tmp_path, capsys):
+    pocket = bundled_grid_maps()[0].parent / "pocket-12.map"
+    out = tmp_path / "r.json"
+    assert main(["plan-grid", str(pocket), "--algorithm", "bnn", "--engine", "numpy", "--quiet",
+                 "--report", str(out)]) == 0
+    assert json.loads(out.read_text())["coverage_rate"] == 1.0
+    capsys.readouterr()
+    assert main(["plan-grid", str(pocket), "--algorithm", "bnn", "--engine", "numba", "--quiet"]) == 2
+    assert "BNN runs on c or numpy" in capsys.readouterr().err
