@@ -12,7 +12,11 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from tests.service.conftest import heartbeat_hz
-from tests.service.test_runner import FAST_M_S
+
+#: The mission's speed here (m/s): nothing is in the vehicle's way, and each metre sailed costs
+#: wall time at speed-up 20 (the whole survey of 590 m: 15 s at 2 m/s, 3.7 s at 8 m/s); a fix
+#: every 2.7 m still lies within the 4 m the service's "last waypoint reached" allows
+SPEED_M_S = 8.0
 
 pytestmark = pytest.mark.slow
 
@@ -26,7 +30,7 @@ cell_size_m = 10.0
 lane_angle = 0.0
 [mission]
 depth_m = 2.0
-speed_m_s = {FAST_M_S}
+speed_m_s = {SPEED_M_S}
 [vehicle]
 connect = "{mock.url}"
 transport = "pymavlink"
