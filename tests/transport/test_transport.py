@@ -90,8 +90,14 @@ def test_error_ack_part_way_reports_the_mix(vehicle, link_factory, transport):
     assert on.items[8:] == old.items[8:]  # the old tail is still there
 
 
-def test_silence_part_way_reports_the_mix(vehicle, link_factory):
-    link = link_factory(vehicle, attempts=1)
+#: The speed-up of the tests that wait for ArduSub's 8 s upload timeout (simulated: 160 ms here)
+#: or sail; their links send a heartbeat per simulated second (the GCS failsafe counts 5)
+QUICK = 50.0
+
+
+def test_silence_part_way_reports_the_mix(vehicle_factory, link_factory):
+    vehicle = vehicle_factory(speedup=QUICK)
+    link = link_factory(vehicle, attempts=1, heartbeat_hz=QUICK)
     old = link.upload(survey(20, z=-1.0, name="old"))
     vehicle.faults = Faults(silent_after=5, once=False)
     with pytest.raises(TransportError) as e:
@@ -106,16 +112,17 @@ def test_silence_part_way_reports_the_mix(vehicle, link_factory):
     assert "Mission upload timeout" in vehicle.statustexts
 
 
-def test_silence_once_is_retried(vehicle, link_factory):
-    link = link_factory(vehicle)
+def test_silence_once_is_retried(vehicle_factory, link_factory):
+    vehicle = vehicle_factory(speedup=QUICK)
+    link = link_factory(vehicle, heartbeat_hz=QUICK)
     vehicle.faults = Faults(silent_after=5)
     sent = survey(30)
     check_readback(sent, link.upload(sent))
 
 
 def test_sail_to_the_end(vehicle_factory, link_factory):
-    v = vehicle_factory(speedup=20.0)
-    link = link_factory(v, heartbeat_hz=20)
+    v = vehicle_factory(speedup=QUICK)
+    link = link_factory(v, heartbeat_hz=QUICK)
     sent = survey(7, spacing_deg=4e-5)  # legs of about 4.5 m
     link.upload(sent)
     link.start()
@@ -176,10 +183,12 @@ def test_clear_refused_mid_mission_then_accepted(vehicle, link_factory):
 
 
 def test_heartbeat_keeps_the_vehicle_armed(vehicle_factory, link_factory):
-    v = vehicle_factory(speedup=20.0)
-    link = link_factory(v, heartbeat_hz=20)
+    v = vehicle_factory(speedup=QUICK)
+    link = link_factory(v, heartbeat_hz=QUICK)
     link.arm()
-    assert not v.wait_until(lambda v: not v.armed, 0.6)  # 12 simulated s, over the 5 s failsafe
+    t0 = v.sim_time  # 12 simulated s, over the 5 s failsafe:
+    v.wait_until(lambda v: not v.armed or v.sim_time >= t0 + 12.0, 10.0)
+    assert v.armed and v.sim_time >= t0 + 12.0
     link.close()
     assert v.wait_until(lambda v: not v.armed, 2.0)
     assert any("GCS Failsafe" in t for t in v.statustexts)
