@@ -10,6 +10,7 @@ place, :func:`run_planner`, so the planning mode and the sweep can be switched.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import attrgetter
 
 import numpy as np
 import shapely
@@ -274,18 +275,28 @@ def covered_area_m2(grid: SurveyGrid, covered: np.ndarray) -> float:
     return grid.covered_area_m2(covered)
 
 
+def _item_fields(missions, *fields: str) -> list[np.ndarray]:
+    """The ``fields`` (float arrays) of every item of ``missions`` but each part's home: read
+    at C speed (``attrgetter``), not through a Python frame per item."""
+    items = [it for m in missions for it in m.items[1:]]
+    return [np.fromiter(map(attrgetter(f), items), dtype=float, count=len(items)) for f in fields]
+
+
 def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
     """The waypoint track the missions sail, in projected metres: the launch point, then every
     positioned item of every part (a part starts where the last ended: that point once; points
     within 1 cm of the last are one point)."""
-    lat = [launch_latlon[0]]
-    lon = [launch_latlon[1]]
-    for m in missions:
-        for it in m.items[1:]:
-            if it.has_position and (it.lat, it.lon) != (lat[-1], lon[-1]):
-                lat.append(it.lat)
-                lon.append(it.lon)
-    e, n = grid.lonlat_to_metres(np.array(lon), np.array(lat))
+    command, x, y = _item_fields(missions, "command", "x", "y")
+    # MissionItem.has_position, item by item, and its lat / lon (x / 1e7: the same division)
+    at = (command < mavlink.MAV_CMD_NAV_LAST) & (command != mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) \
+        & ((x != 0) | (y != 0))
+    lat = np.r_[launch_latlon[0], x[at] / 1e7]
+    lon = np.r_[launch_latlon[1], y[at] / 1e7]
+    # a point equal to the one before is no new point (the one before was kept, or was equal
+    # to the point kept before it)
+    new = np.r_[True, (lat[1:] != lat[:-1]) | (lon[1:] != lon[:-1])]
+    lat, lon = lat[new], lon[new]
+    e, n = grid.lonlat_to_metres(lon, lat)
     pts = np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
     # the launch point at a cell centre and the first waypoint differ by the 1e-7 degree rounding
     step = np.r_[np.inf, np.hypot(*np.diff(pts, axis=0).T)] if len(pts) > 1 else np.full(len(pts), np.inf)
@@ -336,8 +347,8 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
                    "outside_survey_m": float(grid.area_m.distance(shapely.Point(le, ln)))},
         "start_cell": [int(cells[0, 0]), int(cells[0, 1])],
         # NAV_WAYPOINT items; a part starts at the waypoint where the last one ended: once
-        "waypoint_count": int(sum(sum(1 for it in x.items[1:] if it.command == mavlink.MAV_CMD_NAV_WAYPOINT)
-                                  for x in missions) - max(len(missions) - 1, 0)),
+        "waypoint_count": int(np.count_nonzero(_item_fields(missions, "command")[0] == mavlink.MAV_CMD_NAV_WAYPOINT)
+                              - max(len(missions) - 1, 0)),
         "mission_parts": len(missions), "mission_items": [len(x) for x in missions],
         "frame": mavlink.enums["MAV_FRAME"][options.frame].name, "z_m": options.z,
         "end": options.end,

@@ -1,6 +1,7 @@
 """End to end on lake-bay: legs clear on the exported coordinates, coverage, parts."""
 
 import json
+from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -62,3 +63,37 @@ def test_split_vs_no_split_and_terrain_frame(shared_scenarios):
     assert (last[-2].lat, last[-2].lon) == pytest.approx(p.launch_latlon, abs=1e-7)
     keep = [k.geometry for k in p.layers.keepouts]
     check_legs_clear(list(p.missions), s.area, keep, p.grid.epsg, launch=p.launch_latlon)
+
+
+def _track_item_by_item(grid, missions, launch_latlon):
+    """track_metres as it was written before its items were read as arrays."""
+    import numpy as np
+    lat, lon = [launch_latlon[0]], [launch_latlon[1]]
+    for m in missions:
+        for it in m.items[1:]:
+            if it.has_position and (it.lat, it.lon) != (lat[-1], lon[-1]):
+                lat.append(it.lat)
+                lon.append(it.lon)
+    e, n = grid.lonlat_to_metres(np.array(lon), np.array(lat))
+    pts = np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
+    step = np.r_[np.inf, np.hypot(*np.diff(pts, axis=0).T)] if len(pts) > 1 else np.full(len(pts), np.inf)
+    return pts[step > 0.01]
+
+
+@pytest.mark.parametrize("options", [MissionOptions(end="rtl", max_items=60), MissionOptions(speed=0.8, end="loiter"),
+                                     MissionOptions(altitude=2, max_items=40)], ids=["rtl-parts", "speed-loiter", "terrain"])
+def test_track_and_waypoint_count_are_those_item_by_item(options):
+    """The track the report measures (read as arrays) is the one of the item-by-item loop it
+    replaced, bit for bit, with RTL and speed items, parts that start where the last ended, and a
+    launch point at the dock; the waypoint count is that of NAV_WAYPOINT items."""
+    from gbnn_mission.pipeline import track_metres
+    examples = Path(__file__).resolve().parent.parent / "gbnn_mission" / "examples"
+    s = Survey.from_file(examples / "harbour.survey.geojson", obstacles=[examples / "harbour.obstacles.geojson"],
+                         clearance=1)
+    p = plan_survey(s, cell_size=8, start_latlon=(-42.88010, 147.33205), options=options)
+    assert len(p.missions) > 1 or options.max_items > 60
+    got = track_metres(p.grid, p.missions, p.launch_latlon)
+    want = _track_item_by_item(p.grid, p.missions, p.launch_latlon)
+    assert got.tobytes() == want.tobytes() and len(got) > 10
+    n_wp = sum(sum(1 for it in m.items[1:] if it.command == mavlink.MAV_CMD_NAV_WAYPOINT) for m in p.missions)
+    assert p.report["waypoint_count"] == n_wp - (len(p.missions) - 1)
