@@ -166,8 +166,11 @@ class Service:
                                     fields["relative_alt"] / 1000, surveying))
             self._wake.set()
         if name == "OBSTACLE_DISTANCE" and self.cfg.service.sonar:
+            # with the vehicle's state when the scan came (its fix before it, on the reader
+            # thread), not when the loop reads it: a fast vehicle may be metres on by then
+            st = self.link.status() if self.link is not None else None
             with self._lock:
-                self._sonar_msgs.append(fields)
+                self._sonar_msgs.append((fields, st))
             self._wake.set()
         elif name == "MISSION_ITEM_REACHED":
             # judged with the state the vehicle reported just before it (on the reader thread):
@@ -177,10 +180,13 @@ class Service:
     def _sonar(self, st) -> None:
         with self._lock:
             msgs, self._sonar_msgs = self._sonar_msgs, []
-        if not msgs or st.lat is None:
+        if not msgs:
+            return
+        st = msgs[-1][1] or st  # where the vehicle was at the newest scan
+        if st.lat is None:
             return
         # the newest scans only: older ones were taken from where the vehicle was before
-        scans = [_Fields(f) for f in msgs[-3:]]
+        scans = [_Fields(f) for f, _ in msgs[-3:]]
         with self._lock:
             o = self.obstacles.sonar_contact(st.lon, st.lat, st.heading_deg, scans,
                                              self.cfg.service.sonar_clearance_m)

@@ -19,8 +19,8 @@ pytestmark = pytest.mark.slow
 
 #: The mission speed (m/s) of the service tests (ArduSub's default is 1 m/s; make_config's 2): the
 #: same survey in 2.5 times less of the mock's time and CPU. A faster vehicle brakes farther (0.75 s
-#: of its speed) and sails farther while the service reacts, so no check gets easier. The sonar
-#: test sails at 2 m/s (see there).
+#: of its speed) and sails farther while the service reacts, so no check gets easier: the sonar
+#: test's vehicle, seen 30 m from the rock, is held 28.3 m from it (measured, two tests at once).
 FAST_M_S = 5.0
 
 
@@ -191,17 +191,9 @@ def test_obstacle_swallowing_the_rest_is_reported(service, mock):
     assert service.status()["coverage_rate"] == 1.0
 
 
-def test_sonar_contact_becomes_obstacle_cells_where_it_is(tmp_path, survey_file, mock):
-    # at make_config's 2 m/s: the contact is placed from the newest scans and the vehicle's fix
-    # when they are read; at 5 m/s, under load, it was placed a cell off the rock (once in four)
-    service = Service(make_config(tmp_path, survey_file, mock))
-    try:
-        _sonar_contact(service, mock)
-    finally:
-        service.stop()
-
-
-def _sonar_contact(service, mock):
+def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
+    # at 5 m/s the contact is placed from the fix the vehicle had when the scan came: placed from
+    # the fix when the loop read it, it fell a cell off the rock under load (once in four runs)
     from shapely.geometry import LineString
 
     service.start()
@@ -274,3 +266,39 @@ def test_a_replan_that_cannot_be_planned_leaves_the_vehicle_holding(service, moc
     lat1, lon1, _ = mock.position
     moved = np.hypot((lat1 - lat0) * 111_320.0, (lon1 - lon0) * 111_320.0 * np.cos(np.radians(lat0)))
     assert mock.mode == ArduSubMode.POSHOLD and moved < 1.0, f"it held ({moved:.2f} m)"
+
+
+def test_a_sonar_scan_is_placed_from_the_fix_the_vehicle_had_when_it_came(tmp_path, survey_file):
+    """The loop may read a scan late (a busy machine, a fast vehicle): the contact is placed from
+    the vehicle's state when the scan arrived, not from where it is when the loop runs."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from gbnn_mission.transport.base import VehicleStatus
+
+    class Link:  # what the reader thread sees: the state at each message
+        st = None
+
+        def status(self):
+            return self.st
+
+    class NoVehicle:
+        url, speedup = "tcpout://127.0.0.1:9", 50.0
+
+    service = Service(make_config(tmp_path, survey_file, NoVehicle()))
+    service.link = Link()
+
+    def at(north, east):
+        lon, lat = offset(north, east)
+        return VehicleStatus(lat=lat, lon=lon, heading_deg=0.0)
+    # one contact 10 m north (earth frame), the rest nothing within range
+    scan = {"frame": mavlink.MAV_FRAME_GLOBAL, "angle_offset": 0.0, "increment": 5, "increment_f": 5.0,
+            "min_distance": 10, "max_distance": 3000, "distances": [1000] + [3001] * 71}
+    service.link.st = at(10, 30)
+    service._on_message("OBSTACLE_DISTANCE", scan)
+    service.link.st = at(30, 30)  # 20 m on when the loop reads the scan
+    service._sonar(service.link.st)
+    (o,) = [o for o in service.obstacles.items.values() if o.source == "sonar"]
+    c = o.geometry.centroid
+    e, n = service.grid.lonlat_to_metres(*offset(20, 30))
+    ge, gn = service.grid.lonlat_to_metres(c.x, c.y)
+    assert np.hypot(float(ge - e), float(gn - n)) < 0.5, "the contact lies 10 m north of the fix at the scan"
