@@ -16,20 +16,27 @@ from tests.transport.conftest import survey
 
 
 def test_upload_start_download_status(vehicle_factory, transport, tmp_path, capsys):
-    v = vehicle_factory(speedup=2.0)  # MAVSDK's own 1 Hz heartbeat plus ours keep it armed
-    sent = survey(30, mixed=False)
-    f = tmp_path / "m.waypoints"
-    f.write_text(render_waypoints(sent))
-    assert main(["upload", str(f), "--connect", v.url, "--transport", transport, "--start"]) == 0
-    out = capsys.readouterr().out
-    assert "30 items (home + 29) uploaded" in out and "verified" in out and "mode AUTO" in out
-    check_readback(read_waypoints(f), Mission.from_items(v.mission()))
-    assert v.wait_until(lambda v: v.armed and v.mode == 3, 2.0)
-    g = tmp_path / "back.waypoints"
-    assert main(["download", "--connect", v.url, "--transport", transport, "--out", str(g)]) == 0
-    check_readback(read_waypoints(f), read_waypoints(g))
-    assert main(["mission-status", "--connect", v.url, "--transport", transport]) == 0
-    assert "mission active" in capsys.readouterr().out
+    from gbnn_mission.transport import connect
+    v = vehicle_factory(speedup=10.0)
+    # a ground station stays connected, as QGroundControl would: the vehicle stays armed between
+    # the commands (each connects anew; at 2 heartbeats a second each alone would let it disarm)
+    gcs = connect(v.url, "pymavlink", heartbeat_hz=10.0)
+    try:
+        sent = survey(30, mixed=False)
+        f = tmp_path / "m.waypoints"
+        f.write_text(render_waypoints(sent))
+        assert main(["upload", str(f), "--connect", v.url, "--transport", transport, "--start"]) == 0
+        out = capsys.readouterr().out
+        assert "30 items (home + 29) uploaded" in out and "verified" in out and "mode AUTO" in out
+        check_readback(read_waypoints(f), Mission.from_items(v.mission()))
+        assert v.wait_until(lambda v: v.armed and v.mode == 3, 2.0)
+        g = tmp_path / "back.waypoints"
+        assert main(["download", "--connect", v.url, "--transport", transport, "--out", str(g)]) == 0
+        check_readback(read_waypoints(f), read_waypoints(g))
+        assert main(["mission-status", "--connect", v.url, "--transport", transport]) == 0
+        assert "mission active" in capsys.readouterr().out
+    finally:
+        gcs.close()
 
 
 def test_upload_error_is_one_line(vehicle_factory, transport, tmp_path, capsys):
