@@ -73,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
     if args.activity_png and result.activity is None and hasattr(planner, "landscape_at"):
         # the fast mode keeps no landscape: it replays it on demand
         result = planner.result(snapshot=(result.total_steps, planner.landscape_at()))
-    route = build_route(result.path, result.kinds, result.free if args.sweep == "lanes" else None,
-                        overlaps=result.overlaps)
+    route = build_route(result.path, result.move_kind_codes, result.free if args.sweep == "lanes" else None,
+                        overlaps=result.move_overlaps)
     report = {"map": grid.name, "width": grid.width, "height": grid.height,
               "start": list(result.path[0].tolist()), "sweep": args.sweep, **result.to_report(),
               **path_metrics(result, route), "route": route.cells.tolist()}

@@ -287,4 +287,4 @@ def warm_up(shape: tuple[int, int], *, sweep: str = DEFAULT_SWEEP) -> None:
     planner = make_planner(GridMap(free, name="warm-up"), start=(0, 0), mode="fast", covered=covered,
                            heading=(0, 1), sweep=sweep)
     result = _moves(planner, 12)
-    build_route(result.path, result.kinds, result.free, overlaps=result.overlaps)
+    build_route(result.path, result.move_kind_codes, result.free, overlaps=result.move_overlaps)
