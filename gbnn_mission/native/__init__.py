@@ -18,6 +18,7 @@ import ctypes
 import functools
 import importlib.util
 import os
+import warnings
 from pathlib import Path
 
 #: The signature version the Python side expects (gbnn.h GBNN_ABI).
@@ -49,6 +50,8 @@ def library() -> ctypes.CDLL | None:
     if stale:
         _why.append(f"the built C kernels ({path.name}) are older than {', '.join(stale)}: "
                     "rebuild them with `make venv` (or `python setup.py build_ext --inplace`)")
+        # a source tree edited or pulled since the build: say so once, the planner goes on slower
+        warnings.warn(f"gbnn-mission: not using the C kernels: {_why[-1]}", RuntimeWarning, stacklevel=2)
         return None
     try:
         lib = ctypes.CDLL(str(path))

@@ -2,6 +2,8 @@
 
 import os
 
+import pytest
+
 from gbnn_mission import native
 from tests.native.conftest import require_native
 
@@ -24,7 +26,8 @@ def test_a_source_newer_than_the_build_is_refused_with_how_to_rebuild(tmp_path, 
     monkeypatch.setattr(native, "_locate", lambda: fake)
     native.library.cache_clear()
     try:
-        assert native.library() is None
+        with pytest.warns(RuntimeWarning, match="not using the C kernels"):
+            assert native.library() is None
         why = native.why_unavailable()
         assert "older than kernels.c" in why and "make venv" in why
     finally:
