@@ -53,7 +53,7 @@ def test_mock_vehicle_command_runs_and_stops(capsys):
     (in this process: the command's code, not the interpreter, is what is tested)."""
     done = []
     t = threading.Thread(target=lambda: done.append(main(["mock-vehicle", "--listen", "tcp://127.0.0.1:0",
-                                                          "--duration", "0.5"])), daemon=True)
+                                                          "--duration", "1.0"])), daemon=True)
     t.start()
     try:
         end, out = time.monotonic() + 10, ""
