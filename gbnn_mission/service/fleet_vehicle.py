@@ -108,7 +108,11 @@ class FleetVehicle:
         #: held by whoever is handing a mission over or re-dividing (one at a time per vehicle)
         self.busy = threading.Lock()
         self._lock = threading.Lock()
-        self._tlock = threading.Lock()  # the tracker: the loop's fixes and the reader's REACHED
+        self._tlock = threading.Lock()  # the tracker and its fixes: the loop's and the reader's
+        #: every fix since the loop last followed, in order: (wall time, lon, lat, z, surveying);
+        #: time None for a reached last waypoint (it covers, it is not a fix of the track)
+        self._fixes: list[tuple] = []
+        self._resuming = False  # start_now under way: in AUTO the vehicle sails its new share
         self._last_hb: float | None = None
         self._heard_since: float | None = None
         self._failsafe: tuple[float, str] | None = None
@@ -156,7 +160,19 @@ class FleetVehicle:
     def _on_message(self, name: str, f: dict) -> None:
         """The transport's reader thread: heartbeats, arming, failsafe texts, REACHED."""
         now = time.monotonic()
-        if name == "HEARTBEAT":
+        if name == "GLOBAL_POSITION_INT":
+            # every fix is kept, with whether the vehicle sailed its share then (the state reported
+            # just before it): the coverage misses none however late the loop runs; a sped-up
+            # vehicle sails metres between two of its ticks, and a lane's end cut short is a
+            # cell left out that another vehicle is then sent to sweep again
+            link = self.link
+            st = link.status() if link is not None else None
+            surveying = (self.dropped is None and (self.state == "running" or self._resuming)
+                         and st is not None and bool(st.armed) and st.mode == ArduSubMode.AUTO)
+            with self._tlock:
+                self._fixes.append((time.time(), f["lon"] / 1e7, f["lat"] / 1e7, f["relative_alt"] / 1000,
+                                    surveying))
+        elif name == "HEARTBEAT":
             armed = bool(f["base_mode"] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             with self._lock:
                 if self._last_hb is None or now - self._last_hb > self.fleet.silent_s:
@@ -187,11 +203,10 @@ class FleetVehicle:
         if sailing and self.state == "running" and dist_m((st.lat, st.lon), c.last_wp[1:]) <= (
                 self.wp_radius_m + FINISH_MARGIN_M):
             # it is at the waypoint: its track reaches it too, even when the last fix sampled came
-            # before it (a sped-up vehicle, a busy machine; as the single-vehicle service does)
-            e, n = self.grid.lonlat_to_metres(c.last_wp[2], c.last_wp[1])
-            u, v = self.grid.frame.to_grid(e, n)
+            # before it (a sped-up vehicle, a busy machine; as the single-vehicle service does),
+            # after the fixes before it (follow)
             with self._tlock:
-                self.tracker.add(float(u) / self.grid.cell_size, float(v) / self.grid.cell_size)
+                self._fixes.append((None, c.last_wp[2], c.last_wp[1], None, True))
             c.finished = True
 
     def status(self):
@@ -212,23 +227,24 @@ class FleetVehicle:
     # -- coverage -----------------------------------------------------------------------------
 
     def follow(self) -> None:
-        """Mark the cells this vehicle's fixes pass over while it sails its share (armed, AUTO)."""
+        """Mark the cells this vehicle's fixes pass over while it sails its share (armed, AUTO),
+        from every fix received since the last call, in order."""
         st = self.status()
-        if st is None or st.lat is None or self.dropped:
-            with self._tlock:
-                self.tracker.break_track()
-            return
-        if not self.track or tuple(self.track[-1][1:3]) != (st.lon, st.lat):
-            fix = (time.time(), st.lon, st.lat, st.z)
-            self.track.append(fix)
-            self.track_buf.append(fix)
         with self._tlock:
-            if self.state == "running" and st.armed and st.mode == ArduSubMode.AUTO:
-                e, n = self.grid.lonlat_to_metres(st.lon, st.lat)
-                u, v = self.grid.frame.to_grid(e, n)
-                self.tracker.add(float(u) / self.grid.cell_size, float(v) / self.grid.cell_size)
-            else:
+            fixes, self._fixes = self._fixes, []
+            if st is None or st.lat is None or self.dropped:
                 self.tracker.break_track()
+                return
+            for t, lon, lat, z, surveying in fixes:
+                if t is not None and (not self.track or tuple(self.track[-1][1:3]) != (lon, lat)):
+                    self.track.append((t, lon, lat, z))
+                    self.track_buf.append((t, lon, lat, z))
+                if surveying:
+                    e, n = self.grid.lonlat_to_metres(lon, lat)
+                    u, v = self.grid.frame.to_grid(e, n)
+                    self.tracker.add(float(u) / self.grid.cell_size, float(v) / self.grid.cell_size)
+                else:
+                    self.tracker.break_track()
         c = self.current
         if c is not None and st.mission_state == mavlink.MISSION_STATE_ACTIVE and time.monotonic() - c.started > 0.3:
             c.seen_active = True
@@ -379,7 +395,11 @@ class FleetVehicle:
         """Resume the share at item 1 (arming a vehicle at its dock first)."""
         with self._lock:
             self._expect_armed = True
-        handoff.resume(self.link, seq=1)
+        self._resuming = True  # its fixes in AUTO count from here (it sails before resume returns)
+        try:
+            handoff.resume(self.link, seq=1)
+        finally:
+            self._resuming = False
         self.resume_at = None
         self.state = "running"
         if self.current is not None:
