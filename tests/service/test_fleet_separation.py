@@ -25,10 +25,16 @@ from gbnn_mission.service.fleet_vehicle import Share
 from gbnn_mission.transport import ArduSubMode
 from gbnn_mission.transport.base import VehicleStatus
 from tests.service.conftest import HOME, M_LAT, polygon_feature
-from tests.service.test_fleet_serve import Sampler, dock, events, fleet_config, wait
+from tests.service.test_fleet_serve import Recorded, dock, events, fleet_config, samples_of, wait
 
 SEP = 5.0
-SPEEDUP = 10.0
+#: The mocks' speed-up here (10 before; the other fleet tests run at 25). The service's latencies
+#: (a hand-over's, a launch's, the replan's own) are wall time, SPEEDUP times longer on the mocks'
+#: clock, and the separation is planned without them (its margin, both waypoint radii, covers
+#: about a second of timing): with a 15 m separation the mocks came within 14.3 m in 1 run of 3
+#: at 50 and within 13.2 m in 1 of 9 at 25 (closest 17.9-18.5 m in the others); 18.1 and 21.1 m
+#: at 15, 21.5 m at 10.
+SPEEDUP = 15.0
 
 
 def line(a, b, t1, *, waits=True, stays=False):
@@ -100,7 +106,8 @@ def status_at(n, e, *, sailing=False, seq=1, z=-2.0):
 @pytest.fixture
 def two(tmp_path, survey_file):
     """A fleet service for two vehicles (never started: no link, no thread); speed 2 m/s."""
-    fake = {"a": SimpleNamespace(url="tcp://127.0.0.1:1"), "b": SimpleNamespace(url="tcp://127.0.0.1:2")}
+    fake = {"a": SimpleNamespace(url="tcp://127.0.0.1:1", speedup=SPEEDUP),
+            "b": SimpleNamespace(url="tcp://127.0.0.1:2", speedup=SPEEDUP)}
     service = FleetService(fleet_config(tmp_path, survey_file, fake, separation_m=SEP))
     try:
         yield service
@@ -150,43 +157,38 @@ def test_the_service_holds_a_replan_that_no_delay_keeps_clear_and_reports_it(two
 
 @pytest.fixture
 def pair():
-    """Two mocks on their own free 127.0.0.1 ports, docked 0 and 80 m east of HOME."""
-    from sitl.mock_vehicle import MockVehicle
+    """Two recorded mocks on their own free 127.0.0.1 ports, docked 0 and 80 m east of HOME."""
     out = {}
     try:
         for k, east in enumerate((0.0, 80.0)):
-            out[f"v{k + 1}"] = MockVehicle(speedup=SPEEDUP, home=dock(east)).start()
+            out[f"v{k + 1}"] = Recorded(speedup=SPEEDUP, home=dock(east)).start()
         yield out
     finally:
         for m in out.values():
             m.stop()
 
 
-class DepthSampler(Sampler):
-    """:class:`Sampler` with each mock's depth: (wall time, lat, lon, z, armed, mode)."""
-
-    def _run(self):
-        while not self._stop.is_set():
-            t = time.monotonic()
-            for name, m in list(self.mocks.items()):
-                if m._thread is not None:
-                    lat, lon, z = m.position
-                    self.samples[name].append((t, lat, lon, z, m.armed, m.mode))
-            time.sleep(0.01)
-
-
 def closest_while_sailing(service, samples):
-    """(distance m, wall time) of the two mocks' closest true positions, sampled together, while
+    """(distance m, wall time) of the two mocks' closest true positions at the same moment while
     both sailed: armed in AUTO at the survey depth (2 m; the separation's rule: one that rises at
-    its end to the surface has left the others' depth, separation.py)."""
-    a, b = (samples[v.name] for v in service.vehicles)
-    best = (math.inf, math.nan)
-    for (t, lat_a, lon_a, z_a, arm_a, mode_a), (_, lat_b, lon_b, z_b, arm_b, mode_b) in zip(a, b):
-        if arm_a and arm_b and mode_a == mode_b == ArduSubMode.AUTO and max(z_a, z_b) < -1.5:
-            ea, na = service.grid.lonlat_to_metres(lon_a, lat_a)
-            eb, nb = service.grid.lonlat_to_metres(lon_b, lat_b)
-            best = min(best, (float(np.hypot(ea - eb, na - nb)), t))
-    return best
+    its end to the surface has left the others' depth, separation.py). The moments are every
+    simulation step of either mock (:class:`Recorded`), each with the other's state then (its
+    last step before)."""
+    a, b = (np.array(samples[v.name], float) for v in service.vehicles)
+    t = np.union1d(a[:, 0], b[:, 0])
+    ia = np.searchsorted(a[:, 0], t, side="right") - 1
+    ib = np.searchsorted(b[:, 0], t, side="right") - 1
+    ok = (ia >= 0) & (ib >= 0)
+    t, a, b = t[ok], a[ia[ok]], b[ib[ok]]
+    both = ((a[:, 4] > 0) & (b[:, 4] > 0) & (a[:, 5] == ArduSubMode.AUTO) & (b[:, 5] == ArduSubMode.AUTO)
+            & (np.maximum(a[:, 3], b[:, 3]) < -1.5))
+    if not both.any():
+        return math.inf, math.nan
+    ea, na = service.grid.lonlat_to_metres(a[both, 2], a[both, 1])
+    eb, nb = service.grid.lonlat_to_metres(b[both, 2], b[both, 1])
+    d = np.hypot(np.asarray(ea) - eb, np.asarray(na) - nb)
+    k = int(np.argmin(d))
+    return float(d[k]), float(t[both][k])
 
 
 def about_to_pass(service, sep: float):
@@ -214,27 +216,26 @@ def test_an_obstacle_replan_that_would_cross_the_other_vehicle_is_delayed(tmp_pa
     # surface: a vehicle done is out of the others' way (loitering at depth it would block them)
     cfg = cfg.model_copy(update={"mission": cfg.mission.model_copy(update={"end": "surface"})})
     service = FleetService(cfg)
-    with DepthSampler(pair) as sampler:
-        try:
-            service.start()
-            r, o = wait(lambda: about_to_pass(service, sep), 60, "one vehicle about to pass where the other is")
-            st, c = r.status(), r.current
-            ahead = [it for it in c.mission.items[1:] if it.seq > (st.mission_seq or 1) and it.has_position]
-            it = ahead[min(1, len(ahead) - 1)]
-            n = (it.lat - HOME[0]) * M_LAT
-            e = (it.lon - HOME[1]) * M_LAT * np.cos(np.radians(HOME[0]))
-            service.add_obstacles(json.dumps(polygon_feature(n - 2, e - 2, n + 2, e + 2, id="buoy", buffer_m=1.0)),
-                                  source="api")
-            wait(lambda: any(e.get("vehicle") == r.name and e.get("version", 0) >= 2
-                             for e in events(service, "mission")), 20, f"{r.name} replanned")
-            assert service.wait_done(120), service.status()
-        finally:
-            service.stop()
+    try:
+        service.start()
+        r, o = wait(lambda: about_to_pass(service, sep), 60, "one vehicle about to pass where the other is")
+        st, c = r.status(), r.current
+        ahead = [it for it in c.mission.items[1:] if it.seq > (st.mission_seq or 1) and it.has_position]
+        it = ahead[min(1, len(ahead) - 1)]
+        n = (it.lat - HOME[0]) * M_LAT
+        e = (it.lon - HOME[1]) * M_LAT * np.cos(np.radians(HOME[0]))
+        service.add_obstacles(json.dumps(polygon_feature(n - 2, e - 2, n + 2, e + 2, id="buoy", buffer_m=1.0)),
+                              source="api")
+        wait(lambda: any(e.get("vehicle") == r.name and e.get("version", 0) >= 2
+                         for e in events(service, "mission")), 20, f"{r.name} replanned")
+        assert service.wait_done(120), service.status()
+    finally:
+        service.stop()
     held = [e for e in events(service, "separation-hold") + events(service, "separation-delay")
             if e.get("vehicle") == r.name and e.get("pair") == [r.name, o.name]]
     assert held, f"{r.name}'s replan was handed over without a delay"
     assert service.status()["coverage_rate"] == 1.0
-    d, t = closest_while_sailing(service, sampler.samples)
+    d, t = closest_while_sailing(service, samples_of(pair))
     when = [(round(e["t"] - time.time() + time.monotonic() - t, 2), e["kind"], e.get("vehicle"))
             for e in service.store.events(5000)]  # seconds from the closest approach
     assert d >= sep, f"{when}: the mocks came within {d:.1f} m of each other while both sailed (separation {sep:g} m)"

@@ -1,17 +1,16 @@
 """serve with a fleet: three mock ArduSubs (each on its own 127.0.0.1 port, sped up) share one
 survey; one is killed mid-survey and the others finish its cells; it comes back and gets a share.
 
-"Swept" is judged from each mock's true position, sampled every 10 ms with the wall clock, against
-the service's cell assignment at that moment (:attr:`FleetService.owner_history`): a cell is swept
-by a vehicle when its true track passes within 0.3 cell of the centre while the cell is in its
-share. Transits over another's share are allowed and not counted as sweeping. Every wait is bounded.
+"Swept" is judged from each mock's true state, recorded at every simulation step (at most 0.1 s
+of its clock whatever the speed-up, :class:`Recorded`) with the wall clock, against the service's
+cell assignment at that moment (:attr:`FleetService.owner_history`): a cell is swept by a vehicle
+when its true track passes within 0.3 cell of the centre while the cell is in its share. Transits
+over another's share are allowed and not counted as sweeping. Every wait is bounded.
 """
 
 from __future__ import annotations
 
-import bisect
 import json
-import threading
 import time
 
 import numpy as np
@@ -20,13 +19,41 @@ import pytest
 from gbnn_mission.errors import InputError
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.fleet import FleetService
-from tests.service.conftest import HOME, M_LAT, polygon_feature
+from gbnn_mission.transport import ArduSubMode
+from sitl.mock_vehicle import MockVehicle
+from tests.service.conftest import HOME, M_LAT, polygon_feature, sim_sleep
 
 pytestmark = pytest.mark.slow
 
-SPEEDUP = 10.0
+#: The mocks' speed-up (10 before).
+SPEEDUP = 40.0
+#: Over MAVSDK: the mavsdk_server process answers the mock's mission requests in wall time, and a
+#: mock asks again after 1 s of its clock (as ArduSub does); at 50 (20 ms) an item sent twice
+#: arrived out of sequence and the upload failed, under load. 25 gives it 40 ms.
+MAVSDK_SPEEDUP = 25.0
+#: The fleet's wall-clock knobs. rejoin_s and reconnect_s are as many of the mocks' seconds as they
+#: were at speed-up 10 (10 s and 3 s): a vehicle comes back as far into the survey as it did
+#: then. silent_s stays 1 s of wall time (40 s of the mocks'): it is how long a busy machine may
+#: starve the link's reader before a live vehicle counts as silent, and that does not speed up.
+SILENT_S = 1.0
+REJOIN_S = 10.0 / SPEEDUP
+RECONNECT_S = 3.0 / SPEEDUP
+#: Ground-station heartbeats per second of a mock's clock (conftest.heartbeat_hz sends one): a
+#: heartbeat thread kept waiting leaves a gap of that wait plus a period.
+HEARTBEATS_PER_SIM_S = 4.0
+#: The mock's GCS failsafe (5 s of its clock without a ground-station heartbeat) is 125 ms of wall
+#: time at 40, and the test process's heartbeat threads (three, beside three mocks, their readers
+#: and the service) are scheduled by a busy machine, not by the mocks' clock: under -n 2 on these
+#: 2 cores gaps of 150-300 ms were measured between two heartbeats a mock received, and vehicles
+#: disarmed so mid-survey at 25 and at 40. A recorded mock counts a ground station silent only
+#: once it has heard none for this much wall time too (speed-up 10's 500 ms), then its 5 s.
+GCS_SILENT_WALL_S = 0.5
 SWEEP_REACH = 0.3   # cells: a lane through the centres passes at ~0
 COVER_REACH = 0.45  # cells: the service's own rule (coverage.py)
+
+
+def heartbeat_hz(mock) -> float:
+    return HEARTBEATS_PER_SIM_S * mock.speedup
 
 
 def wait(pred, timeout: float, what: str):
@@ -48,87 +75,122 @@ def dock(east_m: float) -> tuple[float, float, float]:
     return (HOME[0], HOME[1] + east_m / (M_LAT * np.cos(np.radians(HOME[0]))), 0.0)
 
 
-class Sampler:
-    """Each mock's true (lat, lon) with the wall clock (monotonic), every 10 ms, in a thread."""
+class Recorded(MockVehicle):
+    """A mock that records its true state after every simulation step, with the wall clock:
+    ``samples`` gets (monotonic time, lat, lon, z, armed, mode). A step is at most 0.1 s of the
+    mock's clock at any speed-up (0.2 m at 2 m/s) and none is missed on a busy machine, where a
+    thread sampling every 10 ms of wall time sees a vehicle at speed-up 40 move 0.8 m or more.
+    Its GCS failsafe waits GCS_SILENT_WALL_S of wall time before its own 5 s."""
 
-    def __init__(self, mocks: dict):
-        self.mocks = mocks  # name -> MockVehicle (replaced when one comes back)
-        self.samples = {name: [] for name in mocks}
-        self._stop = threading.Event()
-        self._t = threading.Thread(target=self._run, daemon=True)
+    def __init__(self, *args, samples: list | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.samples = [] if samples is None else samples
+        self._hb_seen: float | None = None  # the mock's last ground-station heartbeat (its clock)
+        self._hb_wall = 0.0                 # ... and when it came (wall)
 
-    def _run(self):
-        while not self._stop.is_set():
-            t = time.monotonic()
-            for name, m in list(self.mocks.items()):
-                if m is not None and m._thread is not None:
-                    lat, lon, z = m.position
-                    self.samples[name].append((t, lat, lon, m.armed, m.mode))
-            time.sleep(0.01)
+    def _step(self, dt: float) -> None:
+        hb = self._last_gcs_hb  # set by the mock when a heartbeat arrives
+        if hb is not None and hb != self._hb_seen:
+            self._hb_wall = time.monotonic()
+        if hb is not None and time.monotonic() - self._hb_wall < GCS_SILENT_WALL_S:
+            self._last_gcs_hb = self.sim_time  # heard within GCS_SILENT_WALL_S: not silent yet
+        self._hb_seen = self._last_gcs_hb
+        super()._step(dt)
+        self.samples.append((time.monotonic(), *self.nav.latlon(), self.nav.z, self.armed, self.mode))
 
-    def __enter__(self):
-        self._t.start()
-        return self
 
-    def __exit__(self, *exc):
-        self._stop.set()
-        self._t.join(5)
+def samples_of(mocks: dict) -> dict[str, list]:
+    """Each vehicle's recorded true states (a mock that came back appends to its predecessor's)."""
+    return {name: m.samples for name, m in mocks.items()}
+
+
+def _at_cells(grid, rows, reach: float):
+    """(y, x, ok) of each row's true position: the cell whose centre lies within ``reach`` cell of
+    it, ok False where none does. ``reach`` < 0.5: only the centre of the cell the point is in can
+    be that near, so this is the same as testing every centre."""
+    lon = np.array([r[2] for r in rows], float)
+    lat = np.array([r[1] for r in rows], float)
+    e, n = grid.lonlat_to_metres(lon, lat)
+    u, w = grid.frame.to_grid(e, n)
+    u, w = np.asarray(u, float) / grid.cell_size, np.asarray(w, float) / grid.cell_size
+    x, y = np.floor(u).astype(int), np.floor(w).astype(int)
+    ok = (u - x - 0.5) ** 2 + (w - y - 0.5) ** 2 <= reach ** 2
+    ok &= (x >= 0) & (x < grid.width) & (y >= 0) & (y < grid.height)
+    return np.where(ok, y, 0), np.where(ok, x, 0), ok
+
+
+def sailing(rows) -> list:
+    """The rows of a vehicle armed in AUTO."""
+    return [r for r in rows if r[4] and r[5] == ArduSubMode.AUTO]
 
 
 def swept_cells(service, samples: dict) -> dict[str, np.ndarray]:
     """Per vehicle, [y, x] cells its true track swept while they were in its share."""
     grid = service.grid
-    times = [t for t, _ in service.owner_history]
+    times = np.array([t for t, _ in service.owner_history])
+    owners = np.stack([o for _, o in service.owner_history]) if service.owner_history else None
     out = {}
-    cy, cx = np.mgrid[0:grid.height, 0:grid.width] + 0.5
     for v in service.vehicles:
         mine = np.zeros(grid.navigable.shape, bool)
-        for t, lat, lon, armed, mode in samples[v.name]:
-            k = bisect.bisect_right(times, t) - 1
-            if k < 0 or not armed or mode != 3:
-                continue
-            owner = service.owner_history[k][1]
-            e, n = grid.lonlat_to_metres(lon, lat)
-            u, w = grid.frame.to_grid(e, n)
-            u, w = float(u) / grid.cell_size, float(w) / grid.cell_size
-            near = (cx - u) ** 2 + (cy - w) ** 2 <= SWEEP_REACH ** 2
-            mine |= near & (owner == v.index)
+        rows = sailing(samples[v.name])
+        if rows and owners is not None:
+            k = np.searchsorted(times, np.array([r[0] for r in rows]), side="right") - 1
+            y, x, ok = _at_cells(grid, rows, SWEEP_REACH)
+            ok &= k >= 0
+            ok &= owners[np.maximum(k, 0), y, x] == v.index
+            mine[y[ok], x[ok]] = True
         out[v.name] = mine
     return out
 
 
 def passed_cells(service, samples: dict) -> np.ndarray:
     """[y, x] cells any vehicle's true track passed over (within 0.45 cell), armed in AUTO."""
-    grid = service.grid
-    cy, cx = np.mgrid[0:grid.height, 0:grid.width] + 0.5
-    out = np.zeros(grid.navigable.shape, bool)
+    out = np.zeros(service.grid.navigable.shape, bool)
     for rows in samples.values():
-        pts = np.array([(lon, lat) for _, lat, lon, armed, mode in rows if armed and mode == 3])
-        if not len(pts):
-            continue
-        e, n = grid.lonlat_to_metres(pts[:, 0], pts[:, 1])
-        u, w = grid.frame.to_grid(e, n)
-        u, w = np.asarray(u) / grid.cell_size, np.asarray(w) / grid.cell_size
-        for a, b in zip(u, w):
-            out |= (cx - a) ** 2 + (cy - b) ** 2 <= COVER_REACH ** 2
+        rows = sailing(rows)
+        if rows:
+            y, x, ok = _at_cells(service.grid, rows, COVER_REACH)
+            out[y[ok], x[ok]] = True
     return out
 
 
 @pytest.fixture
 def fleet_files(tmp_path):
+    """A 100 m x 60 m survey (60 cells at 10 m) whose south lane runs through the docks."""
     f = tmp_path / "survey.geojson"
     f.write_text(json.dumps({"type": "FeatureCollection", "features": [polygon_feature(-5, -5, 55, 95, name="box")]}))
     return f
 
 
 @pytest.fixture
-def mocks():
-    """Three mocks, each on its own free 127.0.0.1 port, docked 0, 40 and 80 m east of HOME."""
-    from sitl.mock_vehicle import MockVehicle
+def small_files(tmp_path):
+    """Its south half: 100 m x 30 m, 30 cells at 10 m (ten a vehicle), for the tests whose property
+    does not need the whole survey; it sails in half the time."""
+    f = tmp_path / "small.geojson"
+    f.write_text(json.dumps({"type": "FeatureCollection", "features": [polygon_feature(-5, -5, 25, 95, name="box")]}))
+    return f
+
+
+def start_mocks(docks_east, speedup: float = SPEEDUP) -> dict:
+    """Recorded mocks v1, v2, ... on free 127.0.0.1 ports, docked ``docks_east`` m east of HOME
+    (those started are stopped if one fails)."""
     out = {}
     try:
-        for k, east in enumerate((0.0, 40.0, 80.0)):
-            out[f"v{k + 1}"] = MockVehicle(speedup=SPEEDUP, home=dock(east)).start()
+        for k, east in enumerate(docks_east):
+            out[f"v{k + 1}"] = Recorded(speedup=speedup, home=dock(east)).start()
+    except BaseException:
+        for m in out.values():
+            m.stop()
+        raise
+    return out
+
+
+@pytest.fixture
+def mocks(request):
+    """Three mocks, each on its own free 127.0.0.1 port, docked 0, 40 and 80 m east of HOME (at
+    SPEEDUP, or the speed-up given as the fixture's parameter)."""
+    out = start_mocks((0.0, 40.0, 80.0), getattr(request, "param", SPEEDUP))
+    try:
         yield out
     finally:
         for m in out.values():
@@ -142,9 +204,10 @@ def fleet_config(tmp_path, survey, mocks, *, cell: float = 10.0, transport: str 
         "survey": {"file": str(survey), "cell_size_m": cell, "lane_angle": 0.0},
         "mission": {"depth_m": 2.0, "speed_m_s": 2.0},
         "vehicle": [{"name": name, "connect": m.url, "transport": transport, "timeout_s": 10.0,
-                     "heartbeat_hz": 5.0} for name, m in mocks.items()],
+                     "heartbeat_hz": heartbeat_hz(m)} for name, m in mocks.items()],
         # a small survey: 2 cells (the default) cannot be kept between vehicles that loiter at their ends
-        "fleet": {"silent_s": 1.0, "rejoin_s": 1.0, "reconnect_s": 0.3, "separation_m": 5.0, **fleet},
+        "fleet": {"silent_s": SILENT_S, "rejoin_s": REJOIN_S, "reconnect_s": RECONNECT_S, "separation_m": 5.0,
+                  **fleet},
         "service": {"state_dir": str(tmp_path / "state"), "port": 0, "retry_delay_s": 0.2},
     })
 
@@ -234,27 +297,32 @@ def test_a_division_with_end_rtl_returns_each_vehicle_to_its_dock(tmp_path, flee
 
 # -- three mock vehicles --------------------------------------------------------------------
 
-@pytest.mark.parametrize("transport", ["pymavlink", "mavsdk"])
-def test_three_vehicles_cover_the_survey_each_cell_swept_once(tmp_path, fleet_files, mocks, transport):
-    # mavsdk: three links made at once crashed MAVSDK's native library (made one at a time now)
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks, transport=transport))
-    with Sampler(mocks) as sampler:
-        try:
-            service.start()
-            st = service.status()
-            assert [v["name"] for v in st["vehicles"]] == ["v1", "v2", "v3"]
-            assert len({v["colour"] for v in st["vehicles"]}) == 3
-            assert all(v["share_cells"] > 0 and v["mission_version"] == 1 for v in st["vehicles"]), st["vehicles"]
-            # every cell is someone's: still to cover in a share, or already swept (a vehicle handed
-            # over first may have swept its entry cell while the others' hand-overs ran)
-            assert sum(v["share_cells"] for v in st["vehicles"]) + st["covered_cells"] == 60, st["vehicles"]
-            assert service.wait_done(90), service.status()
-        finally:
-            service.stop()
-    swept = check_once_each(service, sampler.samples)
-    for name, cells in swept.items():
-        assert cells.sum() >= 10, f"{name} swept only {int(cells.sum())} cells of the 60"
-    assert sum(int(c.sum()) for c in swept.values()) == 60
+@pytest.mark.parametrize("transport, mocks, survey, cells", [
+    ("pymavlink", SPEEDUP, "fleet_files", 60),
+    # three links made at once crashed MAVSDK's native library (made one at a time now); slower
+    # (MAVSDK_SPEEDUP), on the small survey
+    ("mavsdk", MAVSDK_SPEEDUP, "small_files", 30),
+], indirect=["mocks"], ids=["pymavlink", "mavsdk"])
+def test_three_vehicles_cover_the_survey_each_cell_swept_once(request, tmp_path, mocks, transport, survey, cells):
+    service = FleetService(fleet_config(tmp_path, request.getfixturevalue(survey), mocks, transport=transport))
+    try:
+        service.start()
+        st = service.status()
+        assert [v["name"] for v in st["vehicles"]] == ["v1", "v2", "v3"]
+        assert len({v["colour"] for v in st["vehicles"]}) == 3
+        assert all(v["share_cells"] > 0 and v["mission_version"] == 1 for v in st["vehicles"]), st["vehicles"]
+        # every cell is someone's: still to cover in a share, or already swept (a vehicle handed
+        # over first may have swept its entry cell while the others' hand-overs ran)
+        assert sum(v["share_cells"] for v in st["vehicles"]) + st["covered_cells"] == cells, st["vehicles"]
+        assert service.wait_done(90), service.status()
+    finally:
+        service.stop()
+    swept = check_once_each(service, samples_of(mocks))
+    for name, own in swept.items():
+        assert own.sum() >= cells // 6, f"{name} swept only {int(own.sum())} cells of the {cells}"
+    mine = np.sum(list(swept.values()), axis=0)
+    assert sum(int(c.sum()) for c in swept.values()) == cells, \
+        f"cells no vehicle swept while in its share (y, x): {np.argwhere(service.reachable() & (mine == 0)).tolist()}"
     for m in mocks.values():
         assert not m.entered_obstacle()
     lines = service.track_geojson()["features"]
@@ -262,38 +330,42 @@ def test_three_vehicles_cover_the_survey_each_cell_swept_once(tmp_path, fleet_fi
 
 
 def test_a_vehicle_killed_mid_survey_the_others_finish_its_cells_and_it_comes_back(tmp_path, fleet_files, mocks):
-    from sitl.mock_vehicle import MockVehicle
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks, cell=5.0))
+    service = FleetService(fleet_config(tmp_path, fleet_files, mocks))
     port = mocks["v2"].link.address[1]
-    with Sampler(mocks) as sampler:
-        try:
-            service.start()
-            assert service.shares()["v2"] > 0
-            wait(lambda: service.status()["coverage_rate"] > 0.25, 90, "a quarter covered")
-            mocks["v2"].stop()  # killed: its link goes silent
-            killed = time.monotonic()
-            out = wait(lambda: events(service, "dropout"), 10, "the dropout")[0]
-            assert out["vehicle"] == "v2" and "link silent" in out["cause"] and out["cells"] > 0
-            div = wait(lambda: [d for d in service.divisions if "dropped out" in d["reason"]
-                                and "all_verified_s" in d], 15, "the re-division")[0]
-            assert div["vehicles"] == ["v1", "v3"] and div["cells"] > 0
-            assert div["all_verified_s"] < 5.0, div  # the 2 s target is bench/fleet_serve.py's
-            assert time.monotonic() - killed < 15
-            assert service.shares()["v2"] == 0 and service.shares()["v1"] + service.shares()["v3"] == div["cells"]
-            # it comes back (on the same port, from its dock) and is given a share again
-            back = MockVehicle(f"tcp://127.0.0.1:{port}", speedup=SPEEDUP, home=dock(40.0)).start()
-            mocks["v2"] = back
-            wait(lambda: events(service, "rejoin"), 30, "v2 back")
-            again = wait(lambda: [d for d in service.divisions if "back" in d["reason"]
-                                  and "all_verified_s" in d], 15, "the division with v2")[0]
-            assert "v2" in again["vehicles"]
-            assert (service.owner_history[-1][1] == 1).any(), "v2 has a share again"
-            assert service.wait_done(150), service.status()
-        finally:
-            service.stop()
-    swept = check_once_each(service, sampler.samples)
+    try:
+        service.start()
+        assert service.shares()["v2"] > 0
+        # a tenth covered: it is found silent SILENT_S later (40 s of the others' clock, some 30%
+        # more) and comes back with a third of the survey or more left
+        wait(lambda: service.status()["coverage_rate"] > 0.1, 90, "a tenth covered")
+        mocks["v2"].stop()  # killed: its link goes silent
+        killed = time.monotonic()
+        out = wait(lambda: events(service, "dropout"), 10, "the dropout")[0]
+        assert out["vehicle"] == "v2" and "link silent" in out["cause"] and out["cells"] > 0
+        div = wait(lambda: [d for d in service.divisions if "dropped out" in d["reason"]
+                            and "all_verified_s" in d], 15, "the re-division")[0]
+        assert div["vehicles"] == ["v1", "v3"] and div["cells"] > 0
+        assert div["all_verified_s"] < 5.0, div  # the 2 s target is bench/fleet_serve.py's
+        assert time.monotonic() - killed < 15
+        # the division's shares (the live ones shrink as v1 and v3 sail them): every cell left is
+        # v1's or v3's, none v2's
+        shared = service.owner_history[-1][1]
+        assert service.shares()["v2"] == 0 and not (shared == 1).any()
+        assert int(np.count_nonzero(shared == 0) + np.count_nonzero(shared == 2)) == div["cells"]
+        # it comes back (on the same port, from its dock) and is given a share again
+        mocks["v2"] = Recorded(f"tcp://127.0.0.1:{port}", speedup=SPEEDUP, home=dock(40.0),
+                               samples=mocks["v2"].samples).start()
+        wait(lambda: events(service, "rejoin"), 30, "v2 back")
+        again = wait(lambda: [d for d in service.divisions if "back" in d["reason"]
+                              and "all_verified_s" in d], 15, "the division with v2")[0]
+        assert "v2" in again["vehicles"]
+        assert (service.owner_history[-1][1] == 1).any(), "v2 has a share again"
+        assert service.wait_done(150), service.status()
+    finally:
+        service.stop()
+    swept = check_once_each(service, samples_of(mocks))
     assert swept["v2"].sum() > 0
-    v2_after = [s for s in sampler.samples["v2"] if s[0] > killed and s[3] and s[4] == 3]
+    v2_after = [s for s in sailing(mocks["v2"].samples) if s[0] > killed]
     assert v2_after, "the vehicle that came back sailed a share"
 
 
@@ -326,60 +398,55 @@ def test_an_obstacle_replans_only_the_vehicles_whose_mission_it_touches(tmp_path
 
 def test_a_vehicle_that_disarms_drops_out_and_is_rearmed_in_poshold_when_it_may_rejoin(tmp_path, fleet_files,
                                                                                         mocks):
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks, cell=5.0))
+    service = FleetService(fleet_config(tmp_path, fleet_files, mocks))
     v3 = mocks["v3"]
-    with Sampler(mocks) as sampler:
-        try:
-            service.start()
-            wait(lambda: service.status()["coverage_rate"] > 0.2, 90, "a fifth covered")
-            with v3._lock:
-                v3._disarm("Leak failsafe")  # the vehicle's own doing: STATUSTEXT and disarmed
-            out = wait(lambda: events(service, "dropout"), 10, "the dropout")[0]
-            assert out["vehicle"] == "v3" and ("failsafe" in out["cause"] or "disarmed" in out["cause"]), out
-            div = wait(lambda: [d for d in service.divisions if "dropped out" in d["reason"]
-                                and "all_verified_s" in d], 15, "the re-division")[0]
-            assert div["vehicles"] == ["v1", "v2"] and service.shares()["v3"] == 0
-            assert not v3.armed
-            # still linked: heard for rejoin_s with no new failsafe text, it is re-armed in
-            # POSHOLD (never in AUTO, where it would sail its old mission) and given a share
-            wait(lambda: events(service, "rejoin"), 20, "v3 back")
-            assert v3.mode == 16 or any(e.get("vehicle") == "v3" and e.get("version", 0) >= 2
-                                        for e in events(service, "mission"))
-            again = wait(lambda: [d for d in service.divisions if "back" in d["reason"]
-                                  and "all_verified_s" in d], 15, "the division with v3")[0]
-            assert again["vehicles"] == ["v1", "v2", "v3"]
-            assert service.wait_done(150), service.status()
-        finally:
-            service.stop()
-    check_once_each(service, sampler.samples)
-    after = [s for s in sampler.samples["v3"] if s[0] > div_time(service)]
-    first = next(s for s in after if s[3])  # the first armed sample after its dropout
-    assert first[4] == 16, f"re-armed in mode {first[4]}, not POSHOLD"
+    try:
+        service.start()
+        wait(lambda: service.status()["coverage_rate"] > 0.2, 90, "a fifth covered")
+        with v3._lock:
+            v3._disarm("Leak failsafe")  # the vehicle's own doing: STATUSTEXT and disarmed
+        disarmed = time.monotonic()
+        out = wait(lambda: events(service, "dropout"), 10, "the dropout")[0]
+        assert out["vehicle"] == "v3" and ("failsafe" in out["cause"] or "disarmed" in out["cause"]), out
+        div = wait(lambda: [d for d in service.divisions if "dropped out" in d["reason"]
+                            and "all_verified_s" in d], 15, "the re-division")[0]
+        assert div["vehicles"] == ["v1", "v2"] and service.shares()["v3"] == 0
+        # still linked: heard for rejoin_s with no new failsafe text, it is re-armed in
+        # POSHOLD (never in AUTO, where it would sail its old mission) and given a share
+        wait(lambda: events(service, "rejoin"), 20, "v3 back")
+        assert v3.mode == 16 or any(e.get("vehicle") == "v3" and e.get("version", 0) >= 2
+                                    for e in events(service, "mission"))
+        again = wait(lambda: [d for d in service.divisions if "back" in d["reason"]
+                              and "all_verified_s" in d], 15, "the division with v3")[0]
+        assert again["vehicles"] == ["v1", "v2", "v3"]
+        assert service.wait_done(150), service.status()
+    finally:
+        service.stop()
+    check_once_each(service, samples_of(mocks))
+    # its true state: disarmed from then on until it may rejoin, then armed in POSHOLD
+    first = next(s for s in v3.samples if s[0] > disarmed and s[4])
+    assert first[0] - disarmed >= REJOIN_S, f"re-armed {first[0] - disarmed:.2f} s after it disarmed"
+    assert first[5] == ArduSubMode.POSHOLD, f"re-armed in mode {first[5]}, not POSHOLD"
 
 
-def div_time(service) -> float:
-    """When the dropout's re-division handed its missions over (monotonic)."""
-    return service.owner_history[1][0]
-
-
-def test_serve_with_vehicle_entries_flies_the_fleet_until_done(tmp_path, fleet_files, mocks, capsys):
+def test_serve_with_vehicle_entries_flies_the_fleet_until_done(tmp_path, small_files, mocks, capsys):
     from gbnn_mission.cli import main
-    entries = "".join(f'[[vehicle]]\nname = "{name}"\nconnect = "{m.url}"\nheartbeat_hz = 5.0\n'
+    entries = "".join(f'[[vehicle]]\nname = "{name}"\nconnect = "{m.url}"\nheartbeat_hz = {heartbeat_hz(m)}\n'
                       for name, m in mocks.items())
     f = tmp_path / "fleet.toml"
-    f.write_text(f'[survey]\nfile = "{fleet_files}"\ncell_size_m = 10.0\nlane_angle = 0.0\n'
+    f.write_text(f'[survey]\nfile = "{small_files}"\ncell_size_m = 10.0\nlane_angle = 0.0\n'
                  '[mission]\ndepth_m = 2.0\nspeed_m_s = 2.0\nend = "surface"\n' + entries +
                  f'[fleet]\nseparation_m = 5.0\n[service]\nstate_dir = "{tmp_path / "state"}"\nport = 0\n')
     assert main(["serve", "--config", str(f), "--exit-when-done"]) == 0
     out = capsys.readouterr().out
-    assert "done, coverage 100.0% (60/60 cells)" in out, out
+    assert "done, coverage 100.0% (30/30 cells)" in out, out
     for name in mocks:
         assert f"  {name}: done, mission v" in out
     assert (tmp_path / "state" / "vehicles" / "v2" / "missions" / "v1.json").exists()
 
 
-def test_a_restarted_fleet_service_resumes_the_survey_from_its_state_folder(tmp_path, fleet_files, mocks):
-    cfg = fleet_config(tmp_path, fleet_files, mocks, cell=5.0)
+def test_a_restarted_fleet_service_resumes_the_survey_from_its_state_folder(tmp_path, small_files, mocks):
+    cfg = fleet_config(tmp_path, small_files, mocks)
     first = FleetService(cfg)
     try:
         first.start()
@@ -403,7 +470,8 @@ def test_a_restarted_fleet_service_resumes_the_survey_from_its_state_folder(tmp_
 
 def test_a_failsafe_text_drops_a_sailing_vehicle_out_and_it_holds_instead_of_sailing_on(tmp_path, fleet_files,
                                                                                         mocks):
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks, cell=5.0, rejoin_s=3.0))
+    # rejoin_s: 60 s of its clock (30 s before), longer than the 12 s it is watched holding
+    service = FleetService(fleet_config(tmp_path, fleet_files, mocks, rejoin_s=1.5))
     v1 = mocks["v1"]
     try:
         service.start()
@@ -413,17 +481,19 @@ def test_a_failsafe_text_drops_a_sailing_vehicle_out_and_it_holds_instead_of_sai
         out = wait(lambda: events(service, "dropout"), 10, "the dropout")[0]
         assert out["vehicle"] == "v1" and out["cause"] == "failsafe: 'Battery failsafe'", out
         assert v1.wait_until(lambda m: m.mode == 16, 5), "switched to POSHOLD"
-        time.sleep(0.3)  # its braking (2 s simulated)
+        sim_sleep(v1, 2.0)  # its braking
         lat0, lon0, _ = v1.position
+        sim_sleep(v1, 10.0)  # in AUTO it would have sailed 20 m
+        lat1, lon1, _ = v1.position
+        held = time.time()
+        moved = np.hypot((lat1 - lat0) * M_LAT, (lon1 - lon0) * M_LAT * np.cos(np.radians(lat0)))
+        assert moved < 1.0, f"the dropped vehicle moved {moved:.1f} m"
+        assert all(e["t"] > held for e in events(service, "rejoin")), "watched holding after it was back"
         div = wait(lambda: [d for d in service.divisions if "dropped out" in d["reason"]
                             and "all_verified_s" in d], 15, "the re-division")[0]
         assert div["vehicles"] == ["v2", "v3"] and service.shares()["v1"] == 0
-        time.sleep(1.0)  # 10 s simulated: in AUTO it would have sailed 20 m
-        lat1, lon1, _ = v1.position
-        moved = np.hypot((lat1 - lat0) * M_LAT, (lon1 - lon0) * M_LAT * np.cos(np.radians(lat0)))
-        assert moved < 1.0, f"the dropped vehicle moved {moved:.1f} m"
-        assert not events(service, "rejoin") or events(service, "rejoin")[0]["t"] - out["t"] >= 3.0
-        wait(lambda: events(service, "rejoin"), 20, "v1 back after rejoin_s without a failsafe text")
+        rejoin = wait(lambda: events(service, "rejoin"), 20, "v1 back after rejoin_s without a failsafe text")[0]
+        assert rejoin["t"] - out["t"] >= 1.5, (rejoin, out)
         assert service.wait_done(150), service.status()
         assert service.status()["coverage_rate"] == 1.0
     finally:
