@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from gbnn_mission import __version__
@@ -60,6 +61,10 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # numpy's OpenBLAS starts a thread per CPU when it is imported: 0.07 s of plan-grid's 0.25 s
+    # start here (README, Start-up). No command does linear algebra big enough to use them, so
+    # one, unless the user has set their own.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from gbnn_mission.cli.common import protect_negative_coordinates  # --start -33.85,151.25
     argv = protect_negative_coordinates(sys.argv[1:] if argv is None else list(argv))
     parser = build_parser(argv)

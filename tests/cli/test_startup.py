@@ -92,6 +92,18 @@ def test_plan_grid_on_a_bigger_map_without_the_c_kernels_loads_numba_apart_from_
     assert r["kernel_load_seconds"] > 0.0 and r["planning_seconds"] > 0.0
 
 
+@pytest.mark.parametrize("user", [None, "3"])
+def test_numpy_s_blas_gets_one_thread_unless_the_user_set_their_own(user):
+    code = ("import json, os, sys\nfrom gbnn_mission.cli import main\ntry:\n    main(['--help'])\n"
+            "except SystemExit:\n    pass\nprint(json.dumps(os.environ.get('OPENBLAS_NUM_THREADS')))")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if user is not None:
+        env["OPENBLAS_NUM_THREADS"] = user
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         check=True, env=env)
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == (user or "1")
+
+
 def test_a_command_imports_its_own_module_only():
     rc, mods = imported_by("show", "--help")
     assert rc == 0 and not mods & {"numba", "scipy", "mavsdk", "fastapi", "matplotlib"}
