@@ -134,11 +134,13 @@ static int extension(Map *m, int64_t *regs, int64_t advance, int64_t ext_cells) 
 
 /* kernels.sweep: template and Eq. 5 moves while an uncovered neighbour exists. tmpl: ntmpl rows
  * of 7; cy: 9 x 8. Returns a status. */
-int64_t gbnn_sweep(uint8_t *state, int64_t h, int64_t w, int64_t *regs, int64_t advance,
-                   int64_t use_templates, int64_t escape_open, const int64_t *tmpl, int64_t ntmpl,
-                   const double *cy, const int64_t *fresh_idx, const double *fresh_act,
-                   int64_t nfresh, int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps,
-                   int32_t *log, int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
+int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restrict regs,
+                   int64_t advance, int64_t use_templates, int64_t escape_open,
+                   const int64_t *restrict tmpl, int64_t ntmpl, const double *restrict cy,
+                   const int64_t *restrict fresh_idx, const double *restrict fresh_act,
+                   int64_t nfresh, int32_t *restrict px, int32_t *restrict py,
+                   uint8_t *restrict kinds, uint8_t *restrict overlaps, int32_t *restrict log,
+                   int64_t log_cap, int64_t n_max, const uint8_t *restrict sweep_ok,
                    int64_t lane_cov, int64_t ext_cells) {
     Map mm = {state, h, w}, *m = &mm;
     Out o = {px, py, kinds, overlaps, log, log_cap};
