@@ -4,7 +4,9 @@ library ``gbnn_mission.native._gbnn`` (setup.py) and called through ctypes.
 Why C beside numba: a process that plans pays numba's import and the loading of its cached
 kernels, about 1.3 s, before the first move (README, section Start-up); this library loads in
 about a millisecond and runs the same arithmetic in the same order (no fused multiply-add, no
-fast-math: the same bits, tested against the numba kernels on every map). The build is optional:
+fast-math: the same bits, tested against the numba kernels on every map). The library carries the
+digest of its sources (native/digest.py); one built from other sources than those beside it is
+refused (the file times are not used: a wheel's install gives them any order). The build is optional:
 without a C compiler the planner runs on numba, and :func:`why_unavailable` says why.
 
 >>> lib = library()
@@ -20,6 +22,8 @@ import importlib.util
 import os
 import warnings
 from pathlib import Path
+
+from gbnn_mission.native.digest import sources_digest
 
 #: The signature version the Python side expects (gbnn.h GBNN_ABI).
 ABI = 2
@@ -45,18 +49,23 @@ def library() -> ctypes.CDLL | None:
         _why.append("the C kernels were not built (no C compiler at install time?): "
                     "install a C compiler and run `make venv` (or `pip install -e .`)")
         return None
-    sources = sorted(_HERE.glob("*.[ch]"))
-    stale = [s.name for s in sources if s.stat().st_mtime > path.stat().st_mtime]
-    if stale:
-        _why.append(f"the built C kernels ({path.name}) are older than {', '.join(stale)}: "
-                    "rebuild them with `make venv` (or `python setup.py build_ext --inplace`)")
-        # a source tree edited or pulled since the build: say so once, the planner goes on slower
-        warnings.warn(f"gbnn-mission: not using the C kernels: {_why[-1]}", RuntimeWarning, stacklevel=2)
-        return None
     try:
         lib = ctypes.CDLL(str(path))
     except OSError as exc:
         _why.append(f"the C kernels ({path}) could not be loaded: {exc}")
+        return None
+    want = sources_digest(_HERE)  # None: no sources beside it (nothing to compare)
+    try:
+        lib.gbnn_sources.restype = ctypes.c_char_p
+        built = lib.gbnn_sources().decode()
+    except AttributeError:
+        built = "unknown"
+    if want is not None and built != want:
+        _why.append(f"the built C kernels ({path.name}) were built from other sources than those "
+                    f"in {_HERE} (digest {built}, the sources' {want}): rebuild them with "
+                    "`make venv` (or `python setup.py build_ext --inplace`)")
+        # a source tree edited or pulled since the build: say so once, the planner goes on slower
+        warnings.warn(f"gbnn-mission: not using the C kernels: {_why[-1]}", RuntimeWarning, stacklevel=2)
         return None
     lib.gbnn_abi.restype = ctypes.c_longlong
     if lib.gbnn_abi() != ABI:

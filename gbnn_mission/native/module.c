@@ -19,3 +19,9 @@ PyMODINIT_FUNC PyInit__gbnn(void) {
 }
 
 long long gbnn_abi(void) { return GBNN_ABI; }
+
+#ifndef GBNN_SOURCES
+#define GBNN_SOURCES "unknown"
+#endif
+/* The digest of the sources this library was built from (setup.py, native/digest.py). */
+const char *gbnn_sources(void) { return GBNN_SOURCES; }
