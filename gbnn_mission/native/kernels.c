@@ -14,10 +14,12 @@
 
 #include "gbnn.h"
 
-enum { LIMIT = 0, DONE = 1, DEADLOCK = 2, ADJACENT = 3, STUCK = 4, EDGE = 5, FRONTIER = 6 };
+enum { LIMIT = 0, DONE = 1, DEADLOCK = 2, ADJACENT = 3, STUCK = 4, EDGE = 5, FRONTIER = 6,
+       UNCERTAIN = 7 };
 enum { RULE = 0, TEMPLATE = 1, LANDSCAPE = 2, GEODESIC = 3, EXTENSION = 4 };
 enum { UNC = 0, COV = 1, OBS = 2 };
 enum { ERR_MEMORY = -1 };
+enum { BOUND_NONE = 0, BOUND_LOWER = 1, BOUND_UPPER = 2 };
 
 static const int64_t DX[8] = {-1, -1, -1, 0, 1, 1, 1, 0};
 static const int64_t DY[8] = {-1, 0, 1, 1, 1, 0, -1, -1};
@@ -343,22 +345,40 @@ static Active active_start(const double *x, const double *ival, int64_t hh, int6
     return a;
 }
 
+#ifdef GBNN_COUNT
+double gbnn_cnt[8];
+int gbnn_cat = 0;
+#define COUNT(n) (gbnn_cnt[gbnn_cat] += (double)(n))
+#define CAT(c) (gbnn_cat = (c))
+#else
+#define COUNT(n)
+#define CAT(c)
+#endif
+
 /* kernels.window_step: one update of the window (of the cells the Active box can change, when
  * it is on), shared with the helper threads (threads.c) when it is big enough to pay for them. */
 static void window_step(const double *xp, double *out, double *outp, const double *ival,
-                        int64_t hh, int64_t ww, const Net *n, Active *a) {
+                        int64_t hh, int64_t ww, const Net *n, Active *a, const int64_t *clip) {
     int64_t i0 = 0, i1 = hh, j0 = 0, j1 = ww, r = n->r;
+    if (clip != NULL) {
+        i0 = clip[0] > 0 ? clip[0] : 0;
+        i1 = clip[1] < hh ? clip[1] : hh;
+        j0 = clip[2] > 0 ? clip[2] : 0;
+        j1 = clip[3] < ww ? clip[3] : ww;
+    }
     if (a != NULL && a->on) {
         if (a->i0 >= a->i1) return; /* nothing can change */
         /* interior rows/columns within r of the box (padded -> interior: minus r) */
-        i0 = a->i0 - 2 * r > 0 ? a->i0 - 2 * r : 0;
-        i1 = a->i1 < hh ? a->i1 : hh;
-        j0 = a->j0 - 2 * r > 0 ? a->j0 - 2 * r : 0;
-        j1 = a->j1 < ww ? a->j1 : ww;
+        int64_t b0 = a->i0 - 2 * r, b1 = a->i1, c0 = a->j0 - 2 * r, c1 = a->j1;
+        i0 = b0 > i0 ? b0 : i0;
+        i1 = b1 < i1 ? b1 : i1;
+        j0 = c0 > j0 ? c0 : j0;
+        j1 = c1 < j1 ? c1 : j1;
         if (i0 >= i1 || j0 >= j1) return;
         active_add(a, i0 + r, j0 + r);
         active_add(a, i1 - 1 + r, j1 - 1 + r);
     }
+    COUNT((i1 - i0) * (j1 - j0));
     if ((i1 - i0) * (j1 - j0) >= GBNN_PARALLEL_CELLS && gbnn_pool_size() > 1) {
         StepJob job = {xp, out, outp, ival, hh, ww, i0, i1, j0, j1, n};
         gbnn_pool_step(&job);
@@ -377,10 +397,12 @@ void gbnn_step_chunk(const StepJob *job, int64_t c, int64_t chunks) {
 /* kernels.replay: the landscape x(t) on rows y0..y1-1, columns x0..x1-1, replayed over the last
  * `history` moves. Writes the padded activities into x_out ((y1-y0+2r) x (x1-x0+2r)) and the
  * window's input as it is now into ival_out ((y1-y0) x (x1-x0)). Returns 0, or ERR_MEMORY. */
-int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *log, int64_t log_cap,
-                    int64_t nlog, int64_t y0, int64_t y1, int64_t x0, int64_t x1, int64_t t,
-                    int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
-                    int64_t nw, double beta, double E, double *x_out, double *ival_out) {
+static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *log, int64_t log_cap,
+                      int64_t nlog, int64_t y0, int64_t y1, int64_t x0, int64_t x1, int64_t t,
+                      int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
+                      int64_t nw, double beta, double E, double *x_out, double *ival_out, int64_t bound,
+                      const int64_t *cone_at) {
+    CAT(bound == BOUND_NONE ? 0 : 1);
     const int32_t *lt = log, *lc = log + log_cap, *lo_ = log + 2 * log_cap, *ln = log + 3 * log_cap;
     const int64_t hh = y1 - y0, ww = x1 - x0, W = ww + 2 * r, H = hh + 2 * r;
     const Net net = {r, nw, ox, oy, ow, beta};
@@ -396,6 +418,16 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
         int64_t c = lc[j], fy = c / w, fx = c % w;
         if (fy >= y0 && fy < y1 && fx >= x0 && fx < x1) ne++;
     }
+    uint8_t *touched = NULL; /* bounds: the pad cells whose code changed since t0 */
+    if (bound != BOUND_NONE) {
+        touched = calloc(H * W, 1);
+        if (!touched) return ERR_MEMORY;
+        for (int64_t j = lo; j < nlog; j++) {
+            int64_t c = lc[j], fy = c / w, fx = c % w;
+            if (fy >= y0 - r && fy < y1 + r && fx >= x0 - r && fx < x1 + r)
+                touched[(fy - y0 + r) * W + fx - x0 + r] = 1;
+        }
+    }
     int64_t *ev = malloc(sizeof(int64_t) * 3 * (ne > 0 ? ne : 1)); /* t, flat window index, new code */
     int8_t *ev_o = malloc(ne > 0 ? ne : 1);
     int8_t *codes = malloc(hh * ww > 0 ? hh * ww : 1);
@@ -403,7 +435,7 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
     double *xp = malloc(sizeof(double) * H * W);
     double *yp = malloc(sizeof(double) * H * W);
     if (!ev || !ev_o || !codes || !y || !xp || !yp) {
-        free(ev); free(ev_o); free(codes); free(y); free(xp); free(yp);
+        free(ev); free(ev_o); free(codes); free(y); free(xp); free(yp); free(touched);
         return ERR_MEMORY;
     }
     int64_t e = 0;
@@ -428,13 +460,25 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
     int64_t ilo = y0 - r > 0 ? y0 - r : 0, ihi = y1 + r < h ? y1 + r : h;
     int64_t jlo = x0 - r > 0 ? x0 - r : 0, jhi = x1 + r < w ? x1 + r : w;
     for (int64_t i = ilo; i < ihi; i++)
-        for (int64_t j = jlo; j < jhi; j++)
-            x[(i - y0 + r) * W + j - x0 + r] = state[i * w + j] == UNC ? 1.0 : 0.0;
+        for (int64_t j = jlo; j < jhi; j++) {
+            int64_t q = (i - y0 + r) * W + j - x0 + r;
+            uint8_t s = state[i * w + j];
+            if (bound == BOUND_NONE) x[q] = s == UNC ? 1.0 : 0.0;
+            else if (bound == BOUND_LOWER) x[q] = s == UNC && !touched[q] && t0 >= 0 ? 1.0 : 0.0;
+            else x[q] = s == OBS && !touched[q] ? 0.0 : 1.0;
+        }
     double *ival = ival_out;
+    /* a covered cell's activity lies in [0, beta sum W]: the upper bound starts it at that
+     * ceiling, with room for the rounding of the sum (a few units in the last place) */
+    double ceiling = 0.0;
+    for (int64_t k = 0; k < nw; k++) ceiling += ow[k];
+    ceiling = beta * ceiling * (1.0 + 1e-9);
+    ceiling = ceiling < 1.0 ? ceiling : 1.0;
     for (int64_t i = 0; i < hh; i++)
         for (int64_t j = 0; j < ww; j++) {
             int8_t c = codes[i * ww + j];
-            x[(i + r) * W + j + r] = t0 >= 0 ? (double)c : 0.0;
+            double start = bound == BOUND_UPPER && c == 0 ? ceiling : (double)c;
+            x[(i + r) * W + j + r] = t0 >= 0 ? start : 0.0;
             ival[i * ww + j] = c > 0 ? E : (c < 0 ? -E : 0.0);
         }
     /* kernels.simulate from t0 to t */
@@ -453,7 +497,13 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
             active_add(&act, q / ww + r, q % ww + r);
             e++;
         }
-        window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act);
+        if (cone_at != NULL) { /* only the cells an escape from cone_at (y, x, radius at t) reads */
+            int64_t rad = cone_at[2] + (t - tt), clip[4] = {cone_at[0] - y0 - rad, cone_at[0] - y0 + rad + 1,
+                                                         cone_at[1] - x0 - rad, cone_at[1] - x0 + rad + 1};
+            window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act, clip);
+        } else {
+            window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act, NULL);
+        }
         double *s = cur; cur = nxt; nxt = s;
         s = curp; curp = nxtp; nxtp = s;
     }
@@ -463,9 +513,74 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
             int64_t c = ev[3 * e + 2];
             ival[ev[3 * e + 1]] = c > 0 ? E : (c < 0 ? -E : 0.0);
         }
-    free(ev); free(ev_o); free(codes); free(y); free(xp); free(yp);
+    free(ev); free(ev_o); free(codes); free(y); free(xp); free(yp); free(touched);
     gbnn_pool_sleep();
     return 0;
+}
+
+int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *log, int64_t log_cap,
+                    int64_t nlog, int64_t y0, int64_t y1, int64_t x0, int64_t x1, int64_t t,
+                    int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
+                    int64_t nw, double beta, double E, double *x_out, double *ival_out) {
+    return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
+                  beta, E, x_out, ival_out, BOUND_NONE, NULL);
+}
+
+/* gbnn_replay for an escape from (cy, cx) with at most `left` moves to make: only the cells the
+ * escape can read (`cone`: within 2 left + 2 of it at t, one more a step back) are updated; the
+ * others are left as they are, and are never read. */
+int64_t gbnn_replay_escape(const uint8_t *state, int64_t h, int64_t w, const int32_t *log,
+                           int64_t log_cap, int64_t nlog, int64_t y0, int64_t y1, int64_t x0,
+                           int64_t x1, int64_t t, int64_t history, int64_t r, const int64_t *ox,
+                           const int64_t *oy, const double *ow, int64_t nw, double beta, double E,
+                           double *x_out, double *ival_out, int64_t cy, int64_t cx, int64_t left) {
+    const int64_t at[3] = {cy, cx, 2 * left + 2};
+    return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
+                  beta, E, x_out, ival_out, BOUND_NONE, at);
+}
+
+/* A bound of the faithful landscape x(t) on the window: the replay of gbnn_replay started from,
+ * and padded with, values at or below (bound 1) or at or above (bound 2) the faithful ones.
+ * Eq. 1-2 in floating point is monotone (positive weights; g, [.]^+, and rounding are
+ * non-decreasing), so the replayed window stays at or below (above) the faithful activities at
+ * every update. Start, at t0 = t - history: an uncovered cell is 1 and an obstacle -1 exactly
+ * (the update at t0 saturated them), a covered one in [0, beta sum W]; t0 = -1 is the faithful
+ * start (all 0); a covered cell's lower bound starts at 0, its upper one at the ceiling beta sum W.
+ * Pads: the lower bound holds an uncovered cell whose code has not changed since t0 at
+ * 1 (0 at t0 = -1), every other at 0; the upper bound an obstacle that has not changed at 0,
+ * every other at 1. Off the map there is no neuron (0). */
+int64_t gbnn_replay_bound(const uint8_t *state, int64_t h, int64_t w, const int32_t *log,
+                          int64_t log_cap, int64_t nlog, int64_t y0, int64_t y1, int64_t x0,
+                          int64_t x1, int64_t t, int64_t history, int64_t r, const int64_t *ox,
+                          const int64_t *oy, const double *ow, int64_t nw, double beta, double E,
+                          double *x_out, double *ival_out, int64_t bound) {
+    if (bound != BOUND_LOWER && bound != BOUND_UPPER) return ERR_MEMORY - 1;
+    return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
+                  beta, E, x_out, ival_out, bound, NULL);
+}
+
+/* The cells whose activities the rest of an escape can read, after a move: the vehicle makes at
+ * most `left` more moves (its DAG depth grows by one a move, up to the DAG's `depth`), and the
+ * activities it weighs at a move lie next to it, so they depend on the activities one update
+ * before within one cell more: every cell that matters now lies within 2 left + 1 of it. Writes
+ * that box in window coordinates (interior, half-open) into clip; the boxes shrink move by move,
+ * so a cell left out is never read again, and updating the rest gives the same moves. */
+static void cone(const int64_t *regs, const int32_t *dag, int64_t dw, int64_t dy0, int64_t dx0,
+                 int64_t depth, int64_t ly0, int64_t lx0, int64_t *clip) {
+    int64_t cx = regs[0], cy_ = regs[1];
+    int64_t left = depth - dag[(cy_ - dy0) * dw + cx - dx0];
+    int64_t rad = 2 * (left > 0 ? left : 0) + 2;
+    clip[0] = cy_ - ly0 - rad;
+    clip[1] = cy_ - ly0 + rad + 1;
+    clip[2] = cx - lx0 - rad;
+    clip[3] = cx - lx0 + rad + 1;
+}
+
+/* The depth of the DAG (its deepest cells' depth). */
+static int64_t depth_of(const int32_t *dag, int64_t dh, int64_t dw) {
+    int64_t d = 0;
+    for (int64_t q = 0; q < dh * dw; q++) d = dag[q] > d ? dag[q] : d;
+    return d;
 }
 
 /* kernels.escape: deadlock escape moves over the DAG, one window update after each move. x (the
@@ -478,6 +593,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
                     double E, const double *turn, int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps,
                     int32_t *log, int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
                     int64_t *out2) {
+    CAT(2);
     Map mm = {state, h, w}, *m = &mm;
     Out o = {px, py, kinds, overlaps, log, log_cap};
     const Net net = {r, nw, ox, oy, ow, beta};
@@ -492,6 +608,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
     for (int64_t q = 0; q < HW; q++) xp[q] = pos(x[q]);
     memcpy(y2p, xp, sizeof(double) * HW);
     double *cur = x, *nxt = y2, *curp = xp, *nxtp = y2p;
+    const int64_t depth = depth_of(dag, dh, dw);
     Active act = active_start(x, ival, hh, ww, &net, E);
     int64_t moves = 0, geo = 0, status;
     for (;;) {
@@ -526,7 +643,9 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
         int fresh = AT(m, cx + DX[best], cy_ + DY[best]) == UNC;
         apply(m, regs, best, kind, &o);
         moves += 1;
-        window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act);
+        int64_t clip[4];
+        cone(regs, dag, dw, dy0, dx0, depth, ly0, lx0, clip);
+        window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act, clip);
         double *s = cur; cur = nxt; nxt = s;
         s = curp; curp = nxtp; nxtp = s;
         if (fresh) { status = FRONTIER; break; }
@@ -534,6 +653,181 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
     if (cur != x) memcpy(x, cur, sizeof(double) * HW);
     free(y2); free(xp); free(y2p);
     gbnn_pool_sleep();
+    out2[0] = moves;
+    out2[1] = geo;
+    return status;
+}
+
+/* kernels.escape on bounds of the landscape instead of the landscape: lo and hi (padded windows
+ * of hh x ww cells at (ly0, lx0), from gbnn_replay_bound) hold activities at or below and at or
+ * above the faithful ones, and are updated after each move as the landscape would be (the
+ * update is monotone, so they stay bounds). A move is made only when the bounds decide it: the
+ * faithful choice (the highest activity; on equal activities the higher turn term, then the
+ * first move) is the candidate whose lower bound is above every other's upper bound, or whose
+ * activity is known exactly (lo == hi) and equal to the others' exact activities and wins the
+ * tie; and its kind (landscape, or geodesic when the activity is 0 or less) is decided too.
+ * Otherwise the status is UNCERTAIN and no move is made: the caller replays the landscape
+ * (planner/fast.py). A candidate outside `bounds` (rows bounds[0]..bounds[1]-1, columns
+ * bounds[2]..bounds[3]-1 of the window) stops it with EDGE, for bounds around the vehicle. out2 as
+ * gbnn_escape's. */
+static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
+                            int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth, double *lo, double *hi,
+                            const double *ival, int64_t hh, int64_t ww, int64_t ly0, int64_t lx0,
+                            const int64_t *bounds, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
+                            int64_t nw, double beta, double E, const double *turn, int32_t *px,
+                            int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
+                            int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok, int64_t *out2) {
+    CAT(3);
+    Map mm = {state, h, w}, *m = &mm;
+    Out o = {px, py, kinds, overlaps, log, log_cap};
+    const Net net = {r, nw, ox, oy, ow, beta};
+    const int64_t W = ww + 2 * r, HW = (hh + 2 * r) * W;
+    out2[0] = out2[1] = 0;
+    double *buf = malloc(sizeof(double) * HW * 6);
+    if (!buf) return ERR_MEMORY;
+    double *lo2 = buf, *lop = buf + HW, *lo2p = buf + 2 * HW;
+    double *hi2 = buf + 3 * HW, *hip = buf + 4 * HW, *hi2p = buf + 5 * HW;
+    memcpy(lo2, lo, sizeof(double) * HW);
+    memcpy(hi2, hi, sizeof(double) * HW);
+    for (int64_t q = 0; q < HW; q++) {
+        lop[q] = pos(lo[q]);
+        hip[q] = pos(hi[q]);
+    }
+    memcpy(lo2p, lop, sizeof(double) * HW);
+    memcpy(hi2p, hip, sizeof(double) * HW);
+    double *lc = lo, *ln = lo2, *lcp = lop, *lnp = lo2p;
+    double *hc = hi, *hn = hi2, *hcp = hip, *hnp = hi2p;
+    Active alo = active_start(lo, ival, hh, ww, &net, E), ahi = active_start(hi, ival, hh, ww, &net, E);
+    int64_t moves = 0, geo = 0, status;
+    for (;;) {
+        int64_t cx = regs[0], cy_ = regs[1];
+        if (any_uncovered(m, cx, cy_, sweep_ok)) { status = ADJACENT; break; }
+        if (regs[5] >= n_max) { status = LIMIT; break; }
+        int64_t d = dag[(cy_ - dy0) * dw + cx - dx0] + 1;
+        int nc = 0, ks[8];
+        double clo[8], chi[8], ct[8];
+        int edge = 0;
+        for (int k = 0; k < 8; k++) {
+            if (!allowed(m, cx, cy_, k)) continue;
+            int64_t i = cy_ + DY[k] - dy0, j = cx + DX[k] - dx0;
+            if (i < 0 || j < 0 || i >= dh || j >= dw || dag[i * dw + j] != d) continue;
+            i = cy_ + DY[k] - ly0;
+            j = cx + DX[k] - lx0;
+            if (i < bounds[0] || i >= bounds[1] || j < bounds[2] || j >= bounds[3]) { edge = 1; break; }
+            int64_t q = (i + r) * W + j + r;
+            ks[nc] = k;
+            clo[nc] = lc[q];
+            chi[nc] = hc[q];
+            ct[nc] = turn[regs[2] * 8 + k];
+            nc++;
+        }
+        if (edge) { status = EDGE; break; }
+        if (nc == 0) { status = STUCK; break; }
+        /* the faithful choice on the bounds, if they decide it: b beats c for certain when its
+         * lower bound is above c's upper bound, or both are exact and equal and b wins the tie
+         * (higher turn term, else the first: b < c) */
+        int best = -1;
+        for (int b = 0; b < nc && best < 0; b++) {
+            int ok = 1;
+            for (int c = 0; c < nc && ok; c++) {
+                if (c == b) continue;
+                if (clo[b] > chi[c]) continue;
+                int exact = clo[b] == chi[b] && clo[c] == chi[c] && clo[b] == clo[c];
+                if (exact && (ct[b] > ct[c] || (ct[b] == ct[c] && b < c))) continue;
+                ok = 0;
+            }
+            if (ok) best = b;
+        }
+        /* its kind: geodesic when its activity is 0 or less, landscape when above */
+        if (best < 0 || (clo[best] <= 0.0 && chi[best] > 0.0)) { status = UNCERTAIN; break; }
+        int kind = LANDSCAPE;
+        if (chi[best] <= 0.0) {
+            kind = GEODESIC;
+            geo += 1;
+        }
+        int k = ks[best];
+        int fresh = AT(m, cx + DX[k], cy_ + DY[k]) == UNC;
+        apply(m, regs, k, kind, &o);
+        moves += 1;
+        int64_t clip[4];
+        cone(regs, dag, dw, dy0, dx0, depth, ly0, lx0, clip);
+        window_step(lcp, ln, lnp, ival, hh, ww, &net, &alo, clip);
+        window_step(hcp, hn, hnp, ival, hh, ww, &net, &ahi, clip);
+        double *s = lc; lc = ln; ln = s;
+        s = lcp; lcp = lnp; lnp = s;
+        s = hc; hc = hn; hn = s;
+        s = hcp; hcp = hnp; hnp = s;
+        if (fresh) { status = FRONTIER; break; }
+    }
+    if (lc != lo) memcpy(lo, lc, sizeof(double) * HW);
+    if (hc != hi) memcpy(hi, hc, sizeof(double) * HW);
+    free(buf);
+    gbnn_pool_sleep();
+    out2[0] = moves;
+    out2[1] = geo;
+    return status;
+}
+
+/* The escape on bounds of the landscape, from the vehicle's cell on: bounds replayed around it
+ * (margin: the DAG's depth left + margin; history: slope * depth left + history), the moves they
+ * decide (escape_bounded), and new bounds around the vehicle when it nears their edge (`edge`
+ * cells), or, up to `tries` times, with margin and history `retry` times longer when they do not
+ * decide the next move. Returns escape_bounded's status (UNCERTAIN once the tries are spent, and
+ * the caller replays the landscape); out2: moves made, geodesic moves made. */
+int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
+                              int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth,
+                              int64_t r, const int64_t *ox, const int64_t *oy,
+                              const double *ow, int64_t nw, double beta, double E, const double *turn,
+                              int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
+                              int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
+                              const double *shape, int64_t *out2) {
+    const double margin = shape[0], slope = shape[1], hist0 = shape[2], retry = shape[4];
+    const int64_t edge = (int64_t)shape[3], tries = (int64_t)shape[5];
+    int64_t moves = 0, geo = 0, status = STUCK, tried = 0;
+    double f = 1.0;
+    for (;;) {
+        int64_t cx = regs[0], cy_ = regs[1];
+        int64_t left = depth - dag[(cy_ - dy0) * dw + cx - dx0];
+        int64_t mg = left + (int64_t)(margin * f);
+        int64_t y0 = cy_ - mg > 0 ? cy_ - mg : 0, y1 = cy_ + mg + 1 < h ? cy_ + mg + 1 : h;
+        int64_t x0 = cx - mg > 0 ? cx - mg : 0, x1 = cx + mg + 1 < w ? cx + mg + 1 : w;
+        int64_t hh = y1 - y0, ww = x1 - x0, HW = (hh + 2 * r) * (ww + 2 * r);
+        int64_t hist = (int64_t)(slope * f * (double)left + hist0 * f);
+        double *lo = malloc(sizeof(double) * HW), *hi = malloc(sizeof(double) * HW),
+               *ival = malloc(sizeof(double) * hh * ww);
+        if (!lo || !hi || !ival) {
+            free(lo); free(hi); free(ival);
+            return ERR_MEMORY;
+        }
+        int64_t t = regs[5], nlog = regs[6];
+        const int64_t at[3] = {cy_, cx, 2 * left + 2};
+        int64_t e1 = replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r, ox, oy, ow, nw,
+                            beta, E, lo, ival, BOUND_LOWER, at);
+        int64_t e2 = e1 < 0 ? e1 : replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r,
+                                          ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, at);
+        if (e1 < 0 || e2 < 0) {
+            free(lo); free(hi); free(ival);
+            return ERR_MEMORY;
+        }
+        const int64_t bounds[4] = {y0 == 0 ? 0 : edge, y1 == h ? hh : hh - edge,
+                                   x0 == 0 ? 0 : edge, x1 == w ? ww : ww - edge};
+        int64_t o2[2];
+        status = escape_bounded(state, h, w, regs, dag, dh, dw, dy0, dx0, depth, lo, hi, ival, hh, ww, y0, x0,
+                                bounds, r, ox, oy, ow, nw, beta, E, turn, px, py, kinds, overlaps, log,
+                                log_cap, n_max, sweep_ok, o2);
+        free(lo); free(hi); free(ival);
+        if (status < 0) return status;
+        moves += o2[0];
+        geo += o2[1];
+        if (status == EDGE && o2[0] > 0) continue;
+        if (status == UNCERTAIN || status == EDGE) {
+            if (tried >= tries) { status = UNCERTAIN; break; }
+            tried++;
+            f *= retry;
+            continue;
+        }
+        break;
+    }
     out2[0] = moves;
     out2[1] = geo;
     return status;

@@ -16,6 +16,10 @@ from gbnn_mission.native import library, why_unavailable
 
 #: Kernel exit statuses and move kinds: the same numbers as planner/kernels.py.
 LIMIT, DONE, DEADLOCK, ADJACENT, STUCK, EDGE, FRONTIER = 0, 1, 2, 3, 4, 5, 6
+#: escape_bounded only: the bounds do not decide the next move
+UNCERTAIN = 7
+#: replay_bound: which bound
+LOWER, UPPER = 1, 2
 RULE, TEMPLATE, LANDSCAPE, GEODESIC, EXTENSION = 0, 1, 2, 3, 4
 ERR_MEMORY = -1
 
@@ -25,6 +29,12 @@ _SIGNATURES = {
                    _P, _I, _I],
     "gbnn_replay": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D, _P,
                     _P],
+    "gbnn_replay_escape": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D,
+                           _P, _P, _I, _I, _I],
+    "gbnn_replay_bound": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D,
+                          _P, _P, _I],
+    "gbnn_escape_certified": [_P, _I, _I, _P, _P, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D, _P,
+                              _P, _P, _P, _P, _P, _I, _I, _P, _P, _P],
     "gbnn_escape": [_P, _I, _I, _P, _P, _I, _I, _I, _I, _P, _P, _I, _I, _I, _I, _P, _I, _P, _P, _P,
                     _I, _D, _D, _P, _P, _P, _P, _P, _P, _I, _I, _P, _P],
     "gbnn_dag_search": [_P, _I, _I, _I, _I, _P, _P, _P, _P],
@@ -73,6 +83,8 @@ _F = _bind()
 library().gbnn_set_threads.argtypes, library().gbnn_set_threads.restype = [_I], _I
 set_threads(threads_wanted())
 _sweep, _replay, _escape = _F["gbnn_sweep"], _F["gbnn_replay"], _F["gbnn_escape"]
+_replay_bound, _escape_certified = _F["gbnn_replay_bound"], _F["gbnn_escape_certified"]
+_replay_escape = _F["gbnn_replay_escape"]
 _dag_search, _dag_fill, _path_turns = _F["gbnn_dag_search"], _F["gbnn_dag_fill"], _F["gbnn_path_turns"]
 
 
@@ -124,6 +136,51 @@ def replay(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E)
                    _ptr(ow, np.float64), ow.shape[0], float(beta), float(E), x.ctypes.data,
                    ival.ctypes.data), "replay")
     return x, ival
+
+
+def replay_escape(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E, cell, left):
+    """replay for an escape from ``cell`` (x, y) with at most ``left`` moves to make: the cells
+    it can never read are not updated (kernels.c gbnn_replay_escape); the moves are replay's."""
+    h, w = state.shape
+    hh, ww = y1 - y0, x1 - x0
+    x = np.empty((hh + 2 * r, ww + 2 * r))
+    ival = np.empty((hh, ww))
+    _check(_replay_escape(_ptr(state, np.uint8), h, w, _ptr(log, np.int32), log.shape[1], int(nlog), y0,
+                          y1, x0, x1, int(t), int(history), int(r), _ptr(ox, np.int64), _ptr(oy, np.int64),
+                          _ptr(ow, np.float64), ow.shape[0], float(beta), float(E), x.ctypes.data,
+                          ival.ctypes.data, int(cell[1]), int(cell[0]), int(left)), "replay_escape")
+    return x, ival
+
+
+def replay_bound(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E, bound):
+    """A lower (``bound=LOWER``) or upper (``UPPER``) bound of the faithful landscape on the
+    window, as replay returns the landscape (kernels.c gbnn_replay_bound)."""
+    h, w = state.shape
+    hh, ww = y1 - y0, x1 - x0
+    x = np.empty((hh + 2 * r, ww + 2 * r))
+    ival = np.empty((hh, ww))
+    _check(_replay_bound(_ptr(state, np.uint8), h, w, _ptr(log, np.int32), log.shape[1], int(nlog), y0,
+                         y1, x0, x1, int(t), int(history), int(r), _ptr(ox, np.int64), _ptr(oy, np.int64),
+                         _ptr(ow, np.float64), ow.shape[0], float(beta), float(E), x.ctypes.data,
+                         ival.ctypes.data, int(bound)), "replay_bound")
+    return x, ival
+
+
+def escape_certified(state, regs, dag, dy0, dx0, depth, r, ox, oy, ow, beta, E, turn, px, py, kinds,
+                     overlaps, log, n_max, sweep_ok, shape):
+    """The escape's moves that bounds of the landscape decide (kernels.c gbnn_escape_certified):
+    ``shape`` is (margin, slope, history, edge, retry, tries) of the bounds; returns (status,
+    moves, geodesic moves), the status UNCERTAIN when the bounds stopped deciding."""
+    h, w = state.shape
+    out = np.zeros(2, dtype=np.int64)
+    st = _check(_escape_certified(
+        _ptr(state, np.uint8), h, w, _ptr(regs, np.int64), _ptr(dag, np.int32), dag.shape[0],
+        dag.shape[1], int(dy0), int(dx0), int(depth), int(r), _ptr(ox, np.int64), _ptr(oy, np.int64),
+        _ptr(ow, np.float64), ow.shape[0], float(beta), float(E), _ptr(turn, np.float64),
+        _ptr(px, np.int32), _ptr(py, np.int32), _ptr(kinds, np.uint8), _ptr(overlaps, np.bool_),
+        _ptr(log, np.int32), log.shape[1], int(n_max), _ptr(sweep_ok, np.bool_), _ptr(shape, np.float64),
+        out.ctypes.data), "escape_certified")
+    return st, int(out[0]), int(out[1])
 
 
 def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow, beta, turn,

@@ -50,6 +50,14 @@ MARGIN, HISTORY = 20, 48
 BUDGET = 3e7
 #: Past the budget: window margin and history of the replays that follow the vehicle.
 CAP_MARGIN, CAP_HISTORY = 64, 160
+#: Bounds of the landscape (C engine): margin depth + BOUND_MARGIN, history BOUND_SLOPE * depth +
+#: BOUND_HISTORY; used when the two cost BOUND_GAIN times less than the landscape's replay.
+BOUND_MARGIN, BOUND_SLOPE, BOUND_HISTORY, BOUND_GAIN = 6, 0.8, 6, 0.5
+#: The bounds are replayed around the vehicle when a move it weighs is this close to their edge.
+BOUND_EDGE = 3
+#: When the bounds do not decide a move: replay them this many times more, each time with this
+#: factor on their margin and history, before the landscape is replayed.
+BOUND_TRIES, BOUND_RETRY = 1, 2.0
 #: Below this many cells x moves, landscape snapshots replay the whole history (exact).
 EXACT_SNAPSHOT = 5e7
 
@@ -158,6 +166,13 @@ class FastGBNNPlanner(CoveragePlanner):
         self._win = WindowLandscape(self.params, self._k)
         # the C escape skips the cells that cannot change if it knows E (ckernels.escape)
         self._escape_kw = {"E": float(self.params.E)} if engine == "c" else {}
+        # bounds of the landscape (C engine): an uncovered cell saturates at 1 and an obstacle
+        # at -1 in one update when E >= 1 and E > sum(W) (kernels.c gbnn_replay_bound)
+        p = self.params
+        self._bounds_ok = (engine == "c" and p.E >= 1.0 and p.E > p.weight_sum()
+                           and all(w > 0 for w in self._win.ow))
+        self._bound_shape = np.array([BOUND_MARGIN, BOUND_SLOPE, BOUND_HISTORY, BOUND_EDGE,
+                                      BOUND_RETRY, BOUND_TRIES], dtype=np.float64)
         self._scratch = None
         self._fresh: dict[int, None] = {}
         self._ready = True
@@ -330,6 +345,13 @@ class FastGBNNPlanner(CoveragePlanner):
             esc["path"] = self._escape_dag(pos)
         win = esc["path"]
         while True:
+            if win["bounded"]:
+                st = self._bounded_moves(win, n_max)
+                if st is None:
+                    continue  # the bounds did not decide: on to the landscape
+                if st == self._k.FRONTIER:
+                    self._close_escape()
+                return
             if win.get("x") is None:
                 self._replay(win, (int(regs[0]), int(regs[1])))
             st, moves, geo, x = self._k.escape(
@@ -353,6 +375,30 @@ class FastGBNNPlanner(CoveragePlanner):
                 return
             win["x"] = None  # the vehicle nears the window's edge: replay one around it
 
+    def _bounded_moves(self, win: dict, n_max: int):
+        """Escape moves decided by bounds of the landscape (kernels.c gbnn_escape_certified); the
+        kernel's status, or None once the bounds no longer decide a move: the window is then
+        replayed as it would have been at the escape's start (its box then, its history reaching
+        as far back), so the moves that follow are the ones the landscape would have made."""
+        regs, esc, k = self._regs, self._escape, self._k
+        st, moves, geo = k.escape_certified(
+            self.state, regs, win["dag"], win["dy0"], win["dx0"], win["depth"], self._win.r,
+            self._win.ox, self._win.oy, self._win.ow, self.params.beta, float(self.params.E),
+            self._turn, self._px, self._py, self._kinds, self._over, self._log, n_max,
+            self._sweep_ok, self._bound_shape)
+        esc["steps"] += moves
+        esc["overlap"] += moves - (st == k.FRONTIER)
+        if geo:
+            esc["kind"] = "geodesic"
+        if st == k.STUCK:
+            raise PlanningError(f"internal error: the escape from {esc['cell']} left its DAG at "
+                                f"({regs[0]}, {regs[1]})")
+        if st != k.UNCERTAIN:
+            return st
+        win["bounded"] = False
+        self._replay(win, win["start"], extra=self.n_moves - win["start_step"])
+        return None
+
     def _escape_dag(self, pos: Cell) -> dict:
         """The shortest-path DAG from ``pos`` to the nearest uncovered cells, and how to replay
         the landscape for it (module doc): exactly on a window holding every cell within
@@ -365,19 +411,36 @@ class FastGBNNPlanner(CoveragePlanner):
         if not cells:
             raise PlanningError(f"internal error: no path from {pos} to an uncovered cell")
         win = {"dag": dag, "dy0": dy0, "dx0": dx0, "x": None, "depth": depth,
-               "margin": depth + MARGIN, "history": 5 * depth // 2 + HISTORY, "inner": 0}
+               "margin": depth + MARGIN, "history": 5 * depth // 2 + HISTORY, "inner": 0,
+               "bounded": False, "start": pos, "start_step": self.n_moves}
         lbox = self._box(pos[1], pos[0], win["margin"])
         area = (lbox[1] - lbox[0]) * (lbox[3] - lbox[2])
-        if area * (min(win["history"], self.n_moves + 1) + depth) > self.budget:
+        steps = min(win["history"], self.n_moves + 1)
+        if area * (steps + depth) > self.budget:
             win.update(margin=CAP_MARGIN, history=CAP_HISTORY, inner=CAP_MARGIN // 3)
+        elif self._bounds_ok:
+            bbox = self._box(pos[1], pos[0], depth + BOUND_MARGIN)
+            bhist = int(BOUND_SLOPE * depth) + BOUND_HISTORY
+            barea = (bbox[1] - bbox[0]) * (bbox[3] - bbox[2])
+            if 2 * barea * (min(bhist, self.n_moves + 1) + depth) * BOUND_GAIN < area * (steps + depth):
+                win["bounded"] = True
         return win
 
-    def _replay(self, win: dict, pos: Cell) -> None:
-        """Replay the landscape on the window around ``pos`` that ``win`` asks for."""
+    def _replay(self, win: dict, pos: Cell, extra: int = 0) -> None:
+        """Replay the landscape on the window around ``pos`` that ``win`` asks for (with
+        ``extra`` moves more of history)."""
         h, w = self.shape
         box = self._box(pos[1], pos[0], win["margin"])
-        x, ival = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
-                                     win["history"])
+        if self.engine == "c":  # only the cells the escape can read (kernels.c gbnn_replay_escape)
+            here = (int(self._regs[0]), int(self._regs[1]))
+            left = win["depth"] - int(win["dag"][here[1] - win["dy0"], here[0] - win["dx0"]])
+            wl, p = self._win, self.params
+            x, ival = self._k.replay_escape(self.state, self._log, int(self._regs[6]), *box,
+                                            self.n_moves, win["history"] + extra, wl.r, wl.ox, wl.oy,
+                                            wl.ow, float(p.beta), float(p.E), here, left)
+        else:
+            x, ival = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
+                                         win["history"] + extra)
         hh, ww = box[1] - box[0], box[3] - box[2]
         k = win["inner"]  # capped windows: replay again before the vehicle nears an inner edge
         bounds = [0 if box[0] == 0 else k, hh if box[1] == h else hh - k,

@@ -1,0 +1,182 @@
+"""Escapes decided by bounds of the landscape (planner/fast.py `_bounded_moves`, kernels.c
+gbnn_replay_bound, gbnn_escape_certified) and windows updated only where an escape can read them
+(gbnn_replay_escape, the cone of gbnn_escape): the bounds hold the faithful landscape between
+them, and the moves are the numba kernels' (which replay the landscape at every escape)."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.planner import ckernels, fast
+from gbnn_mission.planner.fast import FastGBNNPlanner
+from tests.native.conftest import require_native
+from tests.planner.test_fast import _drive, _scripts, assert_same_plan, random_maps
+
+
+@pytest.fixture(autouse=True)
+def _native():
+    require_native()
+
+
+def blocks(n: int, count: int, seed: int) -> GridMap:
+    """An n x n map with ``count`` random rectangles (pockets: escapes of every depth)."""
+    rng = np.random.default_rng(seed)
+    free = np.ones((n, n), dtype=bool)
+    for _ in range(count):
+        x, y = rng.integers(0, n, 2)
+        a, b = rng.integers(2, 12, 2)
+        free[y:y + b, x:x + a] = False
+    free[0, 0] = True
+    return GridMap(free, start=(0, 0))
+
+
+def planner_at(grid: GridMap, moves: int, params=None, script=None) -> FastGBNNPlanner:
+    p = FastGBNNPlanner(grid, engine="c", params=params)
+    if script is None:
+        p.run(max_steps=moves)
+    else:
+        while p.n_moves < moves:
+            change = script.get(p.n_moves)
+            if change is not None:
+                getattr(p, f"{change[0]}_obstacles")(change[1])
+            if p.step() is None:
+                break
+    return p
+
+
+def bounds(p: FastGBNNPlanner, box, history: int):
+    wl, prm = p._win, p.params
+    args = (p.state, p._log, int(p._regs[6]), *box, p.n_moves, history, wl.r, wl.ox, wl.oy, wl.ow,
+            float(prm.beta), float(prm.E))
+    lo, _ = ckernels.replay_bound(*args, ckernels.LOWER)
+    hi, _ = ckernels.replay_bound(*args, ckernels.UPPER)
+    r = wl.r
+    return lo[r:-r, r:-r], hi[r:-r, r:-r]
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_maps(), st.integers(0, 400), st.integers(1, 60), st.data())
+def test_the_bounds_hold_the_faithful_landscape(grid, moves, history, data):
+    p = planner_at(grid, moves)
+    exact = p.landscape_at()  # the whole history on the whole (small) map: the faithful landscape
+    h, w = p.shape
+    y0, x0 = data.draw(st.integers(0, h - 1)), data.draw(st.integers(0, w - 1))
+    y1, x1 = data.draw(st.integers(y0 + 1, h)), data.draw(st.integers(x0 + 1, w))
+    lo, hi = bounds(p, (y0, y1, x0, x1), history)
+    inner = exact[y0:y1, x0:x1]
+    assert np.all(lo <= inner) and np.all(inner <= hi)
+
+
+@pytest.mark.parametrize("script", _scripts())
+def test_the_bounds_hold_across_added_and_removed_obstacles(script):
+    free = np.ones((16, 16), dtype=bool)
+    free[3, 3] = False
+    free[12:14, 2:12] = False
+    grid = GridMap(free, start=(0, 15))
+    for moves in (1, 6, 13, 41, 60, 151, 170):
+        p = planner_at(grid, moves, script=script)
+        exact = p.landscape_at()
+        for box in ((0, 16, 0, 16), (2, 9, 4, 14), (6, 12, 6, 12)):
+            for history in (1, 3, 10, 40):
+                lo, hi = bounds(p, box, history)
+                inner = exact[box[0]:box[1], box[2]:box[3]]
+                assert np.all(lo <= inner) and np.all(inner <= hi), (moves, box, history)
+
+
+def test_bounds_over_the_whole_map_and_history_are_the_landscape():
+    p = planner_at(blocks(40, 12, 3), 900)
+    lo, hi = bounds(p, (0, 40, 0, 40), p.n_moves + 1)
+    assert np.array_equal(lo, hi) and np.array_equal(lo, p.landscape_at())
+
+
+def test_bounds_close_in_on_the_landscape_as_the_history_grows():
+    p = planner_at(blocks(60, 20, 5), 2500)
+    exact = p.landscape_at()[10:50, 10:50]
+    widths = []
+    for history in (4, 16, 64):
+        lo, hi = bounds(p, (10, 50, 10, 50), history)
+        covered = p.state[10:50, 10:50] == 1
+        widths.append(float(np.max((hi - lo)[covered])))
+        assert np.all(lo <= exact) and np.all(exact <= hi)
+    assert widths[0] > widths[1] > widths[2]
+
+
+class Calls:
+    """Counts the certified escapes and how they ended."""
+
+    def __init__(self, monkeypatch):
+        self.status = []
+        real = ckernels.escape_certified
+
+        def counted(*a, **k):
+            out = real(*a, **k)
+            self.status.append(out[0])
+            return out
+        monkeypatch.setattr(ckernels, "escape_certified", counted)
+
+
+def _plan(grid, sweep, **kw):
+    return FastGBNNPlanner(grid, sweep=sweep, **kw).run()
+
+
+@pytest.mark.parametrize("sweep", ["paper", "lanes"])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_certified_escapes_make_the_landscapes_moves(monkeypatch, sweep, seed):
+    grid = blocks(120, 60, seed)
+    calls = Calls(monkeypatch)
+    c = _plan(grid, sweep, engine="c")
+    assert_same_plan(c, _plan(grid, sweep, engine="numba"))
+    assert calls.status.count(ckernels.UNCERTAIN) >= 1  # some escapes fell back to the landscape
+    assert len(calls.status) > 2 * calls.status.count(ckernels.UNCERTAIN)  # most did not
+
+
+def test_loose_bounds_fall_back_often_and_still_make_the_same_moves(monkeypatch):
+    grid = blocks(100, 45, 7)
+    monkeypatch.setattr(fast, "BOUND_MARGIN", 1)
+    monkeypatch.setattr(fast, "BOUND_SLOPE", 0.1)
+    monkeypatch.setattr(fast, "BOUND_HISTORY", 1)
+    monkeypatch.setattr(fast, "BOUND_TRIES", 0)
+    calls = Calls(monkeypatch)
+    c = _plan(grid, "lanes", engine="c")
+    assert calls.status.count(ckernels.UNCERTAIN) > len(calls.status) // 4
+    assert_same_plan(c, _plan(grid, "lanes", engine="numba"))
+
+
+def test_without_bounds_the_c_escape_is_the_same(monkeypatch):
+    grid = blocks(100, 45, 8)
+    with_bounds = _plan(grid, "lanes", engine="c")
+    monkeypatch.setattr(fast, "BOUND_GAIN", 1e12)  # never worth it: the landscape at every escape
+    calls = Calls(monkeypatch)
+    assert_same_plan(with_bounds, _plan(grid, "lanes", engine="c"))
+    assert calls.status == []
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_dynamic_obstacles_on_a_bigger_map_give_numbas_plan(seed):
+    grid = blocks(70, 25, seed)
+    rng = np.random.default_rng(seed)
+    free = np.argwhere(grid.free)
+    block = [(int(x), int(y)) for y, x in free[rng.choice(len(free), 40, replace=False)]]
+    script = {300: ("add", block), 1500: ("remove", block[:20]), 2600: ("add", block[20:25])}
+    a = _drive(FastGBNNPlanner(grid, engine="c"), script)
+    b = _drive(FastGBNNPlanner(grid, engine="numba"), script)
+    assert_same_plan(a, b)
+
+
+def test_the_escape_replay_is_the_replay_where_the_escape_reads():
+    p = planner_at(blocks(80, 30, 9), 3000)
+    wl, prm = p._win, p.params
+    y, x = 40, 40
+    box = p._box(y, x, 30)
+    args = (p.state, p._log, int(p._regs[6]), *box, p.n_moves, 60, wl.r, wl.ox, wl.oy, wl.ow,
+            float(prm.beta), float(prm.E))
+    full, ival = ckernels.replay(*args)
+    for left in (0, 3, 9):
+        part, ival2 = ckernels.replay_escape(*args, (x, y), left)
+        rad, r = 2 * left + 2, wl.r
+        i, j = y - box[0] + r, x - box[2] + r
+        assert np.array_equal(part[i - rad:i + rad + 1, j - rad:j + rad + 1],
+                              full[i - rad:i + rad + 1, j - rad:j + rad + 1])
+        assert np.array_equal(ival, ival2)
