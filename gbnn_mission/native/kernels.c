@@ -40,8 +40,29 @@ static inline int allowed(const Map *m, int64_t x, int64_t y, int k) {
     return 1;
 }
 
+/* allowed() for the 8 moves at once: bit k set when move k is (one read of each of the 8
+ * neighbours, not up to three per move). */
+static inline unsigned move_mask(const Map *m, int64_t x, int64_t y) {
+    const int64_t w = m->w;
+    const uint8_t *c = m->s + y * w + x;
+    const int up = y > 0, dn = y + 1 < m->h, lf = x > 0, rt = x + 1 < w;
+    const int n = up && c[-w] != OBS, s = dn && c[w] != OBS, we = lf && c[-1] != OBS,
+              e = rt && c[1] != OBS;
+    const int nw = up && lf && c[-w - 1] != OBS && n && we, sw = dn && lf && c[w - 1] != OBS && s && we,
+              se = dn && rt && c[w + 1] != OBS && s && e, ne = up && rt && c[-w + 1] != OBS && n && e;
+    /* DX = {-1, -1, -1, 0, 1, 1, 1, 0}, DY = {-1, 0, 1, 1, 1, 0, -1, -1} */
+    return (unsigned)nw | (unsigned)we << 1 | (unsigned)sw << 2 | (unsigned)s << 3 | (unsigned)se << 4 |
+           (unsigned)e << 5 | (unsigned)ne << 6 | (unsigned)n << 7;
+}
+
 static inline int blocked(const Map *m, int64_t x, int64_t y) {
     return x < 0 || y < 0 || x >= m->w || y >= m->h || AT(m, x, y) == OBS;
+}
+
+static int any_uncovered_mask(const Map *m, int64_t x, int64_t y, const uint8_t *sweep_ok, unsigned mk) {
+    for (int k = 0; k < 8; k++)
+        if (sweep_ok[k] && (mk >> k & 1u) && AT(m, x + DX[k], y + DY[k]) == UNC) return 1;
+    return 0;
 }
 
 static int any_uncovered(const Map *m, int64_t x, int64_t y, const uint8_t *sweep_ok) {
@@ -87,13 +108,13 @@ static inline int64_t iabs(int64_t v) { return v < 0 ? -v : v; }
 
 /* base.CoveragePlanner._extension_move: the move k of the "lanes" sweep's extension template,
  * or -1 (kernels._extension). */
-static int extension(Map *m, int64_t *regs, int64_t advance, int64_t ext_cells) {
+static int extension(Map *m, int64_t *regs, int64_t advance, int64_t ext_cells, unsigned mk) {
     int64_t h = m->h;
     int64_t x = regs[0], y = regs[1];
     if (regs[10] != 0) {
         int64_t d = regs[10];
         int k = d > 0 ? 3 : 7;
-        if (allowed(m, x, y, k)) {
+        if ((mk >> k & 1u)) {
             if (AT(m, x, y + d) == UNC) regs[10] = 0;
             return k;
         }
@@ -102,14 +123,14 @@ static int extension(Map *m, int64_t *regs, int64_t advance, int64_t ext_cells) 
     if (regs[9] != 0) {
         int64_t d = regs[9];
         int k = d > 0 ? 3 : 7;
-        if (allowed(m, x, y, k) && AT(m, x, y + d) == UNC) return k;
+        if ((mk >> k & 1u) && AT(m, x, y + d) == UNC) return k;
         regs[9] = 0;
         int64_t yy = y - d;
         while (yy >= 0 && yy < h && AT(m, x, yy) == COV) yy -= d;
         if (yy >= 0 && yy < h && AT(m, x, yy) == UNC && iabs(yy - y) <= ext_cells + 1) {
             regs[10] = -d;
             k = -d > 0 ? 3 : 7;
-            if (allowed(m, x, y, k)) {
+            if ((mk >> k & 1u)) {
                 if (AT(m, x, y - d) == UNC) regs[10] = 0;
                 return k;
             }
@@ -122,7 +143,7 @@ static int extension(Map *m, int64_t *regs, int64_t advance, int64_t ext_cells) 
     if (!(blocked(m, x, y + hy) || AT(m, x, y + hy) == COV)) return -1;
     int kr = advance > 0 ? 5 : 1;
     int64_t rx = x + advance;
-    if (!(allowed(m, x, y, kr) && AT(m, rx, y) == UNC)) return -1;
+    if (!((mk >> kr & 1u) && AT(m, rx, y) == UNC)) return -1;
     int64_t n = 0, cy = y + hy;
     while (cy >= 0 && cy < h && AT(m, rx, cy) == UNC && n <= ext_cells) {
         n += 1;
@@ -150,14 +171,15 @@ int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restr
         if (regs[7] == 0) return DONE;
         if (regs[5] >= n_max || regs[6] >= log_cap) return LIMIT;
         int64_t x = regs[0], y = regs[1], hh = regs[2];
+        const unsigned mk = move_mask(m, x, y); /* (mk >> k & 1u) == (mk >> k & 1) */
         if (lane_cov && use_templates && !escape_open) {
-            int k = extension(m, regs, advance, ext_cells);
+            int k = extension(m, regs, advance, ext_cells, mk);
             if (k >= 0) {
                 apply(m, regs, k, (regs[10] != 0 || (DX[k] == 0 && regs[9] == 0)) ? TEMPLATE : EXTENSION, &o);
                 continue;
             }
         }
-        if (!any_uncovered(m, x, y, sweep_ok)) {
+        if (!any_uncovered_mask(m, x, y, sweep_ok, mk)) {
             regs[3] = -1;
             return DEADLOCK;
         }
@@ -169,7 +191,7 @@ int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restr
             if (qx >= 0) {
                 for (int k = 0; k < 8; k++) {
                     if (x + DX[k] == qx && y + DY[k] == qy) {
-                        if (sweep_ok[k] && allowed(m, x, y, k) && AT(m, qx, qy) == UNC) move = k;
+                        if (sweep_ok[k] && (mk >> k & 1u) && AT(m, qx, qy) == UNC) move = k;
                         break;
                     }
                 }
@@ -181,7 +203,7 @@ int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restr
                     int64_t bx = x + row[1], by = y + row[2];
                     if (!blocked(m, bx, by) && !(lane_cov && row[6] == 1 && AT(m, bx, by) == COV)) continue;
                     int k = (int)row[3];
-                    if (!(sweep_ok[k] && allowed(m, x, y, k) && AT(m, x + DX[k], y + DY[k]) == UNC)) continue;
+                    if (!(sweep_ok[k] && (mk >> k & 1u) && AT(m, x + DX[k], y + DY[k]) == UNC)) continue;
                     move = k;
                     if (row[4] != 99) {
                         regs[3] = x + row[4];
@@ -201,11 +223,11 @@ int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restr
                 static const int ks[2] = {3, 7};
                 for (int q = 0; q < 2; q++) {
                     int k = ks[q];
-                    if (allowed(m, x, y, k) && AT(m, x + DX[k], y + DY[k]) == UNC) along = 1;
+                    if ((mk >> k & 1u) && AT(m, x + DX[k], y + DY[k]) == UNC) along = 1;
                 }
             }
             for (int k = 0; k < 8; k++) {
-                if (!sweep_ok[k] || !allowed(m, x, y, k)) continue;
+                if (!sweep_ok[k] || !(mk >> k & 1u)) continue;
                 if (along && DX[k] != 0) continue;
                 int64_t nx = x + DX[k], ny = y + DY[k];
                 if (AT(m, nx, ny) != UNC) continue;
@@ -854,17 +876,21 @@ int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, 
         while (head < layer_end) {
             int64_t c = queue[head++];
             int64_t y = (int32_t)c / (int32_t)w, x = c - y * w; /* 32-bit division: maps < 2^31 cells */
+            unsigned mk = move_mask(m, x, y);
             for (int k = 0; k < 8; k++) {
-                if (!allowed(m, x, y, k)) continue;
-                int64_t n = (y + DY[k]) * w + x + DX[k];
+                if (!(mk >> k & 1u)) continue;
+                int64_t n = c + DY[k] * w + DX[k];
                 if (dist[n] != -1) continue;
                 dist[n] = (int32_t)(depth + 1);
                 queue[tail++] = (int32_t)n;
-                if (AT(m, x + DX[k], y + DY[k]) == UNC) found = 1;
+                if (state[n] == UNC) found = 1;
             }
         }
         depth += 1;
     }
+#ifdef GBNN_COUNT
+    gbnn_cnt[4] += (double)tail;
+#endif
     if (found) {
         for (int64_t q = head; q < tail; q++) {
             int64_t c = queue[q];
@@ -874,9 +900,10 @@ int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, 
             int64_t c = queue[q];
             if (mark[c] == 0) continue;
             int64_t y = (int32_t)c / (int32_t)w, x = c - y * w, dc = dist[c];
+            unsigned mk = move_mask(m, x, y);
             for (int k = 0; k < 8; k++) {
-                if (allowed(m, x, y, k)) {
-                    int64_t n = (y + DY[k]) * w + x + DX[k];
+                if (mk >> k & 1u) {
+                    int64_t n = c + DY[k] * w + DX[k];
                     if (dist[n] == dc - 1) mark[n] = 1;
                 }
             }
