@@ -367,6 +367,9 @@ static Active active_start(const double *x, const double *ival, int64_t hh, int6
     return a;
 }
 
+/* A build with -DGBNN_COUNT counts the cells each kind of window update computes (gbnn_cnt:
+ * 0 the landscape's replays, 1 the bounds', 2 the escape's updates of the landscape, 3 of the
+ * bounds; 4 the cells the DAG search visits), the measure the bounds' sizes were tuned on. */
 #ifdef GBNN_COUNT
 double gbnn_cnt[8];
 int gbnn_cat = 0;

@@ -18,6 +18,19 @@ complete, which is exact. (Measured: with R = D + 4, T = D + 10 the paths still 
 test maps; with R = 1, T = 1 they do not.) A work budget caps R and T
 on long escapes of big maps; there the far end of an escape follows an approximate landscape
 (every candidate is still a shortest-path move, so the escape's length is unchanged).
+On the C engine most escapes replay no landscape at all: Eq. 1-2 in floating point is monotone
+(positive weights; g, [.]^+ and rounding never decrease), so a replay started from, and padded
+with, values below the faithful ones stays below them at every update, and one from values above
+stays above (kernels.c gbnn_replay_bound: covered cells from 0 and from beta sum W). Those two
+bounds need neither the margin nor the history that the last bit needs, only enough to tell the
+candidates apart: a move is made when the best candidate's lower bound is above every other's
+upper bound (or they are known exactly and tie), which is the faithful choice whatever the bits
+(kernels.c gbnn_escape_certified: margin D + 6, history 0.8 D + 6, replayed around the vehicle as
+it moves, once more twice as long when they do not decide). When they do not (a near tie), the
+landscape is replayed as above, on the window and history the escape started with (plus the moves
+made since), which is the window the numba kernels replay: the moves are theirs, to the last
+near tie. Window updates skip the cells the escape can no longer read (within 2 D' + 2 of the
+vehicle with D' moves at most to go), which changes no move either.
 Inner loops are compiled with numba (planner/kernels.py); per move there is no O(map) work.
 The kernels are loaded once per process, when the first planner is built, and that time is
 reported as ``kernel_load_seconds``, apart from ``planning_seconds`` (:func:`_load_kernels`). On
@@ -50,8 +63,12 @@ MARGIN, HISTORY = 20, 48
 BUDGET = 3e7
 #: Past the budget: window margin and history of the replays that follow the vehicle.
 CAP_MARGIN, CAP_HISTORY = 64, 160
-#: Bounds of the landscape (C engine): margin depth + BOUND_MARGIN, history BOUND_SLOPE * depth +
-#: BOUND_HISTORY; used when the two cost BOUND_GAIN times less than the landscape's replay.
+#: Bounds of the landscape (C engine, module doc): margin depth + BOUND_MARGIN, history
+#: BOUND_SLOPE * depth + BOUND_HISTORY; used when the two cost BOUND_GAIN times less than the
+#: landscape's replay (0.5: nearly always, since most escapes need no replay of the landscape
+#: after them). Tuned on the 1000x1000 map and the 2 km survey by the cells updated (a build
+#: with -DGBNN_COUNT counts them): 6, 0.8, 6 took 671 M and 244 M, against 1,181 M and 368 M
+#: with the landscape replayed at every escape and updated on its whole window.
 BOUND_MARGIN, BOUND_SLOPE, BOUND_HISTORY, BOUND_GAIN = 6, 0.8, 6, 0.5
 #: The bounds are replayed around the vehicle when a move it weighs is this close to their edge.
 BOUND_EDGE = 3
