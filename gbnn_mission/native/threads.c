@@ -140,3 +140,94 @@ void gbnn_pool_step(const StepJob *job) {
     }
     while (atomic_load_explicit(&pool.done, memory_order_acquire) + mine < CHUNKS) relax();
 }
+
+/* ---- two tasks side by side (the bounds of kernels.c gbnn_escape_certified) ---------------
+ * One helper thread, started at the first pair, sleeps on a condition variable between pairs.
+ * gbnn_pair(a, b) publishes a, runs b on the caller, then takes a back unless the helper has
+ * started it, and waits only for an a the helper is running: on a busy machine, where the helper
+ * may not run for a while, the caller does both, as it would alone. The task's state and the
+ * pair's number share one word (number * 4 + state), so the helper can only take the task of the
+ * pair it was woken for. */
+enum { PAIR_IDLE = 0, PAIR_POSTED = 1, PAIR_TAKEN = 2, PAIR_DONE = 3 };
+static struct {
+    int on;                      /* pairs share the work (gbnn_set_pairs) */
+    int started;
+    pthread_t tid;
+    pthread_mutex_t mu;
+    pthread_cond_t cv;
+    void (*fn)(void *);
+    void *arg;
+    atomic_llong word;           /* pair number * 4 + state */
+} pair = {1, 0, 0, PTHREAD_MUTEX_INITIALIZER, PTHREAD_COND_INITIALIZER, NULL, NULL, 0};
+
+static void *pair_helper(void *unused) {
+    (void)unused;
+    long long seen = 0;
+    for (;;) {
+        pthread_mutex_lock(&pair.mu);
+        long long w;
+        while (((w = atomic_load(&pair.word)) >> 2) == seen || (w & 3) != PAIR_POSTED) {
+            if ((w >> 2) != seen && (w & 3) != PAIR_POSTED) seen = w >> 2; /* taken back already */
+            pthread_cond_wait(&pair.cv, &pair.mu);
+        }
+        seen = w >> 2;
+        void (*fn)(void *) = pair.fn;
+        void *arg = pair.arg;
+        pthread_mutex_unlock(&pair.mu);
+        long long expect = seen * 4 + PAIR_POSTED;
+        if (atomic_compare_exchange_strong(&pair.word, &expect, seen * 4 + PAIR_TAKEN)) {
+            fn(arg);
+            atomic_store_explicit(&pair.word, seen * 4 + PAIR_DONE, memory_order_release);
+        }
+    }
+    return NULL;
+}
+
+static void pair_after_fork(void) {
+    pair.started = 0;
+    pthread_mutex_init(&pair.mu, NULL);
+    pthread_cond_init(&pair.cv, NULL);
+    atomic_store(&pair.word, 0);
+}
+
+static pthread_once_t pair_once = PTHREAD_ONCE_INIT;
+static void pair_register(void) { pthread_atfork(NULL, NULL, pair_after_fork); }
+
+/* Whether gbnn_pair may run a task on the helper (1) or runs both on the caller (0). */
+int64_t gbnn_set_pairs(int64_t on) {
+    pair.on = on != 0;
+    return pair.on;
+}
+
+void gbnn_pair(void (*fa)(void *), void *a, void (*fb)(void *), void *b) {
+    if (!pair.on || pool.threads > 1) { /* (with the pool on, it shares each update instead) */
+        fa(a);
+        fb(b);
+        return;
+    }
+    pthread_once(&pair_once, pair_register);
+    if (!pair.started) {
+        if (pthread_create(&pair.tid, NULL, pair_helper, NULL) != 0) {
+            pair.on = 0; /* no thread: both on the caller from now on */
+            fa(a);
+            fb(b);
+            return;
+        }
+        pthread_detach(pair.tid);
+        pair.started = 1;
+    }
+    pthread_mutex_lock(&pair.mu);
+    long long n = (atomic_load(&pair.word) >> 2) + 1;
+    pair.fn = fa;
+    pair.arg = a;
+    atomic_store(&pair.word, n * 4 + PAIR_POSTED);
+    pthread_cond_signal(&pair.cv);
+    pthread_mutex_unlock(&pair.mu);
+    fb(b);
+    long long expect = n * 4 + PAIR_POSTED;
+    if (atomic_compare_exchange_strong(&pair.word, &expect, n * 4 + PAIR_IDLE)) {
+        fa(a); /* the helper has not started it: ours */
+        return;
+    }
+    while (atomic_load_explicit(&pair.word, memory_order_acquire) != n * 4 + PAIR_DONE) relax();
+}
