@@ -102,8 +102,10 @@ def _kernels(engine: str = "numba"):
 def _load_kernels(engine: str = "numba") -> None:
     """Load every kernel the planner calls, once per process, by planning a small map with a
     deadlock in both sweeps (with a snapshot): numba loads a kernel from its on-disk cache, or
-    compiles it after an edit, at its first call, which would otherwise be timed as planning
-    (the C library is loaded whole with its module; the warm-up costs it a millisecond)."""
+    compiles it after an edit, at its first call, which would otherwise be timed as planning.
+    The C library is loaded whole with its module (planner/ckernels.py): nothing to warm up."""
+    if engine == "c":
+        return
     for sweep in SWEEPS:
         FastGBNNPlanner(GridMap.from_text(_WARM_UP_MAP), sweep=sweep, engine=engine,
                         _warm_up=True).run(snapshot_step=1)
