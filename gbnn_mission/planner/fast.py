@@ -52,7 +52,7 @@ from gbnn_mission.planner import rule, templates
 from gbnn_mission.planner.base import EXTENSION_CELLS, SWEEPS, CoveragePlanner
 from gbnn_mission.planner.landscape import COVERED, OBSTACLE
 from gbnn_mission.planner.params import GBNNParams
-from gbnn_mission.planner.result import MOVE_KINDS, Deadlock, Move, PlanResult
+from gbnn_mission.planner.result import MOVE_KINDS, Deadlock, LazyTuple, Move, PlanResult
 from gbnn_mission.planner.window import CODE, WindowLandscape
 
 Cell = tuple[int, int]
@@ -512,13 +512,13 @@ class FastGBNNPlanner(CoveragePlanner):
         reachable = (self._reachable | covered) & free
         if snapshot is None:
             snapshot = (n, None)
-        kinds = np.array(MOVE_KINDS, dtype=object)[self._kinds[:n]]
+        codes, flags = self._kinds[:n].copy(), self._over[:n].copy()
         return PlanResult(
             path=np.stack([self._px[:n + 1], self._py[:n + 1]], axis=1).astype(np.int64),
-            kinds=tuple(kinds.tolist()), overlaps=tuple(self._over[:n].tolist()),
+            kinds=LazyTuple(codes, MOVE_KINDS), overlaps=LazyTuple(flags),
             free=free, covered=covered, reachable=reachable,
             deadlocks=tuple(self.deadlocks), activity=snapshot[1], activity_step=snapshot[0],
             planning_seconds=self._elapsed, params=self.params_dict(), algorithm=self.algorithm,
             kernel_load_seconds=self.kernel_load_seconds,
-            kind_codes=self._kinds[:n].copy(), overlap_flags=self._over[:n].copy(),
+            kind_codes=codes, overlap_flags=flags,
         )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -11,6 +12,49 @@ Cell = tuple[int, int]
 
 #: How a move was chosen.
 MOVE_KINDS = ("rule", "template", "landscape", "geodesic", "extension")
+
+
+class LazyTuple(Sequence):
+    """A tuple made from an array the first time it is read, not before: the fast planner's
+    ``kinds`` and ``overlaps`` (a million moves' worth of Python objects, which the route and the
+    report do not read: they read the arrays). It compares equal to the tuple it stands for, and
+    its length needs no tuple."""
+
+    __slots__ = ("_codes", "_table", "_tuple")
+
+    def __init__(self, codes: np.ndarray, table=None):
+        self._codes, self._table, self._tuple = codes, table, None
+
+    def _items(self) -> tuple:
+        if self._tuple is None:
+            if self._table is None:
+                self._tuple = tuple(self._codes.tolist())
+            else:
+                self._tuple = tuple(np.array(self._table, dtype=object)[self._codes].tolist())
+        return self._tuple
+
+    def __len__(self) -> int:
+        return len(self._codes)
+
+    def __getitem__(self, i):
+        return self._items()[i]
+
+    def __iter__(self):
+        return iter(self._items())
+
+    def count(self, value) -> int:
+        return self._items().count(value)
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, LazyTuple):
+            other = other._items()
+        return self._items() == other if isinstance(other, tuple) else NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(self._items())
+
+    def __repr__(self) -> str:
+        return repr(self._items())
 
 
 @dataclass(frozen=True)

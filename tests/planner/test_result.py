@@ -97,3 +97,19 @@ def test_overlaps_of_numpy_bools_are_read_too():
                    reachable=free, deadlocks=(), activity=None, activity_step=0, planning_seconds=0.0)
     assert r.move_overlaps.tolist() == [True, False] and r.overlap_steps == 1
     assert r.move_kind_codes.tolist() == [0, 1] and r.metrics()["template_moves"] == 1
+
+
+def test_lazy_kinds_are_the_tuple_they_stand_for_and_cost_nothing_unread():
+    import pickle
+
+    from gbnn_mission.planner.result import LazyTuple
+    codes = np.array([0, 2, 2, 4, 1], dtype=np.uint8)
+    kinds = LazyTuple(codes, MOVE_KINDS)
+    assert len(kinds) == 5 and kinds._tuple is None  # its length reads the array alone
+    want = tuple(MOVE_KINDS[k] for k in codes.tolist())
+    assert kinds == want and want == kinds and kinds != want[:-1]
+    assert kinds[1] == "landscape" and kinds[-1] == "template" and kinds[1:3] == want[1:3]
+    assert kinds.count("landscape") == 2 and list(kinds) == list(want) and hash(kinds) == hash(want)
+    assert pickle.loads(pickle.dumps(kinds)) == want
+    flags = LazyTuple(np.array([True, False]))
+    assert flags == (True, False) and flags != (True, True) and (flags == [True, False]) is False
