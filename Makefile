@@ -25,7 +25,7 @@ endif
 
 venv: $(STAMP)
 
-NATIVE := $(wildcard gbnn_mission/native/*.c gbnn_mission/native/*.h)
+NATIVE := $(wildcard gbnn_mission/native/*.c gbnn_mission/native/*.h) gbnn_mission/native/digest.py
 
 # pip builds the C kernels (setup.py) too; a changed C source rebuilds them
 $(STAMP): pyproject.toml setup.py $(NATIVE)

@@ -6,17 +6,17 @@ loads this file by path, before the package can be imported.
 
 from __future__ import annotations
 
-import hashlib
+import zlib
 from pathlib import Path
 
 
 def sources_digest(folder: Path) -> str | None:
-    """16 hex digits of SHA-256 over the names and bytes of ``folder``'s *.c and *.h files in name
-    order, or None when there are none (an install that ships no sources)."""
+    """16 hex digits, CRC-32 then Adler-32, over the names and bytes of ``folder``'s *.c and *.h
+    files in name order, or None when there are none (an install that ships no sources). A
+    check for edits, not against forgery: zlib is imported in under a millisecond, hashlib's
+    OpenSSL in about 10 ms of every process's start-up."""
     files = sorted(Path(folder).glob("*.[ch]"))
     if not files:
         return None
-    h = hashlib.sha256()
-    for f in files:
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()[:16]
+    data = b"".join(f.name.encode() + b"\0" + f.read_bytes() + b"\0" for f in files)
+    return f"{zlib.crc32(data):08x}{zlib.adler32(data):08x}"
