@@ -43,7 +43,9 @@ def _command_in(argv: list[str]) -> str | None:
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser, with the full parser of the command named in ``argv`` (default: every command:
-    each of their modules is imported)."""
+    each of their modules is imported). When ``argv`` names a command, that command is the only
+    one the parser holds (its usage and errors are its own; an unknown name is answered with the
+    list of every command): a sub-parser per listed command costs ~0.6 ms of a start-up."""
     parser = argparse.ArgumentParser(
         prog="gbnn-mission",
         description="GBNN complete-coverage missions for ArduSub: plan, export, upload, replan.",
@@ -52,10 +54,11 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     chosen = None if argv is None else _command_in(argv)
+    known = any(name == chosen for name, _, _ in COMMANDS)
     for name, module, help_ in COMMANDS:
         if argv is None or name == chosen:
             importlib.import_module(f"gbnn_mission.cli.{module}").register(sub)
-        else:  # listed only: its module is imported when it is the command run
+        elif not known:  # listed only: its module is imported when it is the command run
             sub.add_parser(name, help=help_)
     return parser
 

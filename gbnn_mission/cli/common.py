@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import re
 from pathlib import Path
 
@@ -36,6 +35,7 @@ def cell_arg(text: str) -> tuple[int, int]:
 
 def write_json(path: str | Path, data: dict) -> Path:
     """Write ``data`` as JSON (atomically: a temporary file renamed into place)."""
+    import json  # here: a command that writes no JSON does not import it
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     try:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from gbnn_mission.cli.common import cell_arg, write_json
@@ -75,9 +74,12 @@ def run(args: argparse.Namespace) -> int:
         result = planner.result(snapshot=(result.total_steps, planner.landscape_at()))
     route = build_route(result.path, result.move_kind_codes, result.free if args.sweep == "lanes" else None,
                         overlaps=result.move_overlaps)
-    report = {"map": grid.name, "width": grid.width, "height": grid.height,
-              "start": list(result.path[0].tolist()), "sweep": args.sweep, **result.to_report(),
-              **path_metrics(result, route), "route": route.cells.tolist()}
+    metrics = path_metrics(result, route)
+    report = None
+    if args.report or args.json:
+        report = {"map": grid.name, "width": grid.width, "height": grid.height,
+                  "start": list(result.path[0].tolist()), "sweep": args.sweep, **result.to_report(),
+                  **metrics, "route": route.cells.tolist()}
     if args.report:
         write_json(args.report, report)
     if args.png or args.activity_png:
@@ -90,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
             gridplot.plot_activity(result, args.activity_png, title=grid.name)
     m = result.metrics()
     if args.json:
+        import json
         brief = {k: v for k, v in report.items() if k not in ("path", "move_kinds", "unreachable", "route")}
         json.dump(brief, sys.stdout, indent=1)
         print()
@@ -97,8 +100,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{grid.name}: {m['covered_cells']}/{m['reachable_cells']} cells covered "
               f"({100 * m['coverage_rate']:.2f}%), {m['total_steps']} steps, "
               f"{m['overlap_steps']} overlapping ({100 * m['overlap_rate']:.2f}%), "
-              f"path {report['path_length']:.1f} cells ({report['length_per_cell']:.3f} per cell), "
-              f"{report['route_turns']} turns, "
+              f"path {metrics['path_length']:.1f} cells ({metrics['length_per_cell']:.3f} per cell), "
+              f"{metrics['route_turns']} turns, "
               f"{m['deadlocks']} deadlocks, {m['stays']} stays, {m['unreachable_cells']} unreachable, "
               f"{1000 * m['planning_seconds']:.1f} ms"
               + (f" (+ {1000 * m['kernel_load_seconds']:.0f} ms loading the kernels)"

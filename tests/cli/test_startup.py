@@ -109,10 +109,20 @@ def test_a_command_imports_its_own_module_only():
     assert rc == 0 and not mods & {"numba", "scipy", "mavsdk", "fastapi", "matplotlib"}
 
 
+def _commands(parser):
+    return next(a for a in parser._actions if a.dest == "command")
+
+
 @pytest.mark.parametrize("name, module, help_", COMMANDS, ids=[c[0] for c in COMMANDS])
 def test_listed_help_is_the_command_s_own(name, module, help_):
-    parser = build_parser([name])
-    sub = next(a for a in parser._actions if a.dest == "command")
-    own = next(a.help for a in sub._choices_actions if a.dest == name)
+    own = next(a.help for a in _commands(build_parser([name]))._choices_actions if a.dest == name)
     assert own == help_
-    assert set(sub.choices) == {c[0] for c in COMMANDS}
+    # --help (no command named) and an unknown name list every command, with these lines
+    for argv in (["--help"], ["no-such-command"]):
+        sub = _commands(build_parser(argv))
+        assert set(sub.choices) == {c[0] for c in COMMANDS}
+        assert next(a.help for a in sub._choices_actions if a.dest == name) == help_
+
+
+def test_a_command_s_parser_holds_that_command_only():
+    assert set(_commands(build_parser(["plan-grid", "x.map"])).choices) == {"plan-grid"}
