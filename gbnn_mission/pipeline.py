@@ -27,7 +27,7 @@ from gbnn_mission.mission.duration import estimate_duration_s
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.metrics import path_metrics
 from gbnn_mission.path.route import Route, build_route, turn_angles
-from gbnn_mission.planner import bnn, plan
+from gbnn_mission.planner import plan
 from gbnn_mission.planner.base import SWEEPS, sweep_moves
 from gbnn_mission.planner.result import PlanResult
 
@@ -48,6 +48,7 @@ def run_planner(grid_map: GridMap, start: tuple[int, int], *, algorithm: str = "
     reachable)`` is called now and then."""
     sweep_moves(sweep)  # an unknown sweep is refused before any work
     if algorithm == "bnn":
+        from gbnn_mission.planner import bnn  # the baseline: imported when asked for
         return bnn.plan_grid(grid_map, start=start, covered=covered, heading=heading, sweep=sweep)
     return plan(grid_map, start=start, mode="fast", progress=progress, covered=covered,
                 heading=heading, sweep=sweep)
@@ -222,12 +223,47 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
         start_latlon = (float(lat), float(lon))
     else:
         start = launch_entry(grid, *start_latlon, max_transit_m=max_transit_m).cell
-    gp = plan_on_grid(grid, start, launch_latlon=start_latlon, options=options, sweep=sweep,
-                      algorithm=algorithm, progress=progress)
+    # the report's covered area needs, for each cell across the survey's edge, its square's
+    # intersection with the survey: the survey alone decides those, and GEOS runs them without
+    # the GIL, so they are computed on a thread while the planner (C, without the GIL too) runs
+    areas = _Beside(grid.cell_areas, grid.navigable)
+    try:
+        gp = plan_on_grid(grid, start, launch_latlon=start_latlon, options=options, sweep=sweep,
+                          algorithm=algorithm, progress=progress)
+    finally:
+        areas.join()
     layers = map_layers(grid, gp.missions, start_latlon)
     return SurveyPlan(grid, gp.result, start_latlon, gp.missions, layers,
                       plan_fence(grid, start_latlon, first_cell=start),
-                      survey_report(grid, gp, start_latlon, options, sweep=sweep))
+                      survey_report(grid, gp, start_latlon, options, sweep=sweep,
+                                    cell_areas=areas.result()))
+
+
+class _Beside:
+    """``fn(*args)`` run on a thread of its own from construction; :meth:`result` waits for it
+    and returns its value (or raises its error)."""
+
+    def __init__(self, fn, *args) -> None:
+        import threading
+        self._out: dict = {}
+        self._thread = threading.Thread(target=self._run, args=(fn, args), daemon=True,
+                                        name=f"gbnn-{getattr(fn, '__name__', 'work')}")
+        self._thread.start()
+
+    def _run(self, fn, args) -> None:
+        try:
+            self._out["value"] = fn(*args)
+        except BaseException as err:  # handed to result(), in the caller's thread
+            self._out["error"] = err
+
+    def join(self) -> None:
+        self._thread.join()
+
+    def result(self):
+        self.join()
+        if "error" in self._out:
+            raise self._out["error"]
+        return self._out["value"]
 
 
 def map_layers(grid: SurveyGrid, missions, launch_latlon) -> MapLayers:
@@ -270,9 +306,10 @@ def plan_fence(grid: SurveyGrid, launch_latlon, *, first_cell=None) -> PlanFence
     return PlanFence(inc, tuple(exc), tuple(circles), ((launch_latlon[0], launch_latlon[1], 0.0),))
 
 
-def covered_area_m2(grid: SurveyGrid, covered: np.ndarray) -> float:
-    """Area of the survey (projected metres) inside the squares of the covered cells."""
-    return grid.covered_area_m2(covered)
+def covered_area_m2(grid: SurveyGrid, covered: np.ndarray, cell_areas=None) -> float:
+    """Area of the survey (projected metres) inside the squares of the covered cells
+    (``cell_areas``: :meth:`SurveyGrid.cell_areas` computed already)."""
+    return grid.covered_area_m2(covered, cell_areas)
 
 
 def _item_fields(missions, *fields: str) -> list[np.ndarray]:
@@ -304,8 +341,9 @@ def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
 
 
 def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
-                  sweep: str = DEFAULT_SWEEP) -> dict:
-    """The JSON report of ``plan`` (see the README, section From a geo-referenced survey for every field)."""
+                  sweep: str = DEFAULT_SWEEP, cell_areas=None) -> dict:
+    """The JSON report of ``plan`` (see the README, section From a geo-referenced survey for
+    every field). ``cell_areas``: the grid's :meth:`SurveyGrid.cell_areas`, if computed already."""
     result, missions = gp.result, gp.missions
     cells = result.path[:1]  # the start cell (what sailed_cells keeps first), without a pass over the path
     pts = track_metres(grid, missions, launch_latlon)
@@ -315,7 +353,7 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
     m = result.metrics()
     pm = path_metrics(result, gp.route)
     survey_area = float(grid.area_m.area)
-    covered = covered_area_m2(grid, result.covered)
+    covered = covered_area_m2(grid, result.covered, cell_areas)
     nav = int(np.count_nonzero(grid.navigable))
     le, ln = (float(v) for v in grid.lonlat_to_metres(launch_latlon[1], launch_latlon[0]))
     ce, cn = grid.cell_to_metres(cells[:1])[0]

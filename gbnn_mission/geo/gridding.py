@@ -123,28 +123,53 @@ class SurveyGrid:
     def keepout_union_m(self) -> BaseGeometry:
         return shapely.union_all([k.geometry for k in self.keepouts])
 
-    def covered_area_m2(self, covered: np.ndarray) -> float:
-        """Area (projected square metres) of the survey inside the squares of the ``covered``
-        ([y, x] bool) cells: the squares properly inside the survey count whole, the others by
-        their intersection with it (summed in row-major order, so the figure does not depend on
-        how the squares were sorted; the blocks of :func:`_blocks` only skip tests)."""
+    def cell_areas(self, within: np.ndarray) -> "CellAreas":
+        """What each cell of ``within`` ([y, x] bool) adds to a covered area: its square whole
+        (properly inside the survey), or the area of its intersection with the survey (a
+        square across the survey's boundary; 0 for one outside it). For
+        :meth:`covered_area_m2` of any covered cells inside ``within``; the survey alone decides
+        it, so it may be computed before the plan (pipeline.plan_survey does, beside the
+        planner: GEOS runs without the GIL)."""
         s = self.cell_size
         area_g = self.frame.geometry_to_grid(self.area_m)
         shapely.prepare(area_g)
-        h, w = covered.shape
+        h, w = within.shape
         sure, unsure = _blocks(area_g, s, 0, w, 0, h, inside=shapely.contains_properly)
-        n_inside = int(np.count_nonzero(covered & sure))
-        ys, xs = np.nonzero(covered & ~sure)   # row-major
-        test = np.flatnonzero(unsure[ys, xs])
-        boxes = shapely.box(xs[test] * s, ys[test] * s, (xs[test] + 1) * s, (ys[test] + 1) * s)
+        whole = within & sure
+        ys, xs = np.nonzero(within & unsure)   # row-major
+        boxes = shapely.box(xs * s, ys * s, (xs + 1) * s, (ys + 1) * s)
         inner = shapely.contains_properly(area_g, boxes)
-        n_inside += int(np.count_nonzero(inner))
-        edge_area = np.zeros(len(xs))   # squares of blocks disjoint from the survey: 0
-        edge_area[test[~inner]] = shapely.area(shapely.intersection(boxes[~inner], area_g))
-        keep = np.ones(len(xs), dtype=bool)
-        keep[test[inner]] = False
-        edge = edge_area[keep].sum() if keep.any() else 0.0
+        whole[ys[inner], xs[inner]] = True
+        edge = np.zeros((h, w))   # squares of blocks disjoint from the survey: 0
+        edge[ys[~inner], xs[~inner]] = shapely.area(shapely.intersection(boxes[~inner], area_g))
+        return CellAreas(within.copy(), whole, edge)
+
+    def covered_area_m2(self, covered: np.ndarray, areas: "CellAreas | None" = None) -> float:
+        """Area (projected square metres) of the survey inside the squares of the ``covered``
+        ([y, x] bool) cells: the squares properly inside the survey count whole, the others by
+        their intersection with it (summed in row-major order, so the figure does not depend on
+        how the squares were sorted; the blocks of :func:`_blocks` only skip tests). ``areas``:
+        :meth:`cell_areas` computed already, used when it holds every covered cell."""
+        if areas is None or (covered & ~areas.within).any():
+            areas = self.cell_areas(covered)
+        s = self.cell_size
+        n_inside = int(np.count_nonzero(covered & areas.whole))
+        # the covered squares not counted whole, in row-major order: the same array (values,
+        # zeros, order) the sum was always taken over, so the same float
+        rest = covered & ~areas.whole
+        edge = areas.edge[rest].sum() if rest.any() else 0.0
         return float(n_inside * s * s + edge)
+
+
+@dataclass(frozen=True)
+class CellAreas:
+    """:meth:`SurveyGrid.cell_areas`: for the cells of ``within`` ([y, x] bool), ``whole``
+    (the square counts whole) and ``edge`` (the area of a square across the survey's
+    boundary inside it; 0 for the others)."""
+
+    within: np.ndarray
+    whole: np.ndarray
+    edge: np.ndarray
 
 
 def _grow(geom: BaseGeometry, clearance: float) -> BaseGeometry:

@@ -99,8 +99,14 @@ def test_blockwise_tests_match_cell_by_cell(case):
     assert np.array_equal(G.touching_cells(c, s, shape), ref_touching_cells(c, s, shape))
     covered = b & (rng.random(shape) < 0.9)
     covered[0, :] |= rng.random(shape[1]) < 0.5   # squares outside the area, or across its edge
-    got = _grid_like(area, s, shape).covered_area_m2(covered)
+    grid = _grid_like(area, s, shape)
+    got = grid.covered_area_m2(covered)
     assert got == ref_covered_area(area, s, covered)   # the same float, bit for bit
+    # computed ahead for more cells than are covered (the pipeline: for the navigable ones)
+    wider = covered | b | (rng.random(shape) < 0.3)
+    assert grid.covered_area_m2(covered, areas=grid.cell_areas(wider)) == got
+    # and for too few: recomputed for the covered cells
+    assert grid.covered_area_m2(covered, areas=grid.cell_areas(b & ~covered)) == got
 
 
 def _grid_like(area_g, s, shape):
