@@ -14,7 +14,6 @@ from operator import attrgetter
 
 import numpy as np
 import shapely
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.export.layers import MapLayers
 from gbnn_mission.export.qgc_plan import PlanFence
@@ -22,6 +21,7 @@ from gbnn_mission.geo.gridding import MAX_CELLS, Keepout, SurveyGrid, grid_surve
 from gbnn_mission.geo.launch import DEFAULT_MAX_TRANSIT_M, leg_from_outside_ok, launch_entry
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.mission import mavcodes
 from gbnn_mission.mission.build import MissionOptions, build_mission
 from gbnn_mission.mission.duration import estimate_duration_s
 from gbnn_mission.mission.items import Mission
@@ -325,7 +325,7 @@ def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
     within 1 cm of the last are one point)."""
     command, x, y = _item_fields(missions, "command", "x", "y")
     # MissionItem.has_position, item by item, and its lat / lon (x / 1e7: the same division)
-    at = (command < mavlink.MAV_CMD_NAV_LAST) & (command != mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) \
+    at = (command < mavcodes.MAV_CMD_NAV_LAST) & (command != mavcodes.MAV_CMD_NAV_RETURN_TO_LAUNCH) \
         & ((x != 0) | (y != 0))
     lat = np.r_[launch_latlon[0], x[at] / 1e7]
     lon = np.r_[launch_latlon[1], y[at] / 1e7]
@@ -385,10 +385,10 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
                    "outside_survey_m": float(grid.area_m.distance(shapely.Point(le, ln)))},
         "start_cell": [int(cells[0, 0]), int(cells[0, 1])],
         # NAV_WAYPOINT items; a part starts at the waypoint where the last one ended: once
-        "waypoint_count": int(np.count_nonzero(_item_fields(missions, "command")[0] == mavlink.MAV_CMD_NAV_WAYPOINT)
+        "waypoint_count": int(np.count_nonzero(_item_fields(missions, "command")[0] == mavcodes.MAV_CMD_NAV_WAYPOINT)
                               - max(len(missions) - 1, 0)),
         "mission_parts": len(missions), "mission_items": [len(x) for x in missions],
-        "frame": mavlink.enums["MAV_FRAME"][options.frame].name, "z_m": options.z,
+        "frame": mavcodes.enum_name("MAV_FRAME", options.frame), "z_m": options.z,
         "end": options.end,
         "planner": {k: v for k, v in m.items() if k != "unreachable"},
         "unreachable": m["unreachable"],

@@ -5,16 +5,15 @@ from __future__ import annotations
 
 from xml.sax.saxutils import escape
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from shapely.geometry import mapping
 
 from gbnn_mission.export import jsontext
 from gbnn_mission.export.layers import MapLayers
+from gbnn_mission.mission import mavcodes
 
 
 def _command_name(cmd: int) -> str:
-    e = mavlink.enums["MAV_CMD"].get(cmd)
-    return e.name if e is not None else str(cmd)
+    return mavcodes.enum_name("MAV_CMD", cmd) or str(cmd)
 
 
 def render_geojson(layers: MapLayers) -> str:

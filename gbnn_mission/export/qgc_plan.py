@@ -8,10 +8,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from gbnn_mission.errors import MissionError
 from gbnn_mission.export import jsontext
+from gbnn_mission.mission import mavcodes
 from gbnn_mission.mission.items import Mission, MissionItem, deg_to_e7
 from gbnn_mission.textio import parse_json, read_text
 
@@ -41,8 +40,8 @@ def render_plan(mission: Mission, fence: PlanFence = PlanFence(), *,
     doc = {
         "fileType": "Plan", "version": 1, "groundStation": "gbnn-mission",
         "mission": {
-            "version": 2, "firmwareType": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-            "vehicleType": mavlink.MAV_TYPE_SUBMARINE, "cruiseSpeed": cruise_speed,
+            "version": 2, "firmwareType": mavcodes.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            "vehicleType": mavcodes.MAV_TYPE_SUBMARINE, "cruiseSpeed": cruise_speed,
             "hoverSpeed": cruise_speed, "plannedHomePosition": [home.x / 1e7, home.y / 1e7, float(home.z)],
             "items": items,
         },
@@ -93,7 +92,7 @@ def parse_plan(text: str, *, name: str = "<plan>") -> Mission:
     if not isinstance(mis, dict) or not isinstance(mis.get("items"), list):
         raise MissionError(f"{name}: no \"mission\" with an \"items\" list")
     home = _position(mis.get("plannedHomePosition"), f"{name}: plannedHomePosition")
-    items = [MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+    items = [MissionItem(seq=0, frame=mavcodes.MAV_FRAME_GLOBAL, command=mavcodes.MAV_CMD_NAV_WAYPOINT,
                          x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=home[2])]
     for i, it in enumerate(mis["items"]):
         where = f"{name}, mission item {i}"

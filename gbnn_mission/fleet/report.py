@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import shapely
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from shapely.geometry.base import BaseGeometry
 
 from gbnn_mission.export import render_outputs
 from gbnn_mission.export.layers import MapLayers
 from gbnn_mission.fleet.assign import FleetPlan, VehiclePlan
+from gbnn_mission.mission import mavcodes
 from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.path.route import turn_angles
 from gbnn_mission.pipeline import DEFAULT_SPEED_M_S, map_layers, plan_fence, sailed_cells, track_metres
@@ -96,7 +96,7 @@ def _vehicle_report(fp: FleetPlan, v: VehiclePlan, options: MissionOptions) -> d
         "path_length_m": float(legs.sum()),
         "transit_length_m": v.plan.route.transit_length * grid.cell_size,
         "turns": int(np.count_nonzero(turn_angles(pts) > np.radians(1.0))),
-        "waypoint_count": int(sum(sum(1 for it in m.items[1:] if it.command == mavlink.MAV_CMD_NAV_WAYPOINT)
+        "waypoint_count": int(sum(sum(1 for it in m.items[1:] if it.command == mavcodes.MAV_CMD_NAV_WAYPOINT)
                                   for m in missions) - max(len(missions) - 1, 0)),
         "mission_parts": len(missions), "mission_items": [len(m) for m in missions],
         "estimated_duration_s": v.duration_s,

@@ -14,9 +14,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import MissionError, ParameterError
+from gbnn_mission.mission import mavcodes
 from gbnn_mission.mission.items import Mission, MissionItem, deg_to_e7
 
 ENDS = ("surface", "rtl", "loiter")
@@ -38,7 +38,7 @@ class MissionOptions:
     end: str = "surface"
     max_items: int = ARDUSUB_MAX_ITEMS
     split: bool = True
-    terrain_frame: int = mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+    terrain_frame: int = mavcodes.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
     name: str = "mission"
 
     def __post_init__(self) -> None:
@@ -62,8 +62,8 @@ class MissionOptions:
             raise ParameterError(f"--max-items {self.max_items} is too small: a part needs home, "
                                  f"{'a speed item, ' if self.speed else ''}two waypoints and the "
                                  f"end item ({self._overhead + 2} items)")
-        if self.terrain_frame not in (mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-                                      mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT):
+        if self.terrain_frame not in (mavcodes.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                                      mavcodes.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT):
             raise ParameterError("terrain_frame must be MAV_FRAME_GLOBAL_TERRAIN_ALT(_INT)")
 
     @property
@@ -73,7 +73,7 @@ class MissionOptions:
     @property
     def frame(self) -> int:
         return self.terrain_frame if self.altitude is not None else \
-            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+            mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
     @property
     def z(self) -> float:
@@ -154,12 +154,12 @@ def split_waypoints(wps: list[tuple[float, float]], home: tuple[float, float],
 
 def _part(wps, home, o: MissionOptions, last: bool, k: int, n: int) -> Mission:
     # every item is made with its final seq (and current on home), so Mission.from_items keeps it
-    items = [MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+    items = [MissionItem(seq=0, frame=mavcodes.MAV_FRAME_GLOBAL, command=mavcodes.MAV_CMD_NAV_WAYPOINT,
                          x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=0.0, current=1)]
     if o.speed:
-        items.append(MissionItem(seq=1, frame=mavlink.MAV_FRAME_MISSION,
-                                 command=mavlink.MAV_CMD_DO_CHANGE_SPEED,
-                                 param1=mavlink.SPEED_TYPE_GROUNDSPEED, param2=float(o.speed),
+        items.append(MissionItem(seq=1, frame=mavcodes.MAV_FRAME_MISSION,
+                                 command=mavcodes.MAV_CMD_DO_CHANGE_SPEED,
+                                 param1=mavcodes.SPEED_TYPE_GROUNDSPEED, param2=float(o.speed),
                                  param3=-1.0))
     first, z, frame, radius = len(items), o.z, o.frame, o.acceptance_radius
     items += [MissionItem.waypoint(first + i, lat, lon, z, frame=frame, acceptance_radius=radius)
@@ -167,11 +167,11 @@ def _part(wps, home, o: MissionOptions, last: bool, k: int, n: int) -> Mission:
     if last:
         lat, lon = wps[-1]
         if o.end in ("surface", "rtl"):  # rtl: the last waypoint is home (build_mission)
-            items.append(MissionItem(seq=len(items), frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                     command=mavlink.MAV_CMD_NAV_LAND, x=deg_to_e7(lat),
+            items.append(MissionItem(seq=len(items), frame=mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                     command=mavcodes.MAV_CMD_NAV_LAND, x=deg_to_e7(lat),
                                      y=deg_to_e7(lon), z=0.0))
         else:
-            items.append(MissionItem(seq=len(items), frame=o.frame, command=mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+            items.append(MissionItem(seq=len(items), frame=o.frame, command=mavcodes.MAV_CMD_NAV_LOITER_UNLIM,
                                      x=deg_to_e7(lat), y=deg_to_e7(lon), z=o.z))
     name = o.name if n == 1 else f"{o.name} part {k + 1} of {n}"
     return Mission.from_items(items, name=name, meta={"part": k + 1, "parts": n})

@@ -2,7 +2,8 @@
 
 A :class:`Mission` holds the items in upload order, item 0 being home (ArduPilot ignores the
 uploaded home and keeps its own; we write the launch point there). Frames and commands are
-pymavlink's generated enums (``mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT``), never bare numbers.
+named as pymavlink's generated dialect names them (``mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT``:
+mission/mavcodes.py, checked against the dialect), never bare numbers.
 """
 
 from __future__ import annotations
@@ -10,11 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from gbnn_mission.errors import MissionError
+from gbnn_mission.mission import mavcodes
 
-MISSION_TYPE = mavlink.MAV_MISSION_TYPE_MISSION
+MISSION_TYPE = mavcodes.MAV_MISSION_TYPE_MISSION
 
 
 def deg_to_e7(deg: float) -> int:
@@ -53,25 +53,25 @@ class MissionItem:
     @property
     def is_nav(self) -> bool:
         """True for navigation commands that have a position (waypoint, land, loiter, RTL...)."""
-        return self.command < mavlink.MAV_CMD_NAV_LAST
+        return self.command < mavcodes.MAV_CMD_NAV_LAST
 
     @property
     def has_position(self) -> bool:
-        return bool(self.is_nav and self.command != mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH and (self.x or self.y))
+        return bool(self.is_nav and self.command != mavcodes.MAV_CMD_NAV_RETURN_TO_LAUNCH and (self.x or self.y))
 
     def with_seq(self, seq: int) -> "MissionItem":
         return replace(self, seq=seq)
 
     @classmethod
     def waypoint(cls, seq: int, lat: float, lon: float, z: float, *,
-                 frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                 frame: int = mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                  acceptance_radius: float = 0.0, hold_s: float = 0.0) -> "MissionItem":
         """A MAV_CMD_NAV_WAYPOINT; param4 (yaw) 0: ArduSub reads back NaN yaw as 0 anyway.
         ``acceptance_radius`` (param2) is not stored by ArduSub, which uses WPNAV_RADIUS."""
         for name, v in (("latitude", lat), ("longitude", lon), ("z", z)):
             if not math.isfinite(v):
                 raise MissionError(f"waypoint {seq}: {name} {v!r} is not a finite number")
-        return cls(seq=seq, frame=frame, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+        return cls(seq=seq, frame=frame, command=mavcodes.MAV_CMD_NAV_WAYPOINT,
                    param1=hold_s, param2=acceptance_radius, x=deg_to_e7(lat), y=deg_to_e7(lon), z=z)
 
 

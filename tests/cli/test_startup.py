@@ -126,3 +126,15 @@ def test_listed_help_is_the_command_s_own(name, module, help_):
 
 def test_a_command_s_parser_holds_that_command_only():
     assert set(_commands(build_parser(["plan-grid", "x.map"])).choices) == {"plan-grid"}
+
+
+def test_plan_needs_the_geo_stack_but_not_pymavlink(tmp_path):
+    require_native()
+    out = tmp_path / "h.waypoints"
+    rc, mods = imported_by("plan", str(EXAMPLES / "harbour.survey.geojson"), "--cell-size", "8",
+                           "--out", str(out), str(tmp_path / "h.plan"), str(tmp_path / "h.geojson"),
+                           str(tmp_path / "h.kml"), "--report", str(tmp_path / "r.json"), "--quiet")
+    assert rc == 0 and out.exists()
+    assert {"numpy", "shapely", "pyproj"} <= mods
+    # pymavlink's dialect: mission/mavcodes.py holds the numbers a plan writes
+    assert not mods & {"pymavlink", "numba", "scipy", "mavsdk", "fastapi", "matplotlib", "tqdm"}
