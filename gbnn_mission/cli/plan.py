@@ -101,8 +101,10 @@ def run(args: argparse.Namespace) -> int:
             f"{args.acceptance_radius:g}")
     check_extensions(args.out)   # before any work: a typo must not cost a planning run
     _check_side_outputs(args)
-    from gbnn_mission.report.tiles import Basemap  # standard library only
-    args.html_basemap = Basemap.from_options(args.html_tiles, args.html_attribution)  # refused before work
+    args.html_basemap = None
+    if args.html or args.html_tiles is not None or args.html_attribution is not None:
+        from gbnn_mission.report.tiles import Basemap  # standard library only
+        args.html_basemap = Basemap.from_options(args.html_tiles, args.html_attribution)  # refused before work
     options = MissionOptions(depth=args.depth, altitude=args.altitude, speed=args.speed,
                              end=args.end,
                              max_items=args.max_items, split=not args.no_split,

@@ -25,18 +25,29 @@ def render_geojson(layers: MapLayers) -> str:
     if len(layers.track) >= 2:
         feats.append({"type": "Feature", "properties": {"layer": "track"},
                       "geometry": {"type": "LineString", "coordinates": jsontext.positions(layers.track)}})
-    feats += [_waypoint_feature(part, seq, _command_name(cmd), lat, lon, z)
-              for part, seq, cmd, lat, lon, z in layers.waypoint_rows()]
+    feats += _waypoint_features(layers.waypoint_rows())
     return jsontext.dumps({"type": "FeatureCollection", "features": feats}, indent=1) + "\n"
 
 
-def _waypoint_feature(part, seq, command, lat, lon, z) -> jsontext.Raw:
-    """One waypoint Feature (a Point; part, seq, command, z) as json.dumps(indent=1) writes it."""
-    j = jsontext.scalar_text
-    return jsontext.Raw(
-        '{\n "type": "Feature",\n "geometry": {\n  "type": "Point",\n  "coordinates": [\n   '
-        f'{j(float(lon))},\n   {j(float(lat))}\n  ]\n }},\n "properties": {{\n  "layer": "waypoint",\n'
-        f'  "part": {j(part)},\n  "seq": {j(seq)},\n  "command": {j(command)},\n  "z": {j(z)}\n }}\n}}')
+def _waypoint_features(rows) -> list[jsontext.Raw]:
+    """Each waypoint (part, seq, command, lat, lon, z) as the Feature (a Point; part, seq,
+    command name, z) that json.dumps(indent=1) writes: one template per waypoint, a finite float
+    written as its repr (json.dumps' text for it) in place."""
+    j, r = jsontext.scalar_text, float.__repr__
+    names: dict[int, str] = {}
+    out = []
+    for part, seq, cmd, lat, lon, z in rows:
+        name = names.get(cmd)
+        if name is None:
+            name = names[cmd] = j(_command_name(cmd))
+        lon, lat = float(lon), float(lat)
+        out.append(jsontext.Raw(
+            '{\n "type": "Feature",\n "geometry": {\n  "type": "Point",\n  "coordinates": [\n   '
+            f'{r(lon) if lon - lon == 0.0 else j(lon)},\n   {r(lat) if lat - lat == 0.0 else j(lat)}\n  ]\n'
+            ' },\n "properties": {\n  "layer": "waypoint",\n'
+            f'  "part": {j(part)},\n  "seq": {j(seq)},\n  "command": {name},\n'
+            f'  "z": {r(z) if type(z) is float and z - z == 0.0 else j(z)}\n }}\n}}'))
+    return out
 
 
 def _kml_coords(coords) -> str:

@@ -4,6 +4,7 @@ waypoints. Built by the pipeline from the survey grid and the missions."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 from shapely.geometry.base import BaseGeometry
 
@@ -25,9 +26,13 @@ class MapLayers:
     missions: tuple[Mission, ...]
     epsg: int | None = None
 
-    def waypoint_rows(self):
-        """(part, seq, command, lat, lon, z) of every item that has a position (home excluded)."""
-        for part, m in enumerate(self.missions, start=1):
-            for it in m.items[1:]:
-                if it.has_position:
-                    yield part, it.seq, it.command, it.lat, it.lon, it.z
+    def waypoint_rows(self) -> tuple[tuple, ...]:
+        """(part, seq, command, lat, lon, z) of every item that has a position (home excluded);
+        made once (the exporters and pictures each read them)."""
+        return self._waypoint_rows
+
+    @cached_property
+    def _waypoint_rows(self) -> tuple[tuple, ...]:
+        return tuple((part, it.seq, it.command, it.lat, it.lon, it.z)
+                     for part, m in enumerate(self.missions, start=1)
+                     for it in m.items[1:] if it.has_position)

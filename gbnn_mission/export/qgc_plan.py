@@ -36,7 +36,7 @@ def render_plan(mission: Mission, fence: PlanFence = PlanFence(), *,
     if not mission.items:
         raise MissionError(f"{mission.name}: a .plan needs at least the home item")
     home = mission.items[0]
-    items = [_simple_item(it) for it in mission.items[1:]]
+    items = _simple_items(mission.items[1:])
     doc = {
         "fileType": "Plan", "version": 1, "groundStation": "gbnn-mission",
         "mission": {
@@ -59,23 +59,32 @@ def render_plan(mission: Mission, fence: PlanFence = PlanFence(), *,
     return jsontext.dumps(doc, indent=1, allow_nan=False) + "\n"
 
 
-def _simple_item(it: MissionItem) -> jsontext.Raw:
-    """One mission item as the SimpleItem dict
+def _simple_items(items) -> list[jsontext.Raw]:
+    """Mission items as the SimpleItem dicts
     ``{"type": "SimpleItem", "autoContinue", "command", "doJumpId", "frame", "params": [param1-4
-    (NaN as null), lat, lon, alt]}`` that json.dumps(indent=1, allow_nan=False) writes."""
-    j = jsontext.scalar_text
-    params = ",\n  ".join([_param(it.param1), _param(it.param2), _param(it.param3), _param(it.param4),
-                            j(it.x / 1e7, allow_nan=False), j(it.y / 1e7, allow_nan=False),
-                            j(float(it.z), allow_nan=False)])
-    return jsontext.Raw(
-        f'{{\n "type": "SimpleItem",\n "autoContinue": {"true" if it.autocontinue else "false"},\n '
-        f'"command": {j(int(it.command))},\n "doJumpId": {j(it.seq)},\n "frame": {j(int(it.frame))},\n'
-        f' "params": [\n  {params}\n ]\n}}')
+    (NaN as null), lat, lon, alt]}`` that json.dumps(indent=1, allow_nan=False) writes: one
+    template per item, a finite float written as its repr (json.dumps' text for it) in place."""
+    r = float.__repr__
 
+    def other(v: float) -> str:  # a param's NaN (null) or infinity (refused, as json.dumps does)
+        return "null" if v != v else jsontext.scalar_text(v, allow_nan=False)
 
-def _param(v: float) -> str:
-    """A param as :func:`_p` and json.dumps(allow_nan=False) write it: NaN as null."""
-    return "null" if math.isnan(v) else jsontext.scalar_text(float(v), allow_nan=False)
+    def strict(v: float) -> str:  # a position's NaN or infinity: refused
+        return jsontext.scalar_text(v, allow_nan=False)
+
+    out = []
+    for it in items:
+        p1, p2, p3, p4 = float(it.param1), float(it.param2), float(it.param3), float(it.param4)
+        lat, lon, z = it.x / 1e7, it.y / 1e7, float(it.z)
+        out.append(jsontext.Raw(
+            f'{{\n "type": "SimpleItem",\n "autoContinue": {"true" if it.autocontinue else "false"},\n '
+            f'"command": {int.__repr__(int(it.command))},\n "doJumpId": {int.__repr__(it.seq)},\n '
+            f'"frame": {int.__repr__(int(it.frame))},\n "params": [\n  '
+            f'{r(p1) if p1 - p1 == 0.0 else other(p1)},\n  {r(p2) if p2 - p2 == 0.0 else other(p2)},\n  '
+            f'{r(p3) if p3 - p3 == 0.0 else other(p3)},\n  {r(p4) if p4 - p4 == 0.0 else other(p4)},\n  '
+            f'{r(lat) if lat - lat == 0.0 else strict(lat)},\n  {r(lon) if lon - lon == 0.0 else strict(lon)},\n  '
+            f'{r(z) if z - z == 0.0 else strict(z)}\n ]\n}}'))
+    return out
 
 
 def read_plan(path: str | Path) -> Mission:

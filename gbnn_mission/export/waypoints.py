@@ -16,18 +16,17 @@ from gbnn_mission.textio import read_text
 HEADER = "QGC WPL 110"
 
 
-def _num(v: float) -> str:
-    return "nan" if math.isnan(v) else format(float(v), ".9g")
-
-
 def render_waypoints(mission: Mission) -> str:
     """The mission as QGC WPL 110 text (lat/lon to the 1e-7 degree of MISSION_ITEM_INT)."""
     lines = [HEADER]
-    for it in mission.items:
-        lines.append("\t".join([
-            str(it.seq), str(it.current), str(it.frame), str(it.command),
-            _num(it.param1), _num(it.param2), _num(it.param3), _num(it.param4),
-            f"{it.x / 1e7:.7f}", f"{it.y / 1e7:.7f}", _num(it.z), str(it.autocontinue)]))
+    add = lines.append
+    for it in mission.items:  # a number as format(v, ".9g"), a NaN as "nan" whatever its sign
+        p1, p2, p3, p4, z = float(it.param1), float(it.param2), float(it.param3), float(it.param4), float(it.z)
+        add(f"{str(it.seq)}\t{str(it.current)}\t{str(it.frame)}\t{str(it.command)}\t"
+            f"{'nan' if p1 != p1 else format(p1, '.9g')}\t{'nan' if p2 != p2 else format(p2, '.9g')}\t"
+            f"{'nan' if p3 != p3 else format(p3, '.9g')}\t{'nan' if p4 != p4 else format(p4, '.9g')}\t"
+            f"{it.x / 1e7:.7f}\t{it.y / 1e7:.7f}\t{'nan' if z != z else format(z, '.9g')}\t"
+            f"{str(it.autocontinue)}")
     return "\n".join(lines) + "\n"
 
 

@@ -20,8 +20,15 @@ from shapely.geometry.base import BaseGeometry
 from gbnn_mission.errors import GeometryError, InputError, ParameterError
 from gbnn_mission.geo.features import Feature, clearance_of
 from gbnn_mission.geo.geojson import read_geojson
-from gbnn_mission.geo.kml import read_kml
 from gbnn_mission.geo.qgcfence import read_plan_fence
+
+
+def read_kml(path):
+    """geo/kml.py's reader, imported when a KML is read (its XML parser, defusedxml, is ~10 ms
+    of a start-up that reads GeoJSON)."""
+    from gbnn_mission.geo import kml
+    return kml.read_kml(path)
+
 
 _READERS = {".geojson": read_geojson, ".json": read_geojson, ".kml": read_kml,
             ".plan": read_plan_fence}

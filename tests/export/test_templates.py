@@ -13,6 +13,7 @@ from shapely.geometry import LineString, Point, mapping
 from gbnn_mission.export.geofile import _command_name, _kml_geometry, render_geojson, render_kml
 from gbnn_mission.export.layers import MapLayers
 from gbnn_mission.export.qgc_plan import PlanFence, _p, render_plan
+from gbnn_mission.export.waypoints import render_waypoints
 from gbnn_mission.mission.items import Mission, MissionItem
 from tests.export.golden_case import golden_plan
 
@@ -84,20 +85,33 @@ def ref_plan(mission, fence=PlanFence(), *, cruise_speed=1.0):
     return json.dumps(doc, indent=1, allow_nan=False) + "\n"
 
 
+def ref_waypoints(mission):
+    def num(v):
+        return "nan" if math.isnan(v) else format(float(v), ".9g")
+    lines = ["QGC WPL 110"]
+    for it in mission.items:
+        lines.append("\t".join([
+            str(it.seq), str(it.current), str(it.frame), str(it.command),
+            num(it.param1), num(it.param2), num(it.param3), num(it.param4),
+            f"{it.x / 1e7:.7f}", f"{it.y / 1e7:.7f}", num(it.z), str(it.autocontinue)]))
+    return "\n".join(lines) + "\n"
+
+
 def test_the_harbour_plan_in_every_format():
     plan = golden_plan()
     assert render_geojson(plan.layers) == ref_geojson(plan.layers)
     assert render_kml(plan.layers) == ref_kml(plan.layers)
     for m in plan.missions:
         assert render_plan(m, plan.fence, cruise_speed=0.8) == ref_plan(m, plan.fence, cruise_speed=0.8)
+        assert render_waypoints(m) == ref_waypoints(m)
 
 
 finite = st.floats(-1e6, 1e6, allow_nan=False)
-param = st.floats(allow_infinity=False) | st.just(math.nan)
+param = st.floats(allow_infinity=False) | st.just(math.nan) | st.just(-math.nan) | st.integers(-5, 5)
 item = st.builds(MissionItem, seq=st.just(0), frame=st.integers(0, 40), command=st.integers(0, 65535),
                  param1=param, param2=param, param3=param, param4=param,
                  x=st.integers(-900_000_000, 900_000_000), y=st.integers(-1_800_000_000, 1_800_000_000),
-                 z=finite, autocontinue=st.integers(0, 1))
+                 z=finite | st.integers(-50, 50), autocontinue=st.integers(0, 1))
 
 
 @settings(max_examples=100, deadline=None)
@@ -107,6 +121,7 @@ def test_random_missions(items, part, name):
     fence = PlanFence(((( -42.9, 147.3), (-42.8, 147.4), (-42.85, 147.35)),), (), ((-42.9, 147.3, 5.0),),
                       ((-42.9, 147.3, 0.0),))
     assert render_plan(m, fence) == ref_plan(m, fence)
+    assert render_waypoints(m) == ref_waypoints(m)
     layers = MapLayers(name or "m", Point(147.3, -42.9).buffer(0.01), (), ((147.3, -42.9), (147.31, -42.91)),
                        (m,))
     assert render_geojson(layers) == ref_geojson(layers)
