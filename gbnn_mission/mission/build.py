@@ -118,7 +118,7 @@ def build_mission(path_cells, survey_grid, options: MissionOptions = MissionOpti
     if len(cells) == 0:
         raise MissionError(f"{options.name}: the path is empty; nothing to turn into a mission")
     ll = survey_grid.cell_to_lonlat(cells[turning_points(cells)])
-    wps = [(float(lat), float(lon)) for lon, lat in ll]
+    wps = [(lat, lon) for lon, lat in np.asarray(ll, float).tolist()]  # Python floats, as float() of each
     home = launch_latlon if launch_latlon is not None else wps[0]
     if options.end == "rtl":
         if return_cells is None:
@@ -126,7 +126,7 @@ def build_mission(path_cells, survey_grid, options: MissionOptions = MissionOpti
                                "a RETURN_TO_LAUNCH item); plan it with gbnn_mission.pipeline")
         back = np.asarray(return_cells).reshape(-1, 2)
         if len(back):
-            wps += [(float(lat), float(lon)) for lon, lat in survey_grid.cell_to_lonlat(back)]
+            wps += [(lat, lon) for lon, lat in np.asarray(survey_grid.cell_to_lonlat(back), float).tolist()]
         wps.append((float(home[0]), float(home[1])))
     return split_waypoints(wps, home, options)
 
@@ -162,8 +162,7 @@ def _part(wps, home, o: MissionOptions, last: bool, k: int, n: int) -> Mission:
                                  param1=mavcodes.SPEED_TYPE_GROUNDSPEED, param2=float(o.speed),
                                  param3=-1.0))
     first, z, frame, radius = len(items), o.z, o.frame, o.acceptance_radius
-    items += [MissionItem.waypoint(first + i, lat, lon, z, frame=frame, acceptance_radius=radius)
-              for i, (lat, lon) in enumerate(wps)]
+    items += MissionItem.waypoints(first, wps, z, frame=frame, acceptance_radius=radius)
     if last:
         lat, lon = wps[-1]
         if o.end in ("surface", "rtl"):  # rtl: the last waypoint is home (build_mission)

@@ -74,6 +74,23 @@ class MissionItem:
         return cls(seq=seq, frame=frame, command=mavcodes.MAV_CMD_NAV_WAYPOINT,
                    param1=hold_s, param2=acceptance_radius, x=deg_to_e7(lat), y=deg_to_e7(lon), z=z)
 
+    @classmethod
+    def waypoints(cls, first_seq: int, latlons, z: float, *,
+                  frame: int = mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                  acceptance_radius: float = 0.0, hold_s: float = 0.0) -> list["MissionItem"]:
+        """:meth:`waypoint` of each (lat, lon) of ``latlons``, numbered from ``first_seq``: the
+        same items (and the same error for the first number that is not finite), in one pass."""
+        isfinite = math.isfinite
+        if not (isfinite(z) and all(isfinite(v) for p in latlons for v in p)):
+            for i, (lat, lon) in enumerate(latlons):  # raises for the first one, as waypoint() does
+                cls.waypoint(first_seq + i, lat, lon, z, frame=frame,
+                             acceptance_radius=acceptance_radius, hold_s=hold_s)
+        cmd = mavcodes.MAV_CMD_NAV_WAYPOINT
+        # deg_to_e7 in place; positional: seq, frame, command, param1-4, x, y, z
+        return [cls(first_seq + i, frame, cmd, hold_s, acceptance_radius, 0.0, 0.0,
+                    int(round(lat * 1e7)), int(round(lon * 1e7)), z)
+                for i, (lat, lon) in enumerate(latlons)]
+
 
 @dataclass(frozen=True)
 class Mission:

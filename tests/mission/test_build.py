@@ -112,3 +112,27 @@ def test_bad_options(kw, match):
 def test_empty_path():
     with pytest.raises(MissionError, match="path is empty"):
         build_mission(np.zeros((0, 2)), FlatGrid())
+
+
+def test_waypoints_are_waypoint_item_by_item():
+    import math
+
+    import pytest
+
+    from gbnn_mission.errors import MissionError
+    from gbnn_mission.mission.items import MissionItem
+    rng = np.random.default_rng(5)
+    lls = [tuple(v) for v in rng.uniform(-80, 80, (50, 2)).tolist()] + [(-42.95, 147.4), (0.0, -0.0)]
+    for z, frame, radius in ((-2.0, 6, 0.0), (3, 11, 1.5)):
+        got = MissionItem.waypoints(4, lls, z, frame=frame, acceptance_radius=radius)
+        assert got == [MissionItem.waypoint(4 + i, lat, lon, z, frame=frame, acceptance_radius=radius)
+                       for i, (lat, lon) in enumerate(lls)]
+    for bad in ([(1.0, 2.0), (math.nan, 3.0)], [(1.0, math.inf)]):
+        with pytest.raises(MissionError) as one:
+            for i, (lat, lon) in enumerate(bad):
+                MissionItem.waypoint(7 + i, lat, lon, -2.0)
+        with pytest.raises(MissionError) as many:
+            MissionItem.waypoints(7, bad, -2.0)
+        assert str(many.value) == str(one.value)
+    with pytest.raises(MissionError, match="waypoint 7: z nan"):
+        MissionItem.waypoints(7, [(1.0, 2.0)], math.nan)
