@@ -17,7 +17,7 @@ import shapely
 
 from gbnn_mission.export.layers import MapLayers
 from gbnn_mission.export.qgc_plan import PlanFence
-from gbnn_mission.geo.gridding import MAX_CELLS, Keepout, SurveyGrid, grid_survey
+from gbnn_mission.geo.gridding import MAX_CELLS, Beside, Keepout, SurveyGrid, grid_survey
 from gbnn_mission.geo.launch import DEFAULT_MAX_TRANSIT_M, leg_from_outside_ok, launch_entry
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap
@@ -226,7 +226,7 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
     # the report's covered area needs, for each cell across the survey's edge, its square's
     # intersection with the survey: the survey alone decides those, and GEOS runs them without
     # the GIL, so they are computed on a thread while the planner (C, without the GIL too) runs
-    areas = _Beside(grid.cell_areas, grid.navigable)
+    areas = Beside(grid.cell_areas, grid.navigable)
     try:
         gp = plan_on_grid(grid, start, launch_latlon=start_latlon, options=options, sweep=sweep,
                           algorithm=algorithm, progress=progress)
@@ -237,33 +237,6 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
                       plan_fence(grid, start_latlon, first_cell=start),
                       survey_report(grid, gp, start_latlon, options, sweep=sweep,
                                     cell_areas=areas.result()))
-
-
-class _Beside:
-    """``fn(*args)`` run on a thread of its own from construction; :meth:`result` waits for it
-    and returns its value (or raises its error)."""
-
-    def __init__(self, fn, *args) -> None:
-        import threading
-        self._out: dict = {}
-        self._thread = threading.Thread(target=self._run, args=(fn, args), daemon=True,
-                                        name=f"gbnn-{getattr(fn, '__name__', 'work')}")
-        self._thread.start()
-
-    def _run(self, fn, args) -> None:
-        try:
-            self._out["value"] = fn(*args)
-        except BaseException as err:  # handed to result(), in the caller's thread
-            self._out["error"] = err
-
-    def join(self) -> None:
-        self._thread.join()
-
-    def result(self):
-        self.join()
-        if "error" in self._out:
-            raise self._out["error"]
-        return self._out["value"]
 
 
 def map_layers(grid: SurveyGrid, missions, launch_latlon) -> MapLayers:

@@ -29,6 +29,34 @@ MAX_CELLS = 20_000_000
 _INSET_M = 0.05
 
 
+class Beside:
+    """``fn(*args)`` run on a thread of its own from construction; :meth:`result` waits for it
+    and returns its value (or raises its error in the caller's thread). For work that runs
+    without the GIL (GEOS, the C planner) beside other such work."""
+
+    def __init__(self, fn, *args) -> None:
+        import threading
+        self._out: dict = {}
+        self._thread = threading.Thread(target=self._run, args=(fn, args), daemon=True,
+                                        name=f"gbnn-{getattr(fn, '__name__', 'work')}")
+        self._thread.start()
+
+    def _run(self, fn, args) -> None:
+        try:
+            self._out["value"] = fn(*args)
+        except BaseException as err:  # handed to result(), in the caller's thread
+            self._out["error"] = err
+
+    def join(self) -> None:
+        self._thread.join()
+
+    def result(self):
+        self.join()
+        if "error" in self._out:
+            raise self._out["error"]
+        return self._out["value"]
+
+
 @dataclass(frozen=True)
 class Keepout:
     """An obstacle or island grown by its clearance, in projected metres."""
@@ -321,10 +349,18 @@ def grid_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
 
     area_g = frame.geometry_to_grid(area).buffer(-_INSET_M)
     shapely.prepare(area_g)
-    nav = centres_inside(area_g, s, (h, w))
-    if keepout is not None:
-        nav &= ~touching_cells(frame.geometry_to_grid(keepout), s, nav.shape)
-    _drop_legs_leaving(nav, area_g, s)
+    # the cells the obstacles touch on a thread beside the survey's own tests (GEOS runs
+    # without the GIL; each thread has geometries of its own): they meet in nav
+    touched = None if keepout is None else Beside(touching_cells, frame.geometry_to_grid(keepout), s, (h, w))
+    try:
+        nav = centres_inside(area_g, s, (h, w))
+        near = _near_boundary_cells(nav, area_g, s)
+    finally:
+        if touched is not None:
+            touched.join()
+    if touched is not None:
+        nav &= ~touched.result()
+    _drop_legs_leaving(nav, area_g, s, near=near)
     if not nav.any():
         raise GeometryError(f"{survey.name}: no cell of {s:g} m fits in the survey clear of the "
                             "grown obstacles; use a smaller --cell-size")
@@ -387,7 +423,18 @@ def _near_boundary(boundary: BaseGeometry, s: float, dist: float, shape,
     return _mark(gx, gy, 0, 0, sizes[-1], shape)
 
 
-def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float) -> None:
+def _near_boundary_cells(nav: np.ndarray, area_g: BaseGeometry, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(xs, ys) of the ``nav`` cells whose centre is within 0.75 s of ``area_g``'s boundary, in
+    row-major order: the cells :func:`_drop_legs_leaving` visits (of a ``nav`` that has since
+    lost cells, those still navigable)."""
+    boundary = area_g.boundary
+    shapely.prepare(boundary)
+    ys, xs = np.nonzero(nav & _near_boundary(boundary, s, s * 0.75, nav.shape))
+    near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
+    return xs[near], ys[near]
+
+
+def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float, *, near=None) -> None:
     """Drop navigable cells whose leg to a navigable neighbour leaves ``area_g`` (only cells
     near the boundary can have one: within s/sqrt(2) of it).
 
@@ -396,14 +443,13 @@ def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float) -> None:
     cells it passes are navigable too) is not covered by ``area_g``; repeated until nothing
     changes. Which legs leave is geometry alone, so it is computed once for every candidate leg,
     in one vectorised ``covers``; only the visiting order, which decides which end of a leaving
-    leg is dropped, is a loop, over the cells that have a leaving leg."""
-    boundary = area_g.boundary
-    shapely.prepare(boundary)
+    leg is dropped, is a loop, over the cells that have a leaving leg. ``near``: the
+    :func:`_near_boundary_cells` of a ``nav`` with these cells and maybe more."""
     h, w = nav.shape
     # the navigable cells whose centre is within 0.75 s of the boundary, in row-major order
-    ys, xs = np.nonzero(nav & _near_boundary(boundary, s, s * 0.75, nav.shape))
-    near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
-    xs, ys = xs[near], ys[near]
+    xs, ys = _near_boundary_cells(nav, area_g, s) if near is None else near
+    still = nav[ys, xs]
+    xs, ys = xs[still], ys[still]
     if not len(xs):
         return
     nx, ny = xs[:, None] + _DIRS[:, 0], ys[:, None] + _DIRS[:, 1]

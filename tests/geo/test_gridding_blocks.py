@@ -30,6 +30,7 @@ def ref_drop_legs_leaving(nav, area_g, s):
     boundary = area_g.boundary
     shapely.prepare(boundary)
     h, w = nav.shape
+    covers = {}  # a leg's answer is the same in every pass: each leg is tested once
     for _ in range(8):
         ys, xs = np.nonzero(nav)
         near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
@@ -42,8 +43,11 @@ def ref_drop_legs_leaving(nav, area_g, s):
                         continue
                     if dx and dy and not (nav[y, nx] and nav[ny, x]):
                         continue
-                    leg = LineString([((x + .5) * s, (y + .5) * s), ((nx + .5) * s, (ny + .5) * s)])
-                    if not area_g.covers(leg):
+                    key = (x, y, nx, ny)
+                    if key not in covers:
+                        leg = LineString([((x + .5) * s, (y + .5) * s), ((nx + .5) * s, (ny + .5) * s)])
+                        covers[key] = area_g.covers(leg)
+                    if not covers[key]:
                         nav[y, x] = False
                         changed = True
         if not changed:
@@ -96,7 +100,13 @@ def test_blockwise_tests_match_cell_by_cell(case):
     assert np.array_equal(a, b)
     c = Point(*rng.uniform(0, max(maxx, maxy), 2)).buffer(rng.uniform(0.5, 40))
     c = c if rng.random() < 0.7 else shapely.box(3 * s, 3 * s, 9 * s, 7 * s)
-    assert np.array_equal(G.touching_cells(c, s, shape), ref_touching_cells(c, s, shape))
+    touched = G.touching_cells(c, s, shape)
+    assert np.array_equal(touched, ref_touching_cells(c, s, shape))
+    # grid_survey: the cells near the boundary listed before the obstacles' cells are taken out
+    d, e = nav & ~touched, nav & ~touched
+    ref_drop_legs_leaving(d, area, s)
+    G._drop_legs_leaving(e, area, s, near=G._near_boundary_cells(nav, area, s))
+    assert np.array_equal(d, e)
     covered = b & (rng.random(shape) < 0.9)
     covered[0, :] |= rng.random(shape[1]) < 0.5   # squares outside the area, or across its edge
     grid = _grid_like(area, s, shape)
