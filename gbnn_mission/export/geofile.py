@@ -45,7 +45,8 @@ def _waypoint_features(rows) -> list[jsontext.Raw]:
             '{\n "type": "Feature",\n "geometry": {\n  "type": "Point",\n  "coordinates": [\n   '
             f'{r(lon) if lon - lon == 0.0 else j(lon)},\n   {r(lat) if lat - lat == 0.0 else j(lat)}\n  ]\n'
             ' },\n "properties": {\n  "layer": "waypoint",\n'
-            f'  "part": {j(part)},\n  "seq": {j(seq)},\n  "command": {name},\n'
+            f'  "part": {int.__repr__(part) if type(part) is int else j(part)},\n'
+            f'  "seq": {int.__repr__(seq) if type(seq) is int else j(seq)},\n  "command": {name},\n'
             f'  "z": {r(z) if type(z) is float and z - z == 0.0 else j(z)}\n }}\n}}'))
     return out
 

@@ -172,9 +172,18 @@ def positions(points, *, indent: int = 1, allow_nan: bool = True) -> Raw:
     def num(v) -> str:
         return _FLOAT_REPR(v) if type(v) is float and v - v == 0.0 else scalar_text(v, allow_nan=allow_nan)
 
-    body = [f"{one}[\n{two}{num(p[0])},\n{two}{num(p[1])}\n{one}]" if len(p) == 2 else
-            (f"{one}[\n{two}" + sep.join(map(num, p)) + f"\n{one}]" if len(p) else one + "[]")
-            for p in points]
+    r = _FLOAT_REPR  # num() in place for pairs (tracks, rings): no call per finite float
+    body = []
+    add = body.append
+    for p in points:
+        if len(p) == 2:
+            x, y = p
+            add(f"{one}[\n{two}{r(x) if type(x) is float and x - x == 0.0 else num(x)},\n"
+                f"{two}{r(y) if type(y) is float and y - y == 0.0 else num(y)}\n{one}]")
+        elif len(p):
+            add(f"{one}[\n{two}" + sep.join(map(num, p)) + f"\n{one}]")
+        else:
+            add(one + "[]")
     return Raw("[\n" + ",\n".join(body) + "\n]")
 
 
