@@ -2,13 +2,41 @@
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 import pytest
 
+# The run keeps its bytecode caches even where PYTHONDONTWRITEBYTECODE is set (these machines set
+# it): without them each pytest-xdist worker rewrote the asserts of every test module again at
+# every run (4.5 of its 7 s of collection) and every command a test starts compiled the package
+# again. The caches are __pycache__ folders beside the sources (git ignores them); the tests and
+# the code they run are the same either way.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
 REPO = Path(__file__).resolve().parent.parent
 SHARED = REPO.parent / "shared" / "scenarios"
 EXAMPLES = REPO / "gbnn_mission" / "examples"
+
+
+#: The modules of the longest tests (4-12 s each, from --durations), longest first, those that wait
+#: on a mock's clock between those that compute: they run first, whole modules (their module
+#: fixtures stay shared), so that pytest-xdist fills the end of the run with the short tests
+#: instead of ending on a 12 s test while the other workers idle. The order only.
+LONG_FIRST = (
+    "service/test_fleet_separation.py", "geo/test_gridding_blocks.py", "service/test_restart.py",
+    "planner/test_fast.py", "service/test_fleet_serve.py", "planner/test_gbnn.py",
+    "service/test_live_page.py", "planner/test_bnn.py", "service/test_replan_fast.py",
+    "export/test_files.py", "service/test_runner.py", "geo/test_readers.py", "report/test_fleet_html.py",
+    "export/test_jsontext.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {f"tests/{m}": k for k, m in enumerate(LONG_FIRST)}
+    items.sort(key=lambda it: rank.get(it.nodeid.split("::", 1)[0], len(rank)))  # stable
 
 
 def pytest_report_header(config):
