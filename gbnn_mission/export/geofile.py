@@ -25,8 +25,9 @@ def render_geojson(layers: MapLayers) -> str:
     if len(layers.track) >= 2:
         feats.append({"type": "Feature", "properties": {"layer": "track"},
                       "geometry": {"type": "LineString", "coordinates": jsontext.positions(layers.track)}})
+    feats = [jsontext.Raw(jsontext.dumps(f, indent=1)) for f in feats]
     feats += _waypoint_features(layers.waypoint_rows())
-    return jsontext.dumps({"type": "FeatureCollection", "features": feats}, indent=1) + "\n"
+    return jsontext.dumps({"type": "FeatureCollection", "features": jsontext.array(feats)}, indent=1) + "\n"
 
 
 def _waypoint_features(rows) -> list[jsontext.Raw]:

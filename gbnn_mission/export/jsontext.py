@@ -187,6 +187,16 @@ def positions(points, *, indent: int = 1, allow_nan: bool = True) -> Raw:
     return Raw("[\n" + ",\n".join(body) + "\n]")
 
 
+def array(fragments, *, indent: int = 1) -> Raw:
+    """A list of :class:`Raw` values (each as :func:`dumps` writes it at level 0) as :func:`dumps`
+    writes the list at level 0: each value shifted one level in by one ``replace`` over them all
+    (the exporters' thousands of waypoints), not one per value."""
+    if not fragments:
+        return Raw("[]")
+    one = " " * indent
+    return Raw("[\n" + one + ",\n".join(fragments).replace("\n", "\n" + one) + "\n]")
+
+
 def geometry(mapped: dict, *, indent: int = 1) -> dict:
     """A GeoJSON geometry dict (``shapely.geometry.mapping``) with its lists of positions as
     :func:`positions` fragments: the same text from :func:`dumps`, written faster."""

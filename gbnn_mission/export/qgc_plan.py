@@ -36,7 +36,7 @@ def render_plan(mission: Mission, fence: PlanFence = PlanFence(), *,
     if not mission.items:
         raise MissionError(f"{mission.name}: a .plan needs at least the home item")
     home = mission.items[0]
-    items = _simple_items(mission.items[1:])
+    items = jsontext.array(_simple_items(mission.items[1:]))
     doc = {
         "fileType": "Plan", "version": 1, "groundStation": "gbnn-mission",
         "mission": {

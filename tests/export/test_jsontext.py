@@ -44,3 +44,13 @@ def test_nan_is_refused_when_asked_and_keys_are_converted():
     assert jsontext.dumps(doc) == json.dumps(doc, indent=1)
     with pytest.raises(TypeError):
         jsontext.dumps({"x": object()})
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(docs, max_size=6), st.integers(0, 3), st.integers(0, 3))
+def test_an_array_of_fragments_at_any_level(items, indent, depth):
+    doc, fast = items, jsontext.array([jsontext.Raw(jsontext.dumps(x, indent=indent)) for x in items],
+                                      indent=indent)
+    for _ in range(depth):
+        doc, fast = {"a": [1, doc, "x"]}, {"a": [1, fast, "x"]}
+    assert jsontext.dumps(fast, indent=indent) == json.dumps(doc, indent=indent)
