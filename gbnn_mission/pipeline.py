@@ -225,8 +225,9 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
         start = launch_entry(grid, *start_latlon, max_transit_m=max_transit_m).cell
     # the report's covered area needs, for each cell across the survey's edge, its square's
     # intersection with the survey: the survey alone decides those, and GEOS runs them without
-    # the GIL, so they are computed on a thread while the planner (C, without the GIL too) runs
-    areas = Beside(grid.cell_areas, grid.navigable)
+    # the GIL, so they are computed on a thread while the planner (C, without the GIL too) runs;
+    # the thread gets geometries of its own (the route prepares the grid's survey meanwhile)
+    areas = Beside(grid.cell_areas, grid.navigable, area_grid=grid.area_grid())
     try:
         gp = plan_on_grid(grid, start, launch_latlon=start_latlon, options=options, sweep=sweep,
                           algorithm=algorithm, progress=progress)

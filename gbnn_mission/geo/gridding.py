@@ -34,16 +34,16 @@ class Beside:
     and returns its value (or raises its error in the caller's thread). For work that runs
     without the GIL (GEOS, the C planner) beside other such work."""
 
-    def __init__(self, fn, *args) -> None:
+    def __init__(self, fn, *args, **kwargs) -> None:
         import threading
         self._out: dict = {}
-        self._thread = threading.Thread(target=self._run, args=(fn, args), daemon=True,
+        self._thread = threading.Thread(target=self._run, args=(fn, args, kwargs), daemon=True,
                                         name=f"gbnn-{getattr(fn, '__name__', 'work')}")
         self._thread.start()
 
-    def _run(self, fn, args) -> None:
+    def _run(self, fn, args, kwargs) -> None:
         try:
-            self._out["value"] = fn(*args)
+            self._out["value"] = fn(*args, **kwargs)
         except BaseException as err:  # handed to result(), in the caller's thread
             self._out["error"] = err
 
@@ -151,15 +151,20 @@ class SurveyGrid:
     def keepout_union_m(self) -> BaseGeometry:
         return shapely.union_all([k.geometry for k in self.keepouts])
 
-    def cell_areas(self, within: np.ndarray) -> "CellAreas":
+    def area_grid(self) -> BaseGeometry:
+        """The survey area in grid metres (a new geometry)."""
+        return self.frame.geometry_to_grid(self.area_m)
+
+    def cell_areas(self, within: np.ndarray, *, area_grid: BaseGeometry | None = None) -> "CellAreas":
         """What each cell of ``within`` ([y, x] bool) adds to a covered area: its square whole
         (properly inside the survey), or the area of its intersection with the survey (a
         square across the survey's boundary; 0 for one outside it). For
         :meth:`covered_area_m2` of any covered cells inside ``within``; the survey alone decides
         it, so it may be computed before the plan (pipeline.plan_survey does, beside the
-        planner: GEOS runs without the GIL)."""
+        planner: GEOS runs without the GIL). ``area_grid``: :meth:`area_grid`, made already (by
+        the calling thread: a thread then touches no geometry of the grid's)."""
         s = self.cell_size
-        area_g = self.frame.geometry_to_grid(self.area_m)
+        area_g = self.area_grid() if area_grid is None else area_grid
         shapely.prepare(area_g)
         h, w = within.shape
         sure, unsure = _blocks(area_g, s, 0, w, 0, h, inside=shapely.contains_properly)
