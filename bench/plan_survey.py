@@ -14,7 +14,10 @@ work the wall time is what the load leaves; the CPU time is the steadier figure.
 (gridding, planner, route, mission parts, map layers, fence, report, rendering, writing) with
 timers and prints the wall and CPU seconds of each and the peak RSS once it is done; the first row
 is the time from the child's start to the command's first stage. The child runs the same
-``gbnn_mission.cli.main`` the console script runs.
+``gbnn_mission.cli.main`` the console script runs. CPU seconds are the process's, every thread's:
+the planner's row includes the covered-area thread that runs beside it (pipeline.plan_survey).
+
+The package is byte-compiled first, as an install is (bench/startup.py says why).
 """
 
 from __future__ import annotations
@@ -131,6 +134,8 @@ def profile(args: list[str]) -> dict:
 
 
 def rows(sides, obstacles: int, repeat: int, with_profile: bool) -> list[tuple[str, str, str]]:
+    import compileall
+    compileall.compile_dir(str(Path(REPO) / "gbnn_mission"), quiet=1)
     out = []
     for side in sides:
         km = f"{side / 1000:g} km"
