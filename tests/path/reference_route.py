@@ -41,10 +41,13 @@ def _bools(seq) -> np.ndarray:
     return np.asarray(seq, dtype=bool)
 
 
-def _swept_again(seg: np.ndarray, after: np.ndarray) -> bool:
+def _swept_again(seg: np.ndarray, after: np.ndarray, after_transit=b"") -> bool:
     """Every cell of an extension run but its first (the lane end) and last (the top, where the
-    way back starts) is sailed again in ``after``: pulling the way up then loses no coverage."""
-    again = {tuple(c) for c in after.tolist()}
+    way back starts) is sailed again in ``after``: pulling the way up then loses no coverage.
+    ``after_transit`` (bytes, one per cell of ``after``): whether the move into it is a transit;
+    a cell reached again only by a transit does not count (that transit is pulled taut too, and
+    may pass beside it)."""
+    again = {tuple(c) for c, t in zip(after.tolist(), after_transit or bytes(len(after))) if not t}
     return all(tuple(c) in again for c in seg[1:-1].tolist())
 
 
@@ -113,7 +116,7 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
             if transit_run and fresh_b[j - 1]:
                 break
         seg = cells[i:j + 1]
-        if not transit_run and not _swept_again(seg, cells[j + 1:j + len(seg) + 1]):
+        if not transit_run and not _swept_again(seg, cells[j + 1:j + len(seg) + 1], tr_b[j:j + len(seg)]):
             # no way back down followed (the lane below was covered): sail it as planned
             out_v.append(np.arange(i + 1, j + 1))
             out_t.append(np.zeros(j - i, bool))
