@@ -14,20 +14,20 @@ from operator import attrgetter
 
 import numpy as np
 import shapely
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.export.layers import MapLayers
 from gbnn_mission.export.qgc_plan import PlanFence
-from gbnn_mission.geo.gridding import MAX_CELLS, Keepout, SurveyGrid, grid_survey
+from gbnn_mission.geo.gridding import MAX_CELLS, Beside, Keepout, SurveyGrid, grid_survey
 from gbnn_mission.geo.launch import DEFAULT_MAX_TRANSIT_M, leg_from_outside_ok, launch_entry
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap
+from gbnn_mission.mission import mavcodes
 from gbnn_mission.mission.build import MissionOptions, build_mission
 from gbnn_mission.mission.duration import estimate_duration_s
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.metrics import path_metrics
 from gbnn_mission.path.route import Route, build_route, turn_angles
-from gbnn_mission.planner import bnn, plan
+from gbnn_mission.planner import plan
 from gbnn_mission.planner.base import SWEEPS, sweep_moves
 from gbnn_mission.planner.result import PlanResult
 
@@ -48,6 +48,7 @@ def run_planner(grid_map: GridMap, start: tuple[int, int], *, algorithm: str = "
     reachable)`` is called now and then."""
     sweep_moves(sweep)  # an unknown sweep is refused before any work
     if algorithm == "bnn":
+        from gbnn_mission.planner import bnn  # the baseline: imported when asked for
         return bnn.plan_grid(grid_map, start=start, covered=covered, heading=heading, sweep=sweep)
     return plan(grid_map, start=start, mode="fast", progress=progress, covered=covered,
                 heading=heading, sweep=sweep)
@@ -222,12 +223,21 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
         start_latlon = (float(lat), float(lon))
     else:
         start = launch_entry(grid, *start_latlon, max_transit_m=max_transit_m).cell
-    gp = plan_on_grid(grid, start, launch_latlon=start_latlon, options=options, sweep=sweep,
-                      algorithm=algorithm, progress=progress)
+    # the report's covered area needs, for each cell across the survey's edge, its square's
+    # intersection with the survey: the survey alone decides those, and GEOS runs them without
+    # the GIL, so they are computed on a thread while the planner (C, without the GIL too) runs;
+    # the thread gets geometries of its own (the route prepares the grid's survey meanwhile)
+    areas = Beside(grid.cell_areas, grid.navigable, area_grid=grid.area_grid())
+    try:
+        gp = plan_on_grid(grid, start, launch_latlon=start_latlon, options=options, sweep=sweep,
+                          algorithm=algorithm, progress=progress)
+    finally:
+        areas.join()
     layers = map_layers(grid, gp.missions, start_latlon)
     return SurveyPlan(grid, gp.result, start_latlon, gp.missions, layers,
                       plan_fence(grid, start_latlon, first_cell=start),
-                      survey_report(grid, gp, start_latlon, options, sweep=sweep))
+                      survey_report(grid, gp, start_latlon, options, sweep=sweep,
+                                    cell_areas=areas.result()))
 
 
 def map_layers(grid: SurveyGrid, missions, launch_latlon) -> MapLayers:
@@ -270,9 +280,10 @@ def plan_fence(grid: SurveyGrid, launch_latlon, *, first_cell=None) -> PlanFence
     return PlanFence(inc, tuple(exc), tuple(circles), ((launch_latlon[0], launch_latlon[1], 0.0),))
 
 
-def covered_area_m2(grid: SurveyGrid, covered: np.ndarray) -> float:
-    """Area of the survey (projected metres) inside the squares of the covered cells."""
-    return grid.covered_area_m2(covered)
+def covered_area_m2(grid: SurveyGrid, covered: np.ndarray, cell_areas=None) -> float:
+    """Area of the survey (projected metres) inside the squares of the covered cells
+    (``cell_areas``: :meth:`SurveyGrid.cell_areas` computed already)."""
+    return grid.covered_area_m2(covered, cell_areas)
 
 
 def _item_fields(missions, *fields: str) -> list[np.ndarray]:
@@ -288,7 +299,7 @@ def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
     within 1 cm of the last are one point)."""
     command, x, y = _item_fields(missions, "command", "x", "y")
     # MissionItem.has_position, item by item, and its lat / lon (x / 1e7: the same division)
-    at = (command < mavlink.MAV_CMD_NAV_LAST) & (command != mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) \
+    at = (command < mavcodes.MAV_CMD_NAV_LAST) & (command != mavcodes.MAV_CMD_NAV_RETURN_TO_LAUNCH) \
         & ((x != 0) | (y != 0))
     lat = np.r_[launch_latlon[0], x[at] / 1e7]
     lon = np.r_[launch_latlon[1], y[at] / 1e7]
@@ -304,8 +315,9 @@ def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
 
 
 def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
-                  sweep: str = DEFAULT_SWEEP) -> dict:
-    """The JSON report of ``plan`` (see the README, section From a geo-referenced survey for every field)."""
+                  sweep: str = DEFAULT_SWEEP, cell_areas=None) -> dict:
+    """The JSON report of ``plan`` (see the README, section From a geo-referenced survey for
+    every field). ``cell_areas``: the grid's :meth:`SurveyGrid.cell_areas`, if computed already."""
     result, missions = gp.result, gp.missions
     cells = result.path[:1]  # the start cell (what sailed_cells keeps first), without a pass over the path
     pts = track_metres(grid, missions, launch_latlon)
@@ -315,7 +327,7 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
     m = result.metrics()
     pm = path_metrics(result, gp.route)
     survey_area = float(grid.area_m.area)
-    covered = covered_area_m2(grid, result.covered)
+    covered = covered_area_m2(grid, result.covered, cell_areas)
     nav = int(np.count_nonzero(grid.navigable))
     le, ln = (float(v) for v in grid.lonlat_to_metres(launch_latlon[1], launch_latlon[0]))
     ce, cn = grid.cell_to_metres(cells[:1])[0]
@@ -347,10 +359,10 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
                    "outside_survey_m": float(grid.area_m.distance(shapely.Point(le, ln)))},
         "start_cell": [int(cells[0, 0]), int(cells[0, 1])],
         # NAV_WAYPOINT items; a part starts at the waypoint where the last one ended: once
-        "waypoint_count": int(np.count_nonzero(_item_fields(missions, "command")[0] == mavlink.MAV_CMD_NAV_WAYPOINT)
+        "waypoint_count": int(np.count_nonzero(_item_fields(missions, "command")[0] == mavcodes.MAV_CMD_NAV_WAYPOINT)
                               - max(len(missions) - 1, 0)),
         "mission_parts": len(missions), "mission_items": [len(x) for x in missions],
-        "frame": mavlink.enums["MAV_FRAME"][options.frame].name, "z_m": options.z,
+        "frame": mavcodes.enum_name("MAV_FRAME", options.frame), "z_m": options.z,
         "end": options.end,
         "planner": {k: v for k, v in m.items() if k != "unreachable"},
         "unreachable": m["unreachable"],

@@ -5,16 +5,15 @@ from __future__ import annotations
 
 from xml.sax.saxutils import escape
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from shapely.geometry import mapping
 
 from gbnn_mission.export import jsontext
 from gbnn_mission.export.layers import MapLayers
+from gbnn_mission.mission import mavcodes
 
 
 def _command_name(cmd: int) -> str:
-    e = mavlink.enums["MAV_CMD"].get(cmd)
-    return e.name if e is not None else str(cmd)
+    return mavcodes.enum_name("MAV_CMD", cmd) or str(cmd)
 
 
 def render_geojson(layers: MapLayers) -> str:
@@ -26,18 +25,31 @@ def render_geojson(layers: MapLayers) -> str:
     if len(layers.track) >= 2:
         feats.append({"type": "Feature", "properties": {"layer": "track"},
                       "geometry": {"type": "LineString", "coordinates": jsontext.positions(layers.track)}})
-    feats += [_waypoint_feature(part, seq, _command_name(cmd), lat, lon, z)
-              for part, seq, cmd, lat, lon, z in layers.waypoint_rows()]
-    return jsontext.dumps({"type": "FeatureCollection", "features": feats}, indent=1) + "\n"
+    feats = [jsontext.Raw(jsontext.dumps(f, indent=1)) for f in feats]
+    feats += _waypoint_features(layers.waypoint_rows())
+    return jsontext.dumps({"type": "FeatureCollection", "features": jsontext.array(feats)}, indent=1) + "\n"
 
 
-def _waypoint_feature(part, seq, command, lat, lon, z) -> jsontext.Raw:
-    """One waypoint Feature (a Point; part, seq, command, z) as json.dumps(indent=1) writes it."""
-    j = jsontext.scalar_text
-    return jsontext.Raw(
-        '{\n "type": "Feature",\n "geometry": {\n  "type": "Point",\n  "coordinates": [\n   '
-        f'{j(float(lon))},\n   {j(float(lat))}\n  ]\n }},\n "properties": {{\n  "layer": "waypoint",\n'
-        f'  "part": {j(part)},\n  "seq": {j(seq)},\n  "command": {j(command)},\n  "z": {j(z)}\n }}\n}}')
+def _waypoint_features(rows) -> list[jsontext.Raw]:
+    """Each waypoint (part, seq, command, lat, lon, z) as the Feature (a Point; part, seq,
+    command name, z) that json.dumps(indent=1) writes: one template per waypoint, a finite float
+    written as its repr (json.dumps' text for it) in place."""
+    j, r = jsontext.scalar_text, float.__repr__
+    names: dict[int, str] = {}
+    out = []
+    for part, seq, cmd, lat, lon, z in rows:
+        name = names.get(cmd)
+        if name is None:
+            name = names[cmd] = j(_command_name(cmd))
+        lon, lat = float(lon), float(lat)
+        out.append(jsontext.Raw(
+            '{\n "type": "Feature",\n "geometry": {\n  "type": "Point",\n  "coordinates": [\n   '
+            f'{r(lon) if lon - lon == 0.0 else j(lon)},\n   {r(lat) if lat - lat == 0.0 else j(lat)}\n  ]\n'
+            ' },\n "properties": {\n  "layer": "waypoint",\n'
+            f'  "part": {int.__repr__(part) if type(part) is int else j(part)},\n'
+            f'  "seq": {int.__repr__(seq) if type(seq) is int else j(seq)},\n  "command": {name},\n'
+            f'  "z": {r(z) if type(z) is float and z - z == 0.0 else j(z)}\n }}\n}}'))
+    return out
 
 
 def _kml_coords(coords) -> str:

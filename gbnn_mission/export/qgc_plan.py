@@ -8,10 +8,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from gbnn_mission.errors import MissionError
 from gbnn_mission.export import jsontext
+from gbnn_mission.mission import mavcodes
 from gbnn_mission.mission.items import Mission, MissionItem, deg_to_e7
 from gbnn_mission.textio import parse_json, read_text
 
@@ -37,12 +36,12 @@ def render_plan(mission: Mission, fence: PlanFence = PlanFence(), *,
     if not mission.items:
         raise MissionError(f"{mission.name}: a .plan needs at least the home item")
     home = mission.items[0]
-    items = [_simple_item(it) for it in mission.items[1:]]
+    items = jsontext.array(_simple_items(mission.items[1:]))
     doc = {
         "fileType": "Plan", "version": 1, "groundStation": "gbnn-mission",
         "mission": {
-            "version": 2, "firmwareType": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-            "vehicleType": mavlink.MAV_TYPE_SUBMARINE, "cruiseSpeed": cruise_speed,
+            "version": 2, "firmwareType": mavcodes.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            "vehicleType": mavcodes.MAV_TYPE_SUBMARINE, "cruiseSpeed": cruise_speed,
             "hoverSpeed": cruise_speed, "plannedHomePosition": [home.x / 1e7, home.y / 1e7, float(home.z)],
             "items": items,
         },
@@ -60,23 +59,32 @@ def render_plan(mission: Mission, fence: PlanFence = PlanFence(), *,
     return jsontext.dumps(doc, indent=1, allow_nan=False) + "\n"
 
 
-def _simple_item(it: MissionItem) -> jsontext.Raw:
-    """One mission item as the SimpleItem dict
+def _simple_items(items) -> list[jsontext.Raw]:
+    """Mission items as the SimpleItem dicts
     ``{"type": "SimpleItem", "autoContinue", "command", "doJumpId", "frame", "params": [param1-4
-    (NaN as null), lat, lon, alt]}`` that json.dumps(indent=1, allow_nan=False) writes."""
-    j = jsontext.scalar_text
-    params = ",\n  ".join([_param(it.param1), _param(it.param2), _param(it.param3), _param(it.param4),
-                            j(it.x / 1e7, allow_nan=False), j(it.y / 1e7, allow_nan=False),
-                            j(float(it.z), allow_nan=False)])
-    return jsontext.Raw(
-        f'{{\n "type": "SimpleItem",\n "autoContinue": {"true" if it.autocontinue else "false"},\n '
-        f'"command": {j(int(it.command))},\n "doJumpId": {j(it.seq)},\n "frame": {j(int(it.frame))},\n'
-        f' "params": [\n  {params}\n ]\n}}')
+    (NaN as null), lat, lon, alt]}`` that json.dumps(indent=1, allow_nan=False) writes: one
+    template per item, a finite float written as its repr (json.dumps' text for it) in place."""
+    r = float.__repr__
 
+    def other(v: float) -> str:  # a param's NaN (null) or infinity (refused, as json.dumps does)
+        return "null" if v != v else jsontext.scalar_text(v, allow_nan=False)
 
-def _param(v: float) -> str:
-    """A param as :func:`_p` and json.dumps(allow_nan=False) write it: NaN as null."""
-    return "null" if math.isnan(v) else jsontext.scalar_text(float(v), allow_nan=False)
+    def strict(v: float) -> str:  # a position's NaN or infinity: refused
+        return jsontext.scalar_text(v, allow_nan=False)
+
+    out = []
+    for it in items:
+        p1, p2, p3, p4 = float(it.param1), float(it.param2), float(it.param3), float(it.param4)
+        lat, lon, z = it.x / 1e7, it.y / 1e7, float(it.z)
+        out.append(jsontext.Raw(
+            f'{{\n "type": "SimpleItem",\n "autoContinue": {"true" if it.autocontinue else "false"},\n '
+            f'"command": {int.__repr__(int(it.command))},\n "doJumpId": {int.__repr__(it.seq)},\n '
+            f'"frame": {int.__repr__(int(it.frame))},\n "params": [\n  '
+            f'{r(p1) if p1 - p1 == 0.0 else other(p1)},\n  {r(p2) if p2 - p2 == 0.0 else other(p2)},\n  '
+            f'{r(p3) if p3 - p3 == 0.0 else other(p3)},\n  {r(p4) if p4 - p4 == 0.0 else other(p4)},\n  '
+            f'{r(lat) if lat - lat == 0.0 else strict(lat)},\n  {r(lon) if lon - lon == 0.0 else strict(lon)},\n  '
+            f'{r(z) if z - z == 0.0 else strict(z)}\n ]\n}}'))
+    return out
 
 
 def read_plan(path: str | Path) -> Mission:
@@ -93,7 +101,7 @@ def parse_plan(text: str, *, name: str = "<plan>") -> Mission:
     if not isinstance(mis, dict) or not isinstance(mis.get("items"), list):
         raise MissionError(f"{name}: no \"mission\" with an \"items\" list")
     home = _position(mis.get("plannedHomePosition"), f"{name}: plannedHomePosition")
-    items = [MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+    items = [MissionItem(seq=0, frame=mavcodes.MAV_FRAME_GLOBAL, command=mavcodes.MAV_CMD_NAV_WAYPOINT,
                          x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=home[2])]
     for i, it in enumerate(mis["items"]):
         where = f"{name}, mission item {i}"

@@ -29,6 +29,34 @@ MAX_CELLS = 20_000_000
 _INSET_M = 0.05
 
 
+class Beside:
+    """``fn(*args)`` run on a thread of its own from construction; :meth:`result` waits for it
+    and returns its value (or raises its error in the caller's thread). For work that runs
+    without the GIL (GEOS, the C planner) beside other such work."""
+
+    def __init__(self, fn, *args, **kwargs) -> None:
+        import threading
+        self._out: dict = {}
+        self._thread = threading.Thread(target=self._run, args=(fn, args, kwargs), daemon=True,
+                                        name=f"gbnn-{getattr(fn, '__name__', 'work')}")
+        self._thread.start()
+
+    def _run(self, fn, args, kwargs) -> None:
+        try:
+            self._out["value"] = fn(*args, **kwargs)
+        except BaseException as err:  # handed to result(), in the caller's thread
+            self._out["error"] = err
+
+    def join(self) -> None:
+        self._thread.join()
+
+    def result(self):
+        self.join()
+        if "error" in self._out:
+            raise self._out["error"]
+        return self._out["value"]
+
+
 @dataclass(frozen=True)
 class Keepout:
     """An obstacle or island grown by its clearance, in projected metres."""
@@ -123,28 +151,58 @@ class SurveyGrid:
     def keepout_union_m(self) -> BaseGeometry:
         return shapely.union_all([k.geometry for k in self.keepouts])
 
-    def covered_area_m2(self, covered: np.ndarray) -> float:
+    def area_grid(self) -> BaseGeometry:
+        """The survey area in grid metres (a new geometry)."""
+        return self.frame.geometry_to_grid(self.area_m)
+
+    def cell_areas(self, within: np.ndarray, *, area_grid: BaseGeometry | None = None) -> "CellAreas":
+        """What each cell of ``within`` ([y, x] bool) adds to a covered area: its square whole
+        (properly inside the survey), or the area of its intersection with the survey (a
+        square across the survey's boundary; 0 for one outside it). For
+        :meth:`covered_area_m2` of any covered cells inside ``within``; the survey alone decides
+        it, so it may be computed before the plan (pipeline.plan_survey does, beside the
+        planner: GEOS runs without the GIL). ``area_grid``: :meth:`area_grid`, made already (by
+        the calling thread: a thread then touches no geometry of the grid's)."""
+        s = self.cell_size
+        area_g = self.area_grid() if area_grid is None else area_grid
+        shapely.prepare(area_g)
+        h, w = within.shape
+        sure, unsure = _blocks(area_g, s, 0, w, 0, h, inside=shapely.contains_properly)
+        whole = within & sure
+        ys, xs = np.nonzero(within & unsure)   # row-major
+        boxes = shapely.box(xs * s, ys * s, (xs + 1) * s, (ys + 1) * s)
+        inner = shapely.contains_properly(area_g, boxes)
+        whole[ys[inner], xs[inner]] = True
+        edge = np.zeros((h, w))   # squares of blocks disjoint from the survey: 0
+        edge[ys[~inner], xs[~inner]] = shapely.area(shapely.intersection(boxes[~inner], area_g))
+        return CellAreas(within.copy(), whole, edge)
+
+    def covered_area_m2(self, covered: np.ndarray, areas: "CellAreas | None" = None) -> float:
         """Area (projected square metres) of the survey inside the squares of the ``covered``
         ([y, x] bool) cells: the squares properly inside the survey count whole, the others by
         their intersection with it (summed in row-major order, so the figure does not depend on
-        how the squares were sorted; the blocks of :func:`_blocks` only skip tests)."""
+        how the squares were sorted; the blocks of :func:`_blocks` only skip tests). ``areas``:
+        :meth:`cell_areas` computed already, used when it holds every covered cell."""
+        if areas is None or (covered & ~areas.within).any():
+            areas = self.cell_areas(covered)
         s = self.cell_size
-        area_g = self.frame.geometry_to_grid(self.area_m)
-        shapely.prepare(area_g)
-        h, w = covered.shape
-        sure, unsure = _blocks(area_g, s, 0, w, 0, h, inside=shapely.contains_properly)
-        n_inside = int(np.count_nonzero(covered & sure))
-        ys, xs = np.nonzero(covered & ~sure)   # row-major
-        test = np.flatnonzero(unsure[ys, xs])
-        boxes = shapely.box(xs[test] * s, ys[test] * s, (xs[test] + 1) * s, (ys[test] + 1) * s)
-        inner = shapely.contains_properly(area_g, boxes)
-        n_inside += int(np.count_nonzero(inner))
-        edge_area = np.zeros(len(xs))   # squares of blocks disjoint from the survey: 0
-        edge_area[test[~inner]] = shapely.area(shapely.intersection(boxes[~inner], area_g))
-        keep = np.ones(len(xs), dtype=bool)
-        keep[test[inner]] = False
-        edge = edge_area[keep].sum() if keep.any() else 0.0
+        n_inside = int(np.count_nonzero(covered & areas.whole))
+        # the covered squares not counted whole, in row-major order: the same array (values,
+        # zeros, order) the sum was always taken over, so the same float
+        rest = covered & ~areas.whole
+        edge = areas.edge[rest].sum() if rest.any() else 0.0
         return float(n_inside * s * s + edge)
+
+
+@dataclass(frozen=True)
+class CellAreas:
+    """:meth:`SurveyGrid.cell_areas`: for the cells of ``within`` ([y, x] bool), ``whole``
+    (the square counts whole) and ``edge`` (the area of a square across the survey's
+    boundary inside it; 0 for the others)."""
+
+    within: np.ndarray
+    whole: np.ndarray
+    edge: np.ndarray
 
 
 def _grow(geom: BaseGeometry, clearance: float) -> BaseGeometry:
@@ -296,10 +354,18 @@ def grid_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
 
     area_g = frame.geometry_to_grid(area).buffer(-_INSET_M)
     shapely.prepare(area_g)
-    nav = centres_inside(area_g, s, (h, w))
-    if keepout is not None:
-        nav &= ~touching_cells(frame.geometry_to_grid(keepout), s, nav.shape)
-    _drop_legs_leaving(nav, area_g, s)
+    # the cells the obstacles touch on a thread beside the survey's own tests (GEOS runs
+    # without the GIL; each thread has geometries of its own): they meet in nav
+    touched = None if keepout is None else Beside(touching_cells, frame.geometry_to_grid(keepout), s, (h, w))
+    try:
+        nav = centres_inside(area_g, s, (h, w))
+        near = _near_boundary_cells(nav, area_g, s)
+    finally:
+        if touched is not None:
+            touched.join()
+    if touched is not None:
+        nav &= ~touched.result()
+    _drop_legs_leaving(nav, area_g, s, near=near)
     if not nav.any():
         raise GeometryError(f"{survey.name}: no cell of {s:g} m fits in the survey clear of the "
                             "grown obstacles; use a smaller --cell-size")
@@ -362,7 +428,18 @@ def _near_boundary(boundary: BaseGeometry, s: float, dist: float, shape,
     return _mark(gx, gy, 0, 0, sizes[-1], shape)
 
 
-def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float) -> None:
+def _near_boundary_cells(nav: np.ndarray, area_g: BaseGeometry, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(xs, ys) of the ``nav`` cells whose centre is within 0.75 s of ``area_g``'s boundary, in
+    row-major order: the cells :func:`_drop_legs_leaving` visits (of a ``nav`` that has since
+    lost cells, those still navigable)."""
+    boundary = area_g.boundary
+    shapely.prepare(boundary)
+    ys, xs = np.nonzero(nav & _near_boundary(boundary, s, s * 0.75, nav.shape))
+    near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
+    return xs[near], ys[near]
+
+
+def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float, *, near=None) -> None:
     """Drop navigable cells whose leg to a navigable neighbour leaves ``area_g`` (only cells
     near the boundary can have one: within s/sqrt(2) of it).
 
@@ -371,14 +448,13 @@ def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float) -> None:
     cells it passes are navigable too) is not covered by ``area_g``; repeated until nothing
     changes. Which legs leave is geometry alone, so it is computed once for every candidate leg,
     in one vectorised ``covers``; only the visiting order, which decides which end of a leaving
-    leg is dropped, is a loop, over the cells that have a leaving leg."""
-    boundary = area_g.boundary
-    shapely.prepare(boundary)
+    leg is dropped, is a loop, over the cells that have a leaving leg. ``near``: the
+    :func:`_near_boundary_cells` of a ``nav`` with these cells and maybe more."""
     h, w = nav.shape
     # the navigable cells whose centre is within 0.75 s of the boundary, in row-major order
-    ys, xs = np.nonzero(nav & _near_boundary(boundary, s, s * 0.75, nav.shape))
-    near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
-    xs, ys = xs[near], ys[near]
+    xs, ys = _near_boundary_cells(nav, area_g, s) if near is None else near
+    still = nav[ys, xs]
+    xs, ys = xs[still], ys[still]
     if not len(xs):
         return
     nx, ny = xs[:, None] + _DIRS[:, 0], ys[:, None] + _DIRS[:, 1]
