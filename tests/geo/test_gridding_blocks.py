@@ -26,11 +26,13 @@ def ref_touching_cells(geom, s, shape):
     return shapely.intersects(geom, shapely.box(gx * s, gy * s, (gx + 1) * s, (gy + 1) * s))
 
 
-def ref_drop_legs_leaving(nav, area_g, s):
+def ref_drop_legs_leaving(nav, area_g, s, covers=None):
+    """``covers``: {leg: area_g.covers(leg)}, kept across the calls on one area and cell size (a
+    leg's answer is the same in every pass and call: each leg is tested once)."""
     boundary = area_g.boundary
     shapely.prepare(boundary)
     h, w = nav.shape
-    covers = {}  # a leg's answer is the same in every pass: each leg is tested once
+    covers = {} if covers is None else covers
     for _ in range(8):
         ys, xs = np.nonzero(nav)
         near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
@@ -95,7 +97,8 @@ def test_blockwise_tests_match_cell_by_cell(case):
     nav = G.centres_inside(area, s, shape)
     assert np.array_equal(nav, ref_centres_inside(area, s, shape))
     a, b = nav.copy(), nav.copy()
-    ref_drop_legs_leaving(a, area, s)
+    legs = {}
+    ref_drop_legs_leaving(a, area, s, legs)
     G._drop_legs_leaving(b, area, s)
     assert np.array_equal(a, b)
     c = Point(*rng.uniform(0, max(maxx, maxy), 2)).buffer(rng.uniform(0.5, 40))
@@ -104,7 +107,7 @@ def test_blockwise_tests_match_cell_by_cell(case):
     assert np.array_equal(touched, ref_touching_cells(c, s, shape))
     # grid_survey: the cells near the boundary listed before the obstacles' cells are taken out
     d, e = nav & ~touched, nav & ~touched
-    ref_drop_legs_leaving(d, area, s)
+    ref_drop_legs_leaving(d, area, s, legs)
     G._drop_legs_leaving(e, area, s, near=G._near_boundary_cells(nav, area, s))
     assert np.array_equal(d, e)
     covered = b & (rng.random(shape) < 0.9)
