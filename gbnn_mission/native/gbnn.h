@@ -40,8 +40,4 @@ void gbnn_pool_step(const StepJob *job);
 /* threads.c: no more updates for now (the end of a replay or an escape): helpers may sleep. */
 void gbnn_pool_sleep(void);
 
-/* threads.c: run fa(a) and fb(b), side by side on the pair helper when it is on and free
- * (gbnn_set_pairs), else one after the other on the caller; returns when both are done. */
-void gbnn_pair(void (*fa)(void *), void *a, void (*fb)(void *), void *b);
-
 #endif

@@ -369,7 +369,7 @@ static Active active_start(const double *x, const double *ival, int64_t hh, int6
 
 /* A build with -DGBNN_COUNT counts the cells each kind of window update computes (gbnn_cnt:
  * 0 the landscape's replays, 1 the bounds', 2 the escape's updates of the landscape, 3 of the
- * bounds; 4 the cells the DAG search visits; 5 the bounds replayed side by side), the measure the bounds' sizes were tuned on. */
+ * bounds; 4 the cells the DAG search visits), the measure the bounds' sizes were tuned on. */
 #ifdef GBNN_COUNT
 double gbnn_cnt[8];
 int gbnn_cat = 0;
@@ -793,32 +793,6 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
     return status;
 }
 
-/* One bound's replay as a task for gbnn_pair. */
-typedef struct {
-    const uint8_t *state;
-    int64_t h, w;
-    const int32_t *log;
-    int64_t log_cap, nlog, y0, y1, x0, x1, t, history, r;
-    const int64_t *ox, *oy;
-    const double *ow;
-    int64_t nw;
-    double beta, E;
-    double *x, *ival;
-    int64_t bound;
-    const int64_t *cone_at;
-    int64_t status;
-} BoundJob;
-
-static void bound_job(void *p) {
-    BoundJob *j = p;
-    j->status = replay(j->state, j->h, j->w, j->log, j->log_cap, j->nlog, j->y0, j->y1, j->x0, j->x1,
-                       j->t, j->history, j->r, j->ox, j->oy, j->ow, j->nw, j->beta, j->E, j->x,
-                       j->ival, j->bound, j->cone_at);
-}
-
-/* Bounds of at least this many cells x updates are replayed side by side (gbnn_pair). */
-#define PAIR_CELLS 100000
-
 /* The escape on bounds of the landscape, from the vehicle's cell on: bounds replayed around it
  * (margin: the DAG's depth left + margin; history: slope * depth left + history), the moves they
  * decide (escape_bounded), and new bounds around the vehicle when it nears their edge (`edge`
@@ -845,31 +819,17 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         int64_t hh = y1 - y0, ww = x1 - x0, HW = (hh + 2 * r) * (ww + 2 * r);
         int64_t hist = (int64_t)(slope * f * (double)left + hist0 * f);
         double *lo = malloc(sizeof(double) * HW), *hi = malloc(sizeof(double) * HW),
-               *ival = malloc(sizeof(double) * hh * ww), *ival2 = malloc(sizeof(double) * hh * ww);
-        if (!lo || !hi || !ival || !ival2) {
-            free(lo); free(hi); free(ival); free(ival2);
+               *ival = malloc(sizeof(double) * hh * ww);
+        if (!lo || !hi || !ival) {
+            free(lo); free(hi); free(ival);
             return ERR_MEMORY;
         }
         int64_t t = regs[5], nlog = regs[6];
         const int64_t at[3] = {cy_, cx, 2 * left + 2};
-        /* the two bounds side by side when they are worth a thread's wake-up (gbnn_pair) */
-        BoundJob jl = {state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r, ox, oy, ow, nw,
-                       beta, E, lo, ival, BOUND_LOWER, at, 0};
-        BoundJob jh = jl;
-        jh.x = hi;
-        jh.ival = ival2;
-        jh.bound = BOUND_UPPER;
-        if (hh * ww * (hist < t + 1 ? hist : t + 1) >= PAIR_CELLS) {
-#ifdef GBNN_COUNT
-            gbnn_cnt[5] += 1;
-#endif
-            gbnn_pair(bound_job, &jl, bound_job, &jh);
-        } else {
-            bound_job(&jl);
-            bound_job(&jh);
-        }
-        int64_t e1 = jl.status, e2 = jh.status;
-        free(ival2); /* (the same input as ival) */
+        int64_t e1 = replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r, ox, oy, ow, nw,
+                            beta, E, lo, ival, BOUND_LOWER, at);
+        int64_t e2 = e1 < 0 ? e1 : replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r,
+                                          ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, at);
         if (e1 < 0 || e2 < 0) {
             free(lo); free(hi); free(ival);
             return ERR_MEMORY;

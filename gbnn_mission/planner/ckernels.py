@@ -73,27 +73,6 @@ def threads_wanted() -> int:
     return 1
 
 
-def pairs_wanted() -> bool:
-    """Whether the two bounds of an escape (kernels.c gbnn_escape_certified) are replayed side by
-    side, on the caller and one helper thread: when this process may use 2 CPUs or more and
-    GBNN_MISSION_THREADS does not ask for 1 thread. The caller never waits for a helper that has
-    not started (threads.c gbnn_pair), so a busy machine costs it nothing but the wake-up."""
-    raw = os.environ.get("GBNN_MISSION_THREADS", "").strip()
-    if raw and threads_wanted() == 1:
-        return False
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cpus = os.cpu_count() or 1
-    return cpus >= 2
-
-
-def set_pairs(on: bool) -> bool:
-    """Replay an escape's two bounds side by side (True) or one after the other (False); the
-    moves are the same either way."""
-    return bool(library().gbnn_set_pairs(int(bool(on))))
-
-
 def set_threads(n: int) -> int:
     """Share each big window's update among ``n`` threads (1: the caller alone); the number set
     (at most 8). The activities are the same bits with any number (kernels.c, threads.c)."""
@@ -103,8 +82,6 @@ def set_threads(n: int) -> int:
 _F = _bind()
 library().gbnn_set_threads.argtypes, library().gbnn_set_threads.restype = [_I], _I
 set_threads(threads_wanted())
-library().gbnn_set_pairs.argtypes, library().gbnn_set_pairs.restype = [_I], _I
-set_pairs(pairs_wanted())
 _sweep, _replay, _escape = _F["gbnn_sweep"], _F["gbnn_replay"], _F["gbnn_escape"]
 _replay_bound, _escape_certified = _F["gbnn_replay_bound"], _F["gbnn_escape_certified"]
 _replay_escape = _F["gbnn_replay_escape"]

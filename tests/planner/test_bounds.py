@@ -180,25 +180,3 @@ def test_the_escape_replay_is_the_replay_where_the_escape_reads():
         assert np.array_equal(part[i - rad:i + rad + 1, j - rad:j + rad + 1],
                               full[i - rad:i + rad + 1, j - rad:j + rad + 1])
         assert np.array_equal(ival, ival2)
-
-
-def test_the_bounds_side_by_side_on_two_threads_give_the_same_plan():
-    grid = blocks(160, 90, 12)
-    was = ckernels.pairs_wanted()
-    try:
-        ckernels.set_pairs(True)
-        together = _plan(grid, "lanes", engine="c")
-        ckernels.set_pairs(False)
-        apart = _plan(grid, "lanes", engine="c")
-    finally:
-        ckernels.set_pairs(was)
-    assert_same_plan(together, apart)
-
-
-@pytest.mark.parametrize("value, wanted", [("1", False), ("", True), ("3", True)])
-def test_gbnn_mission_threads_1_keeps_the_bounds_on_one_thread(monkeypatch, value, wanted):
-    monkeypatch.setenv("GBNN_MISSION_THREADS", value)
-    monkeypatch.setattr(ckernels.os, "sched_getaffinity", lambda pid: {0, 1})
-    assert ckernels.pairs_wanted() is wanted
-    monkeypatch.setattr(ckernels.os, "sched_getaffinity", lambda pid: {0})
-    assert ckernels.pairs_wanted() is False
