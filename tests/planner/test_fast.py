@@ -25,9 +25,10 @@ def assert_same_plan(a, b):
 
 @pytest.mark.parametrize("sweep", ["paper", "lanes"])
 @pytest.mark.parametrize("path", shared_grid_maps() + bundled_grid_maps(), ids=lambda p: p.name)
-def test_same_path_as_faithful_on_every_map(path, sweep):
-    g = GridMap.from_file(path)
-    fast, faithful = plan(g, sweep=sweep, engine="numba"), plan(g, mode="faithful", sweep=sweep)
+def test_same_path_as_faithful_on_every_map(path, sweep, faithful_plans):
+    # the faithful plan is made once per run: test_gbnn checks the same plans (planner/conftest.py)
+    fast = plan(GridMap.from_file(path), sweep=sweep, engine="numba")
+    faithful = faithful_plans.get(path, sweep=sweep)
     assert_same_plan(fast, faithful)
     assert fast.params["mode"] == "fast" and faithful.params["mode"] == "faithful"
     assert fast.params["engine"] == "numba"

@@ -21,8 +21,8 @@ PAPER_OVERLAP = 0.1133
 
 
 @pytest.mark.parametrize("path", shared_grid_maps() + bundled_grid_maps(), ids=lambda p: p.name)
-def test_scenarios_fully_covered_with_all_invariants(path):
-    r = plan_grid(GridMap.from_file(path))
+def test_scenarios_fully_covered_with_all_invariants(path, faithful_plans):
+    r = faithful_plans.get(path)  # plan_grid's plan, made once per run (test_fast checks it too)
     check_plan(r)
 
 
