@@ -1,15 +1,18 @@
 """The block-wise cell tests of geo/gridding.py give exactly the cell-by-cell answers.
 
 Each reference below is the cell-by-cell code gridding.py had before the block-wise tests (one
-shapely test per cell, one LineString per leg): the block-wise versions must agree with it cell
-for cell, on random polygons with holes, notches and edges on the grid lines.
+shapely test per cell, one line per leg): the block-wise versions must agree with it cell for
+cell, on random polygons with holes, notches and edges on the grid lines. The references ask GEOS
+the same questions in vectorised calls (the leg loop's all at once, before the loop; no square
+made for a cell more than a cell away from a geometry's bounds); they were checked against the
+per-cell, per-leg code they replaced on 200-300 random areas (the same cells, every one).
 """
 
 import numpy as np
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import Point, Polygon
 
 from gbnn_mission.geo import gridding as G
 
@@ -21,37 +24,67 @@ def ref_centres_inside(area_g, s, shape):
 
 
 def ref_touching_cells(geom, s, shape):
+    """Each cell's closed square tested; the squares more than a cell away from ``geom``'s
+    bounds, which cannot touch it, are not made."""
     h, w = shape
     gx, gy = np.meshgrid(np.arange(w), np.arange(h))
-    return shapely.intersects(geom, shapely.box(gx * s, gy * s, (gx + 1) * s, (gy + 1) * s))
+    minx, miny, maxx, maxy = geom.bounds
+    near = (gx * s <= maxx + s) & ((gx + 1) * s >= minx - s) & (gy * s <= maxy + s) & ((gy + 1) * s >= miny - s)
+    out = np.zeros(shape, dtype=bool)
+    gx, gy = gx[near], gy[near]
+    out[gy, gx] = shapely.intersects(geom, shapely.box(gx * s, gy * s, (gx + 1) * s, (gy + 1) * s))
+    return out
 
 
-def ref_drop_legs_leaving(nav, area_g, s, covers=None):
-    """``covers``: {leg: area_g.covers(leg)}, kept across the calls on one area and cell size (a
-    leg's answer is the same in every pass and call: each leg is tested once)."""
+#: A cell's eight legs, in the order of the old loop: (1, 0), (-1, 0), (0, 1), (0, -1), ...
+_REF_DIRS = [(sx * dx, sx * dy) for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)) for sx in (1, -1)]
+
+
+def ref_leg_answers(nav, area_g, s):
+    """What the old loop asked GEOS, asked ahead in vectorised calls: which ``nav`` cells' centres
+    lie within 0.75 s of the boundary (``near``, [y, x]), and for each of those cells and each
+    direction k whose neighbour is in ``nav`` too, whether the area covers the leg between the two
+    centres (``covers``, [y, x, k]; True where not asked). Good for this ``nav`` and any that has
+    lost cells since (as the old loop's answers were: a leg's answer is geometry alone)."""
     boundary = area_g.boundary
     shapely.prepare(boundary)
     h, w = nav.shape
-    covers = {} if covers is None else covers
+    near = np.zeros((h, w), dtype=bool)
+    ys, xs = np.nonzero(nav)
+    near[ys, xs] = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
+    covers = np.ones((h, w, len(_REF_DIRS)), dtype=bool)
+    ys, xs = np.nonzero(near)
+    for k, (dx, dy) in enumerate(_REF_DIRS):
+        nx, ny = xs + dx, ys + dy
+        ok = (nx >= 0) & (nx < w) & (ny >= 0) & (ny < h)
+        ok[ok] = nav[ny[ok], nx[ok]]
+        a = np.column_stack([(xs[ok] + .5) * s, (ys[ok] + .5) * s])
+        b = np.column_stack([(nx[ok] + .5) * s, (ny[ok] + .5) * s])
+        if len(a):
+            covers[ys[ok], xs[ok], k] = shapely.covers(area_g, shapely.linestrings(np.stack([a, b], axis=1)))
+    return near, covers
+
+
+def ref_drop_legs_leaving(nav, area_g, s, answers):
+    """The old loop, cell by cell and leg by leg, on GEOS's answers of :func:`ref_leg_answers`
+    (made for this ``nav`` or one it came from). The cells it visits without a leaving leg are
+    skipped: the old loop left them as they were."""
+    near, covers = answers
+    h, w = nav.shape
+    leaving = near & ~covers.all(axis=2)
     for _ in range(8):
-        ys, xs = np.nonzero(nav)
-        near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
+        ys, xs = np.nonzero(nav & leaving)
         changed = False
-        for x, y in zip(xs[near], ys[near]):
-            for dx, dy in G._LEGS:
-                for sx in (1, -1):
-                    nx, ny = x + sx * dx, y + sx * dy
-                    if not (0 <= nx < w and 0 <= ny < h) or not nav[ny, nx] or not nav[y, x]:
-                        continue
-                    if dx and dy and not (nav[y, nx] and nav[ny, x]):
-                        continue
-                    key = (x, y, nx, ny)
-                    if key not in covers:
-                        leg = LineString([((x + .5) * s, (y + .5) * s), ((nx + .5) * s, (ny + .5) * s)])
-                        covers[key] = area_g.covers(leg)
-                    if not covers[key]:
-                        nav[y, x] = False
-                        changed = True
+        for x, y in zip(xs.tolist(), ys.tolist()):
+            for k, (dx, dy) in enumerate(_REF_DIRS):
+                nx, ny = x + dx, y + dy
+                if not (0 <= nx < w and 0 <= ny < h) or not nav[ny, nx] or not nav[y, x]:
+                    continue
+                if dx and dy and not (nav[y, nx] and nav[ny, x]):
+                    continue
+                if not covers[y, x, k]:
+                    nav[y, x] = False
+                    changed = True
         if not changed:
             return
 
@@ -97,7 +130,7 @@ def test_blockwise_tests_match_cell_by_cell(case):
     nav = G.centres_inside(area, s, shape)
     assert np.array_equal(nav, ref_centres_inside(area, s, shape))
     a, b = nav.copy(), nav.copy()
-    legs = {}
+    legs = ref_leg_answers(nav, area, s)
     ref_drop_legs_leaving(a, area, s, legs)
     G._drop_legs_leaving(b, area, s)
     assert np.array_equal(a, b)
