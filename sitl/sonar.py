@@ -27,6 +27,12 @@ class Sonar:
         self.max_range_m, self.min_range_m, self.increment_deg = max_range_m, min_range_m, increment_deg
         self.polygons_lonlat: list[Polygon] = []
         self._local: list[Polygon] = []
+        n = min(SECTORS, int(math.ceil(360 / increment_deg)))
+        ang = np.radians(np.arange(n) * increment_deg)
+        #: each ray's end relative to the sonar (east, north), metres
+        self._ray_ends = self.max_range_m * np.stack([np.sin(ang), np.cos(ang)], axis=1)
+        self._walls = None     # every obstacle's boundary, one geometry (made when obstacles change)
+        self._bounds = None    # (min e, min n, max e, max n) of the walls
 
     def add(self, ring_lonlat) -> int:
         """Add an obstacle: a shapely Polygon or a sequence of (lon, lat); returns its index."""
@@ -34,16 +40,36 @@ class Sonar:
         if not poly.is_valid or poly.is_empty:
             raise ValueError(f"obstacle polygon is invalid: {shapely.is_valid_reason(poly)}")
         self.polygons_lonlat.append(poly)
-        self._local.append(Polygon([self.frame.to_en(lat, lon) for lon, lat in poly.exterior.coords]))
+        local = Polygon([self.frame.to_en(lat, lon) for lon, lat in poly.exterior.coords])
+        shapely.prepare(local)
+        self._local.append(local)
+        self._walls_changed()
         return len(self.polygons_lonlat) - 1
 
     def clear(self) -> None:
         self.polygons_lonlat.clear()
         self._local.clear()
+        self._walls_changed()
+
+    def _walls_changed(self) -> None:
+        # the walls are the same for every scan until the obstacles change: made once here, not
+        # at each of the 5 scans per simulated second (50 times as many at speed-up 10)
+        self._walls = shapely.union_all([p.boundary for p in self._local]) if self._local else None
+        if self._walls is not None:
+            shapely.prepare(self._walls)
+        self._bounds = self._walls.bounds if self._walls is not None else None
 
     def inside(self, east: float, north: float) -> bool:
         p = shapely.Point(east, north)
         return any(poly.covers(p) for poly in self._local)
+
+    def inside_any(self, east, north) -> np.ndarray:
+        """Per point (arrays of east, north): whether it lies in (or on) an obstacle."""
+        pts = shapely.points(np.asarray(east, float), np.asarray(north, float))
+        out = np.zeros(pts.shape, bool)
+        for poly in self._local:
+            out |= shapely.covers(poly, pts)
+        return out
 
     def scan(self, east: float, north: float) -> list[int]:
         """72 distances in cm (unused sectors beyond 360 deg are UINT16_MAX, "unknown")."""
@@ -56,14 +82,18 @@ class Sonar:
             return out
         if self.inside(east, north):
             return [0] * n + out[n:]
-        ang = np.radians(np.arange(n) * self.increment_deg)
-        ends = np.stack([east + self.max_range_m * np.sin(ang), north + self.max_range_m * np.cos(ang)], axis=1)
-        rays = shapely.linestrings([[(east, north), tuple(e)] for e in ends])
-        walls = shapely.union_all([p.boundary for p in self._local])
-        hits = shapely.intersection(rays, walls)
-        origin = shapely.Point(east, north)
-        for k, h in enumerate(hits):
-            if not h.is_empty:
-                d = max(self.min_range_m, origin.distance(h))
-                out[k] = int(round(d * 100))
+        x0, y0, x1, y1 = self._bounds
+        r = self.max_range_m
+        if east < x0 - r or east > x1 + r or north < y0 - r or north > y1 + r:
+            return out  # no wall within any ray's reach (a ray is max_range_m long)
+        ends = self._ray_ends + (east, north)
+        rays = shapely.linestrings(np.stack([np.broadcast_to((east, north), ends.shape), ends], axis=1))
+        # the (prepared) walls tell cheaply which rays meet them; only those are intersected
+        hit = np.flatnonzero(shapely.intersects(self._walls, rays))
+        if len(hit):
+            hits = shapely.intersection(rays[hit], self._walls)
+            d = np.maximum(self.min_range_m, shapely.distance(shapely.Point(east, north), hits))
+            for k, dk, h in zip(hit, d, hits):
+                if not h.is_empty:
+                    out[k] = int(round(float(dk) * 100))
         return out

@@ -201,37 +201,42 @@ class MissionTransport(ABC):
         """Feed one message from the vehicle (fields by MAVLink name) into the tracked state."""
         for fn in self._listeners:
             fn(name, f)
-        s = self._status
         with self._cv:
+            # one new status per message (a replace() is most of this call's cost at 10 messages
+            # per simulated second of a sped-up vehicle)
             if name == "HEARTBEAT":
-                s = replace(s, armed=bool(f["base_mode"] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED), mode=f["custom_mode"])
+                change = dict(armed=bool(f["base_mode"] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED), mode=f["custom_mode"])
             elif name == "GLOBAL_POSITION_INT":
-                s = replace(s, lat=f["lat"] / 1e7, lon=f["lon"] / 1e7, z=f["relative_alt"] / 1000,
-                            heading_deg=f["hdg"] / 100 if f["hdg"] != 65535 else None,
-                            vn=f["vx"] / 100, ve=f["vy"] / 100, fix_time_s=f["time_boot_ms"] / 1000)
+                change = dict(lat=f["lat"] / 1e7, lon=f["lon"] / 1e7, z=f["relative_alt"] / 1000,
+                              heading_deg=f["hdg"] / 100 if f["hdg"] != 65535 else None,
+                              vn=f["vx"] / 100, ve=f["vy"] / 100, fix_time_s=f["time_boot_ms"] / 1000)
             elif name == "MISSION_CURRENT":
-                s = replace(s, mission_seq=f["seq"], mission_total=f.get("total"), mission_state=f.get("mission_state"))
+                change = dict(mission_seq=f["seq"], mission_total=f.get("total"), mission_state=f.get("mission_state"))
             elif name == "HOME_POSITION":
-                s = replace(s, home=(f["latitude"] / 1e7, f["longitude"] / 1e7, f["altitude"] / 1000))
+                change = dict(home=(f["latitude"] / 1e7, f["longitude"] / 1e7, f["altitude"] / 1000))
             elif name == "MISSION_ITEM_REACHED":
                 self._reached.append(f["seq"])
+                change = {}
             elif name == "STATUSTEXT":
                 text = f["text"]
                 text = text.decode(errors="replace") if isinstance(text, (bytes, bytearray)) else str(text)
                 self._texts.append(text.rstrip("\x00"))
-                s = replace(s, texts=tuple(self._texts[-10:]))
+                change = dict(texts=tuple(self._texts[-10:]))
             elif name == "COMMAND_ACK":
                 self._acks.append((f["command"], f["result"]))
+                change = {}
             elif name == "MISSION_ACK":
                 self._mission_acks.append(f["type"])
+                change = {}
             elif name == "PARAM_VALUE":
                 pid = f["param_id"]
                 pid = pid.decode(errors="replace") if isinstance(pid, (bytes, bytearray)) else str(pid)
                 self._param_values.append(ParamReading(pid.rstrip("\x00"), float(f["param_value"]),
                                                        int(f["param_type"])))
+                change = {}
             else:
                 return
-            self._status = replace(s, updated=time.monotonic())
+            self._status = replace(self._status, **change, updated=time.monotonic())
             self._cv.notify_all()
 
     # -- state ---------------------------------------------------------------------------------

@@ -31,6 +31,8 @@ from gbnn_mission.transport.urls import to_pymavlink
 
 M = mavlink
 MISSION_MESSAGES = {"MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT"}
+#: bytes read at most per wake of the reader (a stream of several messages is parsed at once)
+READ_CHUNK = 65536
 
 
 class _Writer:
@@ -88,7 +90,9 @@ class PymavlinkTransport(MissionTransport):
         while not self._closed.is_set():
             try:
                 ready = self._conn.select(0.05)
-                data = self._conn.recv()
+                # everything that has arrived (up to READ_CHUNK): mavutil's own default is the
+                # bytes its idle parser needs next (8), i.e. 3-4 reads and parses per message
+                data = self._conn.recv(READ_CHUNK)
             except (OSError, ValueError):
                 if self._closed.is_set():
                     return
