@@ -63,9 +63,9 @@ class Watch:
     outside: list[str] = field(default_factory=list)
 
 
-@pytest.fixture(scope="module")
-def browser():
-    """One chromium for the module's tests (about 1 s to start)."""
+def launched():
+    """A running chromium (a generator: it yields the Browser and closes it with Playwright's
+    driver when resumed), or skips with the reason."""
     reason = skip_reason()
     if reason:
         pytest.skip(reason)
@@ -76,6 +76,13 @@ def browser():
             yield b
         finally:
             b.close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """One chromium for the module's tests (about 1.5 s and 2 s of CPU to start, with
+    Playwright's driver). tests/report/ has one per worker instead (its conftest.py)."""
+    yield from launched()
 
 
 def open_page(browser, url: str, *, tiles: str = "offline", size=(1000, 700)):

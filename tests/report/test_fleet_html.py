@@ -15,7 +15,7 @@ from gbnn_mission.cli import main
 from gbnn_mission.fleet.report import VEHICLE_COLOURS
 from gbnn_mission.report.webmap import plan_data, render_html
 from tests.conftest import EXAMPLES
-from tests.report.browser import browser, open_page  # noqa: F401 (fixture)
+from tests.report.browser import open_page
 
 DOCK = (-42.88010, 147.33205)  # on the water south of the harbour, outside the survey
 N = 3
@@ -111,7 +111,7 @@ def test_a_vehicle_without_a_duration_is_drawn_without_one(fleet):
 
 
 @pytest.mark.browser
-def test_fleet_page_draws_each_vehicle_in_its_colour(browser, fleet, tmp_path):  # noqa: F811
+def test_fleet_page_draws_each_vehicle_in_its_colour(browser, fleet, tmp_path):
     page, watch = open_page(browser, fleet.path.as_uri(), tiles="offline")
     try:
         page.wait_for_function("window.gbnnMap && window.gbnnMap.counts")
@@ -157,7 +157,7 @@ def test_fleet_page_draws_each_vehicle_in_its_colour(browser, fleet, tmp_path): 
 
 
 @pytest.mark.browser
-def test_a_vehicle_hidden_and_shown_again_stays_over_the_survey_under_the_tracks(browser, fleet):  # noqa: F811
+def test_a_vehicle_hidden_and_shown_again_stays_over_the_survey_under_the_tracks(browser, fleet):
     page, watch = open_page(browser, fleet.path.as_uri())
     try:
         page.wait_for_function("window.gbnnMap && window.gbnnMap.counts")

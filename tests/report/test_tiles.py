@@ -23,7 +23,7 @@ from gbnn_mission.report.tiles import OSM_TILES, Basemap, check_tile_url
 from gbnn_mission.report.webmap import render_html
 from tests.cli.test_view import start_view, stop
 from tests.conftest import EXAMPLES
-from tests.report.browser import LOCAL, TILE, browser, solid_png  # noqa: F401 (fixture)
+from tests.report.browser import LOCAL, TILE, solid_png
 
 NOTICE = "No basemap: OpenStreetMap serves tiles only to pages with a Referer. Open this file with "
 OWN = "https://tiles.example.test/base/{z}/{x}/{y}.png"
@@ -93,7 +93,7 @@ class Seen:
     tile_errors: int = 0
 
 
-def open_routed(browser, url: str, answer, *, tile=TILE):  # noqa: F811
+def open_routed(browser, url: str, answer, *, tile=TILE):
     """A page at ``url``; requests matching ``tile`` are answered by ``answer(route)``, the page's
     own go through, the rest are refused -> (page, Seen). The caller closes ``page.context``."""
     seen = Seen()
@@ -151,7 +151,7 @@ def settled(page) -> dict:
 
 
 @pytest.mark.browser
-def test_served_by_view_the_tile_requests_carry_a_referer_and_are_drawn(browser, layers, tmp_path):  # noqa: F811
+def test_served_by_view_the_tile_requests_carry_a_referer_and_are_drawn(browser, layers, tmp_path):
     f = tmp_path / "harbour.html"
     f.write_text(render_html(layers), encoding="utf-8")
     proc, url = start_view(f, "--duration", "120")
@@ -174,7 +174,7 @@ def test_served_by_view_the_tile_requests_carry_a_referer_and_are_drawn(browser,
 
 @pytest.mark.browser
 @pytest.mark.parametrize("answer", [tiles_refused, tiles_refused_with_an_error_tile], ids=["403", "403-image"])
-def test_from_a_file_refused_osm_tiles_show_the_notice(browser, layers, tmp_path, answer):  # noqa: F811
+def test_from_a_file_refused_osm_tiles_show_the_notice(browser, layers, tmp_path, answer):
     f = tmp_path / "harbour.html"
     f.write_text(render_html(layers), encoding="utf-8")
     page, seen = open_routed(browser, f.as_uri(), answer)
@@ -197,7 +197,7 @@ def test_from_a_file_refused_osm_tiles_show_the_notice(browser, layers, tmp_path
 
 
 @pytest.mark.browser
-def test_over_http_failed_tiles_only_add_a_note_to_the_attribution(browser, layers, tmp_path):  # noqa: F811
+def test_over_http_failed_tiles_only_add_a_note_to_the_attribution(browser, layers, tmp_path):
     f = tmp_path / "harbour.html"
     f.write_text(render_html(layers), encoding="utf-8")
     proc, url = start_view(f, "--duration", "120")
@@ -216,7 +216,7 @@ def test_over_http_failed_tiles_only_add_a_note_to_the_attribution(browser, laye
 
 
 @pytest.mark.browser
-def test_html_tiles_changes_the_tile_url_and_attribution(browser, tmp_path, capsys):  # noqa: F811
+def test_html_tiles_changes_the_tile_url_and_attribution(browser, tmp_path, capsys):
     f = tmp_path / "harbour.html"
     rc = main(["plan", str(EXAMPLES / "harbour.survey.geojson"), "--cell-size", "8", "--quiet",
                "--out", str(tmp_path / "h.waypoints"), "--html", str(f),

@@ -15,7 +15,7 @@ from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.pipeline import plan_survey
 from gbnn_mission.report.webmap import leaflet_css_inline, plan_data, render_html
 from tests.conftest import EXAMPLES
-from tests.report.browser import browser, open_page  # noqa: F401 (fixture)
+from tests.report.browser import open_page
 
 KINDS = ("survey", "island", "grown", "raw", "track", "waypoint", "launch")
 
@@ -65,7 +65,7 @@ def test_labels_cannot_close_the_script(layers):
 
 
 @pytest.mark.browser
-def test_plan_page_offline_draws_everything_without_errors(browser, layers, tmp_path):  # noqa: F811
+def test_plan_page_offline_draws_everything_without_errors(browser, layers, tmp_path):
     f = write_page(tmp_path, layers)
     page, watch = open_page(browser, f.as_uri(), tiles="offline")
     try:
@@ -91,7 +91,7 @@ def test_plan_page_offline_draws_everything_without_errors(browser, layers, tmp_
 
 
 @pytest.mark.browser
-def test_plan_page_online_shows_the_osm_tiles_and_attribution(browser, layers, tmp_path):  # noqa: F811
+def test_plan_page_online_shows_the_osm_tiles_and_attribution(browser, layers, tmp_path):
     page, watch = open_page(browser, write_page(tmp_path, layers).as_uri(), tiles="online")
     try:
         page.wait_for_function("document.querySelectorAll('img.leaflet-tile-loaded').length > 0")
@@ -105,7 +105,7 @@ def test_plan_page_online_shows_the_osm_tiles_and_attribution(browser, layers, t
 
 
 @pytest.mark.browser
-def test_tooltips_name_obstacles_and_waypoints_as_text(browser, layers, tmp_path):  # noqa: F811
+def test_tooltips_name_obstacles_and_waypoints_as_text(browser, layers, tmp_path):
     evil = "buoy <img src=x onerror=window.pwned=1>"
     keep = tuple(dataclasses.replace(k, label=evil) if k.source is not None and k.source.geom_type == "Point"
                  else k for k in layers.keepouts)
@@ -151,7 +151,7 @@ def test_the_browser_tests_say_why_they_skip(monkeypatch):
 
 
 @pytest.mark.browser
-def test_a_launch_off_the_survey_and_thousands_of_waypoints_are_drawn(browser, layers, tmp_path):  # noqa: F811
+def test_a_launch_off_the_survey_and_thousands_of_waypoints_are_drawn(browser, layers, tmp_path):
     # a dock ~70 m north-east of the survey; 25 copies of the parts: 2 600 waypoints go on a canvas
     lon, lat = layers.track[0]
     big = dataclasses.replace(layers, missions=layers.missions * 25,
