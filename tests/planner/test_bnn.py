@@ -8,7 +8,6 @@ import pytest
 from gbnn_mission.errors import ParameterError, PlanningError
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import allowed_neighbours
-from gbnn_mission.planner import gbnn
 from gbnn_mission.planner.bnn import BNNParams, BNNPlanner, ShuntingNetwork, plan_grid
 from gbnn_mission.planner.landscape import UNCOVERED
 from tests.checkers import block_ahead_and_finish, check_complete, check_moves
@@ -174,8 +173,8 @@ def test_each_deadlock_record_counts_its_own_stays():
     assert [t["stays"] for t in table] == [d.stays for d in r.deadlocks]
 
 
-def test_gbnn_has_no_stays():
-    r = gbnn.plan_grid(GridMap.from_file(PAPER_LIKE))
+def test_gbnn_has_no_stays(faithful_plans):
+    r = faithful_plans.get(PAPER_LIKE)  # gbnn.plan_grid's plan, made once per run (planner/conftest.py)
     p = [tuple(c) for c in r.path.tolist()]
     assert r.deadlocks and all(a != b for a, b in zip(p, p[1:]))
     assert r.stay_steps == r.metrics()["stays"] == 0
@@ -216,10 +215,9 @@ def test_dynamic_obstacle_then_full_coverage():
 
 # -- the paper's claim (Table 4) -------------------------------------------------------------
 
-def test_gbnn_beats_bnn_on_paper_like_30():
-    g = GridMap.from_file(PAPER_LIKE)
-    mg = gbnn.plan_grid(g).metrics()
-    mb = plan_grid(g).metrics()
+def test_gbnn_beats_bnn_on_paper_like_30(faithful_plans):
+    mg = faithful_plans.get(PAPER_LIKE).metrics()
+    mb = plan_grid(GridMap.from_file(PAPER_LIKE)).metrics()
     assert mg["coverage_rate"] == mb["coverage_rate"] == 1.0
     # measured: GBNN 831 steps, 10.59 % overlap; BNN 1074 steps, 30.82 % (237 stays)
     assert mg["total_steps"] < mb["total_steps"]

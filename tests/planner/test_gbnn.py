@@ -26,21 +26,20 @@ def test_scenarios_fully_covered_with_all_invariants(path, faithful_plans):
     check_plan(r)
 
 
-def test_empty_map_has_no_overlap(shared_scenarios):
-    m = plan_grid(GridMap.from_file(shared_scenarios / "grid" / "empty-30.map")).metrics()
+def test_empty_map_has_no_overlap(shared_scenarios, faithful_plans):
+    m = faithful_plans.get(shared_scenarios / "grid" / "empty-30.map").metrics()
     assert m["overlap_steps"] == 0 and m["total_steps"] == 899 and m["deadlocks"] == 0
 
 
 @pytest.mark.parametrize("name", ["paper-like-30.map", "u-trap-40x30.map"])
-def test_overlap_at_most_the_papers(shared_scenarios, name):
-    m = plan_grid(GridMap.from_file(shared_scenarios / "grid" / name)).metrics()
+def test_overlap_at_most_the_papers(shared_scenarios, name, faithful_plans):
+    m = faithful_plans.get(shared_scenarios / "grid" / name).metrics()
     assert m["coverage_rate"] == 1.0
     assert m["overlap_rate"] <= PAPER_OVERLAP, m
 
 
-def test_deadlock_escape_leaves_at_once_and_never_repeats_a_cell():
-    g = GridMap.from_file(bundled_grid_maps()[0].parent / "paper-like-30.map")
-    r = plan_grid(g)
+def test_deadlock_escape_leaves_at_once_and_never_repeats_a_cell(faithful_plans):
+    r = faithful_plans.get(bundled_grid_maps()[0].parent / "paper-like-30.map")
     assert r.deadlocks, "the paper-like map must produce deadlocks"
     p = [tuple(c) for c in r.path.tolist()]
     assert all(a != b for a, b in zip(p, p[1:])), "the vehicle never stays in place"
