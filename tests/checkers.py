@@ -10,10 +10,38 @@ import numpy as np
 from gbnn_mission.grid.moves import reachable_mask
 
 
+def _moves_look_valid(p: np.ndarray, free: np.ndarray, allow_stay: bool) -> bool:
+    """True when no move of ``p`` can fail :func:`check_moves`'s step-by-step loop, decided on
+    whole arrays (a plan's path has up to ~10^5 moves: the loop takes a second there). False
+    when one might, or when a cell lies off the map at all (the loop then decides)."""
+    if p.ndim != 2 or p.shape[1] != 2 or not np.issubdtype(p.dtype, np.integer):
+        return False
+    h, w = free.shape
+    q = p.astype(np.int64)
+    x, y = q[:, 0], q[:, 1]
+    if len(q) and not ((x >= 0) & (x < w) & (y >= 0) & (y < h)).all():
+        return False
+    dx, dy = x[1:] - x[:-1], y[1:] - y[:-1]
+    stay = (dx == 0) & (dy == 0)
+    if stay.any() and not allow_stay:
+        return False
+    move = ~stay
+    if (np.maximum(np.abs(dx), np.abs(dy))[move] != 1).any():
+        return False
+    x0, y0, x1, y1 = x[:-1], y[:-1], x[1:], y[1:]
+    if not free[y1[move], x1[move]].all():
+        return False
+    diag = move & (dx != 0) & (dy != 0)
+    return bool((free[y0[diag], x1[diag]] & free[y1[diag], x0[diag]]).all())
+
+
 def check_moves(path, free: np.ndarray, *, allow_stay: bool = False) -> None:
     """Every move goes to an 8-neighbour (or stays, if allowed), never into an obstacle, and
-    never cuts a corner (a diagonal needs both side cells free)."""
+    never cuts a corner (a diagonal needs both side cells free). Checked on whole arrays first;
+    only a path that may fail is walked step by step, for the message naming the move."""
     p = np.asarray(path)
+    if _moves_look_valid(p, free, allow_stay):
+        return
     h, w = free.shape
     for i in range(1, len(p)):
         (x0, y0), (x1, y1) = p[i - 1], p[i]
@@ -46,14 +74,13 @@ def check_metrics(result) -> None:
     m = result.metrics()
     p = np.asarray(result.path)
     assert m["total_steps"] == len(p) - 1
-    seen = set()
-    overlaps = 0
-    for i, c in enumerate(map(tuple, p)):
-        if c in seen and i > 0:
-            overlaps += 1
-        seen.add(c)
+    # every step onto a cell already on the path overlaps: all steps but the first visits
+    cells = np.unique(p, axis=0) if len(p) else p.reshape(0, 2)
+    overlaps = len(p) - len(cells)
     assert m["overlap_steps"] == overlaps, (m["overlap_steps"], overlaps)
-    assert m["covered_cells"] == len({tuple(c) for c in p} & set(zip(*np.nonzero(result.reachable.T))))
+    h, w = result.reachable.shape
+    inb = (cells[:, 0] >= 0) & (cells[:, 0] < w) & (cells[:, 1] >= 0) & (cells[:, 1] < h)
+    assert m["covered_cells"] == int(np.count_nonzero(result.reachable[cells[inb, 1], cells[inb, 0]]))
     assert m["total_steps"] >= m["reachable_cells"] - 1
     d = np.diff(p, axis=0)
     d = d[np.any(d != 0, axis=1)]  # a stay (BNN's wait) has no heading
