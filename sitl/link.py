@@ -118,7 +118,6 @@ class Link:
                     self._drop(peer)
                     continue
                 out += self._parse(peer, data)
-        self._flush()
         return out
 
     def _parse(self, peer: _Peer, data: bytes):
@@ -134,7 +133,8 @@ class Link:
 
     # -- send ----------------------------------------------------------------------------------
     def send(self, msg, to=None) -> None:
-        """Send to one peer (``to``: its key) or to every peer, through the send faults."""
+        """Queue for one peer (``to``: its key) or for every peer, through the send faults; it
+        goes out at the next :meth:`flush` once due (at once without a latency fault)."""
         buf = msg.pack(self._enc)
         self._enc.seq = (self._enc.seq + 1) % 256
         f: Faults = self._faults()
@@ -146,23 +146,29 @@ class Link:
                     continue
                 due = time.monotonic() + f.latency_s
                 heapq.heappush(self._delayed, (due, next(self._tie), key, buf))
-        self._flush()
 
     def _next_due(self) -> float:
         return self._delayed[0][0] if self._delayed else float("inf")
 
-    def _flush(self) -> None:
+    def flush(self) -> None:
+        """Send every queued message that is due, in order: to a TCP peer in one write (what a
+        loop iteration made: its streams, answers and texts), to a UDP peer a datagram each.
+        One write per iteration, not per message, wakes the ground station's reader once."""
         now = time.monotonic()
+        out: dict[object, list[bytes]] = {}
         while self._delayed and self._delayed[0][0] <= now:
             _, _, key, buf = heapq.heappop(self._delayed)
+            out.setdefault(key, []).append(buf)
+        for key, bufs in out.items():
             peer = self._peers.get(key)
             if peer is None:
                 continue
             try:
                 if peer.sock is not None:
-                    peer.sock.sendall(buf)
+                    peer.sock.sendall(b"".join(bufs))
                 else:
-                    self._sock.sendto(buf, peer.key)
+                    for buf in bufs:
+                        self._sock.sendto(buf, peer.key)
             except (BlockingIOError, ConnectionRefusedError):
                 pass  # a full or unreachable peer loses the packet, as a radio link would
             except OSError:

@@ -11,8 +11,11 @@ The clock runs ``speedup`` times wall time; every ArduSub delay (1 s request res
 timeout, 5 s GCS failsafe, position estimate delay) is in simulated seconds. The vehicle is
 simulated in steps of at most ``SIM_STEP_S`` simulated seconds whatever the speed-up (motion,
 failsafe and the streams at their simulated rates), and a loop held up for longer than
-``MAX_LAG_TICKS`` ticks (a busy machine) slows the clock down, as a SITL under load runs slower
-than asked, instead of jumping ahead of the ground station it talks to.
+``MAX_LAG_S`` (a busy machine) slows the clock down, as a SITL under load runs slower than asked,
+instead of jumping ahead of the ground station it talks to. The loop wakes every ``tick_s`` (10 ms)
+and at once when a message arrives (answered at once); what an iteration sends goes out in one
+write. Each wake of a thread costs about 0.1 ms of CPU on these machines, so the loop steps only
+on its tick.
 """
 
 from __future__ import annotations
@@ -45,11 +48,14 @@ GCS_FAILSAFE_S = 5.0
 #: sends them (3.0 and 2.0 Hz measured).
 RATES_HZ = {"HEARTBEAT": 1.0, "GLOBAL_POSITION_INT": 3.0, "MISSION_CURRENT": 2.0, "HOME_POSITION": 0.2,
             "OBSTACLE_DISTANCE": 5.0}
-#: Simulated seconds per simulation step, at most (speed-up 20 with 5 ms ticks steps 0.1 s): under
-#: the fastest stream's period, so each stream goes out at its simulated rate at any speed-up.
+#: Simulated seconds per simulation step, at most (speed-up 50 with 10 ms ticks: 5 steps a tick):
+#: under the fastest stream's period, so each stream goes out at its simulated rate at any speed-up.
 SIM_STEP_S = 0.1
-#: A loop iteration counts for at most this many ticks of wall time (see the module docs).
-MAX_LAG_TICKS = 4
+#: Wall seconds between two ticks of the loop (the default ``tick_s``; it was 5 ms: twice the
+#: wake-ups for the same simulation steps).
+TICK_S = 0.01
+#: A loop iteration counts for at most this much wall time (see the module docs).
+MAX_LAG_S = 0.02
 
 
 class MockVehicle:
@@ -71,7 +77,7 @@ class MockVehicle:
     def __init__(self, listen: str = "tcp://127.0.0.1:0", *, speedup: float = 1.0,
                  home: tuple[float, float, float] = DEFAULT_HOME, capacity: int = DEFAULT_CAPACITY,
                  faults: Faults = Faults(), ekf_delay_s: float = 0.0, arming_refusal: str | None = None,
-                 sonar_range_m: float = 30.0, seed: int = 0, tick_s: float = 0.005):
+                 sonar_range_m: float = 30.0, seed: int = 0, tick_s: float = TICK_S):
         if speedup <= 0:
             raise ValueError(f"speedup {speedup!r} must be > 0")
         self.speedup, self.ekf_delay_s, self.arming_refusal = speedup, ekf_delay_s, arming_refusal
@@ -227,16 +233,21 @@ class MockVehicle:
     def _run(self) -> None:
         last = time.monotonic()
         while not self._stop.is_set():
-            msgs = self.link.poll(self._tick)
+            # a message wakes the loop at once (it is answered at once); the simulation steps on
+            # the tick, however many messages came between (a ground station's heartbeats at 4
+            # per simulated second made as many extra iterations, each with a step of its own)
+            msgs = self.link.poll(max(0.0, last + self._tick - time.monotonic()))
             now = time.monotonic()
-            dt = min(now - last, MAX_LAG_TICKS * self._tick) * self.speedup
-            last = now
             with self._lock:
                 for key, msg in msgs:
                     commands.handle(self, key, msg)
-                n = max(1, math.ceil(dt / SIM_STEP_S - 1e-9))
-                for _ in range(n):
-                    self._step(dt / n)
+                if now - last >= self._tick:
+                    dt = min(now - last, max(MAX_LAG_S, self._tick)) * self.speedup
+                    last = now
+                    n = max(1, math.ceil(dt / SIM_STEP_S - 1e-9))
+                    for _ in range(n):
+                        self._step(dt / n)
+                self.link.flush()
 
     def _step(self, dt: float) -> None:
         """One simulation step of ``dt`` simulated seconds (under the lock)."""

@@ -7,10 +7,24 @@ centres are 0.71 cell away), so the covered set is what the swath really saw.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: A track point within this many cells of a centre covers that cell.
 REACH = 0.45
+#: Segments whose box holds more cells than this are tested as arrays (see _segment).
+SMALL_BOX_CELLS = 64
+
+
+def fixes_to_cells(grid, lonlat) -> list[tuple[float, float]]:
+    """Grid positions in cells (u, v) of fixes ``[(lon, lat), ...]`` of ``grid``
+    (a :class:`~gbnn_mission.geo.gridding.SurveyGrid`), in one transform for all of them."""
+    if not lonlat:
+        return []
+    lon, lat = np.array(lonlat, float).T
+    u, v = grid.frame.to_grid(*grid.lonlat_to_metres(lon, lat))
+    return list(zip((u / grid.cell_size).tolist(), (v / grid.cell_size).tolist()))
 
 
 class CoverageTracker:
@@ -34,22 +48,49 @@ class CoverageTracker:
         self._last = None
 
     def _segment(self, a, b) -> int:
+        # plain floats over the few cells of the segment's box (3 x 3 for a fix's step): at a fix
+        # each of a sped-up vehicle's 3 a simulated second, numpy's per-call cost was ~10 times
+        # this; the same arithmetic in the same order as the array form, so the same cells
         h, w = self.covered.shape
-        x0 = int(np.floor(min(a[0], b[0]) - 1)); x1 = int(np.floor(max(a[0], b[0]) + 1))
-        y0 = int(np.floor(min(a[1], b[1]) - 1)); y1 = int(np.floor(max(a[1], b[1]) + 1))
-        x0, y0 = max(x0, 0), max(y0, 0)
-        x1, y1 = min(x1, w - 1), min(y1, h - 1)
+        ax, ay = a
+        bx, by = b
+        x0 = max(math.floor(min(ax, bx) - 1), 0); x1 = min(math.floor(max(ax, bx) + 1), w - 1)
+        y0 = max(math.floor(min(ay, by) - 1), 0); y1 = min(math.floor(max(ay, by) + 1), h - 1)
         if x0 > x1 or y0 > y1:
             return 0
+        dx, dy = bx - ax, by - ay
+        L2 = dx * dx + dy * dy
+        if (x1 - x0 + 1) * (y1 - y0 + 1) > SMALL_BOX_CELLS:
+            return self._segment_array(a, b, x0, x1, y0, y1)
+        r2 = REACH * REACH
+        covered = self.covered
+        n = 0
+        for y in range(y0, y1 + 1):
+            cy = y + 0.5
+            row = covered[y]
+            for x in range(x0, x1 + 1):
+                if row[x]:
+                    continue
+                cx = x + 0.5
+                t = min(max(((cx - ax) * dx + (cy - ay) * dy) / L2, 0.0), 1.0) if L2 > 0 else 0.0
+                ex, ey = ax + t * dx - cx, ay + t * dy - cy
+                if ex * ex + ey * ey <= r2:
+                    row[x] = True
+                    n += 1
+        if n:
+            self.changed = True
+        return n
+
+    def _segment_array(self, a, b, x0, x1, y0, y1) -> int:
+        """The same test over a larger box (a long segment: after a gap between two fixes)."""
         xs, ys = np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1))
         cx, cy = xs + 0.5, ys + 0.5
         ax, ay = a
         dx, dy = b[0] - ax, b[1] - ay
         L2 = dx * dx + dy * dy
         t = np.clip(((cx - ax) * dx + (cy - ay) * dy) / L2, 0.0, 1.0) if L2 > 0 else np.zeros_like(cx)
-        d2 = (ax + t * dx - cx) ** 2 + (ay + t * dy - cy) ** 2
-        hit = d2 <= REACH * REACH
-        new = hit & ~self.covered[ys, xs]
+        ex, ey = ax + t * dx - cx, ay + t * dy - cy
+        new = (ex * ex + ey * ey <= REACH * REACH) & ~self.covered[ys, xs]
         n = int(np.count_nonzero(new))
         if n:
             self.covered[ys[new], xs[new]] = True

@@ -31,7 +31,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import InputError, TransportError
 from gbnn_mission.service.config import FleetSection, VehicleSection
-from gbnn_mission.service.coverage import CoverageTracker
+from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
 from gbnn_mission.transport import ArduSubMode, handoff
 
 #: ArduSub's default WPNAV_RADIUS, and the margin of the last fix before a REACHED (runner.py)
@@ -235,14 +235,13 @@ class FleetVehicle:
             if st is None or st.lat is None or self.dropped:
                 self.tracker.break_track()
                 return
+            cells = iter(fixes_to_cells(self.grid, [(lon, lat) for _, lon, lat, _, surveying in fixes if surveying]))
             for t, lon, lat, z, surveying in fixes:
                 if t is not None and (not self.track or tuple(self.track[-1][1:3]) != (lon, lat)):
                     self.track.append((t, lon, lat, z))
                     self.track_buf.append((t, lon, lat, z))
                 if surveying:
-                    e, n = self.grid.lonlat_to_metres(lon, lat)
-                    u, v = self.grid.frame.to_grid(e, n)
-                    self.tracker.add(float(u) / self.grid.cell_size, float(v) / self.grid.cell_size)
+                    self.tracker.add(*next(cells))
                 else:
                     self.tracker.break_track()
         c = self.current

@@ -28,7 +28,7 @@ from gbnn_mission.path.route import route_clear
 from gbnn_mission.service import obstacles as obs
 from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
-from gbnn_mission.service.coverage import CoverageTracker
+from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
 from gbnn_mission.service.obstacle_map import ObstacleMap
 from gbnn_mission.service.replan import HORIZON_MOVES, replan, warm_up
 from gbnn_mission.service.state import StateStore, fingerprint
@@ -399,14 +399,13 @@ class Service:
         every fix received since the last tick, in order."""
         with self._lock:
             fixes, self._fixes = self._fixes, []
+            cells = iter(fixes_to_cells(self.grid, [(lon, lat) for _, lon, lat, _, surveying in fixes if surveying]))
             for t, lon, lat, z, surveying in fixes:
                 if not self.track or tuple(self.track[-1][1:3]) != (lon, lat):
                     self.track.append((t, lon, lat, z))
                     self._track_buf.append((t, lon, lat, z))
                 if surveying:
-                    e, n = self.grid.lonlat_to_metres(lon, lat)
-                    u, v = self.grid.frame.to_grid(e, n)
-                    self.tracker.add(float(u) / self.grid.cell_size, float(v) / self.grid.cell_size)
+                    self.tracker.add(*next(cells))
                 else:
                     self.tracker.break_track()
 

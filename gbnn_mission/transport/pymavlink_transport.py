@@ -68,6 +68,7 @@ class PymavlinkTransport(MissionTransport):
             raise TransportError(f"cannot open {url}: {err}", call="connect", result="CONNECTION_ERROR") from err
         self._tx_lock = threading.Lock()
         self._enc = M.MAVLink(_Writer(self._conn), srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self._heartbeats: dict[int, bytes] = {}  # our HEARTBEAT packed, by sequence number
         self._dec = M.MAVLink(None)
         self._dec.robust_parsing = True
         self._mission_q: queue.Queue = queue.Queue()
@@ -116,7 +117,16 @@ class PymavlinkTransport(MissionTransport):
                     self._on_message(name, msg.to_dict())
 
     def _send_heartbeat(self) -> None:
-        self._send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3))
+        # the same bytes for each sequence number: packed once per number, not at every beat (a
+        # heartbeat per simulated second of a sped-up vehicle is tens to hundreds a second)
+        with self._tx_lock:
+            seq = self._enc.seq
+            buf = self._heartbeats.get(seq)
+            if buf is None:
+                buf = self._heartbeats[seq] = M.MAVLink_heartbeat_message(
+                    M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3).pack(self._enc)
+            self._conn.write(buf)
+            self._enc.seq = (seq + 1) % 256
 
     def _send_command_long(self, command: int, params: Sequence[float]) -> None:
         self._send(M.MAVLink_command_long_message(self.target_system, self.target_component, command, 0, *params))

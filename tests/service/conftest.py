@@ -63,9 +63,11 @@ def heartbeat_hz(mock) -> float:
 def sim_sleep(mock, seconds: float, *, timeout: float = 30.0) -> None:
     """Wait until ``seconds`` of the mock's own clock have passed (bounded in wall time)."""
     end_sim, end = mock.sim_time + seconds, time.monotonic() + timeout
-    while mock.sim_time < end_sim:
+    while (left := end_sim - mock.sim_time) > 0:
         assert time.monotonic() < end, f"the mock's clock did not advance {seconds} s within {timeout} s"
-        time.sleep(0.005)
+        # the wall time that is left at the mock's speed-up (its clock never runs faster; a busy
+        # machine slows it): one wake-up or a few, not one every 5 ms
+        time.sleep(min(max(left / mock.speedup, 0.002), 0.05))
 
 
 def make_config(tmp_path, survey_file, mock, *, transport: str = "pymavlink", max_items: int = 655,
