@@ -126,7 +126,8 @@ def test_fleet_page_draws_each_vehicle_in_its_colour(browser, fleet, tmp_path):
             assert track.get_attribute("stroke") == colour and track.get_attribute("fill") == "none"
             assert area.get_attribute("fill") == colour and float(area.get_attribute("fill-opacity")) < 0.5
             assert wps.count() == len(v["waypoints"])
-            assert {wps.nth(i).get_attribute("fill") for i in range(wps.count())} == {colour}
+            # every waypoint's fill, read in one call (one call per waypoint took 3-8 s)
+            assert set(wps.evaluate_all("els => els.map(e => e.getAttribute('fill'))")) == {colour}
             assert launch.get_attribute("fill") == colour
             # the dock is outside the survey: the fit keeps it in view
             box = launch.bounding_box()
