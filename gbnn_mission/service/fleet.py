@@ -801,6 +801,7 @@ class FleetService:
                        path_end_latlon=(float(end_lat), float(end_lon)) if len(missions) == 1 else None,
                        delay_s=vp.delay_s, delay_fn=(lambda: None) if vp.delay_s is None else None)
         except TransportError as err:
+            self._kept_version(v, version, reason, err)
             self._failed(v, reason, err)
             return None
         self.vstores[v.name].save_mission(version, {
@@ -812,6 +813,15 @@ class FleetService:
                    f"{waiting if v.state == 'waiting' else v.state} "
                    f"({len(missions[0])} items, {int(vp.part.sum())} cells)", vehicle=v.name, version=version)
         return t
+
+    def _kept_version(self, v: FleetVehicle, version: int | None, reason: str, err: TransportError) -> None:
+        """A hand-over failed after its read-back matched (in the resume): the vehicle holds
+        mission ``version`` and ``v.version`` says so; the state folder says so too, or a restarted
+        service would number its next mission ``version`` again."""
+        if version is not None and v.version == version:
+            self.vstores[v.name].save_mission(version, {"reason": reason, "resumed": False, "error": str(err),
+                                                        "items": views.mission_items(v.current.mission)
+                                                        if v.current is not None else []})
 
     def _failed(self, v: FleetVehicle, reason: str, err: TransportError) -> None:
         if v.dropped is not None:
@@ -833,6 +843,7 @@ class FleetService:
         with v.busy:
             if v.dropped is not None:
                 return
+            version = None  # the version being handed over, once planned
             try:
                 st = v.status()
                 free = self.free()
@@ -867,6 +878,7 @@ class FleetService:
                            f"({len(r.missions[0])} items, {r.remaining_cells} cells of its share left)",
                            vehicle=v.name, version=version)
             except TransportError as err:
+                self._kept_version(v, version, reason, err)
                 self._failed(v, reason, err)
             except (MissionError, GeometryError) as err:
                 v.state = "held"

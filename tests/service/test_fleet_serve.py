@@ -304,6 +304,34 @@ def test_a_division_with_end_rtl_returns_each_vehicle_to_its_dock(tmp_path, flee
         service.stop()
 
 
+def test_a_hand_over_that_fails_after_its_read_back_keeps_its_version_in_the_state_folder(tmp_path, fleet_files):
+    # the vehicle holds the verified mission (its resume failed): a restarted service numbers the
+    # next one after it, never the same version for another mission
+    from gbnn_mission.errors import TransportError
+    from gbnn_mission.fleet import divide
+    cfg = ServiceConfig.from_dict({
+        "survey": {"file": str(fleet_files), "cell_size_m": 10.0, "lane_angle": 0.0},
+        "vehicle": [{"connect": f"tcpout://127.0.0.1:{9 + k}"} for k in range(2)],
+        "service": {"state_dir": str(tmp_path / "state"), "port": 0}})
+    service = FleetService(cfg)  # not started: nothing connects
+    try:
+        starts = [(1, 1), (8, 4)]
+        fp = divide(service.grid, starts, launch_latlons=[tuple(service.grid.cell_to_lonlat([c])[0][::-1])
+                                                          for c in starts], options=service.options)
+        v, vp = service.vehicles[0], fp.vehicles[0]
+
+        def give(mission, *, version, **_):  # the upload verified, then the resume refused
+            v.version = version
+            raise TransportError("AUTO refused", call="set_mode", result="DENIED")
+
+        v.give = give
+        assert service._give(v, vp, "test") is None and v.state == "held"
+        assert v.version == 1
+    finally:
+        service.stop()
+    assert FleetService(cfg).vehicles[0].version == 1, "the state folder has the version the vehicle holds"
+
+
 # -- three mock vehicles --------------------------------------------------------------------
 
 @pytest.mark.parametrize("transport, mocks, survey, cells", [
@@ -468,9 +496,22 @@ def test_a_restarted_fleet_service_resumes_the_survey_from_its_state_folder(tmp_
     try:
         assert again.store.resumed and (again.covered() == kept).all(), "every covered cell reloaded"
         again.start()
-        assert events(again, "start")[-1]["message"] == "resumed from the state folder"
+        restarted = events(again, "start")[-1]
+        assert restarted["message"] == "resumed from the state folder"
         assert not (again.owner[kept] >= 0).any(), "no covered cell is given out again"
-        assert all(v.version > versions[v.name] for v in again.vehicles), "mission versions go on"
+        # mission versions go on: each vehicle's first mission after the restart is the one after
+        # its last. A hand-over that failed in start() is retried by the loop: waited for (1 run of
+        # 10 with three workers had a version not yet up when start() returned)
+        try:
+            wait(lambda: all(v.version > versions[v.name] for v in again.vehicles), 30, "every vehicle's next mission")
+        except AssertionError as err:
+            since = [(e["kind"], e["message"]) for e in again.store.events(5000) if e["t"] >= restarted["t"]]
+            raise AssertionError(f"{err}: versions {versions} -> {[v.version for v in again.vehicles]}; {since}") from None
+        first_after = {}
+        for e in events(again, "mission"):
+            if e["t"] >= restarted["t"]:
+                first_after.setdefault(e["vehicle"], e["version"])
+        assert first_after == {name: n + 1 for name, n in versions.items()}, "mission versions go on"
         assert again.wait_done(150), again.status()
         assert again.status()["coverage_rate"] == 1.0
     finally:

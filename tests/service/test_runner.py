@@ -165,15 +165,22 @@ def test_vehicle_inside_a_new_clearance_is_led_out(service, mock):
     service.start()
     wait(lambda: service.status()["coverage_rate"] > 0.1, 60, "under way")
     # a box on the vehicle and on the 15 m it sails next (3 s of its time): it is held inside it
-    # however long the service takes to react, within 60 ms of wall time (at 2 m/s, a box of the
-    # vehicle alone left it 25 ms)
+    # if the service reacts within those 3 s of the vehicle's clock. That clock runs at wall time
+    # from the box's posting until the service has switched it to POSHOLD: at speed-up 50 the 3 s
+    # were 60 ms of wall time, too few for a loaded machine (1 run of 10 with three workers)
+    speedup = mock.speedup
     with mock._lock:
         e, n = vehicle_en(mock)
         ve, vn, _ = mock.nav.vel
+        mock.speedup = 1.0
     speed = float(np.hypot(ve, vn)) or 1.0
     e2, n2 = e + 15 * ve / speed, n + 15 * vn / speed
     box = (min(n, n2) - 1, min(e, e2) - 1, max(n, n2) + 1, max(e, e2) + 1)
     service.add_obstacles(json.dumps(polygon_feature(*box, id="onme", buffer_m=3.0)), source="api")
+    held = mock.wait_until(lambda m: m.mode == ArduSubMode.POSHOLD, 10)
+    with mock._lock:
+        mock.speedup = speedup
+    assert held, "the service did not hold the vehicle within 10 s of its clock"
     wait(lambda: events(service, "inside-obstacle"), 20, "the inside-obstacle report")
     assert service.wait_done(120)
     assert service.status()["coverage_rate"] == 1.0
