@@ -187,7 +187,7 @@ def test_streams_keep_their_simulated_rates_at_any_speedup(speedup):
 
 def test_a_loop_held_up_slows_the_clock_instead_of_jumping():
     """A loop held up (here: its lock held for 0.3 s of wall time) advances the vehicle's clock by
-    at most 4 ticks of wall time (1 s at speed-up 50) per iteration, as a SITL under load runs
+    at most MAX_LAG_S of wall time (20 ms: 1 s at speed-up 50) per iteration, as a SITL under load runs
     slower than asked; the old clamp of 0.1 s wall jumped 5 s, the whole GCS failsafe, at once."""
     with MockVehicle(speedup=50.0) as v:
         time.sleep(0.1)
