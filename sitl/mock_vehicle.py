@@ -234,14 +234,15 @@ class MockVehicle:
         last = time.monotonic()
         while not self._stop.is_set():
             # a message wakes the loop at once (it is answered at once); the simulation steps on
-            # the tick, however many messages came between (a ground station's heartbeats at 4
-            # per simulated second made as many extra iterations, each with a step of its own)
+            # the tick, and after any message but a heartbeat (the vehicle's loop runs between two
+            # commands: a disarm in AUTO completes the mission before a mode change that follows
+            # it). Ground stations' heartbeats alone (4 per simulated second) make no step.
             msgs = self.link.poll(max(0.0, last + self._tick - time.monotonic()))
             now = time.monotonic()
             with self._lock:
                 for key, msg in msgs:
                     commands.handle(self, key, msg)
-                if now - last >= self._tick:
+                if now - last >= self._tick or any(m.get_type() != "HEARTBEAT" for _, m in msgs):
                     dt = min(now - last, max(MAX_LAG_S, self._tick)) * self.speedup
                     last = now
                     n = max(1, math.ceil(dt / SIM_STEP_S - 1e-9))
