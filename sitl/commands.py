@@ -28,7 +28,7 @@ def handle(v, key, msg) -> None:
         # ArduSub's GCS failsafe counts only the HEARTBEATs of SYSID_MYGCS (255 by default):
         # another ground station's (e.g. sysid 245, MAVSDK's default) does not keep it quiet
         if msg.type == F.MAV_TYPE_GCS and msg.get_srcSystem() == MYGCS_SYSID:
-            v._last_gcs_hb = v.sim_time
+            v._last_gcs_hb = max(v.sim_time, v.message_time)
     elif t in ("COMMAND_LONG", "COMMAND_INT"):
         _command(v, key, msg)
     elif t == "SET_MODE":

@@ -89,6 +89,7 @@ class MockVehicle:
         self.home = home
         self._frame = LocalFrame(home[0], home[1])
         self.sim_time = 0.0
+        self.message_time = 0.0  # the clock at the arrival of the messages being handled (_run)
         self.armed = False
         self.mode = F.SUB_MODE_MANUAL
         self._last_gcs_hb: float | None = None
@@ -240,6 +241,9 @@ class MockVehicle:
             msgs = self.link.poll(max(0.0, last + self._tick - time.monotonic()))
             now = time.monotonic()
             with self._lock:
+                # the vehicle's clock when they came, though not stepped to yet: a heartbeat
+                # between two ticks counts from then, not from the last step
+                self.message_time = self.sim_time + min(now - last, max(MAX_LAG_S, self._tick)) * self.speedup
                 for key, msg in msgs:
                     commands.handle(self, key, msg)
                 if now - last >= self._tick or any(m.get_type() != "HEARTBEAT" for _, m in msgs):
