@@ -125,12 +125,14 @@ def test_obstacle_that_moves_away_frees_cells_to_cover(service, mock):
 def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
     service.start()
     wait(lambda: service.status()["coverage_rate"] > 0.2, 60, "a fifth covered")
-    samples = []  # (mode, east/north, stored positions) of the mock, sampled all along
+    samples = []  # (mode, east/north, stored positions, its clock) of the mock, sampled all along
     stop = threading.Event()
 
     def sample():
         while not stop.is_set():
-            samples.append((mock.mode, vehicle_en(mock), [(it.x, it.y) for it in mock.mission()[1:]]))
+            with mock._lock:
+                samples.append((mock.mode, vehicle_en(mock), [(it.x, it.y) for it in mock.mission()[1:]],
+                                mock.sim_time))
             time.sleep(0.005)
 
     sampler = threading.Thread(target=sample, daemon=True)
@@ -147,14 +149,19 @@ def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
         stop.set()
         sampler.join(5)
     v2 = [(it.x, it.y) for it in service.current.mission.items[1:]]
-    modes = [m for m, _, _ in samples[n0:]]
+    modes = [m for m, _, _, _ in samples[n0:]]
     first_hold = modes.index(16)
     resumed = next(i for i in range(first_hold, len(modes)) if modes[i] == 3)
     # once back in AUTO the vehicle holds exactly the verified new mission: nothing mixed ever runs
     assert samples[resumed][2] == v2
-    # while it held (after stopping), it sailed nothing: old, new or mixed
-    settled = samples[first_hold + (resumed - first_hold) // 2][1]
-    drift = max(np.hypot(e - settled[0], n - settled[1]) for _, (e, n), _ in samples[first_hold + (resumed - first_hold) // 2:resumed])
+    # while it held (after stopping: 3 s of its clock after POSHOLD, four of its braking time
+    # constants; the hold lasts over 3.5 s, the stop's 0.5 s calm included, before any upload),
+    # it sailed nothing: old, new or mixed. (The middle sample of the hold, taken before, was
+    # still braking when a loaded machine starved the sampler.)
+    t_hold = samples[first_hold][3]
+    settled_at = next(i for i in range(first_hold, resumed) if samples[i][3] >= t_hold + 3.0)
+    settled = samples[settled_at][1]
+    drift = max(np.hypot(e - settled[0], n - settled[1]) for _, (e, n), _, _ in samples[settled_at:resumed])
     assert drift < 0.5, f"the vehicle moved {drift:.2f} m while held"
     assert service.current.version == 2
     assert service.wait_done(120)
