@@ -278,8 +278,16 @@ static inline double pos(double v) { return 0.0 > v ? 0.0 : v; } /* Python's max
 #endif
 
 /* kernels.window_step on rows i0..i1-1 of a window of hh x ww cells padded by r (row stride
- * ww + 2r). Reads the positive parts xp, writes the activities out and their positive parts outp.
- * Each cell's update reads only xp, so rows can be updated in any order, by any thread. */
+ * ww + 2r). Reads the positive parts xp, writes the activities out and their positive parts outp;
+ * with out NULL, the positive parts alone (pos_of: the same bits as pos(g_of), one store a cell
+ * fewer), for the updates whose signed activities nobody reads. Each cell's update reads only
+ * xp, so rows can be updated in any order, by any thread. */
+static inline double pos_of(double v, double beta) { /* pos(g_of(v, beta)), for beta > 0 */
+    double a = beta * v;         /* v < 0: a < 0 < UNDERFLOW, so 0, as pos(-1) */
+    a = a < UNDERFLOW ? 0.0 : a;
+    return v >= 1.0 ? 1.0 : a;
+}
+
 GBNN_CLONES
 static void window_rows(const double *restrict xp, double *restrict out, double *restrict outp,
                         const double *restrict ival, int64_t i0, int64_t i1, int64_t j0,
@@ -292,8 +300,24 @@ static void window_rows(const double *restrict xp, double *restrict out, double 
                      w6 = ow[6], w7 = ow[7];
         for (int64_t i = i0; i < i1; i++) {
             const double *a = xp + i * W, *b = xp + (i + 1) * W, *c = xp + (i + 2) * W;
-            double *o = out + (i + 1) * W, *op = outp + (i + 1) * W;
+            double *op = outp + (i + 1) * W;
             const double *iv = ival + i * ww;
+            if (out == NULL) {
+                for (int64_t j = j0; j < j1; j++) {
+                    double s = 0.0;
+                    s += w0 * a[j];
+                    s += w1 * a[j + 1];
+                    s += w2 * a[j + 2];
+                    s += w3 * b[j];
+                    s += w4 * b[j + 2];
+                    s += w5 * c[j];
+                    s += w6 * c[j + 1];
+                    s += w7 * c[j + 2];
+                    op[j + 1] = pos_of(s + iv[j], beta);
+                }
+                continue;
+            }
+            double *o = out + (i + 1) * W;
             for (int64_t j = j0; j < j1; j++) {
                 double s = 0.0;
                 s += w0 * a[j];
@@ -316,7 +340,7 @@ static void window_rows(const double *restrict xp, double *restrict out, double 
             double s = 0.0;
             for (int64_t k = 0; k < n->nw; k++) s += n->ow[k] * xp[(i + r + n->oy[k]) * W + j + r + n->ox[k]];
             double g = g_of(s + ival[i * ww + j], beta);
-            out[(i + r) * W + j + r] = g;
+            if (out != NULL) out[(i + r) * W + j + r] = g;
             outp[(i + r) * W + j + r] = pos(g);
         }
     }
@@ -522,12 +546,16 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
             active_add(&act, q / ww + r, q % ww + r);
             e++;
         }
+        /* the signed activities only at the last update (x_out); before, the positive parts
+         * alone, which are all an update reads (a cell the last update skips holds its fixed
+         * value in both buffers, or lies outside the cone and is never read) */
+        double *out = tt == t ? nxt : NULL;
         if (cone_at != NULL) { /* only the cells an escape from cone_at (y, x, radius at t) reads */
             int64_t rad = cone_at[2] + (t - tt), clip[4] = {cone_at[0] - y0 - rad, cone_at[0] - y0 + rad + 1,
                                                          cone_at[1] - x0 - rad, cone_at[1] - x0 + rad + 1};
-            window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act, clip);
+            window_step(curp, out, nxtp, ival, hh, ww, &net, &act, clip);
         } else {
-            window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act, NULL);
+            window_step(curp, out, nxtp, ival, hh, ww, &net, &act, NULL);
         }
         double *s = cur; cur = nxt; nxt = s;
         s = curp; curp = nxtp; nxtp = s;
@@ -609,7 +637,8 @@ static int64_t depth_of(const int32_t *dag, int64_t dh, int64_t dw) {
 }
 
 /* kernels.escape: deadlock escape moves over the DAG, one window update after each move. x (the
- * padded window, hh x ww inside) is updated in place to the final activities; out2 receives
+ * padded window, hh x ww inside) is updated in place to the final activities' positive parts
+ * (all the next call reads; the numba kernel keeps the signed ones); out2 receives
  * (moves made, geodesic moves made). Returns a status, or ERR_MEMORY. */
 int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
                     int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, double *x, const double *ival,
@@ -623,16 +652,16 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
     Out o = {px, py, kinds, overlaps, log, log_cap};
     const Net net = {r, nw, ox, oy, ow, beta};
     const int64_t W = ww + 2 * r, HW = (hh + 2 * r) * W;
-    double *y2 = malloc(sizeof(double) * HW), *xp = malloc(sizeof(double) * HW),
-           *y2p = malloc(sizeof(double) * HW);
-    if (!y2 || !xp || !y2p) {
-        free(y2); free(xp); free(y2p);
+    /* the escape reads and updates the positive parts alone: the cells it weighs are never
+     * obstacles, and their activities, at or above 0, are their positive parts */
+    double *xp = malloc(sizeof(double) * HW), *y2p = malloc(sizeof(double) * HW);
+    if (!xp || !y2p) {
+        free(xp); free(y2p);
         return ERR_MEMORY;
     }
-    memcpy(y2, x, sizeof(double) * HW);
     for (int64_t q = 0; q < HW; q++) xp[q] = pos(x[q]);
     memcpy(y2p, xp, sizeof(double) * HW);
-    double *cur = x, *nxt = y2, *curp = xp, *nxtp = y2p;
+    double *curp = xp, *nxtp = y2p;
     const int64_t depth = depth_of(dag, dh, dw);
     Active act = active_start(x, ival, hh, ww, &net, E);
     int64_t moves = 0, geo = 0, status;
@@ -651,7 +680,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
             i = cy_ + DY[k] - ly0;
             j = cx + DX[k] - lx0;
             if (i < bounds[0] || i >= bounds[1] || j < bounds[2] || j >= bounds[3]) { edge = 1; break; }
-            double a = cur[(i + r) * W + j + r], t = turn[regs[2] * 8 + k];
+            double a = curp[(i + r) * W + j + r], t = turn[regs[2] * 8 + k];
             if (best < 0 || a > bx || (a == bx && t > bt)) {
                 best = k;
                 bx = a;
@@ -670,13 +699,12 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
         moves += 1;
         int64_t clip[4];
         cone(regs, dag, dw, dy0, dx0, depth, ly0, lx0, clip);
-        window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act, clip);
-        double *s = cur; cur = nxt; nxt = s;
-        s = curp; curp = nxtp; nxtp = s;
+        window_step(curp, NULL, nxtp, ival, hh, ww, &net, &act, clip);
+        double *s = curp; curp = nxtp; nxtp = s;
         if (fresh) { status = FRONTIER; break; }
     }
-    if (cur != x) memcpy(x, cur, sizeof(double) * HW);
-    free(y2); free(xp); free(y2p);
+    if (moves > 0) memcpy(x, curp, sizeof(double) * HW); /* (an obstacle's -1 is then 0) */
+    free(xp); free(y2p);
     gbnn_pool_sleep();
     out2[0] = moves;
     out2[1] = geo;
@@ -685,8 +713,8 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
 
 /* kernels.escape on bounds of the landscape instead of the landscape: lo and hi (padded windows
  * of hh x ww cells at (ly0, lx0), from gbnn_replay_bound) hold activities at or below and at or
- * above the faithful ones, and are updated after each move as the landscape would be (the
- * update is monotone, so they stay bounds). A move is made only when the bounds decide it: the
+ * above the faithful ones; copies of their positive parts are updated after each move as the
+ * landscape would be (the update is monotone, so they stay bounds). A move is made only when the bounds decide it: the
  * faithful choice (the highest activity; on equal activities the higher turn term, then the
  * first move) is the candidate whose lower bound is above every other's upper bound, or whose
  * activity is known exactly (lo == hi) and equal to the others' exact activities and wins the
@@ -696,7 +724,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
  * bounds[2]..bounds[3]-1 of the window) stops it with EDGE, for bounds around the vehicle. out2 as
  * gbnn_escape's. */
 static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
-                            int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth, double *lo, double *hi,
+                            int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth, const double *lo, const double *hi,
                             const double *ival, int64_t hh, int64_t ww, int64_t ly0, int64_t lx0,
                             const int64_t *bounds, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                             int64_t nw, double beta, double E, const double *turn, int32_t *px,
@@ -708,20 +736,17 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
     const Net net = {r, nw, ox, oy, ow, beta};
     const int64_t W = ww + 2 * r, HW = (hh + 2 * r) * W;
     out2[0] = out2[1] = 0;
-    double *buf = malloc(sizeof(double) * HW * 6);
+    /* positive parts alone, as in gbnn_escape: the candidates are never obstacles */
+    double *buf = malloc(sizeof(double) * HW * 4);
     if (!buf) return ERR_MEMORY;
-    double *lo2 = buf, *lop = buf + HW, *lo2p = buf + 2 * HW;
-    double *hi2 = buf + 3 * HW, *hip = buf + 4 * HW, *hi2p = buf + 5 * HW;
-    memcpy(lo2, lo, sizeof(double) * HW);
-    memcpy(hi2, hi, sizeof(double) * HW);
+    double *lop = buf, *lo2p = buf + HW, *hip = buf + 2 * HW, *hi2p = buf + 3 * HW;
     for (int64_t q = 0; q < HW; q++) {
         lop[q] = pos(lo[q]);
         hip[q] = pos(hi[q]);
     }
     memcpy(lo2p, lop, sizeof(double) * HW);
     memcpy(hi2p, hip, sizeof(double) * HW);
-    double *lc = lo, *ln = lo2, *lcp = lop, *lnp = lo2p;
-    double *hc = hi, *hn = hi2, *hcp = hip, *hnp = hi2p;
+    double *lcp = lop, *lnp = lo2p, *hcp = hip, *hnp = hi2p;
     Active alo = active_start(lo, ival, hh, ww, &net, E), ahi = active_start(hi, ival, hh, ww, &net, E);
     int64_t moves = 0, geo = 0, status;
     for (;;) {
@@ -741,8 +766,8 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
             if (i < bounds[0] || i >= bounds[1] || j < bounds[2] || j >= bounds[3]) { edge = 1; break; }
             int64_t q = (i + r) * W + j + r;
             ks[nc] = k;
-            clo[nc] = lc[q];
-            chi[nc] = hc[q];
+            clo[nc] = lcp[q];
+            chi[nc] = hcp[q];
             ct[nc] = turn[regs[2] * 8 + k];
             nc++;
         }
@@ -776,16 +801,12 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         moves += 1;
         int64_t clip[4];
         cone(regs, dag, dw, dy0, dx0, depth, ly0, lx0, clip);
-        window_step(lcp, ln, lnp, ival, hh, ww, &net, &alo, clip);
-        window_step(hcp, hn, hnp, ival, hh, ww, &net, &ahi, clip);
-        double *s = lc; lc = ln; ln = s;
-        s = lcp; lcp = lnp; lnp = s;
-        s = hc; hc = hn; hn = s;
+        window_step(lcp, NULL, lnp, ival, hh, ww, &net, &alo, clip);
+        window_step(hcp, NULL, hnp, ival, hh, ww, &net, &ahi, clip);
+        double *s = lcp; lcp = lnp; lnp = s;
         s = hcp; hcp = hnp; hnp = s;
         if (fresh) { status = FRONTIER; break; }
     }
-    if (lc != lo) memcpy(lo, lc, sizeof(double) * HW);
-    if (hc != hi) memcpy(hi, hc, sizeof(double) * HW);
     free(buf);
     gbnn_pool_sleep();
     out2[0] = moves;
