@@ -427,6 +427,14 @@ static void window_step(const double *xp, double *out, double *outp, const doubl
         active_add(a, i0 + r, j0 + r);
         active_add(a, i1 - 1 + r, j1 - 1 + r);
     }
+    /* rows of a whole number of vectors (8 cells), widened inside the window: a cell the Active
+     * box leaves out is given the fixed value it holds, one the clip leaves out is never read,
+     * and the vector loop is cheaper than its scalar tail */
+    int64_t width = j1 - j0, want = (width + 7) & ~(int64_t)7;
+    if (want > width) {
+        j1 = j0 + want < ww ? j0 + want : ww;
+        j0 = j1 - want > 0 ? j1 - want : 0;
+    }
     COUNT((i1 - i0) * (j1 - j0));
     if ((i1 - i0) * (j1 - j0) >= GBNN_PARALLEL_CELLS && gbnn_pool_size() > 1) {
         StepJob job = {xp, out, outp, ival, hh, ww, i0, i1, j0, j1, n};

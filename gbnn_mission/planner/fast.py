@@ -67,14 +67,18 @@ CAP_MARGIN, CAP_HISTORY = 64, 160
 #: BOUND_SLOPE * depth + BOUND_HISTORY; used when the two cost BOUND_GAIN times less than the
 #: landscape's replay (0.5: nearly always, since most escapes need no replay of the landscape
 #: after them). Tuned on the 1000x1000 map and the 2 km survey by the cells updated (a build
-#: with -DGBNN_COUNT counts them): 6, 0.8, 6 took 671 M and 244 M, against 1,181 M and 368 M
-#: with the landscape replayed at every escape and updated on its whole window.
-BOUND_MARGIN, BOUND_SLOPE, BOUND_HISTORY, BOUND_GAIN = 6, 0.8, 6, 0.5
+#: with -DGBNN_COUNT counts them): 5, 0.8, 5 with one retry at 3.5 times (below) took 585 M and
+#: 242 M; 6, 0.8, 6 with a retry at 2 times 680 M and 247 M, and the landscape replayed at every
+#: escape and updated on its whole window 1,181 M and 368 M.
+BOUND_MARGIN, BOUND_SLOPE, BOUND_HISTORY, BOUND_GAIN = 5, 0.8, 5, 0.5
 #: The bounds are replayed around the vehicle when a move it weighs is this close to their edge.
 BOUND_EDGE = 3
 #: When the bounds do not decide a move: replay them this many times more, each time with this
-#: factor on their margin and history, before the landscape is replayed.
-BOUND_TRIES, BOUND_RETRY = 1, 2.0
+#: factor on their margin and history, before the landscape is replayed. Most undecided moves
+#: are 3-4 moves from the frontier, between candidates whose activities differ by 1e-6 to 1e-10
+#: of their value (measured on the 1000x1000 map): a bound resolves that with about 25 updates
+#: of history, which a retry at 2 times did not reach.
+BOUND_TRIES, BOUND_RETRY = 1, 3.5
 #: Below this many cells x moves, landscape snapshots replay the whole history (exact).
 EXACT_SNAPSHOT = 5e7
 

@@ -127,9 +127,15 @@ def test_certified_escapes_make_the_landscapes_moves(monkeypatch, sweep, seed):
     grid = blocks(120, 60, seed)
     calls = Calls(monkeypatch)
     c = _plan(grid, sweep, engine="c")
-    assert_same_plan(c, _plan(grid, sweep, engine="numba"))
-    assert calls.status.count(ckernels.UNCERTAIN) >= 1  # some escapes fell back to the landscape
-    assert len(calls.status) > 2 * calls.status.count(ckernels.UNCERTAIN)  # most did not
+    numba = _plan(grid, sweep, engine="numba")
+    assert_same_plan(c, numba)
+    assert len(calls.status) > 2 * calls.status.count(ckernels.UNCERTAIN)  # most did not fall back
+    # without the retry of the bounds, at the default sizes, some escapes fall back to the
+    # landscape, and make its moves too
+    monkeypatch.setattr(fast, "BOUND_TRIES", 0)
+    calls.status.clear()
+    assert_same_plan(_plan(grid, sweep, engine="c"), numba)
+    assert calls.status.count(ckernels.UNCERTAIN) >= 1
 
 
 def test_loose_bounds_fall_back_often_and_still_make_the_same_moves(monkeypatch):
