@@ -370,6 +370,17 @@ static void active_add(Active *a, int64_t pi, int64_t pj) {
 }
 
 /* The Active box of the padded activities x (hh x ww inside, padded by r) and inputs ival. */
+/* Whether padded cell (pi, pj) is active: it feeds its neighbours (x > 0), or it is inside and
+ * not at the fixed value of its input (a pad cell keeps its value). */
+static inline int cell_active(const double *x, const double *ival, int64_t pi, int64_t pj,
+                              int64_t hh, int64_t ww, int64_t r) {
+    double v = x[pi * (ww + 2 * r) + pj];
+    if (v > 0.0) return 1;
+    if (pi < r || pi >= hh + r || pj < r || pj >= ww + r) return 0;
+    double iv = ival[(pi - r) * ww + pj - r];
+    return !(iv > 0 ? v == 1.0 : (iv < 0 ? v == -1.0 : v == 0.0));
+}
+
 static Active active_start(const double *x, const double *ival, int64_t hh, int64_t ww, const Net *n,
                            double E) {
     double wsum = 0.0;
@@ -377,17 +388,16 @@ static Active active_start(const double *x, const double *ival, int64_t hh, int6
     Active a = {0, 0, 0, 0, E - wsum >= 1.0}; /* (s + I stays below 0 for E, above 1 for -E) */
     if (!a.on) return a;
     const int64_t r = n->r, W = ww + 2 * r, H = hh + 2 * r;
-    for (int64_t pi = 0; pi < H; pi++)
-        for (int64_t pj = 0; pj < W; pj++) {
-            double v = x[pi * W + pj];
-            int inside = pi >= r && pi < hh + r && pj >= r && pj < ww + r;
-            int fixed = !inside;
-            if (inside) {
-                double iv = ival[(pi - r) * ww + pj - r];
-                fixed = iv > 0 ? v == 1.0 : (iv < 0 ? v == -1.0 : v == 0.0);
-            }
-            if (v > 0.0 || !fixed) active_add(&a, pi, pj);
-        }
+    for (int64_t pi = 0; pi < H; pi++) { /* each row's first and last active cell */
+        int64_t first = -1, last = -1;
+        for (int64_t pj = 0; pj < W && first < 0; pj++)
+            if (cell_active(x, ival, pi, pj, hh, ww, r)) first = pj;
+        if (first < 0) continue;
+        for (int64_t pj = W - 1; pj >= first && last < 0; pj--)
+            if (cell_active(x, ival, pi, pj, hh, ww, r)) last = pj;
+        active_add(&a, pi, first);
+        active_add(&a, pi, last);
+    }
     return a;
 }
 
