@@ -424,6 +424,7 @@ static void window_step(const double *xp, double *out, double *outp, const doubl
         i1 = clip[1] < hh ? clip[1] : hh;
         j0 = clip[2] > 0 ? clip[2] : 0;
         j1 = clip[3] < ww ? clip[3] : ww;
+        if (i0 >= i1 || j0 >= j1) return; /* no cell to update */
     }
     if (a != NULL && a->on) {
         if (a->i0 >= a->i1) return; /* nothing can change */
@@ -461,6 +462,66 @@ void gbnn_step_chunk(const StepJob *job, int64_t c, int64_t chunks) {
     if (i1 > i0) window_rows(job->xp, job->out, job->outp, job->ival, i0, i1, job->j0, job->j1, job->ww, job->net);
 }
 
+/* The cells whose activities the rest of an escape can read (its reach), from its DAG: the
+ * vehicle moves down the DAG a layer a move and, on layer d, weighs the cells of layer d + 1; an
+ * activity reaches a cell k cells away (Chebyshev) k updates later, and no sooner. So the update
+ * made just before the vehicle weighs layer d + 1 need only be right within L - d - 1 of the
+ * cells of each layer L > d, and the update k before it within k more. For each layer L the
+ * reach keeps the extremes of y - L, y + L, x - L, x + L over the DAG cells of layers L and
+ * deeper; the box of the cells that matter is then four look-ups (reach_clip). A cell the box
+ * leaves out at an update is left out of every later one (the boxes only shrink), so it is never
+ * read: updating the rest gives the same moves. The box lies inside the cone of 2 (depth - d) + 2
+ * around the vehicle that the escapes used before (each DAG cell of layer L lies within L - d of
+ * the vehicle). */
+typedef struct {
+    int64_t depth;
+    int64_t *e; /* e[4 L + 0..3]: min(y - L), max(y + L), min(x - L), max(x + L) over layers >= L */
+} Reach;
+
+static int reach_init(Reach *R, const int32_t *dag, int64_t dh, int64_t dw, int64_t dy0, int64_t dx0) {
+    int64_t depth = 0;
+    for (int64_t q = 0; q < dh * dw; q++) depth = dag[q] > depth ? dag[q] : depth;
+    R->depth = depth;
+    R->e = malloc(sizeof(int64_t) * 4 * (depth + 2));
+    if (!R->e) return ERR_MEMORY;
+    for (int64_t L = 0; L <= depth + 1; L++) {
+        R->e[4 * L] = R->e[4 * L + 2] = INT64_MAX / 4;
+        R->e[4 * L + 1] = R->e[4 * L + 3] = -(INT64_MAX / 4);
+    }
+    for (int64_t i = 0; i < dh; i++)
+        for (int64_t j = 0; j < dw; j++) {
+            int64_t L = dag[i * dw + j];
+            if (L < 0) continue;
+            int64_t y = dy0 + i, x = dx0 + j, *e = R->e + 4 * L;
+            e[0] = y - L < e[0] ? y - L : e[0];
+            e[1] = y + L > e[1] ? y + L : e[1];
+            e[2] = x - L < e[2] ? x - L : e[2];
+            e[3] = x + L > e[3] ? x + L : e[3];
+        }
+    for (int64_t L = depth - 1; L >= 0; L--) {
+        int64_t *e = R->e + 4 * L, *f = e + 4;
+        e[0] = f[0] < e[0] ? f[0] : e[0];
+        e[1] = f[1] > e[1] ? f[1] : e[1];
+        e[2] = f[2] < e[2] ? f[2] : e[2];
+        e[3] = f[3] > e[3] ? f[3] : e[3];
+    }
+    return 0;
+}
+
+/* The box (interior window coordinates of the window at (ly0, lx0), half-open) of the cells the
+ * update k updates before the vehicle, on layer d, weighs layer d + 1 must get right. */
+static void reach_clip(const Reach *R, int64_t d, int64_t k, int64_t ly0, int64_t lx0, int64_t *clip) {
+    if (d + 1 > R->depth) { /* nothing is read any more */
+        clip[0] = clip[1] = clip[2] = clip[3] = 0;
+        return;
+    }
+    const int64_t *e = R->e + 4 * (d + 1), a = d + 1;
+    clip[0] = e[0] + a - k - ly0;
+    clip[1] = e[1] - a + k - ly0 + 1;
+    clip[2] = e[2] + a - k - lx0;
+    clip[3] = e[3] - a + k - lx0 + 1;
+}
+
 /* kernels.replay: the landscape x(t) on rows y0..y1-1, columns x0..x1-1, replayed over the last
  * `history` moves. Writes the padded activities into x_out ((y1-y0+2r) x (x1-x0+2r)) and the
  * window's input as it is now into ival_out ((y1-y0) x (x1-x0)). Returns 0, or ERR_MEMORY. */
@@ -468,7 +529,7 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
                       int64_t nlog, int64_t y0, int64_t y1, int64_t x0, int64_t x1, int64_t t,
                       int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                       int64_t nw, double beta, double E, double *x_out, double *ival_out, int64_t bound,
-                      const int64_t *cone_at) {
+                      const Reach *reach, int64_t d_at) {
     CAT(bound == BOUND_NONE ? 0 : 1);
     const int32_t *lt = log, *lc = log + log_cap, *lo_ = log + 2 * log_cap, *ln = log + 3 * log_cap;
     const int64_t hh = y1 - y0, ww = x1 - x0, W = ww + 2 * r, H = hh + 2 * r;
@@ -568,9 +629,9 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
          * alone, which are all an update reads (a cell the last update skips holds its fixed
          * value in both buffers, or lies outside the cone and is never read) */
         double *out = tt == t ? nxt : NULL;
-        if (cone_at != NULL) { /* only the cells an escape from cone_at (y, x, radius at t) reads */
-            int64_t rad = cone_at[2] + (t - tt), clip[4] = {cone_at[0] - y0 - rad, cone_at[0] - y0 + rad + 1,
-                                                         cone_at[1] - x0 - rad, cone_at[1] - x0 + rad + 1};
+        if (reach != NULL) { /* only the cells an escape from layer d_at of its DAG reads */
+            int64_t clip[4];
+            reach_clip(reach, d_at, t - tt, y0, x0, clip);
             window_step(curp, out, nxtp, ival, hh, ww, &net, &act, clip);
         } else {
             window_step(curp, out, nxtp, ival, hh, ww, &net, &act, NULL);
@@ -594,20 +655,24 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
                     int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                     int64_t nw, double beta, double E, double *x_out, double *ival_out) {
     return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                  beta, E, x_out, ival_out, BOUND_NONE, NULL);
+                  beta, E, x_out, ival_out, BOUND_NONE, NULL, 0);
 }
 
-/* gbnn_replay for an escape from (cy, cx) with at most `left` moves to make: only the cells the
- * escape can read (`cone`: within 2 left + 2 of it at t, one more a step back) are updated; the
- * others are left as they are, and are never read. */
+/* gbnn_replay for an escape on its DAG (dh x dw at (dy0, dx0)) from a cell of layer d: only the
+ * cells it can read (its reach) are updated; the others are left as they are, and are never
+ * read. */
 int64_t gbnn_replay_escape(const uint8_t *state, int64_t h, int64_t w, const int32_t *log,
                            int64_t log_cap, int64_t nlog, int64_t y0, int64_t y1, int64_t x0,
                            int64_t x1, int64_t t, int64_t history, int64_t r, const int64_t *ox,
                            const int64_t *oy, const double *ow, int64_t nw, double beta, double E,
-                           double *x_out, double *ival_out, int64_t cy, int64_t cx, int64_t left) {
-    const int64_t at[3] = {cy, cx, 2 * left + 2};
-    return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                  beta, E, x_out, ival_out, BOUND_NONE, at);
+                           double *x_out, double *ival_out, const int32_t *dag, int64_t dh,
+                           int64_t dw, int64_t dy0, int64_t dx0, int64_t d) {
+    Reach R;
+    if (reach_init(&R, dag, dh, dw, dy0, dx0) < 0) return ERR_MEMORY;
+    int64_t st = replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
+                        beta, E, x_out, ival_out, BOUND_NONE, &R, d);
+    free(R.e);
+    return st;
 }
 
 /* A bound of the faithful landscape x(t) on the window: the replay of gbnn_replay started from,
@@ -627,31 +692,7 @@ int64_t gbnn_replay_bound(const uint8_t *state, int64_t h, int64_t w, const int3
                           double *x_out, double *ival_out, int64_t bound) {
     if (bound != BOUND_LOWER && bound != BOUND_UPPER) return ERR_MEMORY - 1;
     return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                  beta, E, x_out, ival_out, bound, NULL);
-}
-
-/* The cells whose activities the rest of an escape can read, after a move: the vehicle makes at
- * most `left` more moves (its DAG depth grows by one a move, up to the DAG's `depth`), and the
- * activities it weighs at a move lie next to it, so they depend on the activities one update
- * before within one cell more: every cell that matters now lies within 2 left + 1 of it. Writes
- * that box in window coordinates (interior, half-open) into clip; the boxes shrink move by move,
- * so a cell left out is never read again, and updating the rest gives the same moves. */
-static void cone(const int64_t *regs, const int32_t *dag, int64_t dw, int64_t dy0, int64_t dx0,
-                 int64_t depth, int64_t ly0, int64_t lx0, int64_t *clip) {
-    int64_t cx = regs[0], cy_ = regs[1];
-    int64_t left = depth - dag[(cy_ - dy0) * dw + cx - dx0];
-    int64_t rad = 2 * (left > 0 ? left : 0) + 2;
-    clip[0] = cy_ - ly0 - rad;
-    clip[1] = cy_ - ly0 + rad + 1;
-    clip[2] = cx - lx0 - rad;
-    clip[3] = cx - lx0 + rad + 1;
-}
-
-/* The depth of the DAG (its deepest cells' depth). */
-static int64_t depth_of(const int32_t *dag, int64_t dh, int64_t dw) {
-    int64_t d = 0;
-    for (int64_t q = 0; q < dh * dw; q++) d = dag[q] > d ? dag[q] : d;
-    return d;
+                  beta, E, x_out, ival_out, bound, NULL, 0);
 }
 
 /* kernels.escape: deadlock escape moves over the DAG, one window update after each move. x (the
@@ -680,7 +721,11 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
     for (int64_t q = 0; q < HW; q++) xp[q] = pos(x[q]);
     memcpy(y2p, xp, sizeof(double) * HW);
     double *curp = xp, *nxtp = y2p;
-    const int64_t depth = depth_of(dag, dh, dw);
+    Reach R;
+    if (reach_init(&R, dag, dh, dw, dy0, dx0) < 0) {
+        free(xp); free(y2p);
+        return ERR_MEMORY;
+    }
     Active act = active_start(x, ival, hh, ww, &net, E);
     int64_t moves = 0, geo = 0, status;
     for (;;) {
@@ -716,13 +761,13 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
         apply(m, regs, best, kind, &o);
         moves += 1;
         int64_t clip[4];
-        cone(regs, dag, dw, dy0, dx0, depth, ly0, lx0, clip);
+        reach_clip(&R, dag[(regs[1] - dy0) * dw + regs[0] - dx0], 0, ly0, lx0, clip);
         window_step(curp, NULL, nxtp, ival, hh, ww, &net, &act, clip);
         double *s = curp; curp = nxtp; nxtp = s;
         if (fresh) { status = FRONTIER; break; }
     }
     if (moves > 0) memcpy(x, curp, sizeof(double) * HW); /* (an obstacle's -1 is then 0) */
-    free(xp); free(y2p);
+    free(xp); free(y2p); free(R.e);
     gbnn_pool_sleep();
     out2[0] = moves;
     out2[1] = geo;
@@ -742,7 +787,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
  * bounds[2]..bounds[3]-1 of the window) stops it with EDGE, for bounds around the vehicle. out2 as
  * gbnn_escape's. */
 static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
-                            int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth, const double *lo, const double *hi,
+                            int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, const Reach *R, const double *lo, const double *hi,
                             const double *ival, int64_t hh, int64_t ww, int64_t ly0, int64_t lx0,
                             const int64_t *bounds, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                             int64_t nw, double beta, double E, const double *turn, int32_t *px,
@@ -818,7 +863,7 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         apply(m, regs, k, kind, &o);
         moves += 1;
         int64_t clip[4];
-        cone(regs, dag, dw, dy0, dx0, depth, ly0, lx0, clip);
+        reach_clip(R, dag[(regs[1] - dy0) * dw + regs[0] - dx0], 0, ly0, lx0, clip);
         window_step(lcp, NULL, lnp, ival, hh, ww, &net, &alo, clip);
         window_step(hcp, NULL, hnp, ival, hh, ww, &net, &ahi, clip);
         double *s = lcp; lcp = lnp; lnp = s;
@@ -849,9 +894,11 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
     const int64_t edge = (int64_t)shape[3], tries = (int64_t)shape[5];
     int64_t moves = 0, geo = 0, status = STUCK, tried = 0;
     double f = 1.0;
+    Reach R;
+    if (reach_init(&R, dag, dh, dw, dy0, dx0) < 0) return ERR_MEMORY;
     for (;;) {
         int64_t cx = regs[0], cy_ = regs[1];
-        int64_t left = depth - dag[(cy_ - dy0) * dw + cx - dx0];
+        int64_t dnow = dag[(cy_ - dy0) * dw + cx - dx0], left = depth - dnow;
         int64_t mg = left + (int64_t)(margin * f);
         int64_t y0 = cy_ - mg > 0 ? cy_ - mg : 0, y1 = cy_ + mg + 1 < h ? cy_ + mg + 1 : h;
         int64_t x0 = cx - mg > 0 ? cx - mg : 0, x1 = cx + mg + 1 < w ? cx + mg + 1 : w;
@@ -860,27 +907,29 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         double *lo = malloc(sizeof(double) * HW), *hi = malloc(sizeof(double) * HW),
                *ival = malloc(sizeof(double) * hh * ww);
         if (!lo || !hi || !ival) {
-            free(lo); free(hi); free(ival);
+            free(lo); free(hi); free(ival); free(R.e);
             return ERR_MEMORY;
         }
         int64_t t = regs[5], nlog = regs[6];
-        const int64_t at[3] = {cy_, cx, 2 * left + 2};
         int64_t e1 = replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r, ox, oy, ow, nw,
-                            beta, E, lo, ival, BOUND_LOWER, at);
+                            beta, E, lo, ival, BOUND_LOWER, &R, dnow);
         int64_t e2 = e1 < 0 ? e1 : replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r,
-                                          ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, at);
+                                          ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, &R, dnow);
         if (e1 < 0 || e2 < 0) {
-            free(lo); free(hi); free(ival);
+            free(lo); free(hi); free(ival); free(R.e);
             return ERR_MEMORY;
         }
         const int64_t bounds[4] = {y0 == 0 ? 0 : edge, y1 == h ? hh : hh - edge,
                                    x0 == 0 ? 0 : edge, x1 == w ? ww : ww - edge};
         int64_t o2[2];
-        status = escape_bounded(state, h, w, regs, dag, dh, dw, dy0, dx0, depth, lo, hi, ival, hh, ww, y0, x0,
+        status = escape_bounded(state, h, w, regs, dag, dh, dw, dy0, dx0, &R, lo, hi, ival, hh, ww, y0, x0,
                                 bounds, r, ox, oy, ow, nw, beta, E, turn, px, py, kinds, overlaps, log,
                                 log_cap, n_max, sweep_ok, o2);
         free(lo); free(hi); free(ival);
-        if (status < 0) return status;
+        if (status < 0) {
+            free(R.e);
+            return status;
+        }
         moves += o2[0];
         geo += o2[1];
         if (status == EDGE && o2[0] > 0) continue;
@@ -892,6 +941,7 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         }
         break;
     }
+    free(R.e);
     out2[0] = moves;
     out2[1] = geo;
     return status;

@@ -30,7 +30,7 @@ _SIGNATURES = {
     "gbnn_replay": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D, _P,
                     _P],
     "gbnn_replay_escape": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D,
-                           _P, _P, _I, _I, _I],
+                           _P, _P, _P, _I, _I, _I, _I, _I],
     "gbnn_replay_bound": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D,
                           _P, _P, _I],
     "gbnn_escape_certified": [_P, _I, _I, _P, _P, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D, _P,
@@ -138,9 +138,10 @@ def replay(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E)
     return x, ival
 
 
-def replay_escape(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E, cell, left):
-    """replay for an escape from ``cell`` (x, y) with at most ``left`` moves to make: the cells
-    it can never read are not updated (kernels.c gbnn_replay_escape); the moves are replay's."""
+def replay_escape(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E, dag, dy0, dx0, d):
+    """replay for an escape on ``dag`` (its shortest-path DAG at (dy0, dx0)) from a cell of layer
+    ``d``: the cells it can never read are not updated (kernels.c gbnn_replay_escape, the reach);
+    the moves are replay's."""
     h, w = state.shape
     hh, ww = y1 - y0, x1 - x0
     x = np.empty((hh + 2 * r, ww + 2 * r))
@@ -148,7 +149,8 @@ def replay_escape(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, b
     _check(_replay_escape(_ptr(state, np.uint8), h, w, _ptr(log, np.int32), log.shape[1], int(nlog), y0,
                           y1, x0, x1, int(t), int(history), int(r), _ptr(ox, np.int64), _ptr(oy, np.int64),
                           _ptr(ow, np.float64), ow.shape[0], float(beta), float(E), x.ctypes.data,
-                          ival.ctypes.data, int(cell[1]), int(cell[0]), int(left)), "replay_escape")
+                          ival.ctypes.data, _ptr(dag, np.int32), dag.shape[0], dag.shape[1], int(dy0),
+                          int(dx0), int(d)), "replay_escape")
     return x, ival
 
 

@@ -455,12 +455,13 @@ class FastGBNNPlanner(CoveragePlanner):
         h, w = self.shape
         box = self._box(pos[1], pos[0], win["margin"])
         if self.engine == "c":  # only the cells the escape can read (kernels.c gbnn_replay_escape)
-            here = (int(self._regs[0]), int(self._regs[1]))
-            left = win["depth"] - int(win["dag"][here[1] - win["dy0"], here[0] - win["dx0"]])
+            x0, y0 = int(self._regs[0]), int(self._regs[1])
+            d = int(win["dag"][y0 - win["dy0"], x0 - win["dx0"]])
             wl, p = self._win, self.params
             x, ival = self._k.replay_escape(self.state, self._log, int(self._regs[6]), *box,
                                             self.n_moves, win["history"] + extra, wl.r, wl.ox, wl.oy,
-                                            wl.ow, float(p.beta), float(p.E), here, left)
+                                            wl.ow, float(p.beta), float(p.E), win["dag"], win["dy0"],
+                                            win["dx0"], d)
         else:
             x, ival = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
                                          win["history"] + extra)

@@ -172,17 +172,27 @@ def test_dynamic_obstacles_on_a_bigger_map_give_numbas_plan(seed):
 
 
 def test_the_escape_replay_is_the_replay_where_the_escape_reads():
+    """Each cell of DAG layer L is weighed L - d - 1 updates after the replay from layer d: the
+    escape replay (the reach) must be the replay on every cell that close to one of them."""
     p = planner_at(blocks(80, 30, 9), 3000)
-    wl, prm = p._win, p.params
-    y, x = 40, 40
-    box = p._box(y, x, 30)
-    args = (p.state, p._log, int(p._regs[6]), *box, p.n_moves, 60, wl.r, wl.ox, wl.oy, wl.ow,
-            float(prm.beta), float(prm.E))
-    full, ival = ckernels.replay(*args)
-    for left in (0, 3, 9):
-        part, ival2 = ckernels.replay_escape(*args, (x, y), left)
-        rad, r = 2 * left + 2, wl.r
-        i, j = y - box[0] + r, x - box[2] + r
-        assert np.array_equal(part[i - rad:i + rad + 1, j - rad:j + rad + 1],
-                              full[i - rad:i + rad + 1, j - rad:j + rad + 1])
-        assert np.array_equal(ival, ival2)
+    wl, prm, r = p._win, p.params, p._win.r
+    n = p.state.size
+    scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32), np.zeros(n, dtype=np.uint8))
+    covered = np.argwhere(p.state == 1)
+    deep = 0
+    for y, x in covered[np.random.default_rng(9).choice(len(covered), 12, replace=False)]:
+        dag, dy0, dx0, depth, cells = ckernels.escape_dag(p.state, int(x), int(y), *scratch)
+        deep = max(deep, depth)
+        box = p._box(int(y), int(x), depth + 20)
+        args = (p.state, p._log, int(p._regs[6]), *box, p.n_moves, 60, wl.r, wl.ox, wl.oy, wl.ow,
+                float(prm.beta), float(prm.E))
+        full, ival = ckernels.replay(*args)
+        for d in sorted({0, depth // 2, max(depth - 2, 0)}):
+            part, ival2 = ckernels.replay_escape(*args, dag, dy0, dx0, d)
+            assert np.array_equal(ival, ival2)
+            for (i, j) in np.argwhere(dag > d):
+                k = int(dag[i, j]) - d - 1
+                yi, xj = dy0 + i - box[0] + r, dx0 + j - box[2] + r
+                sl = np.s_[max(yi - k, 0):yi + k + 1, max(xj - k, 0):xj + k + 1]
+                assert np.array_equal(part[sl], full[sl]), (y, x, d, i, j)
+    assert deep >= 4  # some escapes were long enough to leave cells out
