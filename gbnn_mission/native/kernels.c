@@ -468,45 +468,16 @@ void gbnn_step_chunk(const StepJob *job, int64_t c, int64_t chunks) {
  * made just before the vehicle weighs layer d + 1 need only be right within L - d - 1 of the
  * cells of each layer L > d, and the update k before it within k more. For each layer L the
  * reach keeps the extremes of y - L, y + L, x - L, x + L over the DAG cells of layers L and
- * deeper; the box of the cells that matter is then four look-ups (reach_clip). A cell the box
+ * deeper (gbnn_dag_fill writes them, 4 (depth + 1) numbers); the box of the cells that matter is
+ * then four look-ups (reach_clip). A cell the box
  * leaves out at an update is left out of every later one (the boxes only shrink), so it is never
  * read: updating the rest gives the same moves. The box lies inside the cone of 2 (depth - d) + 2
  * around the vehicle that the escapes used before (each DAG cell of layer L lies within L - d of
  * the vehicle). */
 typedef struct {
     int64_t depth;
-    int64_t *e; /* e[4 L + 0..3]: min(y - L), max(y + L), min(x - L), max(x + L) over layers >= L */
+    const int64_t *e; /* e[4 L + 0..3]: min(y - L), max(y + L), min(x - L), max(x + L) over layers >= L */
 } Reach;
-
-static int reach_init(Reach *R, const int32_t *dag, int64_t dh, int64_t dw, int64_t dy0, int64_t dx0) {
-    int64_t depth = 0;
-    for (int64_t q = 0; q < dh * dw; q++) depth = dag[q] > depth ? dag[q] : depth;
-    R->depth = depth;
-    R->e = malloc(sizeof(int64_t) * 4 * (depth + 2));
-    if (!R->e) return ERR_MEMORY;
-    for (int64_t L = 0; L <= depth + 1; L++) {
-        R->e[4 * L] = R->e[4 * L + 2] = INT64_MAX / 4;
-        R->e[4 * L + 1] = R->e[4 * L + 3] = -(INT64_MAX / 4);
-    }
-    for (int64_t i = 0; i < dh; i++)
-        for (int64_t j = 0; j < dw; j++) {
-            int64_t L = dag[i * dw + j];
-            if (L < 0) continue;
-            int64_t y = dy0 + i, x = dx0 + j, *e = R->e + 4 * L;
-            e[0] = y - L < e[0] ? y - L : e[0];
-            e[1] = y + L > e[1] ? y + L : e[1];
-            e[2] = x - L < e[2] ? x - L : e[2];
-            e[3] = x + L > e[3] ? x + L : e[3];
-        }
-    for (int64_t L = depth - 1; L >= 0; L--) {
-        int64_t *e = R->e + 4 * L, *f = e + 4;
-        e[0] = f[0] < e[0] ? f[0] : e[0];
-        e[1] = f[1] > e[1] ? f[1] : e[1];
-        e[2] = f[2] < e[2] ? f[2] : e[2];
-        e[3] = f[3] > e[3] ? f[3] : e[3];
-    }
-    return 0;
-}
 
 /* The box (interior window coordinates of the window at (ly0, lx0), half-open) of the cells the
  * update k updates before the vehicle, on layer d, weighs layer d + 1 must get right. */
@@ -658,21 +629,18 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
                   beta, E, x_out, ival_out, BOUND_NONE, NULL, 0);
 }
 
-/* gbnn_replay for an escape on its DAG (dh x dw at (dy0, dx0)) from a cell of layer d: only the
- * cells it can read (its reach) are updated; the others are left as they are, and are never
- * read. */
+/* gbnn_replay for an escape from a cell of layer d of its DAG (of that depth, whose reach
+ * gbnn_dag_fill wrote): only the cells it can read are updated; the others are left as they
+ * are, and are never read. */
 int64_t gbnn_replay_escape(const uint8_t *state, int64_t h, int64_t w, const int32_t *log,
                            int64_t log_cap, int64_t nlog, int64_t y0, int64_t y1, int64_t x0,
                            int64_t x1, int64_t t, int64_t history, int64_t r, const int64_t *ox,
                            const int64_t *oy, const double *ow, int64_t nw, double beta, double E,
-                           double *x_out, double *ival_out, const int32_t *dag, int64_t dh,
-                           int64_t dw, int64_t dy0, int64_t dx0, int64_t d) {
-    Reach R;
-    if (reach_init(&R, dag, dh, dw, dy0, dx0) < 0) return ERR_MEMORY;
-    int64_t st = replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                        beta, E, x_out, ival_out, BOUND_NONE, &R, d);
-    free(R.e);
-    return st;
+                           double *x_out, double *ival_out, const int64_t *reach, int64_t depth,
+                           int64_t d) {
+    const Reach R = {depth, reach};
+    return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
+                  beta, E, x_out, ival_out, BOUND_NONE, &R, d);
 }
 
 /* A bound of the faithful landscape x(t) on the window: the replay of gbnn_replay started from,
@@ -705,7 +673,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
                     const int64_t *ox, const int64_t *oy, const double *ow, int64_t nw, double beta,
                     double E, const double *turn, int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps,
                     int32_t *log, int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
-                    int64_t *out2) {
+                    int64_t *out2, const int64_t *reach, int64_t depth) {
     CAT(2);
     Map mm = {state, h, w}, *m = &mm;
     Out o = {px, py, kinds, overlaps, log, log_cap};
@@ -721,11 +689,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
     for (int64_t q = 0; q < HW; q++) xp[q] = pos(x[q]);
     memcpy(y2p, xp, sizeof(double) * HW);
     double *curp = xp, *nxtp = y2p;
-    Reach R;
-    if (reach_init(&R, dag, dh, dw, dy0, dx0) < 0) {
-        free(xp); free(y2p);
-        return ERR_MEMORY;
-    }
+    const Reach R = {depth, reach};
     Active act = active_start(x, ival, hh, ww, &net, E);
     int64_t moves = 0, geo = 0, status;
     for (;;) {
@@ -767,7 +731,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
         if (fresh) { status = FRONTIER; break; }
     }
     if (moves > 0) memcpy(x, curp, sizeof(double) * HW); /* (an obstacle's -1 is then 0) */
-    free(xp); free(y2p); free(R.e);
+    free(xp); free(y2p);
     gbnn_pool_sleep();
     out2[0] = moves;
     out2[1] = geo;
@@ -889,13 +853,12 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
                               const double *ow, int64_t nw, double beta, double E, const double *turn,
                               int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
                               int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
-                              const double *shape, int64_t *out2) {
+                              const double *shape, int64_t *out2, const int64_t *reach) {
     const double margin = shape[0], slope = shape[1], hist0 = shape[2], retry = shape[4];
     const int64_t edge = (int64_t)shape[3], tries = (int64_t)shape[5];
     int64_t moves = 0, geo = 0, status = STUCK, tried = 0;
     double f = 1.0;
-    Reach R;
-    if (reach_init(&R, dag, dh, dw, dy0, dx0) < 0) return ERR_MEMORY;
+    const Reach R = {depth, reach};
     for (;;) {
         int64_t cx = regs[0], cy_ = regs[1];
         int64_t dnow = dag[(cy_ - dy0) * dw + cx - dx0], left = depth - dnow;
@@ -907,7 +870,7 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         double *lo = malloc(sizeof(double) * HW), *hi = malloc(sizeof(double) * HW),
                *ival = malloc(sizeof(double) * hh * ww);
         if (!lo || !hi || !ival) {
-            free(lo); free(hi); free(ival); free(R.e);
+            free(lo); free(hi); free(ival);
             return ERR_MEMORY;
         }
         int64_t t = regs[5], nlog = regs[6];
@@ -916,7 +879,7 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         int64_t e2 = e1 < 0 ? e1 : replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r,
                                           ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, &R, dnow);
         if (e1 < 0 || e2 < 0) {
-            free(lo); free(hi); free(ival); free(R.e);
+            free(lo); free(hi); free(ival);
             return ERR_MEMORY;
         }
         const int64_t bounds[4] = {y0 == 0 ? 0 : edge, y1 == h ? hh : hh - edge,
@@ -926,10 +889,7 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
                                 bounds, r, ox, oy, ow, nw, beta, E, turn, px, py, kinds, overlaps, log,
                                 log_cap, n_max, sweep_ok, o2);
         free(lo); free(hi); free(ival);
-        if (status < 0) {
-            free(R.e);
-            return status;
-        }
+        if (status < 0) return status;
         moves += o2[0];
         geo += o2[1];
         if (status == EDGE && o2[0] > 0) continue;
@@ -941,7 +901,6 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         }
         break;
     }
-    free(R.e);
     out2[0] = moves;
     out2[1] = geo;
     return status;
@@ -1031,14 +990,30 @@ int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, 
 }
 
 /* Second half of kernels.escape_dag: dag[(y - y0) * dw + x - x0] = depth of each of the n DAG
- * cells left in queue by gbnn_dag_search (dag is all -1 on entry); resets their dist and mark. */
+ * cells left in queue by gbnn_dag_search (dag is all -1 on entry); resets their dist and mark.
+ * Writes the DAG's reach (Reach) into reach[0 .. 4 (depth + 1)). */
 void gbnn_dag_fill(int64_t w, const int32_t *queue, int64_t n, int32_t *dist, uint8_t *mark,
-                   int32_t *dag, int64_t dw, int64_t y0, int64_t x0) {
+                   int32_t *dag, int64_t dw, int64_t y0, int64_t x0, int64_t *reach, int64_t depth) {
+    for (int64_t L = 0; L <= depth; L++) {
+        reach[4 * L] = reach[4 * L + 2] = INT64_MAX / 4;
+        reach[4 * L + 1] = reach[4 * L + 3] = -(INT64_MAX / 4);
+    }
     for (int64_t q = 0; q < n; q++) {
-        int64_t c = queue[q];
-        dag[(c / w - y0) * dw + c % w - x0] = dist[c];
+        int64_t c = queue[q], y = c / w, x = c % w, L = dist[c], *e = reach + 4 * L;
+        dag[(y - y0) * dw + x - x0] = (int32_t)L;
+        e[0] = y - L < e[0] ? y - L : e[0];
+        e[1] = y + L > e[1] ? y + L : e[1];
+        e[2] = x - L < e[2] ? x - L : e[2];
+        e[3] = x + L > e[3] ? x + L : e[3];
         dist[c] = -1;
         mark[c] = 0;
+    }
+    for (int64_t L = depth - 1; L >= 0; L--) { /* over the layers L and deeper */
+        int64_t *e = reach + 4 * L, *f = e + 4;
+        e[0] = f[0] < e[0] ? f[0] : e[0];
+        e[1] = f[1] > e[1] ? f[1] : e[1];
+        e[2] = f[2] < e[2] ? f[2] : e[2];
+        e[3] = f[3] > e[3] ? f[3] : e[3];
     }
 }
 

@@ -30,15 +30,15 @@ _SIGNATURES = {
     "gbnn_replay": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D, _P,
                     _P],
     "gbnn_replay_escape": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D,
-                           _P, _P, _P, _I, _I, _I, _I, _I],
+                           _P, _P, _P, _I, _I],
     "gbnn_replay_bound": [_P, _I, _I, _P, _I, _I, _I, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D,
                           _P, _P, _I],
     "gbnn_escape_certified": [_P, _I, _I, _P, _P, _I, _I, _I, _I, _I, _I, _P, _P, _P, _I, _D, _D, _P,
-                              _P, _P, _P, _P, _P, _I, _I, _P, _P, _P],
+                              _P, _P, _P, _P, _P, _I, _I, _P, _P, _P, _P],
     "gbnn_escape": [_P, _I, _I, _P, _P, _I, _I, _I, _I, _P, _P, _I, _I, _I, _I, _P, _I, _P, _P, _P,
-                    _I, _D, _D, _P, _P, _P, _P, _P, _P, _I, _I, _P, _P],
+                    _I, _D, _D, _P, _P, _P, _P, _P, _P, _I, _I, _P, _P, _P, _I],
     "gbnn_dag_search": [_P, _I, _I, _I, _I, _P, _P, _P, _P],
-    "gbnn_dag_fill": [_I, _P, _I, _P, _P, _P, _I, _I, _I],
+    "gbnn_dag_fill": [_I, _P, _I, _P, _P, _P, _I, _I, _I, _P, _I],
     "gbnn_path_turns": [_P, _P, _I, _I],
 }
 
@@ -138,10 +138,10 @@ def replay(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E)
     return x, ival
 
 
-def replay_escape(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E, dag, dy0, dx0, d):
-    """replay for an escape on ``dag`` (its shortest-path DAG at (dy0, dx0)) from a cell of layer
-    ``d``: the cells it can never read are not updated (kernels.c gbnn_replay_escape, the reach);
-    the moves are replay's."""
+def replay_escape(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, beta, E, reach, d):
+    """replay for an escape from a cell of layer ``d`` of its DAG, whose ``reach`` escape_dag
+    returned: the cells it can never read are not updated (kernels.c gbnn_replay_escape); the
+    moves are replay's."""
     h, w = state.shape
     hh, ww = y1 - y0, x1 - x0
     x = np.empty((hh + 2 * r, ww + 2 * r))
@@ -149,8 +149,8 @@ def replay_escape(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, b
     _check(_replay_escape(_ptr(state, np.uint8), h, w, _ptr(log, np.int32), log.shape[1], int(nlog), y0,
                           y1, x0, x1, int(t), int(history), int(r), _ptr(ox, np.int64), _ptr(oy, np.int64),
                           _ptr(ow, np.float64), ow.shape[0], float(beta), float(E), x.ctypes.data,
-                          ival.ctypes.data, _ptr(dag, np.int32), dag.shape[0], dag.shape[1], int(dy0),
-                          int(dx0), int(d)), "replay_escape")
+                          ival.ctypes.data, _ptr(reach, np.int64), reach.shape[0] // 4 - 1, int(d)),
+           "replay_escape")
     return x, ival
 
 
@@ -169,7 +169,7 @@ def replay_bound(state, log, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, be
 
 
 def escape_certified(state, regs, dag, dy0, dx0, depth, r, ox, oy, ow, beta, E, turn, px, py, kinds,
-                     overlaps, log, n_max, sweep_ok, shape):
+                     overlaps, log, n_max, sweep_ok, shape, reach):
     """The escape's moves that bounds of the landscape decide (kernels.c gbnn_escape_certified):
     ``shape`` is (margin, slope, history, edge, retry, tries) of the bounds; returns (status,
     moves, geodesic moves), the status UNCERTAIN when the bounds stopped deciding."""
@@ -181,14 +181,18 @@ def escape_certified(state, regs, dag, dy0, dx0, depth, r, ox, oy, ow, beta, E, 
         _ptr(ow, np.float64), ow.shape[0], float(beta), float(E), _ptr(turn, np.float64),
         _ptr(px, np.int32), _ptr(py, np.int32), _ptr(kinds, np.uint8), _ptr(overlaps, np.bool_),
         _ptr(log, np.int32), log.shape[1], int(n_max), _ptr(sweep_ok, np.bool_), _ptr(shape, np.float64),
-        out.ctypes.data), "escape_certified")
+        out.ctypes.data, _ptr(reach, np.int64)), "escape_certified")
     return st, int(out[0]), int(out[1])
 
 
 def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow, beta, turn,
-           px, py, kinds, overlaps, log, n_max, sweep_ok, E=0.0):
+           px, py, kinds, overlaps, log, n_max, sweep_ok, E=0.0, reach=None):
     """kernels.escape; ``E`` (the input of an uncovered cell, Eq. 4) lets the C update skip the
-    cells that cannot change (kernels.c, Active); with the default 0 every cell is updated."""
+    cells that cannot change (kernels.c, Active); with the default 0 every cell is updated.
+    ``reach`` (escape_dag's) lets it update only the cells the escape can read; by default it is
+    computed from ``dag``."""
+    if reach is None:
+        reach = dag_reach(dag, dy0, dx0)
     h, w = state.shape
     out = np.zeros(2, dtype=np.int64)
     st = _check(_escape(
@@ -198,22 +202,46 @@ def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow,
         _ptr(ox, np.int64), _ptr(oy, np.int64), _ptr(ow, np.float64), ow.shape[0], float(beta),
         float(E), _ptr(turn, np.float64), _ptr(px, np.int32), _ptr(py, np.int32), _ptr(kinds, np.uint8),
         _ptr(overlaps, np.bool_), _ptr(log, np.int32), log.shape[1], int(n_max),
-        _ptr(sweep_ok, np.bool_), out.ctypes.data), "escape")
+        _ptr(sweep_ok, np.bool_), out.ctypes.data, _ptr(reach, np.int64), reach.shape[0] // 4 - 1), "escape")
     return st, int(out[0]), int(out[1]), x
 
 
 def escape_dag(state, sx, sy, dist, queue, mark):
+    """kernels.escape_dag, and the DAG's reach (kernels.c Reach: 4 (depth + 1) int64), which the
+    C escapes take: ``(dag, y0, x0, depth, cells, reach)``."""
     h, w = state.shape
     info = np.zeros(5, dtype=np.int64)
     n = _dag_search(_ptr(state, np.uint8), h, w, int(sx), int(sy), _ptr(dist, np.int32),
                     _ptr(queue, np.int32), _ptr(mark, np.uint8), info.ctypes.data)
     if n == 0:
-        return np.full((1, 1), -1, dtype=np.int32), 0, 0, 0, 0
+        return np.full((1, 1), -1, dtype=np.int32), 0, 0, 0, 0, np.zeros(4, dtype=np.int64)
     ymin, ymax, xmin, xmax, depth = info.tolist()
     dag = np.full((ymax - ymin + 1, xmax - xmin + 1), -1, dtype=np.int32)
+    reach = np.empty(4 * (depth + 1), dtype=np.int64)
     _dag_fill(w, queue.ctypes.data, n, dist.ctypes.data, mark.ctypes.data, dag.ctypes.data,
-              dag.shape[1], ymin, xmin)
-    return dag, ymin, xmin, depth, int(n)
+              dag.shape[1], ymin, xmin, reach.ctypes.data, depth)
+    return dag, ymin, xmin, depth, int(n), reach
+
+
+def dag_reach(dag, dy0, dx0):
+    """The reach of a DAG given as a grid (escape_dag's first three results), in numpy."""
+    depth = int(dag.max()) if dag.size else 0
+    reach = np.empty(4 * (depth + 1), dtype=np.int64)
+    big = np.iinfo(np.int64).max // 4
+    reach[0::4], reach[2::4], reach[1::4], reach[3::4] = big, big, -big, -big
+    ii, jj = np.nonzero(dag >= 0)
+    L = dag[ii, jj].astype(np.int64)
+    y, x = ii + dy0, jj + dx0
+    np.minimum.at(reach, 4 * L, y - L)
+    np.maximum.at(reach, 4 * L + 1, y + L)
+    np.minimum.at(reach, 4 * L + 2, x - L)
+    np.maximum.at(reach, 4 * L + 3, x + L)
+    e = reach.reshape(-1, 4)
+    e[:, 0] = np.minimum.accumulate(e[::-1, 0])[::-1]
+    e[:, 1] = np.maximum.accumulate(e[::-1, 1])[::-1]
+    e[:, 2] = np.minimum.accumulate(e[::-1, 2])[::-1]
+    e[:, 3] = np.maximum.accumulate(e[::-1, 3])[::-1]
+    return reach
 
 
 def path_turns(px, py, first, last):

@@ -382,7 +382,7 @@ class FastGBNNPlanner(CoveragePlanner):
                 win["ly0"], win["lx0"], win["bounds"], self._win.r, self._win.ox, self._win.oy,
                 self._win.ow, self.params.beta, self._turn,
                 self._px, self._py, self._kinds, self._over, self._log, n_max, self._sweep_ok,
-                **self._escape_kw)
+                **self._escape_kw, **({"reach": win["reach"]} if self.engine == "c" else {}))
             win["x"] = x
             esc["steps"] += moves
             esc["overlap"] += moves - (st == self._k.FRONTIER)
@@ -408,7 +408,7 @@ class FastGBNNPlanner(CoveragePlanner):
             self.state, regs, win["dag"], win["dy0"], win["dx0"], win["depth"], self._win.r,
             self._win.ox, self._win.oy, self._win.ow, self.params.beta, float(self.params.E),
             self._turn, self._px, self._py, self._kinds, self._over, self._log, n_max,
-            self._sweep_ok, self._bound_shape)
+            self._sweep_ok, self._bound_shape, win["reach"])
         esc["steps"] += moves
         esc["overlap"] += moves - (st == k.FRONTIER)
         if geo:
@@ -430,10 +430,12 @@ class FastGBNNPlanner(CoveragePlanner):
             n = self.state.size
             self._scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32),
                              np.zeros(n, dtype=np.uint8))
-        dag, dy0, dx0, depth, cells = self._k.escape_dag(self.state, pos[0], pos[1], *self._scratch)
+        dag, dy0, dx0, depth, cells, *reach = self._k.escape_dag(self.state, pos[0], pos[1],
+                                                                 *self._scratch)  # (C: its reach)
         if not cells:
             raise PlanningError(f"internal error: no path from {pos} to an uncovered cell")
         win = {"dag": dag, "dy0": dy0, "dx0": dx0, "x": None, "depth": depth,
+               "reach": reach[0] if reach else None,
                "margin": depth + MARGIN, "history": 5 * depth // 2 + HISTORY, "inner": 0,
                "bounded": False, "start": pos, "start_step": self.n_moves}
         lbox = self._box(pos[1], pos[0], win["margin"])
@@ -460,8 +462,7 @@ class FastGBNNPlanner(CoveragePlanner):
             wl, p = self._win, self.params
             x, ival = self._k.replay_escape(self.state, self._log, int(self._regs[6]), *box,
                                             self.n_moves, win["history"] + extra, wl.r, wl.ox, wl.oy,
-                                            wl.ow, float(p.beta), float(p.E), win["dag"], win["dy0"],
-                                            win["dx0"], d)
+                                            wl.ow, float(p.beta), float(p.E), win["reach"], d)
         else:
             x, ival = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
                                          win["history"] + extra)

@@ -181,14 +181,15 @@ def test_the_escape_replay_is_the_replay_where_the_escape_reads():
     covered = np.argwhere(p.state == 1)
     deep = 0
     for y, x in covered[np.random.default_rng(9).choice(len(covered), 12, replace=False)]:
-        dag, dy0, dx0, depth, cells = ckernels.escape_dag(p.state, int(x), int(y), *scratch)
+        dag, dy0, dx0, depth, cells, reach = ckernels.escape_dag(p.state, int(x), int(y), *scratch)
+        assert np.array_equal(reach, ckernels.dag_reach(dag, dy0, dx0))
         deep = max(deep, depth)
         box = p._box(int(y), int(x), depth + 20)
         args = (p.state, p._log, int(p._regs[6]), *box, p.n_moves, 60, wl.r, wl.ox, wl.oy, wl.ow,
                 float(prm.beta), float(prm.E))
         full, ival = ckernels.replay(*args)
         for d in sorted({0, depth // 2, max(depth - 2, 0)}):
-            part, ival2 = ckernels.replay_escape(*args, dag, dy0, dx0, d)
+            part, ival2 = ckernels.replay_escape(*args, reach, d)
             assert np.array_equal(ival, ival2)
             for (i, j) in np.argwhere(dag > d):
                 k = int(dag[i, j]) - d - 1
