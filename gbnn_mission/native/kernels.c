@@ -278,8 +278,16 @@ static inline double pos(double v) { return 0.0 > v ? 0.0 : v; } /* Python's max
 #endif
 
 /* kernels.window_step on rows i0..i1-1 of a window of hh x ww cells padded by r (row stride
- * ww + 2r). Reads the positive parts xp, writes the activities out and their positive parts outp.
- * Each cell's update reads only xp, so rows can be updated in any order, by any thread. */
+ * ww + 2r). Reads the positive parts xp, writes the activities out and their positive parts outp;
+ * with out NULL, the positive parts alone (pos_of: the same bits as pos(g_of), one store a cell
+ * fewer), for the updates whose signed activities nobody reads. Each cell's update reads only
+ * xp, so rows can be updated in any order, by any thread. */
+static inline double pos_of(double v, double beta) { /* pos(g_of(v, beta)), for beta > 0 */
+    double a = beta * v;         /* v < 0: a < 0 < UNDERFLOW, so 0, as pos(-1) */
+    a = a < UNDERFLOW ? 0.0 : a;
+    return v >= 1.0 ? 1.0 : a;
+}
+
 GBNN_CLONES
 static void window_rows(const double *restrict xp, double *restrict out, double *restrict outp,
                         const double *restrict ival, int64_t i0, int64_t i1, int64_t j0,
@@ -292,8 +300,24 @@ static void window_rows(const double *restrict xp, double *restrict out, double 
                      w6 = ow[6], w7 = ow[7];
         for (int64_t i = i0; i < i1; i++) {
             const double *a = xp + i * W, *b = xp + (i + 1) * W, *c = xp + (i + 2) * W;
-            double *o = out + (i + 1) * W, *op = outp + (i + 1) * W;
+            double *op = outp + (i + 1) * W;
             const double *iv = ival + i * ww;
+            if (out == NULL) {
+                for (int64_t j = j0; j < j1; j++) {
+                    double s = 0.0;
+                    s += w0 * a[j];
+                    s += w1 * a[j + 1];
+                    s += w2 * a[j + 2];
+                    s += w3 * b[j];
+                    s += w4 * b[j + 2];
+                    s += w5 * c[j];
+                    s += w6 * c[j + 1];
+                    s += w7 * c[j + 2];
+                    op[j + 1] = pos_of(s + iv[j], beta);
+                }
+                continue;
+            }
+            double *o = out + (i + 1) * W;
             for (int64_t j = j0; j < j1; j++) {
                 double s = 0.0;
                 s += w0 * a[j];
@@ -316,7 +340,7 @@ static void window_rows(const double *restrict xp, double *restrict out, double 
             double s = 0.0;
             for (int64_t k = 0; k < n->nw; k++) s += n->ow[k] * xp[(i + r + n->oy[k]) * W + j + r + n->ox[k]];
             double g = g_of(s + ival[i * ww + j], beta);
-            out[(i + r) * W + j + r] = g;
+            if (out != NULL) out[(i + r) * W + j + r] = g;
             outp[(i + r) * W + j + r] = pos(g);
         }
     }
@@ -346,6 +370,17 @@ static void active_add(Active *a, int64_t pi, int64_t pj) {
 }
 
 /* The Active box of the padded activities x (hh x ww inside, padded by r) and inputs ival. */
+/* Whether padded cell (pi, pj) is active: it feeds its neighbours (x > 0), or it is inside and
+ * not at the fixed value of its input (a pad cell keeps its value). */
+static inline int cell_active(const double *x, const double *ival, int64_t pi, int64_t pj,
+                              int64_t hh, int64_t ww, int64_t r) {
+    double v = x[pi * (ww + 2 * r) + pj];
+    if (v > 0.0) return 1;
+    if (pi < r || pi >= hh + r || pj < r || pj >= ww + r) return 0;
+    double iv = ival[(pi - r) * ww + pj - r];
+    return !(iv > 0 ? v == 1.0 : (iv < 0 ? v == -1.0 : v == 0.0));
+}
+
 static Active active_start(const double *x, const double *ival, int64_t hh, int64_t ww, const Net *n,
                            double E) {
     double wsum = 0.0;
@@ -353,17 +388,16 @@ static Active active_start(const double *x, const double *ival, int64_t hh, int6
     Active a = {0, 0, 0, 0, E - wsum >= 1.0}; /* (s + I stays below 0 for E, above 1 for -E) */
     if (!a.on) return a;
     const int64_t r = n->r, W = ww + 2 * r, H = hh + 2 * r;
-    for (int64_t pi = 0; pi < H; pi++)
-        for (int64_t pj = 0; pj < W; pj++) {
-            double v = x[pi * W + pj];
-            int inside = pi >= r && pi < hh + r && pj >= r && pj < ww + r;
-            int fixed = !inside;
-            if (inside) {
-                double iv = ival[(pi - r) * ww + pj - r];
-                fixed = iv > 0 ? v == 1.0 : (iv < 0 ? v == -1.0 : v == 0.0);
-            }
-            if (v > 0.0 || !fixed) active_add(&a, pi, pj);
-        }
+    for (int64_t pi = 0; pi < H; pi++) { /* each row's first and last active cell */
+        int64_t first = -1, last = -1;
+        for (int64_t pj = 0; pj < W && first < 0; pj++)
+            if (cell_active(x, ival, pi, pj, hh, ww, r)) first = pj;
+        if (first < 0) continue;
+        for (int64_t pj = W - 1; pj >= first && last < 0; pj--)
+            if (cell_active(x, ival, pi, pj, hh, ww, r)) last = pj;
+        active_add(&a, pi, first);
+        active_add(&a, pi, last);
+    }
     return a;
 }
 
@@ -390,6 +424,7 @@ static void window_step(const double *xp, double *out, double *outp, const doubl
         i1 = clip[1] < hh ? clip[1] : hh;
         j0 = clip[2] > 0 ? clip[2] : 0;
         j1 = clip[3] < ww ? clip[3] : ww;
+        if (i0 >= i1 || j0 >= j1) return; /* no cell to update */
     }
     if (a != NULL && a->on) {
         if (a->i0 >= a->i1) return; /* nothing can change */
@@ -402,6 +437,14 @@ static void window_step(const double *xp, double *out, double *outp, const doubl
         if (i0 >= i1 || j0 >= j1) return;
         active_add(a, i0 + r, j0 + r);
         active_add(a, i1 - 1 + r, j1 - 1 + r);
+    }
+    /* rows of a whole number of vectors (8 cells), widened inside the window: a cell the Active
+     * box leaves out is given the fixed value it holds, one the clip leaves out is never read,
+     * and the vector loop is cheaper than its scalar tail */
+    int64_t width = j1 - j0, want = (width + 7) & ~(int64_t)7;
+    if (want > width) {
+        j1 = j0 + want < ww ? j0 + want : ww;
+        j0 = j1 - want > 0 ? j1 - want : 0;
     }
     COUNT((i1 - i0) * (j1 - j0));
     if ((i1 - i0) * (j1 - j0) >= GBNN_PARALLEL_CELLS && gbnn_pool_size() > 1) {
@@ -419,6 +462,37 @@ void gbnn_step_chunk(const StepJob *job, int64_t c, int64_t chunks) {
     if (i1 > i0) window_rows(job->xp, job->out, job->outp, job->ival, i0, i1, job->j0, job->j1, job->ww, job->net);
 }
 
+/* The cells whose activities the rest of an escape can read (its reach), from its DAG: the
+ * vehicle moves down the DAG a layer a move and, on layer d, weighs the cells of layer d + 1; an
+ * activity reaches a cell k cells away (Chebyshev) k updates later, and no sooner. So the update
+ * made just before the vehicle weighs layer d + 1 need only be right within L - d - 1 of the
+ * cells of each layer L > d, and the update k before it within k more. For each layer L the
+ * reach keeps the extremes of y - L, y + L, x - L, x + L over the DAG cells of layers L and
+ * deeper (gbnn_dag_fill writes them, 4 (depth + 1) numbers); the box of the cells that matter is
+ * then four look-ups (reach_clip). A cell the box
+ * leaves out at an update is left out of every later one (the boxes only shrink), so it is never
+ * read: updating the rest gives the same moves. The box lies inside the cone of 2 (depth - d) + 2
+ * around the vehicle that the escapes used before (each DAG cell of layer L lies within L - d of
+ * the vehicle). */
+typedef struct {
+    int64_t depth;
+    const int64_t *e; /* e[4 L + 0..3]: min(y - L), max(y + L), min(x - L), max(x + L) over layers >= L */
+} Reach;
+
+/* The box (interior window coordinates of the window at (ly0, lx0), half-open) of the cells the
+ * update k updates before the vehicle, on layer d, weighs layer d + 1 must get right. */
+static void reach_clip(const Reach *R, int64_t d, int64_t k, int64_t ly0, int64_t lx0, int64_t *clip) {
+    if (d + 1 > R->depth) { /* nothing is read any more */
+        clip[0] = clip[1] = clip[2] = clip[3] = 0;
+        return;
+    }
+    const int64_t *e = R->e + 4 * (d + 1), a = d + 1;
+    clip[0] = e[0] + a - k - ly0;
+    clip[1] = e[1] - a + k - ly0 + 1;
+    clip[2] = e[2] + a - k - lx0;
+    clip[3] = e[3] - a + k - lx0 + 1;
+}
+
 /* kernels.replay: the landscape x(t) on rows y0..y1-1, columns x0..x1-1, replayed over the last
  * `history` moves. Writes the padded activities into x_out ((y1-y0+2r) x (x1-x0+2r)) and the
  * window's input as it is now into ival_out ((y1-y0) x (x1-x0)). Returns 0, or ERR_MEMORY. */
@@ -426,7 +500,7 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
                       int64_t nlog, int64_t y0, int64_t y1, int64_t x0, int64_t x1, int64_t t,
                       int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                       int64_t nw, double beta, double E, double *x_out, double *ival_out, int64_t bound,
-                      const int64_t *cone_at) {
+                      const Reach *reach, int64_t d_at) {
     CAT(bound == BOUND_NONE ? 0 : 1);
     const int32_t *lt = log, *lc = log + log_cap, *lo_ = log + 2 * log_cap, *ln = log + 3 * log_cap;
     const int64_t hh = y1 - y0, ww = x1 - x0, W = ww + 2 * r, H = hh + 2 * r;
@@ -522,12 +596,16 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
             active_add(&act, q / ww + r, q % ww + r);
             e++;
         }
-        if (cone_at != NULL) { /* only the cells an escape from cone_at (y, x, radius at t) reads */
-            int64_t rad = cone_at[2] + (t - tt), clip[4] = {cone_at[0] - y0 - rad, cone_at[0] - y0 + rad + 1,
-                                                         cone_at[1] - x0 - rad, cone_at[1] - x0 + rad + 1};
-            window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act, clip);
+        /* the signed activities only at the last update (x_out); before, the positive parts
+         * alone, which are all an update reads (a cell the last update skips holds its fixed
+         * value in both buffers, or lies outside the cone and is never read) */
+        double *out = tt == t ? nxt : NULL;
+        if (reach != NULL) { /* only the cells an escape from layer d_at of its DAG reads */
+            int64_t clip[4];
+            reach_clip(reach, d_at, t - tt, y0, x0, clip);
+            window_step(curp, out, nxtp, ival, hh, ww, &net, &act, clip);
         } else {
-            window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act, NULL);
+            window_step(curp, out, nxtp, ival, hh, ww, &net, &act, NULL);
         }
         double *s = cur; cur = nxt; nxt = s;
         s = curp; curp = nxtp; nxtp = s;
@@ -548,20 +626,21 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
                     int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                     int64_t nw, double beta, double E, double *x_out, double *ival_out) {
     return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                  beta, E, x_out, ival_out, BOUND_NONE, NULL);
+                  beta, E, x_out, ival_out, BOUND_NONE, NULL, 0);
 }
 
-/* gbnn_replay for an escape from (cy, cx) with at most `left` moves to make: only the cells the
- * escape can read (`cone`: within 2 left + 2 of it at t, one more a step back) are updated; the
- * others are left as they are, and are never read. */
+/* gbnn_replay for an escape from a cell of layer d of its DAG (of that depth, whose reach
+ * gbnn_dag_fill wrote): only the cells it can read are updated; the others are left as they
+ * are, and are never read. */
 int64_t gbnn_replay_escape(const uint8_t *state, int64_t h, int64_t w, const int32_t *log,
                            int64_t log_cap, int64_t nlog, int64_t y0, int64_t y1, int64_t x0,
                            int64_t x1, int64_t t, int64_t history, int64_t r, const int64_t *ox,
                            const int64_t *oy, const double *ow, int64_t nw, double beta, double E,
-                           double *x_out, double *ival_out, int64_t cy, int64_t cx, int64_t left) {
-    const int64_t at[3] = {cy, cx, 2 * left + 2};
+                           double *x_out, double *ival_out, const int64_t *reach, int64_t depth,
+                           int64_t d) {
+    const Reach R = {depth, reach};
     return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                  beta, E, x_out, ival_out, BOUND_NONE, at);
+                  beta, E, x_out, ival_out, BOUND_NONE, &R, d);
 }
 
 /* A bound of the faithful landscape x(t) on the window: the replay of gbnn_replay started from,
@@ -581,35 +660,12 @@ int64_t gbnn_replay_bound(const uint8_t *state, int64_t h, int64_t w, const int3
                           double *x_out, double *ival_out, int64_t bound) {
     if (bound != BOUND_LOWER && bound != BOUND_UPPER) return ERR_MEMORY - 1;
     return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                  beta, E, x_out, ival_out, bound, NULL);
-}
-
-/* The cells whose activities the rest of an escape can read, after a move: the vehicle makes at
- * most `left` more moves (its DAG depth grows by one a move, up to the DAG's `depth`), and the
- * activities it weighs at a move lie next to it, so they depend on the activities one update
- * before within one cell more: every cell that matters now lies within 2 left + 1 of it. Writes
- * that box in window coordinates (interior, half-open) into clip; the boxes shrink move by move,
- * so a cell left out is never read again, and updating the rest gives the same moves. */
-static void cone(const int64_t *regs, const int32_t *dag, int64_t dw, int64_t dy0, int64_t dx0,
-                 int64_t depth, int64_t ly0, int64_t lx0, int64_t *clip) {
-    int64_t cx = regs[0], cy_ = regs[1];
-    int64_t left = depth - dag[(cy_ - dy0) * dw + cx - dx0];
-    int64_t rad = 2 * (left > 0 ? left : 0) + 2;
-    clip[0] = cy_ - ly0 - rad;
-    clip[1] = cy_ - ly0 + rad + 1;
-    clip[2] = cx - lx0 - rad;
-    clip[3] = cx - lx0 + rad + 1;
-}
-
-/* The depth of the DAG (its deepest cells' depth). */
-static int64_t depth_of(const int32_t *dag, int64_t dh, int64_t dw) {
-    int64_t d = 0;
-    for (int64_t q = 0; q < dh * dw; q++) d = dag[q] > d ? dag[q] : d;
-    return d;
+                  beta, E, x_out, ival_out, bound, NULL, 0);
 }
 
 /* kernels.escape: deadlock escape moves over the DAG, one window update after each move. x (the
- * padded window, hh x ww inside) is updated in place to the final activities; out2 receives
+ * padded window, hh x ww inside) is updated in place to the final activities' positive parts
+ * (all the next call reads; the numba kernel keeps the signed ones); out2 receives
  * (moves made, geodesic moves made). Returns a status, or ERR_MEMORY. */
 int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
                     int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, double *x, const double *ival,
@@ -617,23 +673,23 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
                     const int64_t *ox, const int64_t *oy, const double *ow, int64_t nw, double beta,
                     double E, const double *turn, int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps,
                     int32_t *log, int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
-                    int64_t *out2) {
+                    int64_t *out2, const int64_t *reach, int64_t depth) {
     CAT(2);
     Map mm = {state, h, w}, *m = &mm;
     Out o = {px, py, kinds, overlaps, log, log_cap};
     const Net net = {r, nw, ox, oy, ow, beta};
     const int64_t W = ww + 2 * r, HW = (hh + 2 * r) * W;
-    double *y2 = malloc(sizeof(double) * HW), *xp = malloc(sizeof(double) * HW),
-           *y2p = malloc(sizeof(double) * HW);
-    if (!y2 || !xp || !y2p) {
-        free(y2); free(xp); free(y2p);
+    /* the escape reads and updates the positive parts alone: the cells it weighs are never
+     * obstacles, and their activities, at or above 0, are their positive parts */
+    double *xp = malloc(sizeof(double) * HW), *y2p = malloc(sizeof(double) * HW);
+    if (!xp || !y2p) {
+        free(xp); free(y2p);
         return ERR_MEMORY;
     }
-    memcpy(y2, x, sizeof(double) * HW);
     for (int64_t q = 0; q < HW; q++) xp[q] = pos(x[q]);
     memcpy(y2p, xp, sizeof(double) * HW);
-    double *cur = x, *nxt = y2, *curp = xp, *nxtp = y2p;
-    const int64_t depth = depth_of(dag, dh, dw);
+    double *curp = xp, *nxtp = y2p;
+    const Reach R = {depth, reach};
     Active act = active_start(x, ival, hh, ww, &net, E);
     int64_t moves = 0, geo = 0, status;
     for (;;) {
@@ -651,7 +707,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
             i = cy_ + DY[k] - ly0;
             j = cx + DX[k] - lx0;
             if (i < bounds[0] || i >= bounds[1] || j < bounds[2] || j >= bounds[3]) { edge = 1; break; }
-            double a = cur[(i + r) * W + j + r], t = turn[regs[2] * 8 + k];
+            double a = curp[(i + r) * W + j + r], t = turn[regs[2] * 8 + k];
             if (best < 0 || a > bx || (a == bx && t > bt)) {
                 best = k;
                 bx = a;
@@ -669,14 +725,13 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
         apply(m, regs, best, kind, &o);
         moves += 1;
         int64_t clip[4];
-        cone(regs, dag, dw, dy0, dx0, depth, ly0, lx0, clip);
-        window_step(curp, nxt, nxtp, ival, hh, ww, &net, &act, clip);
-        double *s = cur; cur = nxt; nxt = s;
-        s = curp; curp = nxtp; nxtp = s;
+        reach_clip(&R, dag[(regs[1] - dy0) * dw + regs[0] - dx0], 0, ly0, lx0, clip);
+        window_step(curp, NULL, nxtp, ival, hh, ww, &net, &act, clip);
+        double *s = curp; curp = nxtp; nxtp = s;
         if (fresh) { status = FRONTIER; break; }
     }
-    if (cur != x) memcpy(x, cur, sizeof(double) * HW);
-    free(y2); free(xp); free(y2p);
+    if (moves > 0) memcpy(x, curp, sizeof(double) * HW); /* (an obstacle's -1 is then 0) */
+    free(xp); free(y2p);
     gbnn_pool_sleep();
     out2[0] = moves;
     out2[1] = geo;
@@ -685,8 +740,8 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
 
 /* kernels.escape on bounds of the landscape instead of the landscape: lo and hi (padded windows
  * of hh x ww cells at (ly0, lx0), from gbnn_replay_bound) hold activities at or below and at or
- * above the faithful ones, and are updated after each move as the landscape would be (the
- * update is monotone, so they stay bounds). A move is made only when the bounds decide it: the
+ * above the faithful ones; copies of their positive parts are updated after each move as the
+ * landscape would be (the update is monotone, so they stay bounds). A move is made only when the bounds decide it: the
  * faithful choice (the highest activity; on equal activities the higher turn term, then the
  * first move) is the candidate whose lower bound is above every other's upper bound, or whose
  * activity is known exactly (lo == hi) and equal to the others' exact activities and wins the
@@ -696,7 +751,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
  * bounds[2]..bounds[3]-1 of the window) stops it with EDGE, for bounds around the vehicle. out2 as
  * gbnn_escape's. */
 static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
-                            int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth, double *lo, double *hi,
+                            int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, const Reach *R, const double *lo, const double *hi,
                             const double *ival, int64_t hh, int64_t ww, int64_t ly0, int64_t lx0,
                             const int64_t *bounds, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                             int64_t nw, double beta, double E, const double *turn, int32_t *px,
@@ -708,20 +763,17 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
     const Net net = {r, nw, ox, oy, ow, beta};
     const int64_t W = ww + 2 * r, HW = (hh + 2 * r) * W;
     out2[0] = out2[1] = 0;
-    double *buf = malloc(sizeof(double) * HW * 6);
+    /* positive parts alone, as in gbnn_escape: the candidates are never obstacles */
+    double *buf = malloc(sizeof(double) * HW * 4);
     if (!buf) return ERR_MEMORY;
-    double *lo2 = buf, *lop = buf + HW, *lo2p = buf + 2 * HW;
-    double *hi2 = buf + 3 * HW, *hip = buf + 4 * HW, *hi2p = buf + 5 * HW;
-    memcpy(lo2, lo, sizeof(double) * HW);
-    memcpy(hi2, hi, sizeof(double) * HW);
+    double *lop = buf, *lo2p = buf + HW, *hip = buf + 2 * HW, *hi2p = buf + 3 * HW;
     for (int64_t q = 0; q < HW; q++) {
         lop[q] = pos(lo[q]);
         hip[q] = pos(hi[q]);
     }
     memcpy(lo2p, lop, sizeof(double) * HW);
     memcpy(hi2p, hip, sizeof(double) * HW);
-    double *lc = lo, *ln = lo2, *lcp = lop, *lnp = lo2p;
-    double *hc = hi, *hn = hi2, *hcp = hip, *hnp = hi2p;
+    double *lcp = lop, *lnp = lo2p, *hcp = hip, *hnp = hi2p;
     Active alo = active_start(lo, ival, hh, ww, &net, E), ahi = active_start(hi, ival, hh, ww, &net, E);
     int64_t moves = 0, geo = 0, status;
     for (;;) {
@@ -741,8 +793,8 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
             if (i < bounds[0] || i >= bounds[1] || j < bounds[2] || j >= bounds[3]) { edge = 1; break; }
             int64_t q = (i + r) * W + j + r;
             ks[nc] = k;
-            clo[nc] = lc[q];
-            chi[nc] = hc[q];
+            clo[nc] = lcp[q];
+            chi[nc] = hcp[q];
             ct[nc] = turn[regs[2] * 8 + k];
             nc++;
         }
@@ -775,17 +827,13 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         apply(m, regs, k, kind, &o);
         moves += 1;
         int64_t clip[4];
-        cone(regs, dag, dw, dy0, dx0, depth, ly0, lx0, clip);
-        window_step(lcp, ln, lnp, ival, hh, ww, &net, &alo, clip);
-        window_step(hcp, hn, hnp, ival, hh, ww, &net, &ahi, clip);
-        double *s = lc; lc = ln; ln = s;
-        s = lcp; lcp = lnp; lnp = s;
-        s = hc; hc = hn; hn = s;
+        reach_clip(R, dag[(regs[1] - dy0) * dw + regs[0] - dx0], 0, ly0, lx0, clip);
+        window_step(lcp, NULL, lnp, ival, hh, ww, &net, &alo, clip);
+        window_step(hcp, NULL, hnp, ival, hh, ww, &net, &ahi, clip);
+        double *s = lcp; lcp = lnp; lnp = s;
         s = hcp; hcp = hnp; hnp = s;
         if (fresh) { status = FRONTIER; break; }
     }
-    if (lc != lo) memcpy(lo, lc, sizeof(double) * HW);
-    if (hc != hi) memcpy(hi, hc, sizeof(double) * HW);
     free(buf);
     gbnn_pool_sleep();
     out2[0] = moves;
@@ -805,14 +853,15 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
                               const double *ow, int64_t nw, double beta, double E, const double *turn,
                               int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
                               int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
-                              const double *shape, int64_t *out2) {
+                              const double *shape, int64_t *out2, const int64_t *reach) {
     const double margin = shape[0], slope = shape[1], hist0 = shape[2], retry = shape[4];
     const int64_t edge = (int64_t)shape[3], tries = (int64_t)shape[5];
     int64_t moves = 0, geo = 0, status = STUCK, tried = 0;
     double f = 1.0;
+    const Reach R = {depth, reach};
     for (;;) {
         int64_t cx = regs[0], cy_ = regs[1];
-        int64_t left = depth - dag[(cy_ - dy0) * dw + cx - dx0];
+        int64_t dnow = dag[(cy_ - dy0) * dw + cx - dx0], left = depth - dnow;
         int64_t mg = left + (int64_t)(margin * f);
         int64_t y0 = cy_ - mg > 0 ? cy_ - mg : 0, y1 = cy_ + mg + 1 < h ? cy_ + mg + 1 : h;
         int64_t x0 = cx - mg > 0 ? cx - mg : 0, x1 = cx + mg + 1 < w ? cx + mg + 1 : w;
@@ -825,11 +874,10 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
             return ERR_MEMORY;
         }
         int64_t t = regs[5], nlog = regs[6];
-        const int64_t at[3] = {cy_, cx, 2 * left + 2};
         int64_t e1 = replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r, ox, oy, ow, nw,
-                            beta, E, lo, ival, BOUND_LOWER, at);
+                            beta, E, lo, ival, BOUND_LOWER, &R, dnow);
         int64_t e2 = e1 < 0 ? e1 : replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r,
-                                          ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, at);
+                                          ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, &R, dnow);
         if (e1 < 0 || e2 < 0) {
             free(lo); free(hi); free(ival);
             return ERR_MEMORY;
@@ -837,7 +885,7 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         const int64_t bounds[4] = {y0 == 0 ? 0 : edge, y1 == h ? hh : hh - edge,
                                    x0 == 0 ? 0 : edge, x1 == w ? ww : ww - edge};
         int64_t o2[2];
-        status = escape_bounded(state, h, w, regs, dag, dh, dw, dy0, dx0, depth, lo, hi, ival, hh, ww, y0, x0,
+        status = escape_bounded(state, h, w, regs, dag, dh, dw, dy0, dx0, &R, lo, hi, ival, hh, ww, y0, x0,
                                 bounds, r, ox, oy, ow, nw, beta, E, turn, px, py, kinds, overlaps, log,
                                 log_cap, n_max, sweep_ok, o2);
         free(lo); free(hi); free(ival);
@@ -942,14 +990,30 @@ int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, 
 }
 
 /* Second half of kernels.escape_dag: dag[(y - y0) * dw + x - x0] = depth of each of the n DAG
- * cells left in queue by gbnn_dag_search (dag is all -1 on entry); resets their dist and mark. */
+ * cells left in queue by gbnn_dag_search (dag is all -1 on entry); resets their dist and mark.
+ * Writes the DAG's reach (Reach) into reach[0 .. 4 (depth + 1)). */
 void gbnn_dag_fill(int64_t w, const int32_t *queue, int64_t n, int32_t *dist, uint8_t *mark,
-                   int32_t *dag, int64_t dw, int64_t y0, int64_t x0) {
+                   int32_t *dag, int64_t dw, int64_t y0, int64_t x0, int64_t *reach, int64_t depth) {
+    for (int64_t L = 0; L <= depth; L++) {
+        reach[4 * L] = reach[4 * L + 2] = INT64_MAX / 4;
+        reach[4 * L + 1] = reach[4 * L + 3] = -(INT64_MAX / 4);
+    }
     for (int64_t q = 0; q < n; q++) {
-        int64_t c = queue[q];
-        dag[(c / w - y0) * dw + c % w - x0] = dist[c];
+        int64_t c = queue[q], y = c / w, x = c % w, L = dist[c], *e = reach + 4 * L;
+        dag[(y - y0) * dw + x - x0] = (int32_t)L;
+        e[0] = y - L < e[0] ? y - L : e[0];
+        e[1] = y + L > e[1] ? y + L : e[1];
+        e[2] = x - L < e[2] ? x - L : e[2];
+        e[3] = x + L > e[3] ? x + L : e[3];
         dist[c] = -1;
         mark[c] = 0;
+    }
+    for (int64_t L = depth - 1; L >= 0; L--) { /* over the layers L and deeper */
+        int64_t *e = reach + 4 * L, *f = e + 4;
+        e[0] = f[0] < e[0] ? f[0] : e[0];
+        e[1] = f[1] > e[1] ? f[1] : e[1];
+        e[2] = f[2] < e[2] ? f[2] : e[2];
+        e[3] = f[3] > e[3] ? f[3] : e[3];
     }
 }
 

@@ -67,14 +67,18 @@ CAP_MARGIN, CAP_HISTORY = 64, 160
 #: BOUND_SLOPE * depth + BOUND_HISTORY; used when the two cost BOUND_GAIN times less than the
 #: landscape's replay (0.5: nearly always, since most escapes need no replay of the landscape
 #: after them). Tuned on the 1000x1000 map and the 2 km survey by the cells updated (a build
-#: with -DGBNN_COUNT counts them): 6, 0.8, 6 took 671 M and 244 M, against 1,181 M and 368 M
-#: with the landscape replayed at every escape and updated on its whole window.
-BOUND_MARGIN, BOUND_SLOPE, BOUND_HISTORY, BOUND_GAIN = 6, 0.8, 6, 0.5
+#: with -DGBNN_COUNT counts them): 5, 0.8, 5 with one retry at 3.5 times (below) took 585 M and
+#: 242 M; 6, 0.8, 6 with a retry at 2 times 680 M and 247 M, and the landscape replayed at every
+#: escape and updated on its whole window 1,181 M and 368 M.
+BOUND_MARGIN, BOUND_SLOPE, BOUND_HISTORY, BOUND_GAIN = 5, 0.8, 5, 0.5
 #: The bounds are replayed around the vehicle when a move it weighs is this close to their edge.
 BOUND_EDGE = 3
 #: When the bounds do not decide a move: replay them this many times more, each time with this
-#: factor on their margin and history, before the landscape is replayed.
-BOUND_TRIES, BOUND_RETRY = 1, 2.0
+#: factor on their margin and history, before the landscape is replayed. Most undecided moves
+#: are 3-4 moves from the frontier, between candidates whose activities differ by 1e-6 to 1e-10
+#: of their value (measured on the 1000x1000 map): a bound resolves that with about 25 updates
+#: of history, which a retry at 2 times did not reach.
+BOUND_TRIES, BOUND_RETRY = 1, 3.5
 #: Below this many cells x moves, landscape snapshots replay the whole history (exact).
 EXACT_SNAPSHOT = 5e7
 
@@ -378,7 +382,7 @@ class FastGBNNPlanner(CoveragePlanner):
                 win["ly0"], win["lx0"], win["bounds"], self._win.r, self._win.ox, self._win.oy,
                 self._win.ow, self.params.beta, self._turn,
                 self._px, self._py, self._kinds, self._over, self._log, n_max, self._sweep_ok,
-                **self._escape_kw)
+                **self._escape_kw, **({"reach": win["reach"]} if self.engine == "c" else {}))
             win["x"] = x
             esc["steps"] += moves
             esc["overlap"] += moves - (st == self._k.FRONTIER)
@@ -404,7 +408,7 @@ class FastGBNNPlanner(CoveragePlanner):
             self.state, regs, win["dag"], win["dy0"], win["dx0"], win["depth"], self._win.r,
             self._win.ox, self._win.oy, self._win.ow, self.params.beta, float(self.params.E),
             self._turn, self._px, self._py, self._kinds, self._over, self._log, n_max,
-            self._sweep_ok, self._bound_shape)
+            self._sweep_ok, self._bound_shape, win["reach"])
         esc["steps"] += moves
         esc["overlap"] += moves - (st == k.FRONTIER)
         if geo:
@@ -426,10 +430,12 @@ class FastGBNNPlanner(CoveragePlanner):
             n = self.state.size
             self._scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32),
                              np.zeros(n, dtype=np.uint8))
-        dag, dy0, dx0, depth, cells = self._k.escape_dag(self.state, pos[0], pos[1], *self._scratch)
+        dag, dy0, dx0, depth, cells, *reach = self._k.escape_dag(self.state, pos[0], pos[1],
+                                                                 *self._scratch)  # (C: its reach)
         if not cells:
             raise PlanningError(f"internal error: no path from {pos} to an uncovered cell")
         win = {"dag": dag, "dy0": dy0, "dx0": dx0, "x": None, "depth": depth,
+               "reach": reach[0] if reach else None,
                "margin": depth + MARGIN, "history": 5 * depth // 2 + HISTORY, "inner": 0,
                "bounded": False, "start": pos, "start_step": self.n_moves}
         lbox = self._box(pos[1], pos[0], win["margin"])
@@ -451,12 +457,12 @@ class FastGBNNPlanner(CoveragePlanner):
         h, w = self.shape
         box = self._box(pos[1], pos[0], win["margin"])
         if self.engine == "c":  # only the cells the escape can read (kernels.c gbnn_replay_escape)
-            here = (int(self._regs[0]), int(self._regs[1]))
-            left = win["depth"] - int(win["dag"][here[1] - win["dy0"], here[0] - win["dx0"]])
+            x0, y0 = int(self._regs[0]), int(self._regs[1])
+            d = int(win["dag"][y0 - win["dy0"], x0 - win["dx0"]])
             wl, p = self._win, self.params
             x, ival = self._k.replay_escape(self.state, self._log, int(self._regs[6]), *box,
                                             self.n_moves, win["history"] + extra, wl.r, wl.ox, wl.oy,
-                                            wl.ow, float(p.beta), float(p.E), here, left)
+                                            wl.ow, float(p.beta), float(p.E), win["reach"], d)
         else:
             x, ival = self._win.activity(self.state, self._log, int(self._regs[6]), box, self.n_moves,
                                          win["history"] + extra)
