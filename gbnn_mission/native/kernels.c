@@ -464,19 +464,20 @@ void gbnn_step_chunk(const StepJob *job, int64_t c, int64_t chunks) {
 
 /* The cells whose activities the rest of an escape can read (its reach), from its DAG: the
  * vehicle moves down the DAG a layer a move and, on layer d, weighs the cells of layer d + 1; an
- * activity reaches a cell k cells away (Chebyshev) k updates later, and no sooner. So the update
- * made just before the vehicle weighs layer d + 1 need only be right within L - d - 1 of the
- * cells of each layer L > d, and the update k before it within k more. For each layer L the
- * reach keeps the extremes of y - L, y + L, x - L, x + L over the DAG cells of layers L and
+ * update reaches r cells (Chebyshev; r the neighbourhood's radius), so an activity reaches a
+ * cell k r cells away k updates later, and no sooner. So the update made just before the vehicle
+ * weighs layer d + 1 need only be right within r (L - d - 1) of the cells of each layer L > d,
+ * and the update k before it within k r more. For each layer L the
+ * reach keeps the extremes of y - rL, y + rL, x - rL, x + rL over the DAG cells of layers L and
  * deeper (gbnn_dag_fill writes them, 4 (depth + 1) numbers); the box of the cells that matter is
  * then four look-ups (reach_clip). A cell the box
  * leaves out at an update is left out of every later one (the boxes only shrink), so it is never
  * read: updating the rest gives the same moves. The box lies inside the cone of 2 (depth - d) + 2
  * around the vehicle that the escapes used before (each DAG cell of layer L lies within L - d of
- * the vehicle). */
+ * the vehicle, for r = 1). */
 typedef struct {
-    int64_t depth;
-    const int64_t *e; /* e[4 L + 0..3]: min(y - L), max(y + L), min(x - L), max(x + L) over layers >= L */
+    int64_t depth, r; /* r: the landscape's neighbourhood radius, the cells an update reaches */
+    const int64_t *e; /* e[4 L + 0..3]: min(y - rL), max(y + rL), min(x - rL), max(x + rL) over layers >= L */
 } Reach;
 
 /* The box (interior window coordinates of the window at (ly0, lx0), half-open) of the cells the
@@ -486,11 +487,11 @@ static void reach_clip(const Reach *R, int64_t d, int64_t k, int64_t ly0, int64_
         clip[0] = clip[1] = clip[2] = clip[3] = 0;
         return;
     }
-    const int64_t *e = R->e + 4 * (d + 1), a = d + 1;
-    clip[0] = e[0] + a - k - ly0;
-    clip[1] = e[1] - a + k - ly0 + 1;
-    clip[2] = e[2] + a - k - lx0;
-    clip[3] = e[3] - a + k - lx0 + 1;
+    const int64_t *e = R->e + 4 * (d + 1), a = R->r * (d + 1 - k);
+    clip[0] = e[0] + a - ly0;
+    clip[1] = e[1] - a - ly0 + 1;
+    clip[2] = e[2] + a - lx0;
+    clip[3] = e[3] - a - lx0 + 1;
 }
 
 /* kernels.replay: the landscape x(t) on rows y0..y1-1, columns x0..x1-1, replayed over the last
@@ -638,7 +639,7 @@ int64_t gbnn_replay_escape(const uint8_t *state, int64_t h, int64_t w, const int
                            const int64_t *oy, const double *ow, int64_t nw, double beta, double E,
                            double *x_out, double *ival_out, const int64_t *reach, int64_t depth,
                            int64_t d) {
-    const Reach R = {depth, reach};
+    const Reach R = {depth, r, reach};
     return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
                   beta, E, x_out, ival_out, BOUND_NONE, &R, d);
 }
@@ -689,7 +690,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
     for (int64_t q = 0; q < HW; q++) xp[q] = pos(x[q]);
     memcpy(y2p, xp, sizeof(double) * HW);
     double *curp = xp, *nxtp = y2p;
-    const Reach R = {depth, reach};
+    const Reach R = {depth, r, reach};
     Active act = active_start(x, ival, hh, ww, &net, E);
     int64_t moves = 0, geo = 0, status;
     for (;;) {
@@ -858,7 +859,7 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
     const int64_t edge = (int64_t)shape[3], tries = (int64_t)shape[5];
     int64_t moves = 0, geo = 0, status = STUCK, tried = 0;
     double f = 1.0;
-    const Reach R = {depth, reach};
+    const Reach R = {depth, r, reach};
     for (;;) {
         int64_t cx = regs[0], cy_ = regs[1];
         int64_t dnow = dag[(cy_ - dy0) * dw + cx - dx0], left = depth - dnow;
@@ -991,20 +992,21 @@ int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, 
 
 /* Second half of kernels.escape_dag: dag[(y - y0) * dw + x - x0] = depth of each of the n DAG
  * cells left in queue by gbnn_dag_search (dag is all -1 on entry); resets their dist and mark.
- * Writes the DAG's reach (Reach) into reach[0 .. 4 (depth + 1)). */
+ * Writes the DAG's reach (Reach) for a landscape of radius r into reach[0 .. 4 (depth + 1)). */
 void gbnn_dag_fill(int64_t w, const int32_t *queue, int64_t n, int32_t *dist, uint8_t *mark,
-                   int32_t *dag, int64_t dw, int64_t y0, int64_t x0, int64_t *reach, int64_t depth) {
+                   int32_t *dag, int64_t dw, int64_t y0, int64_t x0, int64_t *reach, int64_t depth,
+                   int64_t r) {
     for (int64_t L = 0; L <= depth; L++) {
         reach[4 * L] = reach[4 * L + 2] = INT64_MAX / 4;
         reach[4 * L + 1] = reach[4 * L + 3] = -(INT64_MAX / 4);
     }
     for (int64_t q = 0; q < n; q++) {
-        int64_t c = queue[q], y = c / w, x = c % w, L = dist[c], *e = reach + 4 * L;
+        int64_t c = queue[q], y = c / w, x = c % w, L = dist[c], rL = r * L, *e = reach + 4 * L;
         dag[(y - y0) * dw + x - x0] = (int32_t)L;
-        e[0] = y - L < e[0] ? y - L : e[0];
-        e[1] = y + L > e[1] ? y + L : e[1];
-        e[2] = x - L < e[2] ? x - L : e[2];
-        e[3] = x + L > e[3] ? x + L : e[3];
+        e[0] = y - rL < e[0] ? y - rL : e[0];
+        e[1] = y + rL > e[1] ? y + rL : e[1];
+        e[2] = x - rL < e[2] ? x - rL : e[2];
+        e[3] = x + rL > e[3] ? x + rL : e[3];
         dist[c] = -1;
         mark[c] = 0;
     }

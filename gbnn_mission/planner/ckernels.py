@@ -38,7 +38,7 @@ _SIGNATURES = {
     "gbnn_escape": [_P, _I, _I, _P, _P, _I, _I, _I, _I, _P, _P, _I, _I, _I, _I, _P, _I, _P, _P, _P,
                     _I, _D, _D, _P, _P, _P, _P, _P, _P, _I, _I, _P, _P, _P, _I],
     "gbnn_dag_search": [_P, _I, _I, _I, _I, _P, _P, _P, _P],
-    "gbnn_dag_fill": [_I, _P, _I, _P, _P, _P, _I, _I, _I, _P, _I],
+    "gbnn_dag_fill": [_I, _P, _I, _P, _P, _P, _I, _I, _I, _P, _I, _I],
     "gbnn_path_turns": [_P, _P, _I, _I],
 }
 
@@ -192,7 +192,7 @@ def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow,
     ``reach`` (escape_dag's) lets it update only the cells the escape can read; by default it is
     computed from ``dag``."""
     if reach is None:
-        reach = dag_reach(dag, dy0, dx0)
+        reach = dag_reach(dag, dy0, dx0, r)
     h, w = state.shape
     out = np.zeros(2, dtype=np.int64)
     st = _check(_escape(
@@ -206,9 +206,9 @@ def escape(state, regs, dag, dy0, dx0, x, ival, ly0, lx0, bounds, r, ox, oy, ow,
     return st, int(out[0]), int(out[1]), x
 
 
-def escape_dag(state, sx, sy, dist, queue, mark):
-    """kernels.escape_dag, and the DAG's reach (kernels.c Reach: 4 (depth + 1) int64), which the
-    C escapes take: ``(dag, y0, x0, depth, cells, reach)``."""
+def escape_dag(state, sx, sy, dist, queue, mark, r=1):
+    """kernels.escape_dag, and the DAG's reach for a landscape of radius ``r`` (kernels.c Reach:
+    4 (depth + 1) int64), which the C escapes take: ``(dag, y0, x0, depth, cells, reach)``."""
     h, w = state.shape
     info = np.zeros(5, dtype=np.int64)
     n = _dag_search(_ptr(state, np.uint8), h, w, int(sx), int(sy), _ptr(dist, np.int32),
@@ -219,11 +219,11 @@ def escape_dag(state, sx, sy, dist, queue, mark):
     dag = np.full((ymax - ymin + 1, xmax - xmin + 1), -1, dtype=np.int32)
     reach = np.empty(4 * (depth + 1), dtype=np.int64)
     _dag_fill(w, queue.ctypes.data, n, dist.ctypes.data, mark.ctypes.data, dag.ctypes.data,
-              dag.shape[1], ymin, xmin, reach.ctypes.data, depth)
+              dag.shape[1], ymin, xmin, reach.ctypes.data, depth, int(r))
     return dag, ymin, xmin, depth, int(n), reach
 
 
-def dag_reach(dag, dy0, dx0):
+def dag_reach(dag, dy0, dx0, r=1):
     """The reach of a DAG given as a grid (escape_dag's first three results), in numpy."""
     depth = int(dag.max()) if dag.size else 0
     reach = np.empty(4 * (depth + 1), dtype=np.int64)
@@ -231,11 +231,11 @@ def dag_reach(dag, dy0, dx0):
     reach[0::4], reach[2::4], reach[1::4], reach[3::4] = big, big, -big, -big
     ii, jj = np.nonzero(dag >= 0)
     L = dag[ii, jj].astype(np.int64)
-    y, x = ii + dy0, jj + dx0
-    np.minimum.at(reach, 4 * L, y - L)
-    np.maximum.at(reach, 4 * L + 1, y + L)
-    np.minimum.at(reach, 4 * L + 2, x - L)
-    np.maximum.at(reach, 4 * L + 3, x + L)
+    y, x, rL = ii + dy0, jj + dx0, r * dag[ii, jj].astype(np.int64)
+    np.minimum.at(reach, 4 * L, y - rL)
+    np.maximum.at(reach, 4 * L + 1, y + rL)
+    np.minimum.at(reach, 4 * L + 2, x - rL)
+    np.maximum.at(reach, 4 * L + 3, x + rL)
     e = reach.reshape(-1, 4)
     e[:, 0] = np.minimum.accumulate(e[::-1, 0])[::-1]
     e[:, 1] = np.maximum.accumulate(e[::-1, 1])[::-1]

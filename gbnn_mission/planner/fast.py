@@ -430,8 +430,9 @@ class FastGBNNPlanner(CoveragePlanner):
             n = self.state.size
             self._scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32),
                              np.zeros(n, dtype=np.uint8))
+        kw = {"r": self._win.r} if self.engine == "c" else {}  # C: and the DAG's reach
         dag, dy0, dx0, depth, cells, *reach = self._k.escape_dag(self.state, pos[0], pos[1],
-                                                                 *self._scratch)  # (C: its reach)
+                                                                 *self._scratch, **kw)
         if not cells:
             raise PlanningError(f"internal error: no path from {pos} to an uncovered cell")
         win = {"dag": dag, "dy0": dy0, "dx0": dx0, "x": None, "depth": depth,

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.planner import ckernels, fast
+from gbnn_mission.planner.params import GBNNParams
 from gbnn_mission.planner.fast import FastGBNNPlanner
 from tests.native.conftest import require_native
 from tests.planner.test_fast import _drive, _scripts, assert_same_plan, random_maps
@@ -171,20 +172,23 @@ def test_dynamic_obstacles_on_a_bigger_map_give_numbas_plan(seed):
     assert_same_plan(a, b)
 
 
-def test_the_escape_replay_is_the_replay_where_the_escape_reads():
-    """Each cell of DAG layer L is weighed L - d - 1 updates after the replay from layer d: the
-    escape replay (the reach) must be the replay on every cell that close to one of them."""
-    p = planner_at(blocks(80, 30, 9), 3000)
+@pytest.mark.parametrize("radius", [1, 2])
+def test_the_escape_replay_is_the_replay_where_the_escape_reads(radius):
+    """Each cell of DAG layer L is weighed L - d - 1 updates after the replay from layer d, and an
+    update reaches ``radius`` cells: the escape replay (the reach) must be the replay on every
+    cell within radius (L - d - 1) of one of them."""
+    p = planner_at(blocks(80, 30, 9), 3000, params=GBNNParams(radius=radius, c=0.1 if radius > 1 else 0.5))
     wl, prm, r = p._win, p.params, p._win.r
+    assert r == radius
     n = p.state.size
     scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32), np.zeros(n, dtype=np.uint8))
     covered = np.argwhere(p.state == 1)
     deep = 0
     for y, x in covered[np.random.default_rng(9).choice(len(covered), 12, replace=False)]:
-        dag, dy0, dx0, depth, cells, reach = ckernels.escape_dag(p.state, int(x), int(y), *scratch)
-        assert np.array_equal(reach, ckernels.dag_reach(dag, dy0, dx0))
+        dag, dy0, dx0, depth, cells, reach = ckernels.escape_dag(p.state, int(x), int(y), *scratch, r=r)
+        assert np.array_equal(reach, ckernels.dag_reach(dag, dy0, dx0, r))
         deep = max(deep, depth)
-        box = p._box(int(y), int(x), depth + 20)
+        box = p._box(int(y), int(x), r * depth + 20)
         args = (p.state, p._log, int(p._regs[6]), *box, p.n_moves, 60, wl.r, wl.ox, wl.oy, wl.ow,
                 float(prm.beta), float(prm.E))
         full, ival = ckernels.replay(*args)
@@ -192,8 +196,9 @@ def test_the_escape_replay_is_the_replay_where_the_escape_reads():
             part, ival2 = ckernels.replay_escape(*args, reach, d)
             assert np.array_equal(ival, ival2)
             for (i, j) in np.argwhere(dag > d):
-                k = int(dag[i, j]) - d - 1
+                k = r * (int(dag[i, j]) - d - 1)
                 yi, xj = dy0 + i - box[0] + r, dx0 + j - box[2] + r
                 sl = np.s_[max(yi - k, 0):yi + k + 1, max(xj - k, 0):xj + k + 1]
                 assert np.array_equal(part[sl], full[sl]), (y, x, d, i, j)
     assert deep >= 4  # some escapes were long enough to leave cells out
+
