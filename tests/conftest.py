@@ -21,16 +21,20 @@ SHARED = REPO.parent / "shared" / "scenarios"
 EXAMPLES = REPO / "gbnn_mission" / "examples"
 
 
-#: The modules of the longest tests (4-12 s each, from --durations), longest first, those that wait
-#: on a mock's clock between those that compute: they run first, whole modules (their module
-#: fixtures stay shared), so that pytest-xdist fills the end of the run with the short tests
-#: instead of ending on a 12 s test while the other workers idle. The order only.
+#: The longest test modules (wall seconds per module in a two-worker run, 00:10 UTC), longest
+#: first: they run first, whole (their module fixtures stay shared), so that pytest-xdist hands
+#: each free worker the longest module left and fills the end of the run with the short ones
+#: (longest-first scheduling), instead of ending on a long module while the other worker idles.
+#: The order only.
 LONG_FIRST = (
-    "service/test_fleet_separation.py", "geo/test_gridding_blocks.py", "service/test_restart.py",
-    "planner/test_fast.py", "service/test_fleet_serve.py", "planner/test_gbnn.py",
-    "service/test_live_page.py", "planner/test_bnn.py", "service/test_replan_fast.py",
-    "export/test_files.py", "service/test_runner.py", "geo/test_readers.py", "report/test_fleet_html.py",
-    "export/test_jsontext.py",
+    "service/test_fleet_serve.py", "service/test_runner.py", "planner/test_fast.py",
+    "transport/test_transport.py", "service/test_fleet_separation.py", "planner/test_bnn.py",
+    "service/test_live_page.py", "geo/test_gridding_blocks.py", "service/test_restart.py",
+    "report/test_webmap.py", "service/test_replan_fast.py", "sitl/test_mock_vehicle.py",
+    "planner/test_bounds.py", "report/test_tiles.py", "report/test_fleet_html.py",
+    "service/test_done.py", "export/test_jsontext.py", "transport/test_cli.py",
+    "export/test_files.py", "sitl/test_mock_vs_sitl.py", "planner/test_ckernels.py",
+    "cli/test_startup.py",
 )
 
 
