@@ -228,7 +228,7 @@ def test_an_obstacle_replan_that_would_cross_the_other_vehicle_is_delayed(tmp_pa
                               source="api")
         wait(lambda: any(e.get("vehicle") == r.name and e.get("version", 0) >= 2
                          for e in events(service, "mission")), 20, f"{r.name} replanned")
-        assert service.wait_done(120), service.status()
+        assert service.wait_done(90), service.status()
     finally:
         service.stop()
     held = [e for e in events(service, "separation-hold") + events(service, "separation-delay")

@@ -260,7 +260,7 @@ def test_a_horizon_part_is_followed_by_the_rest_to_full_coverage(tmp_path, surve
         landed = len(mock.track())
         assert rec["complete"] is False and len(rec["path"]) == 9
         assert rec["items"][-1]["command"] == mavlink.MAV_CMD_NAV_WAYPOINT
-        assert service.wait_done(120), service.status()
+        assert service.wait_done(90), service.status()
         after = [e for e in events(service, "mission") if e.get("version", 0) > 2]
         assert after and "part complete" in after[0]["message"], "the rest is planned at the part's end"
         assert service.status()["coverage_rate"] == 1.0

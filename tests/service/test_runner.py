@@ -80,7 +80,7 @@ def test_a_survey_longer_than_the_board_holds_is_flown_part_by_part(tmp_path, su
         service.start()
         assert service.store.load_mission(1)["parts"] > 2
         assert len(mock.mission()) <= 8
-        assert service.wait_done(120), service.status()
+        assert service.wait_done(90), service.status()
         versions = [e for e in events(service, "mission") if "part complete" in e["message"]]
         assert len(versions) >= 2, "each part is followed by the next one"
         assert service.status()["coverage_rate"] == 1.0
@@ -101,7 +101,7 @@ def test_obstacle_on_the_path_mid_mission(service, mock):
     latency = time.monotonic() - t_post
     landed = len(mock.track())
     assert latency < 10
-    assert service.wait_done(120), service.status()
+    assert service.wait_done(90), service.status()
     grown = local_polygon(*box, grow=2.0)
     inside = [p for p in track_en(mock, landed) if grown.contains(Point(p))]
     assert not inside, f"{len(inside)} track points inside the obstacle's clearance after the replan"
@@ -117,7 +117,7 @@ def test_obstacle_that_moves_away_frees_cells_to_cover(service, mock):
     wait(lambda: service.status()["coverage_rate"] > 0.6, 90, "the vehicle past the buoy")
     assert not (service.tracker.covered & blocked).any()
     assert service.remove_obstacle("buoy")
-    assert service.wait_done(120), service.status()
+    assert service.wait_done(90), service.status()
     assert (service.tracker.covered & blocked).sum() == blocked.sum(), "freed cells are covered too"
     assert service.status()["coverage_rate"] == 1.0
 
@@ -164,7 +164,7 @@ def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
     drift = max(np.hypot(e - settled[0], n - settled[1]) for _, (e, n), _, _ in samples[settled_at:resumed])
     assert drift < 0.5, f"the vehicle moved {drift:.2f} m while held"
     assert service.current.version == 2
-    assert service.wait_done(120)
+    assert service.wait_done(90)
     assert service.status()["coverage_rate"] == 1.0
 
 
@@ -189,7 +189,7 @@ def test_vehicle_inside_a_new_clearance_is_led_out(service, mock):
         mock.speedup = speedup
     assert held, "the service did not hold the vehicle within 10 s of its clock"
     wait(lambda: events(service, "inside-obstacle"), 20, "the inside-obstacle report")
-    assert service.wait_done(120)
+    assert service.wait_done(90)
     assert service.status()["coverage_rate"] == 1.0
 
 
@@ -253,7 +253,7 @@ def test_upload_only_then_the_operator_starts_it(tmp_path, survey_file, mock):
         wait(lambda: events(s, "operator-start"), 10, "the service noticing the start")
         s.add_obstacles(json.dumps(polygon_feature(20, 40, 40, 60, id="late")), source="api")
         wait(lambda: any(e.get("version", 0) >= 2 for e in events(s, "mission")), 20, "the replan")
-        assert s.wait_done(120)
+        assert s.wait_done(90)
         assert s.status()["coverage_rate"] == 1.0
     finally:
         s.stop()
