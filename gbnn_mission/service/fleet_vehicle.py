@@ -200,7 +200,8 @@ class FleetVehicle:
             return
         sailing = (bool(st.armed) and st.mode == ArduSubMode.AUTO
                    and st.mission_state in (mavlink.MISSION_STATE_ACTIVE, mavlink.MISSION_STATE_COMPLETE))
-        if sailing and self.state == "running" and dist_m((st.lat, st.lon), c.last_wp[1:]) <= (
+        # running, or being resumed (a short share can be sailed before resume returns)
+        if sailing and (self.state == "running" or self._resuming) and dist_m((st.lat, st.lon), c.last_wp[1:]) <= (
                 self.wp_radius_m + FINISH_MARGIN_M):
             # it is at the waypoint: its track reaches it too, even when the last fix sampled came
             # before it (a sped-up vehicle, a busy machine; as the single-vehicle service does),

@@ -13,6 +13,7 @@ import logging
 import math
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,6 +103,9 @@ class Service:
         self._obstacles_unsaved = False
         self._sonar_msgs: list = []
         self._fixes: list = []  # (wall time, lon, lat, z, surveying) of each fix since the last tick
+        #: (monotonic time, seq, state just before) of the latest MISSION_ITEM_REACHEDs: a part
+        #: can be sailed to its end before the service has made it current (see _replan)
+        self._reached_log: deque = deque(maxlen=64)
         self._resuming = False  # a hand-over is under way: in AUTO the vehicle sails the new mission
         self._connect_fn, self._topts = connect_fn, dict(transport_options or {})
         #: True once the service starts missions itself (vehicle.start) or the operator started one
@@ -175,7 +179,9 @@ class Service:
         elif name == "MISSION_ITEM_REACHED":
             # judged with the state the vehicle reported just before it (on the reader thread):
             # a disarmed ArduSub in AUTO reports every remaining item at once, far from them
-            self._reached_at_last_wp(fields.get("seq"), self.link.status() if self.link else None)
+            st = self.link.status() if self.link else None
+            self._reached_log.append((time.monotonic(), fields.get("seq"), st))
+            self._reached_at_last_wp(fields.get("seq"), st)
 
     def _sonar(self, st) -> None:
         with self._lock:
@@ -553,13 +559,21 @@ class Service:
                                                   "from": "obstacle accepted" if obstacle_change else "replan start",
                                                   "planned_while_braking": braking_plan, **timing}})
             self.version = version
-            self.current = _Current(version, mission, r.route.cells, time.monotonic())
             lon_end, lat_end = self.grid.cell_to_lonlat(np.asarray(r.path)[-1:])[0]
-            self.current.last_wp = _last_waypoint(  # the path's end is in this part if it is the last
+            # started when AUTO was acknowledged, not when its record was written (a slow disk)
+            c = _Current(version, mission, r.route.cells, marks.get("resumed", time.monotonic()))
+            c.last_wp = _last_waypoint(  # the path's end is in this part if it is the last
                 mission, (float(lat_end), float(lon_end)) if len(r.missions) == 1 else None)
+            self.current = c
             self._planned_free = free
             self.state = "running" if started else "uploaded"
             self._resuming = False
+            if started:
+                # a short part may have been sailed to its end meanwhile: the REACHEDs since the
+                # read-back matched (the vehicle held until then) are this mission's
+                for t, seq, st_then in list(self._reached_log):
+                    if t >= marks["verified"]:
+                        self._reached_at_last_wp(seq, st_then)
             self.last_error, self._retry_at, self._attempt = "", None, 0
             self.event("mission", f"{reason}: mission v{version} verified and "
                        f"{'started' if started else 'uploaded'} ({len(mission)} items, {len(r.path)} cells, "

@@ -202,6 +202,30 @@ def _post_ahead(service):
     return service.store.load_mission(2)
 
 
+def test_a_part_sailed_while_its_record_is_written_still_counts_as_finished(tmp_path, survey_file, mock):
+    # a busy disk: the vehicle sails the whole 9-cell part (about 0.4 s here) before the
+    # service has written the part's record and made it current; its REACHED must still count
+    service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S), horizon_moves=8)
+    real = service.store.save_mission
+
+    def slow_save(version, record):
+        if version >= 2:
+            time.sleep(1.5)
+        return real(version, record)
+
+    service.store.save_mission = slow_save
+    try:
+        service.start()
+        rec = _post_ahead(service)
+        assert rec["complete"] is False and len(rec["path"]) == 9
+        assert service.wait_done(60), service.status()
+        after = [e for e in events(service, "mission") if e.get("version", 0) > 2]
+        assert after and "part complete" in after[0]["message"]
+        assert service.status()["coverage_rate"] == 1.0
+    finally:
+        service.stop()
+
+
 @pytest.mark.slow
 def test_the_replan_starts_in_the_cell_the_vehicle_stopped_in(tmp_path, survey_file, mock, monkeypatch):
     predicted = []
