@@ -54,7 +54,7 @@ browser:
 
 test: $(STAMP) browser
 	@echo "ArduSub SITL tier: $${ARDUSUB_SITL:-skipped (ARDUSUB_SITL is not set)}"
-	$(PY) -m pytest -q -n 2 --dist loadscope --no-loadscope-reorder -m "not sitl"
+	$(PY) -m pytest -q -n 4 --dist loadscope --no-loadscope-reorder -m "not sitl"
 	$(PY) -m pytest -q -m sitl
 
 test-sitl: $(STAMP)

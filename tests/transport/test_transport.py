@@ -112,9 +112,16 @@ def test_silence_part_way_reports_the_mix(vehicle_factory, link_factory):
     assert "Mission upload timeout" in vehicle.statustexts
 
 
+#: A slower speed-up for a whole upload to succeed: at 50x the vehicle re-requests an item every
+#: 20 ms of wall time (ArduPilot's 1 s), so a link that answers late on a loaded machine sends an
+#: item twice; ArduPilot acks the duplicate MAV_MISSION_INVALID_SEQUENCE and MAVSDK gives the
+#: transfer up (all 4 attempts failed so once with six test workers on two cores)
+STEADY = 10.0
+
+
 def test_silence_once_is_retried(vehicle_factory, link_factory):
-    vehicle = vehicle_factory(speedup=QUICK)
-    link = link_factory(vehicle, heartbeat_hz=QUICK)
+    vehicle = vehicle_factory(speedup=STEADY)
+    link = link_factory(vehicle, heartbeat_hz=STEADY)
     vehicle.faults = Faults(silent_after=5)
     sent = survey(30)
     check_readback(sent, link.upload(sent))
