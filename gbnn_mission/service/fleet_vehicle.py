@@ -46,6 +46,7 @@ class Share:
     version: int
     mission: object
     path: np.ndarray
+    #: (monotonic) when its read-back matched: a MISSION_CURRENT ACTIVE after it is this share's
     started: float
     last_wp: tuple[int, float, float] | None = None
     seen_active: bool = False
@@ -189,6 +190,12 @@ class FleetVehicle:
             if any(p.lower() in text.lower() for p in self.fleet.failsafe_texts):
                 with self._lock:
                     self._failsafe = (now, text)
+        elif name == "MISSION_CURRENT":
+            c = self.current
+            if c is not None and f.get("mission_state") == mavlink.MISSION_STATE_ACTIVE and now >= c.started:
+                # a holding vehicle keeps the state it had until it is resumed (runner.py): a
+                # COMPLETE after this is this share's end, however short it is
+                c.seen_active = True
         elif name == "MISSION_ITEM_REACHED":
             link = self.link
             self._reached(f.get("seq"), link.status() if link is not None else None)
@@ -246,8 +253,6 @@ class FleetVehicle:
                 else:
                     self.tracker.break_track()
         c = self.current
-        if c is not None and st.mission_state == mavlink.MISSION_STATE_ACTIVE and time.monotonic() - c.started > 0.3:
-            c.seen_active = True
         if (self.state == "uploaded" and c is not None and moving(st)):
             self.state = "running"  # an operator started the uploaded share (vehicle.start = false)
             self._event("operator-start", f"{self.name}: mission v{c.version} started by the operator")
@@ -402,8 +407,6 @@ class FleetVehicle:
             self._resuming = False
         self.resume_at = None
         self.state = "running"
-        if self.current is not None:
-            self.current.started = time.monotonic()
 
     def due(self) -> bool:
         """A waiting vehicle whose launch delay is over (by its own clock)."""

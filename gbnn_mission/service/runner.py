@@ -51,6 +51,7 @@ class _Current:
     version: int
     mission: object
     path: np.ndarray
+    #: (monotonic) when its read-back matched: a MISSION_CURRENT ACTIVE after it is this part's
     started: float
     seen_active: bool = False
     #: seq and (lat, lon) of the last survey waypoint (the end item, if any, comes after it)
@@ -106,6 +107,8 @@ class Service:
         #: (monotonic time, seq, state just before) of the latest MISSION_ITEM_REACHEDs: a part
         #: can be sailed to its end before the service has made it current (see _replan)
         self._reached_log: deque = deque(maxlen=64)
+        #: (monotonic) when the latest MISSION_CURRENT saying ACTIVE came (on the reader thread)
+        self._active_at: float | None = None
         self._resuming = False  # a hand-over is under way: in AUTO the vehicle sails the new mission
         self._connect_fn, self._topts = connect_fn, dict(transport_options or {})
         #: True once the service starts missions itself (vehicle.start) or the operator started one
@@ -176,6 +179,9 @@ class Service:
             with self._lock:
                 self._sonar_msgs.append((fields, st))
             self._wake.set()
+        elif name == "MISSION_CURRENT":
+            if fields.get("mission_state") == mavlink.MISSION_STATE_ACTIVE:
+                self._active_at = time.monotonic()
         elif name == "MISSION_ITEM_REACHED":
             # judged with the state the vehicle reported just before it (on the reader thread):
             # a disarmed ArduSub in AUTO reports every remaining item at once, far from them
@@ -362,7 +368,11 @@ class Service:
             self._persist()  # after the replan when an obstacle changed (see _changed)
         now = time.monotonic()
         c = self.current
-        if c is not None and st.mission_state == mavlink.MISSION_STATE_ACTIVE and now - c.started > 0.3:
+        if c is not None and self._active_at is not None and self._active_at >= c.started:
+            # ACTIVE since the part's read-back matched: a holding vehicle keeps the state it had
+            # (ACTIVE after a brake, COMPLETE at a part's end) until it is resumed, so a COMPLETE
+            # after this is this part's end (read on the reader thread: a part can be sailed
+            # between two ticks of this loop on a sped-up vehicle)
             c.seen_active = True
         if (self.state == "uploaded" and c is not None and st.armed and st.mode == ArduSubMode.AUTO
                 and st.mission_state == mavlink.MISSION_STATE_ACTIVE):
@@ -390,7 +400,12 @@ class Service:
         sailing = (bool(st.armed) and st.mode == ArduSubMode.AUTO
                    and st.mission_state in (mavlink.MISSION_STATE_ACTIVE, mavlink.MISSION_STATE_COMPLETE))
         radius = self.wp_radius_m + FINISH_MARGIN_M
-        if sailing and self.state == "running" and _dist_m((st.lat, st.lon), c.last_wp[1:]) <= radius:
+        off = _dist_m((st.lat, st.lon), c.last_wp[1:])
+        if not (sailing and self.state == "running" and off <= radius):
+            log.info("REACHED %s of mission v%s not taken as its end: state %s, armed %s, mode %s, "
+                     "mission state %s, last fix %.1f m from it", seq, c.version, self.state, st.armed,
+                     st.mode, st.mission_state, off)
+        if sailing and self.state == "running" and off <= radius:
             # the vehicle is at the waypoint (ArduSub reaches within 0.2 m): its track reaches it
             # too, even when the last fixes sampled came before it (a sped-up mock, a busy machine)
             e, n = self.grid.lonlat_to_metres(c.last_wp[2], c.last_wp[1])
@@ -560,8 +575,7 @@ class Service:
                                                   "planned_while_braking": braking_plan, **timing}})
             self.version = version
             lon_end, lat_end = self.grid.cell_to_lonlat(np.asarray(r.path)[-1:])[0]
-            # started when AUTO was acknowledged, not when its record was written (a slow disk)
-            c = _Current(version, mission, r.route.cells, marks.get("resumed", time.monotonic()))
+            c = _Current(version, mission, r.route.cells, marks["verified"])
             c.last_wp = _last_waypoint(  # the path's end is in this part if it is the last
                 mission, (float(lat_end), float(lon_end)) if len(r.missions) == 1 else None)
             self.current = c

@@ -226,6 +226,28 @@ def test_a_part_sailed_while_its_record_is_written_still_counts_as_finished(tmp_
         service.stop()
 
 
+@pytest.mark.parametrize("mock", [150.0], indirect=True)  # the part in about 0.1 s of wall time
+def test_a_part_that_ends_without_a_reached_taken_ends_on_complete(tmp_path, survey_file, mock, monkeypatch):
+    # no REACHED of the 9-cell part counts (as if every fix before one came too far from its
+    # waypoint): the part, sailed in about 0.1 s of wall time, ends when ArduSub reports it
+    # COMPLETE after it was ACTIVE (a rule that wanted 0.3 s of ACTIVE first hung here). The rest
+    # ends in a loiter, which never completes: its REACHED counts
+    service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S), horizon_moves=8)
+    real = service._reached_at_last_wp
+    monkeypatch.setattr(service, "_reached_at_last_wp",
+                        lambda seq, st: None if getattr(service.current, "version", 0) == 2 else real(seq, st))
+    try:
+        service.start()
+        rec = _post_ahead(service)
+        assert rec["complete"] is False and len(rec["path"]) == 9
+        assert service.wait_done(60), service.status()
+        after = [e for e in events(service, "mission") if e.get("version", 0) > 2]
+        assert after and "part complete" in after[0]["message"]
+        assert service.status()["coverage_rate"] == 1.0
+    finally:
+        service.stop()
+
+
 @pytest.mark.slow
 def test_the_replan_starts_in_the_cell_the_vehicle_stopped_in(tmp_path, survey_file, mock, monkeypatch):
     predicted = []

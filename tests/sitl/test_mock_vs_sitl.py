@@ -208,7 +208,13 @@ def scenarios(link) -> dict[str, Seen]:
     held = link.status()
     wait_sim(link, lambda s: False, 2.0, 10)
     after = link.status()
-    stop.extra = dict(speed_before=speed_sailing, speed_at_ack=before.speed_m_s,
+    # what a holding vehicle reports while a hand-over uploads its next mission (runner.py: a
+    # COMPLETE counts only after an ACTIVE that came after the read-back)
+    link.upload(mission(at(WP, 40, 6, -1.0), at(WP, 30, 6, -1.0), name="next"))
+    wait_sim(link, lambda s: False, 1.5, 10)
+    uploaded = link.status()
+    stop.extra = dict(state_held=after.mission_state, state_after_upload=uploaded.mission_state,
+                      mode_after_upload=uploaded.mode, speed_before=speed_sailing, speed_at_ack=before.speed_m_s,
                       hold_sim_s=held.fix_time_s - before.fix_time_s, hold_wall_s=t_wall, speed_held=held.speed_m_s,
                       past_m=en(held.lat, held.lon)[1] - en(before.lat, before.lon)[1],
                       drift_after_m=math.dist(en(after.lat, after.lon), en(held.lat, held.lon)),
@@ -283,6 +289,10 @@ def test_mock_poshold_stops_as_the_sitl_does(mock_seen):
     assert 0.3 <= x["past_m"] <= 1.2, x
     assert x["speed_held"] < 0.1 and x["max_speed_after"] < 0.1 and x["drift_after_m"] < 0.2, x
     assert x["mode"] == ArduSubMode.POSHOLD
+    # SITL (2026-12-17): MISSION_CURRENT still says ACTIVE in POSHOLD, and after a new mission's
+    # upload while holding; only the resume starts the new one (the service's end-of-part rule)
+    assert x["state_held"] == x["state_after_upload"] == ACTIVE, x
+    assert x["mode_after_upload"] == ArduSubMode.POSHOLD
 
 
 # -- with the SITL: the mock and the real vehicle agree ------------------------------------------
@@ -316,6 +326,8 @@ def test_sitl_hold_waits_for_a_real_stop_like_the_mock(sitl_seen, mock_seen):
     assert abs(s["hold_sim_s"] - m["hold_sim_s"]) < 1.0, (s, m)
     assert abs(s["past_m"] - m["past_m"]) < 0.5, (s, m)
     assert s["mode"] == ArduSubMode.POSHOLD
+    for k in ("state_held", "state_after_upload", "mode_after_upload"):
+        assert s[k] == m[k], (k, s, m)
 
 
 # -- WPNAV_RADIUS: the parameter protocol, and where MISSION_ITEM_REACHED fires -----------------
