@@ -6,9 +6,7 @@ import json
 import re
 
 import pytest
-from fastapi.testclient import TestClient
 
-from gbnn_mission.service.api import create_app
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.runner import Service
 from tests.service.conftest import polygon_feature
@@ -27,6 +25,10 @@ def service(tmp_path, survey_file):
 
 
 def client(service, token=None):
+    # imported here, not at collection: fastapi costs about 0.5-1 s of CPU in every test worker
+    from fastapi.testclient import TestClient
+
+    from gbnn_mission.service.api import create_app
     return TestClient(create_app(service, token=token, max_body_bytes=service.cfg.service.max_body_bytes))
 
 

@@ -7,17 +7,18 @@ import re
 from types import SimpleNamespace
 
 import pytest
-from fastapi.testclient import TestClient
 
 from gbnn_mission.errors import InputError
 from gbnn_mission.report.tiles import OSM_TILES
-from gbnn_mission.service.api import create_app
 from gbnn_mission.service.config import ServiceConfig
 
 BASE = {"survey": {"file": "s.geojson", "cell_size_m": 4}, "vehicle": {"connect": "tcpout://127.0.0.1:5760"}}
 
 
 def page_of(service_section: dict) -> str:
+    from fastapi.testclient import TestClient  # not at collection (test_api.py)
+
+    from gbnn_mission.service.api import create_app
     cfg = ServiceConfig.from_dict({**BASE, "service": service_section})
     client = TestClient(create_app(SimpleNamespace(cfg=cfg), token=None, max_body_bytes=1000))
     r = client.get("/")
