@@ -3,13 +3,17 @@ obstacles (see :class:`MapLayers`)."""
 
 from __future__ import annotations
 
-from xml.sax.saxutils import escape
-
 from shapely.geometry import mapping
 
 from gbnn_mission.export import jsontext
 from gbnn_mission.export.layers import MapLayers
 from gbnn_mission.mission import mavcodes
+
+
+def escape(text: str) -> str:
+    """``text`` for KML text and attribute values: &, <, > and " escaped (xml.sax.saxutils's
+    escape leaves " alone, which would end an attribute value)."""
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
 
 
 def _command_name(cmd: int) -> str:

@@ -3,7 +3,8 @@ they replaced wrote: the references below are those writers, verbatim."""
 
 import json
 import math
-from xml.sax.saxutils import escape
+import xml.etree.ElementTree as ET
+from xml.sax.saxutils import escape as sax_escape
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -32,6 +33,12 @@ def ref_geojson(layers):
                               "command": _command_name(cmd), "z": z}}
               for part, seq, cmd, lat, lon, z in layers.waypoint_rows()]
     return json.dumps({"type": "FeatureCollection", "features": feats}, indent=1) + "\n"
+
+
+def escape(text):
+    """The standard library's XML escape, with " too (geofile.escape writes it for text and
+    attribute values alike)."""
+    return sax_escape(text, {'"': "&quot;"})
 
 
 def ref_placemark(name, geom, data):
@@ -126,3 +133,12 @@ def test_random_missions(items, part, name):
                        (m,))
     assert render_geojson(layers) == ref_geojson(layers)
     assert render_kml(layers) == ref_kml(layers)
+
+
+def test_kml_names_with_markup_characters_parse_back():
+    name = 'bay "north" & <reef>'
+    layers = MapLayers(name, Point(147.3, -42.9).buffer(0.01), (), ((147.3, -42.9), (147.31, -42.91)), ())
+    doc = ET.fromstring(render_kml(layers))
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    assert doc.find("k:Document/k:name", ns).text == name
+    assert doc.find("k:Document/k:Placemark/k:name", ns).text == name
