@@ -6,6 +6,8 @@ SET_MODE message, acknowledged under its message id), none for MISSION_SET_CURRE
 
 from __future__ import annotations
 
+import time
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 F = mavlink
@@ -29,6 +31,7 @@ def handle(v, key, msg) -> None:
         # another ground station's (e.g. sysid 245, MAVSDK's default) does not keep it quiet
         if msg.type == F.MAV_TYPE_GCS and msg.get_srcSystem() == MYGCS_SYSID:
             v._last_gcs_hb = max(v.sim_time, v.message_time)
+            v._last_gcs_hb_wall = time.monotonic()
     elif t in ("COMMAND_LONG", "COMMAND_INT"):
         _command(v, key, msg)
     elif t == "SET_MODE":

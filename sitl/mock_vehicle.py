@@ -72,12 +72,17 @@ class MockVehicle:
         arming_refusal: if set, arming is refused with "PreArm: <this>".
         sonar_range_m: range of the simulated sonar (OBSTACLE_DISTANCE is sent once obstacles exist).
         seed: seed of the fault random generator (runs are reproducible).
+        gcs_silent_wall_s: the GCS failsafe also waits this much wall time since the last
+            ground-station heartbeat (0: its 5 s of simulated time alone, as ArduSub). For tests at
+            high speed-ups on a busy machine, where 5 s of the mock's clock are 100 ms of wall
+            time and a starved heartbeat thread would disarm it.
     """
 
     def __init__(self, listen: str = "tcp://127.0.0.1:0", *, speedup: float = 1.0,
                  home: tuple[float, float, float] = DEFAULT_HOME, capacity: int = DEFAULT_CAPACITY,
                  faults: Faults = Faults(), ekf_delay_s: float = 0.0, arming_refusal: str | None = None,
-                 sonar_range_m: float = 30.0, seed: int = 0, tick_s: float = TICK_S):
+                 sonar_range_m: float = 30.0, seed: int = 0, tick_s: float = TICK_S,
+                 gcs_silent_wall_s: float = 0.0):
         if speedup <= 0:
             raise ValueError(f"speedup {speedup!r} must be > 0")
         self.speedup, self.ekf_delay_s, self.arming_refusal = speedup, ekf_delay_s, arming_refusal
@@ -93,6 +98,8 @@ class MockVehicle:
         self.armed = False
         self.mode = F.SUB_MODE_MANUAL
         self._last_gcs_hb: float | None = None
+        self._last_gcs_hb_wall = 0.0  # time.monotonic() of that heartbeat
+        self.gcs_silent_wall_s = gcs_silent_wall_s
         self._reached: list[int] = []
         self._texts: list[str] = []
         self._track: list[TrackPoint] = []
@@ -259,7 +266,8 @@ class MockVehicle:
         self.sim_time += dt
         self.protocol.update()
         if (self.armed and self._last_gcs_hb is not None
-                and self.sim_time - self._last_gcs_hb > GCS_FAILSAFE_S):
+                and self.sim_time - self._last_gcs_hb > GCS_FAILSAFE_S
+                and time.monotonic() - self._last_gcs_hb_wall >= self.gcs_silent_wall_s):
             self._disarm("GCS Failsafe")
         moved_from = (self.nav.east, self.nav.north, self.nav.z)
         self.nav.step(dt, self.sim_time, self.protocol.items, armed=self.armed, mode=self.mode)

@@ -43,13 +43,17 @@ def survey_file(tmp_path):
 #: its own clock at any speed-up and slows down when the machine cannot keep up; the service runs
 #: on the vehicle's fixes; the ground stations' heartbeats keep pace (``heartbeat_hz``).
 SPEEDUP = 50.0
+#: The mock's GCS failsafe also waits this much wall time (MockVehicle gcs_silent_wall_s): its 5 s
+#: are 100 ms of wall time at 50, and a heartbeat thread starved that long on a busy machine (four
+#: test workers on 2 cores) disarmed a vehicle at the end of a test (test_done, once in 5 runs)
+GCS_SILENT_WALL_S = 0.5
 
 
 @pytest.fixture
 def mock(request):
     from sitl.mock_vehicle import MockVehicle
     speedup = getattr(request, "param", SPEEDUP)
-    v = MockVehicle(speedup=speedup, home=(*HOME, 0.0))
+    v = MockVehicle(speedup=speedup, home=(*HOME, 0.0), gcs_silent_wall_s=GCS_SILENT_WALL_S)
     v.start()
     yield v
     v.stop()

@@ -152,6 +152,31 @@ def test_gcs_failsafe_counts_only_the_heartbeats_of_sysid_255():
                 conn.close()
 
 
+def test_gcs_failsafe_waits_the_wall_time_it_is_given_as_well():
+    """gcs_silent_wall_s (for tests at high speed-ups): the 5 s of the mock's clock pass in 100 ms
+    at 50x, yet it disarms only once 0.4 s of wall time have passed without a heartbeat too."""
+    from pymavlink import mavutil
+    with MockVehicle(speedup=50.0, gcs_silent_wall_s=0.4) as v:
+        conn = mavutil.mavlink_connection(v.url.replace("tcpout://", "tcp:"), source_system=255,
+                                          source_component=190, autoreconnect=False)
+        try:
+            conn.wait_heartbeat(timeout=5)
+            conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            conn.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+            assert v.wait_until(lambda v: v.armed, 2.0), "armed"
+            conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            silent_from, t_sim = time.monotonic(), v.sim_time
+            while v.sim_time - t_sim < 8.0:  # over the 5 s of its clock...
+                time.sleep(0.01)
+            if time.monotonic() - silent_from < 0.3:  # ... well within the wall time (a busy machine: skip)
+                assert v.armed, "disarmed after 5 s of its clock although the wall time had not passed"
+            assert v.wait_until(lambda v: not v.armed, 3.0), "the failsafe never tripped"
+            assert time.monotonic() - silent_from >= 0.4
+            assert any("GCS Failsafe" in t for t in v.statustexts)
+        finally:
+            conn.close()
+
+
 @pytest.mark.parametrize("speedup", [10.0, 50.0, 100.0])
 def test_streams_keep_their_simulated_rates_at_any_speedup(speedup):
     """GLOBAL_POSITION_INT at 3 Hz and MISSION_CURRENT at 2 Hz of the vehicle's clock, whatever

@@ -27,6 +27,9 @@ def vehicle_factory():
 
     def make(**kwargs):
         kwargs.setdefault("speedup", SPEEDUP)
+        # the GCS failsafe's 5 s are 100 ms of wall time at 50x: it waits 0.5 s of wall time too
+        # (a heartbeat thread starved on a busy machine; tests/service/conftest.py)
+        kwargs.setdefault("gcs_silent_wall_s", 0.5)
         v = MockVehicle(**kwargs).start()
         started.append(v)
         return v
