@@ -18,7 +18,9 @@ position, share), ``/api/mission`` adds every vehicle's items, and the mission a
 carry one feature per vehicle with ``vehicle`` and ``colour``.
 
 Bound to a loopback address by default. Off loopback a bearer token is required on every
-request (the config refuses to start without one). Request bodies are capped at
+request under ``/api/`` (the config refuses to start without one); the live page and its static
+scripts, which hold no survey data, are served without it, and the page sends the token it is
+given (``/#token=...``, or a form when the API answers 401). Request bodies are capped at
 ``max_body_bytes`` (413 beyond). Nothing in a request names a file path: obstacle ids are
 checked against a tame alphabet and only ever used as keys.
 """
@@ -74,7 +76,8 @@ def create_app(service, *, token: str | None, max_body_bytes: int) -> FastAPI:
 
     @app.middleware("http")
     async def guard(request: Request, call_next):
-        if token is not None:
+        public = request.method == "GET" and (request.url.path == "/" or request.url.path.startswith("/static/"))
+        if token is not None and not public:  # the page and its scripts hold no survey data
             auth = request.headers.get("authorization", "")
             given = auth[7:] if auth.lower().startswith("bearer ") else ""
             if not hmac.compare_digest(given.encode(), token.encode()):

@@ -74,10 +74,13 @@ def test_oversized_and_non_utf8_bodies(service):
     assert c.post("/api/obstacles", content=b"\xff\xfe").status_code == 400
 
 
-def test_token_is_required_on_every_request_when_set(service):
+def test_token_is_required_on_every_api_request_when_set(service):
     c = client(service, token=TOKEN)
-    for method, path in [("get", "/"), ("get", "/api/status"), ("post", "/api/obstacles"),
-                         ("delete", "/api/obstacles/x")]:
+    # the live page and its scripts hold no survey data: a browser loads them, then sends the token
+    assert c.get("/").status_code == 200 and c.get("/static/gbnnmap.js").status_code == 200
+    assert c.post("/").status_code in (401, 405) and c.get("/static/nothing.js").status_code == 404
+    for method, path in [("get", "/api/status"), ("get", "/api/survey.geojson"), ("post", "/api/obstacles"),
+                         ("delete", "/api/obstacles/x"), ("get", "/api/nothing")]:
         assert getattr(c, method)(path).status_code == 401
         r = getattr(c, method)(path, headers={"Authorization": "Bearer wrong-token-value"})
         assert r.status_code == 401

@@ -61,6 +61,35 @@ def test_live_page_shows_the_vehicle_moving_and_the_obstacles(browser, tmp_path,
         service.stop()
 
 
+def test_live_page_with_a_token_sends_it_from_the_address_or_asks_for_it(browser, tmp_path, survey_file, mock):  # noqa: F811
+    token = "live-page-token-0123456789"
+    service = Service(make_config(tmp_path, survey_file, mock, token=token))
+    contexts = []
+    try:
+        service.start()
+        url = f"http://127.0.0.1:{service.api_port}/"
+        page, watch = open_page(browser, url + "#token=" + token, tiles="offline")
+        contexts.append(page.context)
+        page.wait_for_function("window.gbnnLive.counts.remainder > 0 && window.gbnnLive.vehicle !== null")
+        assert page.evaluate("location.hash") == "", "the token is taken off the address bar"
+        assert page.locator("#token-form").is_hidden()
+        assert page.evaluate("window.gbnnLive.errors") == 0 and watch.errors == []
+        # a new tab without it: the page loads, the API answers 401, the page asks for the token
+        asked, watch2 = open_page(browser, url, tiles="offline")
+        contexts.append(asked.context)
+        asked.wait_for_selector("#token-form", state="visible")
+        assert asked.evaluate("window.gbnnLive.refreshes") == 0
+        asked.fill("#token", token)
+        asked.click("#token-form button")
+        asked.wait_for_function("window.gbnnLive.counts.remainder > 0")
+        assert asked.locator("#token-form").is_hidden()
+        assert all("401" in e for e in watch2.errors), watch2.errors  # only the requests before the token
+    finally:
+        for c in contexts:
+            c.close()
+        service.stop()
+
+
 def test_live_page_shows_each_vehicle_of_a_fleet_in_its_colour(browser, tmp_path, survey_file):  # noqa: F811
     from gbnn_mission.service.config import ServiceConfig
     from gbnn_mission.service.fleet import FleetService
