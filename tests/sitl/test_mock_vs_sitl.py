@@ -323,8 +323,12 @@ def test_sitl_mission_ends_like_the_mock(sitl_seen, mock_seen, scenario):
 def test_sitl_hold_waits_for_a_real_stop_like_the_mock(sitl_seen, mock_seen):
     s, m = sitl_seen["stop"].extra, mock_seen["stop"].extra
     assert s["speed_before"] > 0.7 and s["speed_held"] < 0.1 and s["max_speed_after"] < 0.1, s
-    assert abs(s["hold_sim_s"] - m["hold_sim_s"]) < 1.0, (s, m)
-    assert abs(s["past_m"] - m["past_m"]) < 0.5, (s, m)
+    # both are measured from the last fix before the POSHOLD ACK, which at 3 Hz comes up to 0.33 s
+    # (0.3 m at 0.9 m/s) before it on each vehicle, and the hold's end is a fix too: in 4 runs the
+    # SITL held in 2.33 s and 0.69-0.91 m, the mock in 2.29-3.01 s and 0.41-0.69 m (a clean
+    # clone's run failed the old 0.5 m by 1 mm)
+    assert abs(s["hold_sim_s"] - m["hold_sim_s"]) < 1.2, (s, m)
+    assert abs(s["past_m"] - m["past_m"]) < 0.7, (s, m)
     assert s["mode"] == ArduSubMode.POSHOLD
     for k in ("state_held", "state_after_upload", "mode_after_upload"):
         assert s[k] == m[k], (k, s, m)
