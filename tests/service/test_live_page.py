@@ -61,6 +61,13 @@ def test_live_page_shows_the_vehicle_moving_and_the_obstacles(browser, tmp_path,
         service.stop()
 
 
+#: the page is drawn from the API once it has the token, whatever the vehicle does meanwhile
+DRAWN = "window.gbnnLive.refreshes > 0 && document.querySelectorAll('path.gbnn-survey').length === 1"
+
+
+# at 5x the survey outlasts the test: at 50x a clean clone's run finished it before the second
+# page had the token, and there was no remainder left to draw
+@pytest.mark.parametrize("mock", [5.0], indirect=True)
 def test_live_page_with_a_token_sends_it_from_the_address_or_asks_for_it(browser, tmp_path, survey_file, mock):  # noqa: F811
     token = "live-page-token-0123456789"
     service = Service(make_config(tmp_path, survey_file, mock, token=token))
@@ -70,7 +77,7 @@ def test_live_page_with_a_token_sends_it_from_the_address_or_asks_for_it(browser
         url = f"http://127.0.0.1:{service.api_port}/"
         page, watch = open_page(browser, url + "#token=" + token, tiles="offline")
         contexts.append(page.context)
-        page.wait_for_function("window.gbnnLive.counts.remainder > 0 && window.gbnnLive.vehicle !== null")
+        page.wait_for_function(DRAWN + " && window.gbnnLive.vehicle !== null")
         assert page.evaluate("location.hash") == "", "the token is taken off the address bar"
         assert page.locator("#token-form").is_hidden()
         assert page.evaluate("window.gbnnLive.errors") == 0 and watch.errors == []
@@ -81,7 +88,7 @@ def test_live_page_with_a_token_sends_it_from_the_address_or_asks_for_it(browser
         assert asked.evaluate("window.gbnnLive.refreshes") == 0
         asked.fill("#token", token)
         asked.click("#token-form button")
-        asked.wait_for_function("window.gbnnLive.counts.remainder > 0")
+        asked.wait_for_function(DRAWN + " && window.gbnnLive.vehicle !== null")
         assert asked.locator("#token-form").is_hidden()
         assert all("401" in e for e in watch2.errors), watch2.errors  # only the requests before the token
     finally:
