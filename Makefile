@@ -35,6 +35,9 @@ $(STAMP): pyproject.toml setup.py $(NATIVE)
 	@echo "compiling the fast planner's kernels once (numba caches them)"
 	$(PY) -m gbnn_mission.cli plan-grid gbnn_mission/examples/pocket-12.map --quiet --engine numba > /dev/null
 	$(PY) -m gbnn_mission.cli plan-grid gbnn_mission/examples/pocket-12.map --quiet --sweep lanes --engine numba > /dev/null
+	@echo "byte-compiling the package and the tests' rewritten asserts once (each test worker would)"
+	$(PY) -m compileall -q gbnn_mission sitl > /dev/null
+	$(PY) -m pytest -q --collect-only -p no:cacheprovider > /dev/null
 	touch $(STAMP)
 
 demo: $(STAMP)
