@@ -10,6 +10,7 @@ import ipaddress
 import tomllib
 from pathlib import Path
 from typing import Literal
+from urllib.parse import urlsplit
 
 from pydantic import (
     BaseModel,
@@ -22,6 +23,34 @@ from pydantic import (
 
 from gbnn_mission.errors import InputError
 from gbnn_mission.report.tiles import OSM_TILES, Basemap, check_tile_url
+
+
+def _is_ip(text: str) -> bool:
+    try:
+        ipaddress.ip_address(text)
+    except ValueError:
+        return False
+    return True
+
+
+def normal_origin(text: str) -> str | None:
+    """``scheme://host[:port]`` as a browser's Origin header writes it (lower case, the default
+    port left out), or None if ``text`` is not an http(s) origin (a path, "null", ...).
+
+    >>> normal_origin("HTTPS://Ops.Example:443/")
+    'https://ops.example'
+    """
+    try:
+        u = urlsplit(text.strip())
+        port = u.port
+    except ValueError:
+        return None
+    if u.scheme not in ("http", "https") or not u.hostname or u.path not in ("", "/") or u.query or u.fragment \
+            or u.username is not None:
+        return None
+    host = f"[{u.hostname}]" if ":" in u.hostname else u.hostname
+    default = 443 if u.scheme == "https" else 80
+    return f"{u.scheme}://{host}" + (f":{port}" if port not in (None, default) else "")
 
 
 class _Strict(BaseModel):
@@ -120,6 +149,65 @@ class ServiceSection(_Strict):
     #: as text (default for another URL: "Tiles: HOST")
     tiles_url: str = OSM_TILES
     tiles_attribution: str | None = None
+    #: more names the API answers to in the Host header (beside the bound address, and localhost,
+    #: 127.0.0.1 and [::1] when bound to loopback); any other is refused (DNS rebinding)
+    allowed_hosts: list[str] = []
+    #: pages of other origins ("https://ops.example:8443") that may call the API from a browser;
+    #: the service's own origin always may, and a request without an Origin header (curl) too
+    allowed_origins: list[str] = []
+    #: the largest obstacle clearance (buffer_m) taken, metres; default a quarter of the survey's
+    #: smaller extent (gbnn_mission.service.obstacles.default_max_buffer_m)
+    max_buffer_m: float | None = Field(default=None, gt=0)
+    #: obstacles from the API and the watched folder stored at once (sonar contacts not counted)
+    max_obstacles: int = Field(default=1000, ge=1)
+    #: serve the page and the API over HTTPS with this certificate (PEM) and its private key;
+    #: both or neither
+    tls_cert: Path | None = None
+    tls_key: Path | None = None
+
+    @field_validator("allowed_hosts")
+    @classmethod
+    def _allowed_hosts(cls, v: list[str]) -> list[str]:
+        out = []
+        for name in v:
+            bare = name.strip().lower().removeprefix("[").removesuffix("]").rstrip(".")
+            if not bare or any(ch in bare for ch in "/@ *") or (":" in bare and not _is_ip(bare)):
+                raise ValueError(f"{name!r} is not a host name or address (give it without scheme or "
+                                 "port, e.g. \"survey-pc.local\")")
+            out.append(bare)
+        return out
+
+    @field_validator("allowed_origins")
+    @classmethod
+    def _allowed_origins(cls, v: list[str]) -> list[str]:
+        out = []
+        for text in v:
+            origin = normal_origin(text)
+            if origin is None:
+                raise ValueError(f"{text!r} is not an origin: give scheme://host[:port], e.g. "
+                                 "\"https://ops.example:8443\" (no path)")
+            out.append(origin)
+        return out
+
+    @model_validator(mode="after")
+    def _tls_pair(self):
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise ValueError("give service.tls_cert and service.tls_key together (the certificate and "
+                             "its private key, PEM files), or neither")
+        return self
+
+    @property
+    def scheme(self) -> str:
+        """``https`` with a certificate, else ``http``."""
+        return "https" if self.tls_cert is not None else "http"
+
+    @property
+    def host_names(self) -> frozenset[str]:
+        """The names the Host header may carry (lower case, IPv6 without brackets)."""
+        names = {self.host.lower(), *self.allowed_hosts}
+        if self.loopback:
+            names |= {"localhost", "127.0.0.1", "::1"}
+        return frozenset(names)
 
     @field_validator("tiles_url")
     @classmethod
@@ -236,5 +324,7 @@ class ServiceConfig(_Strict):
         survey = self.survey.model_copy(update={"file": r(self.survey.file),
                                                 "obstacles": [r(p) for p in self.survey.obstacles]})
         service = self.service.model_copy(update={"state_dir": r(self.service.state_dir),
-                                                  "watch_dir": r(self.service.watch_dir)})
+                                                  "watch_dir": r(self.service.watch_dir),
+                                                  "tls_cert": r(self.service.tls_cert),
+                                                  "tls_key": r(self.service.tls_key)})
         return self.model_copy(update={"survey": survey, "service": service})

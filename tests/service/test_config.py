@@ -26,10 +26,27 @@ def test_paths_are_relative_to_the_config(tmp_path):
     ({"mission": {"depth_m": 3, "altitude_m": 2}}, "not both"),
     ({"mission": {"end": "fly"}}, "mission.end"),
     ({"vehicle": {}}, "vehicle.connect"),
+    ({"service": {"tls_key": "k.pem"}}, "tls_cert and service.tls_key together"),
+    ({"service": {"allowed_hosts": ["evil.example:80"]}}, "not a host name"),
+    ({"service": {"allowed_origins": ["null"]}}, "not an origin"),
+    ({"service": {"max_buffer_m": 0}}, "service.max_buffer_m"),
+    ({"service": {"max_obstacles": 0}}, "service.max_obstacles"),
 ])
 def test_bad_configs_name_the_key(patch, words):
     with pytest.raises(InputError, match=words):
         ServiceConfig.from_dict({**BASE, **patch})
+
+
+def test_tls_paths_are_relative_to_the_config_and_make_it_https(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text('[survey]\nfile = "s.geojson"\ncell_size_m = 4\n[vehicle]\nconnect = "tcpout://127.0.0.1:5760"\n'
+                 '[service]\ntls_cert = "tls/cert.pem"\ntls_key = "tls/key.pem"\n'
+                 'allowed_hosts = ["Survey-PC.local"]\nallowed_origins = ["HTTPS://Ops.Example:443/"]\n')
+    sv = ServiceConfig.from_file(f).service
+    assert sv.tls_cert == tmp_path / "tls" / "cert.pem" and sv.tls_key == tmp_path / "tls" / "key.pem"
+    assert sv.scheme == "https" and ServiceConfig.from_dict(BASE).service.scheme == "http"
+    assert sv.host_names == {"127.0.0.1", "localhost", "::1", "survey-pc.local"}
+    assert sv.allowed_origins == ["https://ops.example"]
 
 
 def test_token_allows_other_addresses():
