@@ -34,7 +34,10 @@ def run(args: argparse.Namespace) -> int:
         service.start()
         sv = cfg.service
         print(f"gbnn-mission serve: survey {service.survey.name}, {int(service.base_free.sum())} navigable cells; "
-              f"API and live map on http://{sv.host}:{service.api_port}/ ; state in {sv.state_dir}", flush=True)
+              f"API and live map on {sv.scheme}://{sv.host}:{service.api_port}/ ; state in {sv.state_dir}", flush=True)
+        if not sv.loopback and sv.tls_cert is None:
+            print(f"gbnn-mission serve: warning: {sv.host} is not loopback and there is no service.tls_cert: "
+                  "the token and the survey travel in clear (docs/service-api.md, TLS)", flush=True)
         while not stop.wait(0.5):
             if args.exit_when_done and service.state == "done":
                 break
@@ -43,8 +46,12 @@ def run(args: argparse.Namespace) -> int:
     finally:
         service.stop()
     st = service.status()
-    print(f"gbnn-mission serve: {st['state']}, coverage {100 * st['coverage_rate']:.1f}% "
-          f"({st['covered_cells']}/{st['reachable_cells']} cells), mission v{st['mission_version']}")
+    if st["navigable_cells"] == 0:  # obstacles take every cell: say so, not "100 %"
+        print(f"gbnn-mission serve: {st['state']}, no navigable cell left (obstacles cover the whole survey); "
+              f"{100 * st['coverage_rate']:.1f}% of the survey covered, mission v{st['mission_version']}")
+    else:
+        print(f"gbnn-mission serve: {st['state']}, coverage {100 * st['coverage_rate']:.1f}% "
+              f"({st['covered_cells']}/{st['reachable_cells']} cells), mission v{st['mission_version']}")
     for v in st.get("vehicles", ()):
         print(f"  {v['name']}: {v['state']}, mission v{v['mission_version']}, {v['swept_cells']} cells "
               f"tracked{', dropped out: ' + v['dropped'] if v['dropped'] else ''}")

@@ -23,20 +23,31 @@ scripts, which hold no survey data, are served without it, and the page sends th
 given (``/#token=...``, or a form when the API answers 401). Request bodies are capped at
 ``max_body_bytes`` (413 beyond). Nothing in a request names a file path: obstacle ids are
 checked against a tame alphabet and only ever used as keys.
+
+Against web pages on the operator's machine (docs/service-api.md), every request is refused
+unless its Host header is one of the service's names (421: DNS rebinding), and unless its Origin
+header, when it has one, is the service's own or in ``service.allowed_origins`` (403); a write
+must be ``application/json`` or ``application/geo+json`` (415: a page of another site can send
+text/plain or a form without the browser asking first). JSON nested deeper than
+:data:`gbnn_mission.textio.MAX_JSON_DEPTH` is a 400.
 """
 
 from __future__ import annotations
 
 import hmac
 import html
+import ipaddress
 import json
 from importlib import resources
+from urllib.parse import urlsplit
 
 from fastapi import FastAPI, Request
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 
 from gbnn_mission.errors import InputError
+from gbnn_mission.service.config import ServiceSection, normal_origin
 from gbnn_mission.service.obstacles import check_id
+from gbnn_mission.textio import check_json_depth
 
 
 #: what /static/ serves (gbnn_mission/static/...): a fixed list, so a request never names a file
@@ -50,8 +61,60 @@ STATIC = {
 }
 
 
+#: the media types a write may carry (GeoJSON's own, RFC 7946, and plain JSON)
+JSON_TYPES = ("application/json", "application/geo+json")
+
+
 def _error(status: int, msg: str) -> JSONResponse:
     return JSONResponse({"error": msg}, status_code=status)
+
+
+def host_name(header: str) -> str | None:
+    """The host of a Host header (lower case, IPv6 without brackets, the port left off), or
+    None if it is not ``host[:port]``.
+
+    >>> host_name("Evil.Example:8765"), host_name("[::1]:8765"), host_name("a/b")
+    ('evil.example', '::1', None)
+    """
+    try:
+        u = urlsplit("//" + header.strip())
+        u.port  # noqa: B018 (raises ValueError on a bad port)
+    except ValueError:
+        return None
+    if not u.hostname or u.username is not None or u.path or u.query or u.fragment:
+        return None
+    return u.hostname.rstrip(".")
+
+
+def host_allowed(name: str | None, sv: ServiceSection) -> bool:
+    """True if a request whose Host is ``name`` (:func:`host_name`) is for this service: one of
+    ``sv.host_names``, or any IP address when bound to all of them (0.0.0.0, ::). A name the
+    service does not know is how a DNS-rebinding page reaches it."""
+    if name is None:
+        return False
+    if name in sv.host_names:
+        return True
+    if sv.host == "localhost" or not ipaddress.ip_address(sv.host).is_unspecified:
+        return False
+    try:  # bound to every address: a browser that asks by address is not fooled by a name
+        ipaddress.ip_address(name)
+    except ValueError:
+        return False
+    return True
+
+
+def json_media_type(content_type: str | None) -> bool:
+    """True for ``application/json`` or ``application/geo+json``, with at most a UTF-8 charset."""
+    if not content_type:
+        return False
+    kind, *params = [p.strip().lower() for p in content_type.split(";")]
+    if kind not in JSON_TYPES:
+        return False
+    for p in params:
+        name, _, value = p.partition("=")
+        if name.strip() != "charset" or value.strip().strip('"') not in ("utf-8", "utf8"):
+            return False
+    return True
 
 
 def live_page(page: str, basemap) -> str:
@@ -72,10 +135,23 @@ def create_app(service, *, token: str | None, max_body_bytes: int) -> FastAPI:
     static = resources.files("gbnn_mission") / "static"
     cfg = getattr(service, "cfg", None)  # the page's tiles: service.tiles_url (OSM's without a config)
     basemap = cfg.service.basemap if cfg is not None else Basemap()
+    sv = cfg.service if cfg is not None else ServiceSection()  # its names and allowed origins
     assets = {name: (static.joinpath(*name.split("/")).read_bytes(), mime) for name, mime in STATIC.items()}
 
     @app.middleware("http")
     async def guard(request: Request, call_next):
+        host = request.headers.get("host", "")
+        if not host_allowed(host_name(host), sv):
+            return _error(421, f"Host {host!r} is not a name of this service (a page reaching it through "
+                          "a name of its own, by DNS rebinding, is refused); use its address, or add the "
+                          "name to service.allowed_hosts")
+        origin = request.headers.get("origin")
+        if origin is not None:
+            given = normal_origin(origin)
+            if given is None or (given != normal_origin(f"{request.url.scheme}://{host}")
+                                 and given not in sv.allowed_origins):
+                return _error(403, f"Origin {origin!r} is not this service's: a page of another site may not "
+                              "use the API (add its origin to service.allowed_origins to let it)")
         public = request.method == "GET" and (request.url.path == "/" or request.url.path.startswith("/static/"))
         if token is not None and not public:  # the page and its scripts hold no survey data
             auth = request.headers.get("authorization", "")
@@ -84,6 +160,11 @@ def create_app(service, *, token: str | None, max_body_bytes: int) -> FastAPI:
                 return JSONResponse({"error": "missing or wrong bearer token"}, status_code=401,
                                     headers={"WWW-Authenticate": "Bearer"})
         if request.method in ("POST", "PUT", "PATCH"):
+            kind = request.headers.get("content-type")
+            if not json_media_type(kind):
+                return _error(415, f"Content-Type {kind!r} is not taken: send the body as application/json "
+                              "or application/geo+json (charset utf-8 at most); text/plain and forms are "
+                              "what any web page can send without asking")
             length = request.headers.get("content-length")
             if length is not None and (not length.isdigit() or int(length) > max_body_bytes):
                 return _error(413, f"request body over {max_body_bytes} bytes")
@@ -142,6 +223,10 @@ def create_app(service, *, token: str | None, max_body_bytes: int) -> FastAPI:
         except UnicodeDecodeError:
             return _error(400, "request body is not UTF-8 text; send a GeoJSON obstacle layer")
         try:
+            check_json_depth(text, source="api")
+        except InputError as err:
+            return _error(400, str(err))
+        try:
             ids = service.add_obstacles(text, source="api")
         except InputError as err:
             return _error(422, str(err))
@@ -158,3 +243,24 @@ def create_app(service, *, token: str | None, max_body_bytes: int) -> FastAPI:
         return {"removed": oid}
 
     return app
+
+
+def make_server(service):
+    """A uvicorn server (not started) for ``service``'s app on its ``service.host``:``port``,
+    over HTTPS when ``service.tls_cert`` and ``tls_key`` are set. Raises :class:`InputError`
+    naming both files if they cannot be loaded (here, in the caller's thread: in the server's
+    thread the failure would only be a thread that ended)."""
+    import ssl
+
+    import uvicorn
+    sv = service.cfg.service
+    tls = {} if sv.tls_cert is None else {"ssl_certfile": str(sv.tls_cert), "ssl_keyfile": str(sv.tls_key)}
+    config = uvicorn.Config(create_app(service, token=sv.token, max_body_bytes=sv.max_body_bytes),
+                            host=sv.host, port=sv.port, log_level="warning", lifespan="off",
+                            access_log=False, **tls)
+    try:
+        config.load()
+    except (OSError, ssl.SSLError) as err:
+        raise InputError(f"service.tls_cert {sv.tls_cert} and service.tls_key {sv.tls_key}: cannot be loaded "
+                         f"({err}); give a PEM certificate and its private key (unencrypted)") from err
+    return uvicorn.Server(config)

@@ -126,26 +126,52 @@ class Service:
             return self.obstacles.free()
 
     def add_obstacles(self, text: str, *, source: str) -> list[str]:
-        """Add a GeoJSON obstacle layer; returns the ids. Raises :class:`InputError`."""
-        layer = obs.parse_layer(text, source=source, default_clearance=self.cfg.service.obstacle_clearance_m)
+        """Add a GeoJSON obstacle layer; returns the ids. Raises :class:`InputError` (also for a
+        buffer_m over ``service.max_buffer_m``, or more than ``service.max_obstacles`` in all).
+        Obstacles wholly outside the survey area are stored but ask for no replan."""
+        sv = self.cfg.service
+        layer = obs.parse_layer(text, source=source, default_clearance=sv.obstacle_clearance_m,
+                                max_buffer_m=obs.buffer_limit(sv, self.grid))
         with self._lock:
+            obs.check_count(self.obstacles.items, layer, limit=sv.max_obstacles, source=source)
             for o in layer:
                 self.obstacles.put(o)
-            self._changed(f"{len(layer)} obstacle(s) from {source}: {', '.join(o.id for o in layer)}")
+            self._obstacles_edited(f"{len(layer)} obstacle(s) from {source}: {', '.join(o.id for o in layer)}",
+                                    layer)
         return [o.id for o in layer]
 
     def remove_obstacle(self, oid: str) -> bool:
         with self._lock:
+            gone = self.obstacles.items.get(oid)
             if not self.obstacles.remove(oid):
                 return False
-            self._changed(f"obstacle {oid} removed")
+            self._obstacles_edited(f"obstacle {oid} removed", [gone])
             return True
 
     def replace_source(self, source: str, layer: list) -> None:
-        """The watched folder's file changed: its obstacles are replaced by ``layer``."""
+        """The watched folder's file changed: its obstacles are replaced by ``layer``. Raises
+        :class:`InputError` (nothing changed) if that makes more than ``service.max_obstacles``."""
         with self._lock:
+            obs.check_count(self.obstacles.items, layer, limit=self.cfg.service.max_obstacles, source=source,
+                            replacing=source)
+            old = [o for o in self.obstacles.items.values() if o.source == source]
             self.obstacles.replace_source(source, layer)
-            self._changed(f"{source}: {len(layer)} obstacle(s)")
+            self._obstacles_edited(f"{source}: {len(layer)} obstacle(s)", old + list(layer))
+
+    def _obstacles_edited(self, reason: str, touched: list) -> None:
+        """Obstacles ``touched`` were added or removed (under the lock): a replan is asked for
+        (:meth:`_changed`) unless every one is wholly outside the survey area; then they are only
+        stored and reported (a vehicle is never held for a point on the other side of the world)."""
+        if not obs.needs_replan(self.grid, touched):
+            self._obstacles_unsaved = True  # written by the control loop, or here without one
+            if not any(t.is_alive() for t in self._threads):
+                self._persist(force=True)
+            self.event("obstacles", f"{reason}: wholly outside the survey area, stored; no replan",
+                       outside=[o.id for o in touched])
+            return
+        self._changed(reason)
+        if not self.obstacles.free().any():
+            self.event("no-navigable-cell", obs.nothing_navigable(self.grid, self.tracker.covered))
 
     def _changed(self, reason: str) -> None:
         # the control loop first (it holds the vehicle if the obstacle is in its way); the file
@@ -233,7 +259,8 @@ class Service:
             return {
                 "state": self.state, "mission_version": self.current.version if self.current else 0,
                 "covered_cells": int(cov.sum()), "navigable_cells": int(free.sum()), "reachable_cells": n,
-                "coverage_rate": float(cov.sum() / n) if n else 1.0,
+                # nothing reachable (obstacles take every cell): the survey's share covered, not 100 %
+                "coverage_rate": float(cov.sum() / n) if n else obs.survey_share(self.grid, self.tracker.covered),
                 "obstacles": len(self.obstacles), "last_error": self.last_error,
                 "vehicle": {} if st is None else {
                     "lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
@@ -310,13 +337,9 @@ class Service:
         self._threads.append(t)
 
     def _start_http(self) -> None:
-        import uvicorn
-
-        from gbnn_mission.service.api import create_app
+        from gbnn_mission.service.api import make_server
         sv = self.cfg.service
-        app = create_app(self, token=sv.token, max_body_bytes=sv.max_body_bytes)
-        self._http = uvicorn.Server(uvicorn.Config(app, host=sv.host, port=sv.port, log_level="warning",
-                                                   lifespan="off", access_log=False))
+        self._http = make_server(self)  # HTTPS with service.tls_cert / tls_key
         self._spawn(self._http.run, "http")
         end = time.monotonic() + 10
         while not self._http.started:

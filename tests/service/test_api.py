@@ -29,7 +29,10 @@ def client(service, token=None):
     from fastapi.testclient import TestClient
 
     from gbnn_mission.service.api import create_app
-    return TestClient(create_app(service, token=token, max_body_bytes=service.cfg.service.max_body_bytes))
+    # the service's own address and a JSON body, as the live page and curl send them
+    # (test_api_security.py: what else is refused)
+    return TestClient(create_app(service, token=token, max_body_bytes=service.cfg.service.max_body_bytes),
+                      base_url="http://127.0.0.1:8765", headers={"Content-Type": "application/json"})
 
 
 def test_views_and_obstacle_round_trip(service):

@@ -20,7 +20,8 @@ def page_of(service_section: dict) -> str:
 
     from gbnn_mission.service.api import create_app
     cfg = ServiceConfig.from_dict({**BASE, "service": service_section})
-    client = TestClient(create_app(SimpleNamespace(cfg=cfg), token=None, max_body_bytes=1000))
+    client = TestClient(create_app(SimpleNamespace(cfg=cfg), token=None, max_body_bytes=1000),
+                        base_url="http://127.0.0.1:8765")  # a Host of the service's own (test_api_security.py)
     r = client.get("/")
     assert r.status_code == 200
     return r.text

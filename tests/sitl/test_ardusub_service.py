@@ -153,7 +153,8 @@ def test_obstacle_ahead_handover_keeps_the_clearance(tmp_path, vehicle, open_lin
         box = Polygon([(e - 1, cn - 1), (e + 1, cn - 1), (e + 1, cn + 1), (e - 1, cn + 1)])  # (east, north)
         ring = [list(reversed(ll(y, x))) for x, y in box.exterior.coords]
         t_post, wall_post, wall_post_t = rec.now, time.monotonic(), time.time()
-        r = httpx.post(f"http://127.0.0.1:{service.api_port}/api/obstacles", timeout=10, content=json.dumps(
+        r = httpx.post(f"http://127.0.0.1:{service.api_port}/api/obstacles", timeout=10,
+                       headers={"Content-Type": "application/geo+json"}, content=json.dumps(
             {"type": "Feature", "properties": {"id": "rock", "buffer_m": 3.0},
              "geometry": {"type": "Polygon", "coordinates": [ring]}}))
         assert r.status_code == 202, r.text
