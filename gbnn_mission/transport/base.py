@@ -12,6 +12,7 @@ transport downloads what is on the vehicle into ``on_vehicle`` (ArduPilot upload
 from __future__ import annotations
 
 import enum
+import logging
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -25,12 +26,19 @@ from gbnn_mission.mission.items import MISSION_TYPE, Mission, MissionItem
 from gbnn_mission.transport.verify import differences
 
 ProgressFn = Callable[[int, int], None]
+log = logging.getLogger(__name__)
 
 
-#: Our ground station's MAVLink ids, on both transports: ArduSub's GCS failsafe counts only the
-#: HEARTBEATs of SYSID_MYGCS (255 by default; spec/ardusub.md), so a link of any other sysid (MAVSDK's
+#: Our ground station's MAVLink ids, on both transports (configurable: ``system_id``,
+#: ``component_id``). The sysid stays 255: ArduSub's GCS failsafe counts only the HEARTBEATs of
+#: SYSID_MYGCS (255 by default; spec/ardusub.md), so a link of any other sysid (MAVSDK's
 #: ground-station default is 245) lets the vehicle disarm 5 s after the last ground station left.
-GCS_SYSID, GCS_COMPID = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
+#: The component id is our own, 195 (MAV_COMP_ID_PATHPLANNER: what this program is), so that beside
+#: QGroundControl or Mission Planner (255/190, MAV_COMP_ID_MISSIONPLANNER) and MAVProxy (255/230)
+#: the vehicle can tell us apart: ArduPilot addresses every mission reply, DENIED included, to the
+#: requester's sysid/compid, and behind a router every client sees every reply (docs/transport.md).
+#: With 190 the vehicle could not (issue 22: QGroundControl got our upload requests, we its DENIEDs).
+GCS_SYSID, GCS_COMPID = 255, mavlink.MAV_COMP_ID_PATHPLANNER
 
 
 class ArduSubMode(enum.IntEnum):
@@ -128,9 +136,52 @@ class RawFailure(Exception):
 
 
 #: Results worth another attempt: the link lost or doubled something. A vehicle's refusal is final.
+#: MAV_MISSION_DENIED is not among them: a DENIED addressed to us means the vehicle is busy with
+#: another ground station's transfer, and the transports wait that out themselves (``busy_timeout``,
+#: past ArduPilot's 8 s timeout of an abandoned upload) without using up these attempts; a DENIED
+#: that reaches :meth:`MissionTransport.upload` is a vehicle that stayed busy longer than that.
 RETRYABLE = {"TIMEOUT", "MAV_MISSION_OPERATION_CANCELLED", "MAV_MISSION_INVALID_SEQUENCE", "MISMATCH",
-             "CANCELLED", "TRANSFER_CANCELLED", "INVALID_SEQUENCE", "NO_SYSTEM", "BUSY",
-             "UNKNOWN", "MAV_MISSION_DENIED", "DENIED"}
+             "CANCELLED", "TRANSFER_CANCELLED", "INVALID_SEQUENCE", "NO_SYSTEM", "BUSY", "UNKNOWN"}
+
+#: The busy back-off: the first wait after a DENIED addressed to us, doubled up to BUSY_MAX_S.
+BUSY_FIRST_S, BUSY_MAX_S = 0.05, 1.0
+
+EventFn = Callable[..., None]
+
+
+class BusyWait:
+    """The back-off of one operation while the vehicle answers MAV_MISSION_DENIED addressed to us:
+    ArduPilot refuses a MISSION_COUNT of another sysid/compid, and every MISSION_REQUEST_LIST or
+    MISSION_REQUEST_INT, while an upload is in progress (a live one, or an abandoned one until its
+    8 s timeout). Waits of 0.05 s doubling to 1 s, until ``busy_timeout`` s have passed since the
+    first; each is reported as a ``"busy"`` event."""
+
+    def __init__(self, transport: "MissionTransport", call: str):
+        self.transport, self.call = transport, call
+        self.first: float | None = None
+        self.n = 0
+
+    def pause(self, detail: str, *, deadline: float | None = None) -> None:
+        """Wait one back-off; raises RawFailure("MAV_MISSION_DENIED") once the vehicle has been
+        busy for ``busy_timeout`` s (or ``deadline``, a monotonic time, would be passed)."""
+        t = self.transport
+        now = time.monotonic()
+        if self.first is None:
+            self.first = now
+        busy_for = now - self.first
+        left = t.busy_timeout - busy_for
+        if deadline is not None:
+            left = min(left, deadline - now)
+        if left <= 0 or t._closed.is_set():
+            raise RawFailure("MAV_MISSION_DENIED", f"the vehicle stayed busy with another transfer for "
+                             f"{busy_for:.1f} s ({self.n} waits; {detail}); is another ground station "
+                             f"uploading a mission?")
+        delay = min(BUSY_FIRST_S * 2 ** self.n, BUSY_MAX_S, left)
+        self.n += 1
+        t._event("busy", f"{self.call}: the vehicle is busy with another transfer ({detail}); waiting "
+                 f"{delay:.2f} s (wait {self.n}, busy for {busy_for:.2f} s)", call=self.call,
+                 attempt=t._op_attempt, result="MAV_MISSION_DENIED", busy_wait=self.n, wait_s=round(delay, 3))
+        t._closed.wait(delay)
 
 
 class MissionTransport(ABC):
@@ -139,17 +190,31 @@ class MissionTransport(ABC):
     Options (keyword-only, shared by both transports): ``attempts`` (whole-transfer attempts on a
     lossy link, default 4), ``command_timeout`` (s per COMMAND_LONG try, 1.0), ``command_retries``
     (5), ``readback_timeout`` (s for the download after a failure: over the vehicle's 8 s upload
-    timeout, default 12), ``heartbeat_hz`` (2; at speed-up N keep it above N/5).
+    timeout, default 12), ``heartbeat_hz`` (2; at speed-up N keep it above N/5), ``system_id`` and
+    ``component_id`` (the ids we speak as: :data:`GCS_SYSID`, :data:`GCS_COMPID`),
+    ``busy_timeout`` (s to wait, with a short back-off, while the vehicle answers DENIED because
+    another ground station's transfer is in progress: 10, past ArduPilot's 8 s timeout of an
+    abandoned upload). Mission messages and COMMAND_ACKs addressed to another sysid/compid (not
+    0, broadcast) are not ours and are ignored. Every retry and busy wait is reported to the
+    listeners of :meth:`add_event_listener`.
     """
 
     name = "base"
 
     def __init__(self, *, attempts: int = 4, command_timeout: float = 1.0, command_retries: int = 5,
                  readback_timeout: float = 12.0, heartbeat_hz: float = 2.0, target_system: int = 1,
-                 target_component: int = 1):
+                 target_component: int = 1, system_id: int = GCS_SYSID, component_id: int = GCS_COMPID,
+                 busy_timeout: float = 10.0):
         self.attempts, self.command_timeout, self.command_retries = attempts, command_timeout, command_retries
         self.readback_timeout, self.heartbeat_hz = readback_timeout, heartbeat_hz
         self.target_system, self.target_component = target_system, target_component
+        for what, v in (("system_id", system_id), ("component_id", component_id)):
+            if not 1 <= int(v) <= 255:
+                raise TransportError(f"{what} {v!r}: a MAVLink id is 1-255 (0 is broadcast)", call="connect",
+                                     result="INVALID_ARGUMENT")
+        self.system_id, self.component_id, self.busy_timeout = int(system_id), int(component_id), busy_timeout
+        self._event_listeners: list[EventFn] = []
+        self._op_attempt = 1  # the whole-transfer attempt in progress (for the events)
         self._cv = threading.Condition()
         self._status = VehicleStatus()
         self._reached: list[int] = []
@@ -165,6 +230,29 @@ class MissionTransport(ABC):
         """Call ``fn(name, fields)`` for every message the vehicle streams (on the reader thread:
         keep it quick). The replanning service takes OBSTACLE_DISTANCE this way."""
         self._listeners.append(fn)
+
+    # -- retry events --------------------------------------------------------------------------
+    def add_event_listener(self, fn: EventFn) -> None:
+        """Call ``fn(kind, message, **fields)`` for every retry and busy wait, on the calling thread:
+        ``kind`` is ``"retry"`` (a whole transfer tried again, or MAVSDK's transfer restarted) or
+        ``"busy"`` (a back-off while the vehicle is busy with another ground station's transfer);
+        ``fields`` carry ``call`` (upload, download...), ``attempt`` (the whole-transfer attempt,
+        from 1), ``result`` (the MAVLink/MAVSDK result) and, for a busy wait, ``busy_wait`` (its
+        number) and ``wait_s``. The service writes them to its event log; the upload CLI prints them.
+
+        >>> link.add_event_listener(lambda kind, msg, **f: print(kind, msg))   # doctest: +SKIP
+        """
+        self._event_listeners.append(fn)
+
+    def _event(self, kind: str, message: str, **fields) -> None:
+        for fn in self._event_listeners:
+            try:
+                fn(kind, message, **fields)
+            except Exception:  # a broken event log must not fail the vehicle's transfer
+                log.exception("event listener %r failed on %s: %s", fn, kind, message)
+
+    def _busy_waiter(self, call: str) -> "BusyWait":
+        return BusyWait(self, call)
 
     # -- implementation hooks ------------------------------------------------------------------
     @abstractmethod
@@ -337,7 +425,9 @@ class MissionTransport(ABC):
 
         Link failures (timeouts, cancels, a read-back mismatch) are retried ``attempts`` times in
         all; a refusal by the vehicle (NO_SPACE, UNSUPPORTED_FRAME, ERROR...) is not. An upload whose
-        final ACK was lost but whose read-back matches is a success: the read-back is the proof.
+        final ACK was lost but whose read-back matches is a success: the read-back is the proof. A
+        vehicle busy with another ground station's transfer is waited for (``busy_timeout``) inside
+        an attempt, not counted as one. Each new attempt is reported as a ``"retry"`` event.
 
         Raises:
             TransportError: with ``result`` the MAVLink/MAVSDK result and ``on_vehicle`` what the
@@ -347,26 +437,34 @@ class MissionTransport(ABC):
         sent = Mission(tuple(items), name=mission.name)
         result, detail = "", ""
         on_vehicle = None
-        for attempt in range(1, self.attempts + 1):
-            try:
-                self._send_mission(items, progress)
-                result = ""
-            except RawFailure as f:
-                result, detail = f.result, f.detail
-            try:
-                on_vehicle = Mission.from_items(self._fetch_mission(self.readback_timeout), name="on-vehicle")
-            except RawFailure as f:
-                on_vehicle = None
-                if not result:
-                    result, detail = f.result, f"read-back failed: {f.detail}"
-            if on_vehicle is not None:
-                diffs = differences(sent, on_vehicle)
-                if not diffs:
-                    return on_vehicle
-                if not result:
-                    result, detail = "MISMATCH", "; ".join(diffs)
-            if result not in RETRYABLE:
-                break
+        try:
+            for attempt in range(1, self.attempts + 1):
+                self._op_attempt = attempt
+                if attempt > 1:
+                    self._event("retry", f"upload of {mission.name!r}: attempt {attempt - 1} of {self.attempts} "
+                                f"failed ({result}{': ' + detail if detail else ''}); trying again", call="upload",
+                                attempt=attempt, result=result)
+                try:
+                    self._send_mission(items, progress)
+                    result = ""
+                except RawFailure as f:
+                    result, detail = f.result, f.detail
+                try:
+                    on_vehicle = Mission.from_items(self._fetch_mission(self.readback_timeout), name="on-vehicle")
+                except RawFailure as f:
+                    on_vehicle = None
+                    if not result:
+                        result, detail = f.result, f"read-back failed: {f.detail}"
+                if on_vehicle is not None:
+                    diffs = differences(sent, on_vehicle)
+                    if not diffs:
+                        return on_vehicle
+                    if not result:
+                        result, detail = "MISMATCH", "; ".join(diffs)
+                if result not in RETRYABLE:
+                    break
+        finally:
+            self._op_attempt = 1
         where = (f"the vehicle now holds {len(on_vehicle)} items (home + {len(on_vehicle) - 1})"
                  if on_vehicle is not None else "what is on the vehicle could not be read back")
         raise TransportError(f"upload of {mission.name!r} ({len(items)} items incl. home) failed after "

@@ -7,17 +7,34 @@ PARAM_SET / PARAM_REQUEST_READ). MAVSDK retries each protocol step 5 times (fixe
 is set here (``mavsdk_timeout``, default 1 s, longer than ArduSub's 1 s re-request so a lost item
 is re-requested before MAVSDK counts a timeout). Whole transfers are retried by
 :class:`MissionTransport`. MAVSDK offers no MISSION_WRITE_PARTIAL_LIST: use the pymavlink transport.
+
+Beside another ground station (docs/transport.md): what goes through MavlinkDirect (MISSION_ACK,
+used for clear, and COMMAND_ACK) is taken only when addressed to us or broadcast. MAVSDK's own
+MissionRaw does not check target_system/target_component (MAVSDK's MavlinkMissionTransferClient
+dispatches MISSION_ACK, MISSION_REQUEST(_INT), MISSION_COUNT and MISSION_ITEM_INT by message id
+only; measured through MAVProxy, tests/transport/test_shared_link.py): a DENIED the vehicle sends
+another ground station ends our upload with DENIED, and a MISSION_COUNT answering another's
+download restarts our download at item 0 without forgetting the items it had. So a DENIED from
+MissionRaw is looked up in the MISSION_ACKs seen here: addressed to us, the vehicle is busy
+(back-off, :class:`~gbnn_mission.transport.base.BusyWait`, then MissionRaw again); addressed to
+another, the vehicle still waits for our items, and the transport answers its requests itself
+through MavlinkDirect to the end (a ``"retry"`` event). A download is cancelled and waited out when
+a DENIED addressed to us arrives (MissionRaw's download ignores DENIED and would time out), and
+the items of its last run are kept when another's MISSION_COUNT restarted it.
 """
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import json
 import logging
+import math
 import threading
+import time
 from typing import Sequence
 
-from mavsdk import Configuration, ConnectionResult, Mavsdk, log_subscribe
+from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk, log_subscribe
 from mavsdk.cmavsdk_loader import _cmavsdk_lib
 from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkMessage
 from mavsdk.plugins.mission_raw import MissionItem as RawItem
@@ -28,8 +45,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gbnn_mission.errors import TransportError
 from gbnn_mission.mission.items import MissionItem
 from gbnn_mission.transport.base import (
-    GCS_COMPID,
-    GCS_SYSID,
     MissionTransport,
     ParamReading,
     ProgressFn,
@@ -40,7 +55,12 @@ from gbnn_mission.transport.base import (
 M = mavlink
 log = logging.getLogger(__name__)
 STREAMS = ("HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "STATUSTEXT",
-           "COMMAND_ACK", "HOME_POSITION", "MISSION_ACK", "OBSTACLE_DISTANCE")
+           "COMMAND_ACK", "HOME_POSITION", "MISSION_ACK", "OBSTACLE_DISTANCE", "MISSION_REQUEST",
+           "MISSION_REQUEST_INT")
+#: taken only when addressed to us (or broadcast, 0): behind a router every client sees them all
+ADDRESSED = ("COMMAND_ACK", "MISSION_ACK", "MISSION_REQUEST", "MISSION_REQUEST_INT")
+#: how long to wait for MavlinkDirect's copy of the DENIED that ended a MissionRaw upload
+DENIED_LOOKUP_S = 0.3
 #: MAVSDK results that are one MAVLink MISSION_RESULT; the others keep MAVSDK's name.
 AS_MAVLINK = {"TOO_MANY_MISSION_ITEMS": "MAV_MISSION_NO_SPACE", "DENIED": "MAV_MISSION_DENIED",
               "INVALID_SEQUENCE": "MAV_MISSION_INVALID_SEQUENCE",
@@ -76,6 +96,23 @@ def _from_raw(r) -> MissionItem:
                        autocontinue=r.autocontinue, mission_type=r.mission_type)
 
 
+def _one_download(items: list[MissionItem]) -> list[MissionItem]:
+    """The items of one download out of what MissionRaw returned. Behind a router MissionRaw also
+    takes the MISSION_COUNT that answers another ground station's download: it starts again at
+    item 0 without forgetting the items it had (measured: 70 items returned for a mission of 50).
+    The run after the last restart is a whole download; raises RawFailure("MISMATCH") if there is
+    none (the fetch then downloads again)."""
+    if all(it.seq == k for k, it in enumerate(items)):
+        return items
+    last = max(k for k, it in enumerate(items) if it.seq == 0) if any(it.seq == 0 for it in items) else len(items)
+    tail = items[last:]
+    if tail and all(it.seq == k for k, it in enumerate(tail)):
+        log.info("MissionRaw restarted its download %d item(s) in (another ground station's MISSION_COUNT); "
+                 "kept the last %d", last, len(tail))
+        return tail
+    raise RawFailure("MISMATCH", f"MissionRaw returned items out of sequence ({[it.seq for it in items][:20]}...)")
+
+
 class MavsdkTransport(MissionTransport):
     """Connect with MAVSDK to ``url`` (``tcpout://HOST:5760``, ``udpin://0.0.0.0:14550``, ...).
 
@@ -92,8 +129,21 @@ class MavsdkTransport(MissionTransport):
         self.url, self.transfer_timeout = url, transfer_timeout
         log_subscribe(_route_mavsdk_log)
         # sysid 255 (SYSID_MYGCS), not MAVSDK's ground-station default of 245: ArduSub's GCS
-        # failsafe counts only the HEARTBEATs of sysid 255 and disarms 5 s after the last one
-        self._mavsdk = Mavsdk(Configuration.create_manual(GCS_SYSID, GCS_COMPID, False))
+        # failsafe counts only the HEARTBEATs of sysid 255 and disarms 5 s after the last one. A
+        # ground station's configuration with our ids set, not create_manual(): that takes the
+        # component type from the compid, and for 195 MAVSDK would send HEARTBEATs of type
+        # MAV_TYPE_ONBOARD_CONTROLLER (measured), which QGroundControl behind a router may take for
+        # a vehicle of sysid 255; this way they are MAV_TYPE_GCS.
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        config.system_id, config.component_id = self.system_id, self.component_id
+        #: every MISSION_ACK the vehicle sent, to whomever: (monotonic time, type, target sysid, compid)
+        self._ack_log: collections.deque = collections.deque(maxlen=64)
+        self._on_our_denied = None  # set while a download waits: a DENIED addressed to us ends it
+        #: the mission requests and acks addressed to us: (number, monotonic time, "REQ", seq | "ACK", type)
+        self._rx: collections.deque = collections.deque(maxlen=4096)
+        self._rx_count = 0
+        self._step_s = mavsdk_timeout  # one protocol step of our own (_finish_upload)
+        self._mavsdk = Mavsdk(config)
         _cmavsdk_lib.mavsdk_set_timeout_s(self._mavsdk._handle, mavsdk_timeout)
         res = self._mavsdk.add_any_connection(url)
         if res != ConnectionResult.SUCCESS:
@@ -116,7 +166,47 @@ class MavsdkTransport(MissionTransport):
             return
         if msg.message_name == "HEARTBEAT" and msg.component_id != self.target_component:
             return
-        self._on_message(msg.message_name, json.loads(msg.fields_json))
+        fields = json.loads(msg.fields_json)
+        if msg.message_name in ADDRESSED and not self._addressed_to_us(msg.message_name, fields):
+            return
+        self._on_message(msg.message_name, fields)
+
+    def _addressed_to_us(self, name: str, f: dict) -> bool:
+        ts, tc = f.get("target_system", 0), f.get("target_component", 0)
+        ours = ts in (0, self.system_id) and tc in (0, self.component_id)
+        if name == "MISSION_ACK":
+            with self._cv:
+                self._ack_log.append((time.monotonic(), f.get("type"), ts, tc))
+                if ours:
+                    self._rx_count += 1
+                    self._rx.append((self._rx_count, time.monotonic(), "ACK", f.get("type")))
+                self._cv.notify_all()
+            hook = self._on_our_denied
+            if ours and hook is not None and f.get("type") == M.MAV_MISSION_DENIED:
+                hook()
+        elif ours and name in ("MISSION_REQUEST", "MISSION_REQUEST_INT") and f.get("mission_type", 0) == 0:
+            with self._cv:
+                self._rx_count += 1
+                self._rx.append((self._rx_count, time.monotonic(), "REQ", f.get("seq")))
+                self._cv.notify_all()
+        return ours
+
+    def _denied_since(self, t0: float) -> str | None:
+        """Whose DENIED ended a MissionRaw transfer started at ``t0`` (MAVSDK ends on the first it
+        gets): "us", or "SYSID/COMPID" of the ground station it was addressed to; None if
+        MavlinkDirect showed none within DENIED_LOOKUP_S."""
+        end = time.monotonic() + DENIED_LOOKUP_S
+        with self._cv:
+            while True:
+                first = next(((ts, tc) for t, typ, ts, tc in self._ack_log
+                              if t >= t0 and typ == M.MAV_MISSION_DENIED), None)
+                if first is not None:
+                    ours = first[0] in (0, self.system_id) and first[1] in (0, self.component_id)
+                    return "us" if ours else f"{first[0]}/{first[1]}"
+                left = end - time.monotonic()
+                if left <= 0:
+                    return None
+                self._cv.wait(left)
 
     def _direct_send(self, name: str, fields: dict) -> None:
         try:
@@ -153,8 +243,9 @@ class MavsdkTransport(MissionTransport):
         self._mavsdk.destroy()
 
     # -- mission -------------------------------------------------------------------------------
-    def _wait(self, start, cancel, n: int, call: str):
-        """Run a MAVSDK async transfer and wait for its final callback, bounded."""
+    def _wait(self, start, cancel, n: int, call: str, *, end_on_denied: bool = False):
+        """Run a MAVSDK async transfer and wait for its final callback, bounded. With
+        ``end_on_denied`` a DENIED addressed to us cancels it: RawFailure("MAV_MISSION_DENIED")."""
         done = threading.Event()
         box = {}
 
@@ -164,13 +255,25 @@ class MavsdkTransport(MissionTransport):
             box["result"], box["data"] = result, data
             done.set()
 
-        start(finish)
-        timeout = self.transfer_timeout if self.transfer_timeout is not None else 10.0 + 0.05 * n
-        if not done.wait(timeout):
+        def denied():
+            box["denied"] = True
+            done.set()
+
+        if end_on_denied:
+            self._on_our_denied = denied
+        try:
+            start(finish)
+            timeout = self.transfer_timeout if self.transfer_timeout is not None else 10.0 + 0.05 * n
+            finished = done.wait(timeout)
+        finally:
+            self._on_our_denied = None
+        if not finished or "result" not in box:
             try:
                 cancel()
             except Exception as err:  # MissionRawError: nothing left to cancel
                 log.debug("cancel after timeout: %s", err)
+            if box.get("denied"):
+                raise RawFailure("MAV_MISSION_DENIED", f"{call}: the vehicle answered MAV_MISSION_DENIED (busy)")
             raise RawFailure("TIMEOUT", f"{call} did not finish within {timeout:.1f} s")
         if box["result"] != MissionRawResult.SUCCESS:
             raise RawFailure(_result_name(box["result"]), f"MAVSDK {call}: {box['result'].name}")
@@ -178,34 +281,112 @@ class MavsdkTransport(MissionTransport):
 
     def _send_mission(self, items: list[MissionItem], progress: ProgressFn | None) -> None:
         n = len(items)
+        plan = MissionPlan([_to_raw(it) for it in items])
 
         def start(finish):
             def cb(result, data, _ud):
                 if result == MissionRawResult.NEXT and progress:
                     progress(min(n, int(round(data.progress * (n + 1)))), n)
                 finish(result)
-            self._raw.upload_mission_with_progress_async(MissionPlan([_to_raw(it) for it in items]), cb)
+            self._raw.upload_mission_with_progress_async(plan, cb)
 
-        self._wait(start, self._raw.cancel_mission_upload, n, "upload_mission")
+        busy = self._busy_waiter("upload")
+        while True:
+            t0 = time.monotonic()
+            try:
+                self._wait(start, self._raw.cancel_mission_upload, n, "upload_mission")
+                return
+            except RawFailure as f:
+                if f.result != "MAV_MISSION_DENIED":
+                    raise
+            whose = self._denied_since(t0)
+            if whose in ("us", None):
+                busy.pause("MissionRaw upload_mission: MAV_MISSION_DENIED" + (" addressed to us" if whose else ""))
+                continue
+            # MissionRaw took a DENIED meant for another ground station; the vehicle still waits
+            # for our items: answer them ourselves (restarting instead, each restart ended again
+            # at the other's next read: on the SITL 10 s without one upload done)
+            self._event("retry", f"upload: MAVSDK's MissionRaw ended the upload on a MAV_MISSION_DENIED addressed "
+                        f"to {whose}, not to us ({self.system_id}/{self.component_id}); answering the vehicle's "
+                        f"requests through MavlinkDirect", call="upload", attempt=self._op_attempt,
+                        result="MAV_MISSION_DENIED", addressed_to=whose)
+            self._finish_upload(items, progress, t0)
+            return
+
+    def _finish_upload(self, items: list[MissionItem], progress: ProgressFn | None, t0: float) -> None:
+        """Serve the rest of the upload begun at ``t0``, from the vehicle's last request: each
+        MISSION_REQUEST(_INT) addressed to us gets its MISSION_ITEM_INT through MavlinkDirect, until
+        the vehicle's final MISSION_ACK (an INVALID_SEQUENCE, an item that crossed a request, is
+        ignored, as ArduPilot goes on)."""
+        n, done = len(items), set()
+        with self._cv:
+            since = [e for e in self._rx if e[1] >= t0]
+        reqs = [e for e in since if e[2] == "REQ"]
+        if any(e[2] == "ACK" and e[3] == M.MAV_MISSION_ACCEPTED for e in since):
+            return  # the DENIED came as our last item went: the vehicle took the upload
+        pending = [e for e in since if e[0] >= reqs[-1][0]] if reqs else []
+        cursor = since[-1][0] if since else self._rx_count
+        last, tries = None, 0
+        while True:
+            for _, _, kind, value in pending:
+                if kind == "ACK":
+                    if value == M.MAV_MISSION_ACCEPTED:
+                        return
+                    if value in (M.MAV_MISSION_INVALID_SEQUENCE, M.MAV_MISSION_DENIED):
+                        continue  # an item that crossed a request / a stale DENIED: ArduPilot goes on
+                    raise RawFailure(enum_name("MAV_MISSION_RESULT", value), f"refused at item {max(done, default=0)}")
+                if 0 <= value < n:
+                    tries = 0
+                    if value not in done:
+                        done.add(value)
+                        if progress:
+                            progress(len(done), n)
+                    last = value
+                    self._send_item(items[value])
+            with self._cv:
+                end = time.monotonic() + self._step_s
+                while self._rx_count <= cursor and (left := end - time.monotonic()) > 0:
+                    self._cv.wait(left)
+                pending = [e for e in self._rx if e[0] > cursor]
+                cursor = self._rx_count
+            if not pending:
+                tries += 1
+                if tries > 5:
+                    raise RawFailure("TIMEOUT", f"the vehicle went silent after item {max(done, default=0)} "
+                                                f"({len(done)}/{n} sent) while we answered it through MavlinkDirect")
+                if last is not None:
+                    self._send_item(items[last])
+
+    def _send_item(self, it: MissionItem) -> None:
+        # a NaN goes as JSON null: MavlinkDirect refuses NaN, and sends null as NaN (measured)
+        p = {f"param{i}": None if math.isnan(v) else v
+             for i, v in enumerate((it.param1, it.param2, it.param3, it.param4), start=1)}
+        self._direct_send("MISSION_ITEM_INT", {
+            "target_system": self.target_system, "target_component": self.target_component, "seq": it.seq,
+            "frame": it.frame, "command": it.command, "current": it.current, "autocontinue": it.autocontinue,
+            **p, "x": it.x, "y": it.y, "z": None if math.isnan(it.z) else it.z,
+            "mission_type": M.MAV_MISSION_TYPE_MISSION})
 
     def _fetch_mission(self, timeout: float) -> list[MissionItem]:
-        import time
-
         end = time.monotonic() + timeout
-        while True:  # MAVSDK ignores ArduSub's DENIED while it is still receiving: retry to the deadline
+        busy = self._busy_waiter("download")
+        while True:
             try:
                 data = self._wait(lambda finish: self._raw.download_mission_async(lambda r, d, _u: finish(r, d)),
-                                  self._raw.cancel_mission_download, 0, "download_mission")
-                return [_from_raw(r) for r in data]
-            except RawFailure:
+                                  self._raw.cancel_mission_download, 0, "download_mission", end_on_denied=True)
+                return _one_download([_from_raw(r) for r in data])
+            except RawFailure as f:
+                if f.result == "MAV_MISSION_DENIED":
+                    busy.pause("MAV_MISSION_DENIED to our read", deadline=end)
+                    continue
                 if time.monotonic() > end:
                     raise
+                self._event("retry", f"download: {f.detail or f.result}; trying again", call="download",
+                            attempt=self._op_attempt, result=f.result)
 
     def _clear_mission(self) -> None:
         # MISSION_CLEAR_ALL itself (through MavlinkDirect), so that ArduSub can refuse it mid-mission
         # as it does; MissionRaw.clear_mission is not used for that reason.
-        import time
-
         for _ in range(self.command_retries):
             with self._cv:
                 n = len(self._mission_acks)
