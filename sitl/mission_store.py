@@ -131,6 +131,13 @@ class MissionProtocol:
     ``send(msg, client)`` sends a MAVLink message to one client; ``text(s)`` sends a STATUSTEXT;
     ``now()`` is the simulated clock; ``clear_allowed()`` says whether MISSION_CLEAR_ALL may run
     (ArduSub refuses it while armed mid-mission); ``faults()`` returns the current :class:`Faults`.
+
+    Several ground stations (measured on the SITL with two clients on SERIAL0/1, and through
+    MAVProxy; tests/sitl/test_router.py): every reply goes to the link the request came from,
+    addressed to the requester's sysid/compid; an item's answer goes to the transfer's link. While
+    an upload is in progress, a MISSION_COUNT of other ids, and any MISSION_REQUEST_LIST or
+    MISSION_REQUEST(_INT), get MAV_MISSION_DENIED; a MISSION_COUNT of the uploader's ids (from any
+    link) restarts the upload there. Behind a router every client sees every reply.
     """
 
     def __init__(self, home: MissionItem, *, send: Callable, text: Callable, now: Callable,
@@ -207,12 +214,15 @@ class MissionProtocol:
         rx = self._rx
         if rx is None or rx.silent:
             return  # not receiving: ArduPilot has no link for it and drops it
+        # ArduPilot answers an item on the link of the transfer (addressed to the item's sender,
+        # wherever it came from: measured on the SITL, a client on another port got no DENIED)
         if msg.seq != rx.next_seq:
-            self._ack(client, msg, F.MAV_MISSION_INVALID_SEQUENCE)
+            self._ack(rx.client, msg, F.MAV_MISSION_INVALID_SEQUENCE)
             return
         if (msg.get_srcSystem(), msg.get_srcComponent()) != (rx.sysid, rx.compid):
-            self._ack(client, msg, F.MAV_MISSION_DENIED)
+            self._ack(rx.client, msg, F.MAV_MISSION_DENIED)
             return
+        client = rx.client
         faults = self._faults()
         result = stored_form(msg)
         if faults.error_ack_at is not None and msg.seq == faults.error_ack_at:
