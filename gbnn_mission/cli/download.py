@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from gbnn_mission.cli.upload import add_link_arguments
+from gbnn_mission.cli.upload import add_link_arguments, link_options, print_events
 from gbnn_mission.errors import ExportError
 from gbnn_mission.transport import connect
 
@@ -25,7 +25,8 @@ def run(args: argparse.Namespace) -> int:
     render = {".waypoints": waypoints.render_waypoints, ".plan": qgc_plan.render_plan}.get(out.suffix.lower())
     if render is None:
         raise ExportError(f"--out {out}: use a .waypoints or .plan file name")
-    with connect(args.connect, args.transport, connect_timeout=args.timeout, heartbeat_hz=args.heartbeat_hz) as link:
+    with connect(args.connect, args.transport, **link_options(args)) as link:
+        print_events(link)
         mission = link.download()
     files.write_all({out: render(mission)})
     print(f"{out}: {len(mission)} items (home + {len(mission) - 1}) from the vehicle")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from gbnn_mission.cli.upload import add_link_arguments
+from gbnn_mission.cli.upload import add_link_arguments, link_options
 from gbnn_mission.errors import TransportError
 from gbnn_mission.transport import connect
 
@@ -19,7 +19,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    with connect(args.connect, args.transport, connect_timeout=args.timeout, heartbeat_hz=args.heartbeat_hz) as link:
+    with connect(args.connect, args.transport, **link_options(args)) as link:
         try:
             st = link.wait_status(lambda s: s.mission_state is not None and s.lat is not None and s.mode is not None,
                                   args.timeout)

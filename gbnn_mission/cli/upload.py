@@ -12,6 +12,7 @@ import time
 
 from gbnn_mission.errors import TransportError
 from gbnn_mission.transport import TRANSPORTS, ArduSubMode, connect, handoff
+from gbnn_mission.transport.base import GCS_COMPID, GCS_SYSID
 from gbnn_mission.transport.params import RADIUS_RANGE_CM, check_acceptance_radius, set_acceptance_radius
 
 
@@ -22,6 +23,23 @@ def add_link_arguments(p) -> None:
     p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the vehicle (default 10)")
     p.add_argument("--heartbeat-hz", type=float, default=2.0,
                    help="GCS heartbeat rate (default 2); on a SITL at speed-up N keep it above N/5")
+    p.add_argument("--system-id", type=int, default=GCS_SYSID, metavar="ID",
+                   help=f"the MAVLink sysid to speak as (default {GCS_SYSID}: ArduSub's SYSID_MYGCS, the only "
+                        f"ground station its GCS failsafe counts)")
+    p.add_argument("--component-id", type=int, default=GCS_COMPID, metavar="ID",
+                   help=f"the MAVLink compid to speak as (default {GCS_COMPID}; not 190, QGroundControl's, "
+                        f"when it shares the vehicle: docs/transport.md)")
+
+
+def link_options(args: argparse.Namespace) -> dict:
+    """The connect() options of the link arguments."""
+    return dict(connect_timeout=args.timeout, heartbeat_hz=args.heartbeat_hz, system_id=args.system_id,
+                component_id=args.component_id)
+
+
+def print_events(link) -> None:
+    """Print the link's retries and busy waits as they happen (stdout; errors stay one line on stderr)."""
+    link.add_event_listener(lambda kind, message, **_: print(f"{kind}: {message}", flush=True))
 
 
 def register(sub) -> None:
@@ -99,8 +117,8 @@ def run(args: argparse.Namespace) -> int:
     bar, update = _progress_bar(len(mission))
     t0 = time.monotonic()
     try:
-        with connect(args.connect, args.transport, connect_timeout=args.timeout,
-                     heartbeat_hz=args.heartbeat_hz) as link:
+        with connect(args.connect, args.transport, **link_options(args)) as link:
+            print_events(link)
             sailing = _sailing(link)
             if sailing and not args.hold:
                 raise TransportError(

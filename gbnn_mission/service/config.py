@@ -91,6 +91,11 @@ class VehicleSection(_Strict):
     start: bool = True
     timeout_s: float = Field(default=10.0, gt=0)
     heartbeat_hz: float = Field(default=2.0, gt=0)
+    #: the MAVLink ids the service speaks as (gbnn_mission.transport.base GCS_SYSID/GCS_COMPID):
+    #: sysid 255, ArduSub's SYSID_MYGCS (its GCS failsafe counts only that sysid's heartbeats), and
+    #: compid 195, our own (QGroundControl is 190, MAVProxy 230): see docs/transport.md
+    system_id: int = Field(default=255, ge=1, le=255)
+    component_id: int = Field(default=195, ge=1, le=255)
     #: a fleet's vehicle: its name (default v1, v2, ... in the order of the [[vehicle]] entries)
     name: str | None = Field(default=None, pattern=r"^[A-Za-z0-9._-]{1,32}$")
     #: a fleet's vehicle: its dock "LAT,LON" (home for end = "rtl"; default the vehicle's home)

@@ -131,7 +131,8 @@ class FleetVehicle:
         Raises :class:`TransportError` / :class:`InputError`."""
         v = self.cfg
         with self._connect_lock if v.transport == "mavsdk" else contextlib.nullcontext():
-            link = self._connect_fn(v.connect, v.transport, heartbeat_hz=v.heartbeat_hz, **self._topts)
+            link = self._connect_fn(v.connect, v.transport, heartbeat_hz=v.heartbeat_hz, system_id=v.system_id,
+                                    component_id=v.component_id, **self._topts)
         try:
             st = link.wait_status(lambda s: s.lat is not None, v.timeout_s)
         except TransportError:
@@ -156,6 +157,7 @@ class FleetVehicle:
             self._last_hb = self._heard_since = now
             self._expect_armed = self._seen_armed = self._disarmed = False
         link.add_listener(self._on_message)
+        link.add_event_listener(lambda kind, message, **f: self._event(kind, f"{self.name}: {message}", **f))
         self.link = link
 
     def _on_message(self, name: str, f: dict) -> None:

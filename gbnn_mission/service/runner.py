@@ -300,8 +300,10 @@ class Service:
     def start(self) -> "Service":
         """Connect, serve the API, plan and hand over the first mission, start the loop."""
         v = self.cfg.vehicle
-        self.link = self._connect_fn(v.connect, v.transport, heartbeat_hz=v.heartbeat_hz, **self._topts)
+        self.link = self._connect_fn(v.connect, v.transport, heartbeat_hz=v.heartbeat_hz, system_id=v.system_id,
+                                     component_id=v.component_id, **self._topts)
         self.link.add_listener(self._on_message)
+        self.link.add_event_listener(lambda kind, message, **f: self.event(kind, message, **f))
         st = self.link.wait_status(lambda s: s.lat is not None, v.timeout_s)
         home = st.home or self.link.request_home(timeout=min(3.0, v.timeout_s))
         self.home = (home[0], home[1]) if home else (st.lat, st.lon)
