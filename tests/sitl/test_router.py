@@ -322,3 +322,63 @@ def test_upload_waits_out_an_abandoned_upload_on_the_sitl(vehicle, sitl_router, 
     assert busy and {f["call"] for f in busy} == {"upload"} and {f["attempt"] for f in busy} == {1}, events
     assert not differences(sent, got)
 
+
+
+@pytest.mark.sitl
+@pytest.mark.timeout(300)
+@needs_mavproxy
+@pytest.mark.parametrize("transport", TRANSPORTS)
+def test_serve_hands_over_through_mavproxy_beside_qgc(tmp_path, vehicle, open_link, sitl_router, transport):
+    """``serve`` through MAVProxy beside the QGroundControl-like client: an obstacle posted ahead
+    of the vehicle on its lane is handed over (hold, upload, verify, AUTO) within 3 s of wall time
+    (issue 22 measured 36 s, held safely in POSHOLD, before these changes)."""
+    import json
+
+    import httpx
+    from shapely.geometry import Polygon
+
+    from gbnn_mission.service.runner import Service
+    from gbnn_mission.transport import ArduSubMode
+    from tests.sitl.conftest import ll, ne, service_config, sim_wait, wait_for
+    from tests.sitl.test_ardusub_service import _lane_motion, events, near_vehicle
+
+    watch, rec = open_link("pymavlink", url=vehicle.urls[1])
+    survey = near_vehicle(tmp_path, rec, -2, -6, 42, 6)
+    south = ne(rec.fixes[-1].lat, rec.fixes[-1].lon)[0] - 2
+    with QGCLike(("udp", sitl_router.udp_port), poll_s=0.5) as qgc:
+        assert qgc.wait_heard(30)
+        service = Service(service_config(tmp_path, survey, sitl_router.tcp_url, transport=transport, end="loiter",
+                                         obstacle_clearance_m=3.0))
+        try:
+            service.start()
+            lo, hi = south + 2, south + 42
+            n, e, d = wait_for(lambda: (m := _lane_motion(rec)) and lo < m[0] + 24 * m[2] < hi and m,
+                               sim_wait(200), "the vehicle sailing a lane with room ahead", sitl=vehicle)
+            cn = n + 18 * d
+            box = Polygon([(e - 1, cn - 1), (e + 1, cn - 1), (e + 1, cn + 1), (e - 1, cn + 1)])  # (east, north)
+            ring = [list(reversed(ll(y, x))) for x, y in box.exterior.coords]
+            t_post, wall_post = rec.now, time.time()
+            r = httpx.post(f"http://127.0.0.1:{service.api_port}/api/obstacles", timeout=10,
+                           headers={"Content-Type": "application/geo+json"}, content=json.dumps(
+                {"type": "Feature", "properties": {"id": "rock", "buffer_m": 3.0},
+                 "geometry": {"type": "Polygon", "coordinates": [ring]}}))
+            assert r.status_code == 202, r.text
+            wait_for(lambda: any(e["version"] == 2 for e in events(service, "mission")), sim_wait(60),
+                     "mission v2 handed over")
+            held = wait_for(lambda: next((f for f in rec.track(t_post) if f.mode == ArduSubMode.POSHOLD), None),
+                            10, "POSHOLD on the vehicle")
+            resumed = wait_for(lambda: next((f for f in rec.track(held.t) if f.mode == ArduSubMode.AUTO), None),
+                               10, "AUTO again")
+            v2 = service.store.load_mission(2)
+            log = [(e["kind"], e["message"][:160]) for e in service.store.events(1000)]
+        finally:
+            service.stop()
+    seen = qgc.snapshot()
+    took = resumed.wall - wall_post
+    print(f"serve via MAVProxy, {transport}: post to AUTO {took:.2f} s wall ({resumed.t - t_post:.1f} s of the "
+          f"vehicle's), POSHOLD after {held.wall - wall_post:.2f} s; planning {v2['planning_seconds']:.2f} s, "
+          f"hand-over {v2['handoff_seconds']:.2f} s; QGC-like {seen}; transport events "
+          f"{[k for k, _ in log if k in ('retry', 'busy')]}")
+    assert not [x for x in log if x[0] in ("handoff-failed", "error")], log
+    assert took <= 3.0, f"post to AUTO took {took:.2f} s: {log}"
+    assert seen.requests_for_it == 0 and seen.not_for_it > 0, seen
