@@ -383,6 +383,7 @@ class MavsdkTransport(MissionTransport):
                     raise
                 self._event("retry", f"download: {f.detail or f.result}; trying again", call="download",
                             attempt=self._op_attempt, result=f.result)
+                self._closed.wait(0.05)  # a MissionRaw that fails at once is not asked in a tight loop
 
     def _clear_mission(self) -> None:
         # MISSION_CLEAR_ALL itself (through MavlinkDirect), so that ArduSub can refuse it mid-mission

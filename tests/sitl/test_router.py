@@ -21,8 +21,7 @@ from gbnn_mission.transport.verify import differences
 from sitl.mock_vehicle import DEFAULT_HOME, MockVehicle
 from tests.checkers import check_readback
 from tests.sitl.conftest import LINK
-from tests.transport.ground_stations import QGCLike, mavproxy, mavproxy_path
-from tests.transport.test_shared_link import run_uploads
+from tests.transport.ground_stations import QGCLike, mavproxy, mavproxy_path, run_uploads
 
 MT = M.MAV_MISSION_TYPE_MISSION
 DENIED, CANCELLED = M.MAV_MISSION_DENIED, M.MAV_MISSION_OPERATION_CANCELLED

@@ -5,7 +5,8 @@ it downloads the mission whenever MISSION_CURRENT's total changes and every ``po
 told to, ``react_to_uploads`` times on seeing an upload request addressed to another: behind a
 router, the moment another ground station starts changing the mission); it takes only what is
 addressed to it, gives a download up on a DENIED (as QGroundControl does) and counts what it saw. :func:`mavproxy` runs MAVProxy (PyPI, the dev extra) as a router in front
-of a vehicle, on 127.0.0.1 only, and stops it. Both are used by tests/transport/test_shared_link.py
+of a vehicle, on 127.0.0.1 only, and stops it; :func:`run_uploads` makes the 20 uploads and counts
+failures and mixed missions. All are used by tests/transport/test_shared_link.py
 (on the mock) and tests/sitl/test_router.py (on the SITL).
 """
 
@@ -23,8 +24,15 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as M
 
+from gbnn_mission.mission.items import Mission
+from gbnn_mission.transport.verify import differences
+from tests.checkers import check_readback
+from tests.transport.conftest import survey
+
 QGC_SYSID, QGC_COMPID = 255, M.MAV_COMP_ID_MISSIONPLANNER
 MT = M.MAV_MISSION_TYPE_MISSION
+#: uploads per transport in the 20-upload tests
+UPLOADS = 20
 
 
 def free_port(kind: int = socket.SOCK_STREAM) -> int:
@@ -198,6 +206,41 @@ class QGCLike:
                 self._dl = None
             else:
                 self._mav.send(M.MAVLink_mission_request_int_message(1, 1, len(dl[2]), MT))
+
+
+def sizes(n: int = UPLOADS) -> list[int]:
+    """Alternately shrinking and growing: 45, 12, 50, 10, 55, 14, ... items incl. home."""
+    return [(45 + 5 * (k // 2) % 20) if k % 2 == 0 else (12 - 2 * (k // 2) % 6) for k in range(n)]
+
+
+def mission_k(k: int, n: int) -> Mission:
+    # a depth per upload: a tail left from the one before differs from what was sent
+    return survey(n, z=-1.0 - 0.25 * (k % 8), name=f"upload-{k}")
+
+
+def run_uploads(link, vehicle, *, n_uploads: int = UPLOADS, truth=None, gap_s: float = 0.1):
+    """Upload ``n_uploads`` missions, ``gap_s`` apart (the other client's downloads get through
+    between them, as between a service's hand-overs); returns (failures, mixed, seconds per
+    upload). ``truth()`` is what the vehicle holds (the mock's store; on the SITL a second read-back)."""
+    failures, mixed, took = [], [], []
+    truth = truth or (lambda: Mission.from_items(vehicle.mission()))
+    for k, n in enumerate(sizes(n_uploads)):
+        time.sleep(gap_s)
+        sent = mission_k(k, n)
+        t0 = time.monotonic()
+        try:
+            got = link.upload(sent)
+        except Exception as err:  # counted, and the next upload goes on, as the issue's run did
+            failures.append(f"upload {k} ({n} items): {err}")
+            continue
+        finally:
+            took.append(time.monotonic() - t0)
+        check_readback(sent, got)
+        held = truth()
+        if held.items != got.items or differences(sent, held):
+            mixed.append(f"upload {k}: the vehicle holds {len(held)} items, sent {n}: "
+                         f"{differences(sent, held)[:3]}")
+    return failures, mixed, took
 
 
 def mavproxy_path() -> str | None:

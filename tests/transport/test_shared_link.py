@@ -18,51 +18,14 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.transport import TRANSPORTS, connect
 from gbnn_mission.transport.base import GCS_COMPID, GCS_SYSID
-from gbnn_mission.transport.verify import differences
 from sitl.mock_vehicle import MockVehicle
 from tests.checkers import check_readback
 from tests.transport.conftest import FAST, survey
-from tests.transport.ground_stations import QGCLike, mavproxy, mavproxy_path
+from tests.transport.ground_stations import UPLOADS, QGCLike, mavproxy, mavproxy_path, run_uploads
 
 SPEEDUP = 10.0
-UPLOADS = 20
 needs_mavproxy = pytest.mark.skipif(mavproxy_path() is None,
                                     reason="mavproxy.py not found: pip install MAVProxy (the dev extra)")
-
-
-def sizes(n: int = UPLOADS) -> list[int]:
-    """Alternately shrinking and growing: 45, 12, 50, 10, 55, 14, ... items incl. home."""
-    return [(45 + 5 * (k // 2) % 20) if k % 2 == 0 else (12 - 2 * (k // 2) % 6) for k in range(n)]
-
-
-def mission_k(k: int, n: int) -> Mission:
-    # a depth per upload: a tail left from the one before differs from what was sent
-    return survey(n, z=-1.0 - 0.25 * (k % 8), name=f"upload-{k}")
-
-
-def run_uploads(link, vehicle, *, n_uploads: int = UPLOADS, truth=None, gap_s: float = 0.1):
-    """Upload ``n_uploads`` missions, ``gap_s`` apart (the other client's downloads get through
-    between them, as between a service's hand-overs); returns (failures, mixed, seconds per
-    upload). ``truth()`` is what the vehicle holds (the mock's store; on the SITL a second read-back)."""
-    failures, mixed, took = [], [], []
-    truth = truth or (lambda: Mission.from_items(vehicle.mission()))
-    for k, n in enumerate(sizes(n_uploads)):
-        time.sleep(gap_s)
-        sent = mission_k(k, n)
-        t0 = time.monotonic()
-        try:
-            got = link.upload(sent)
-        except Exception as err:  # counted, and the next upload goes on, as the issue's run did
-            failures.append(f"upload {k} ({n} items): {err}")
-            continue
-        finally:
-            took.append(time.monotonic() - t0)
-        check_readback(sent, got)
-        held = truth()
-        if held.items != got.items or differences(sent, held):
-            mixed.append(f"upload {k}: the vehicle holds {len(held)} items, sent {n}: "
-                         f"{differences(sent, held)[:3]}")
-    return failures, mixed, took
 
 
 @pytest.fixture(scope="module")
