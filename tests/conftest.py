@@ -27,6 +27,7 @@ EXAMPLES = REPO / "gbnn_mission" / "examples"
 #: (longest-first scheduling), instead of ending on a long module while the other worker idles.
 #: The order only.
 LONG_FIRST = (
+    "service/test_handover_race.py", "service/test_obstacle_flood.py", "service/test_link_loss.py",
     "service/test_fleet_serve.py", "service/test_runner.py", "planner/test_fast.py",
     "transport/test_transport.py", "service/test_fleet_separation.py", "planner/test_bnn.py",
     "service/test_live_page.py", "geo/test_gridding_blocks.py", "service/test_restart.py",

@@ -100,6 +100,16 @@ class VehicleSection(_Strict):
     name: str | None = Field(default=None, pattern=r"^[A-Za-z0-9._-]{1,32}$")
     #: a fleet's vehicle: its dock "LAT,LON" (home for end = "rtl"; default the vehicle's home)
     dock: str | None = None
+    #: no HEARTBEAT from the vehicle for this long (wall seconds): the link is lost, reported in
+    #: the status, the event log and the live page, and reconnected
+    link_timeout_s: float = Field(default=3.0, gt=0)
+    #: reconnect attempts back off from 0.5 s, doubling up to this (wall seconds)
+    reconnect_max_s: float = Field(default=4.0, gt=0)
+    #: a vehicle that disarmed on its GCS failsafe (its STATUSTEXT says so), or is found disarmed
+    #: once a lost link is back, is armed again and the survey resumed from where it is (an event
+    #: says so); false: wait until someone arms it. Any other disarm (the operator, a leak, the
+    #: battery) always waits until someone arms it
+    rearm_after_failsafe: bool = True
 
     @field_validator("dock")
     @classmethod

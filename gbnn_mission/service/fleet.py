@@ -622,7 +622,7 @@ class FleetService:
         for v, cause in out:
             left = self.shares().get(v.name, 0)
             st = v.status()
-            if not cause.startswith("link silent") and st is not None and st.mode == ArduSubMode.AUTO:
+            if not cause.startswith("link silent") and st is not None and (st.armed or st.mode == ArduSubMode.AUTO):
                 try:  # still sailing its old share on a live link: it must not sail into the others'
                     handoff.brake(v.link)
                 except TransportError as err:

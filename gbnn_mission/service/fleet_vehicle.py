@@ -357,10 +357,12 @@ class FleetVehicle:
     # -- hand-over ----------------------------------------------------------------------------
 
     def hold(self) -> tuple[float, float]:
-        """Stop a vehicle that sails (or is armed in AUTO/GUIDED) and return where it holds; a
-        vehicle at rest (disarmed at its dock, or holding) is left as it is."""
+        """Stop an armed vehicle (or one in AUTO/GUIDED: disarmed in AUTO ArduSub still steps
+        through its items) and return where it holds; a vehicle disarmed at its dock is left as it
+        is. Never decided from the cached mode alone: just after a resume to AUTO the 1 Hz
+        HEARTBEAT still says POSHOLD (issue 22), so an armed vehicle is always braked."""
         st = self.link.status()
-        if moving(st) or (st.armed and st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED)):
+        if st.armed or st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED):
             return handoff.hold(self.link)
         return st.lat, st.lon
 

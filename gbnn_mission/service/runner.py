@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import threading
 import time
 from collections import deque
@@ -33,7 +34,7 @@ from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
 from gbnn_mission.service.obstacle_map import ObstacleMap
 from gbnn_mission.service.replan import HORIZON_MOVES, replan, warm_up
 from gbnn_mission.service.state import StateStore, fingerprint
-from gbnn_mission.transport import ArduSubMode, connect, handoff
+from gbnn_mission.transport import ArduSubMode, connect, differences, handoff
 from gbnn_mission.transport.params import check_acceptance_radius, set_acceptance_radius
 
 SAVE_EVERY_S = 0.5
@@ -42,6 +43,12 @@ SAVE_EVERY_S = 0.5
 WPNAV_RADIUS_M = 2.0
 #: how much farther the last fix before a REACHED may be (one fix of travel at 3 Hz and 2 m/s)
 FINISH_MARGIN_M = 2.0
+#: a COMPLETE away from the last survey waypoint counts as the part's end after this long armed
+#: (wall seconds: a failsafe's disarm shows in the next HEARTBEAT, within a second)
+COMPLETE_AWAY_S = 2.0
+#: ArduSub's STATUSTEXTs of its GCS failsafe ("MYGCS: 255, heartbeat lost" on the SITL; the mock
+#: says "GCS Failsafe")
+GCS_FAILSAFE = re.compile(r"gcs.*(failsafe|heartbeat lost)|heartbeat lost", re.IGNORECASE)
 log = logging.getLogger("gbnn_mission.service")
 
 
@@ -110,6 +117,9 @@ class Service:
         #: (monotonic) when the latest MISSION_CURRENT saying ACTIVE came (on the reader thread)
         self._active_at: float | None = None
         self._resuming = False  # a hand-over is under way: in AUTO the vehicle sails the new mission
+        self._armed_seen = False  # armed at the last tick (an uncommanded disarm is reported)
+        self._before_loss = "running"  # the state when the link was lost
+        self._complete_away_at: float | None = None  # a COMPLETE away from the last waypoint, since
         self._connect_fn, self._topts = connect_fn, dict(transport_options or {})
         #: True once the service starts missions itself (vehicle.start) or the operator started one
         self._operate = cfg.vehicle.start
@@ -262,6 +272,7 @@ class Service:
                 # nothing reachable (obstacles take every cell): the survey's share covered, not 100 %
                 "coverage_rate": float(cov.sum() / n) if n else obs.survey_share(self.grid, self.tracker.covered),
                 "obstacles": len(self.obstacles), "last_error": self.last_error,
+                "link": self._link_status(),
                 "vehicle": {} if st is None else {
                     "lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
                     "mode": st.mode_name if st.mode is not None else None, "armed": st.armed,
@@ -269,6 +280,17 @@ class Service:
                     "last_reached": (self.link.reached() or [None])[-1]},
                 "events": self.store.events(20),
             }
+
+    def _link_status(self) -> dict:
+        """The link as the operator needs it: lost or not, for how long, since the last HEARTBEAT."""
+        link = self.link
+        if link is None:
+            return {"lost": None, "lost_s": None, "heartbeat_age_s": None, "reconnects": 0}
+        st, now = link.status(), time.monotonic()
+        lost = link.lost_since
+        return {"lost": lost is not None, "lost_s": None if lost is None else round(now - lost, 1),
+                "heartbeat_age_s": None if st.heartbeat_at is None else round(now - st.heartbeat_at, 2),
+                "reconnects": link.reconnects}
 
     def mission_json(self) -> dict:
         c = self.current
@@ -301,7 +323,8 @@ class Service:
         """Connect, serve the API, plan and hand over the first mission, start the loop."""
         v = self.cfg.vehicle
         self.link = self._connect_fn(v.connect, v.transport, heartbeat_hz=v.heartbeat_hz, system_id=v.system_id,
-                                     component_id=v.component_id, **self._topts)
+                                     component_id=v.component_id, link_timeout_s=v.link_timeout_s,
+                                     reconnect_max_s=v.reconnect_max_s, **self._topts)
         self.link.add_listener(self._on_message)
         self.link.add_event_listener(lambda kind, message, **f: self.event(kind, message, **f))
         st = self.link.wait_status(lambda s: s.lat is not None, v.timeout_s)
@@ -391,6 +414,10 @@ class Service:
         self._sonar(st)
         if not self._dirty:
             self._persist()  # after the replan when an obstacle changed (see _changed)
+        if self._link_watch(st):
+            return  # lost, or just restored and resynchronised: nothing else this tick
+        if self._disarm_watch(st):
+            return
         now = time.monotonic()
         c = self.current
         if c is not None and self._active_at is not None and self._active_at >= c.started:
@@ -410,10 +437,119 @@ class Service:
         elif self._retry_at is not None and now >= self._retry_at:
             self._replan("retry after failure")
         elif self.state == "running" and c is not None and (
-                c.finished or (c.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE)):
+                c.finished or (c.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
+                               and self._complete_here(c, st, now))):
             # the last survey waypoint reached while sailing (whatever end item follows: a
             # NAV_LOITER_UNLIM end never completes on ArduSub), or the part COMPLETE
             self._replan("mission part complete", part_finished=True)
+
+    def _where_words(self) -> str:
+        return _where_words_of(self.link, self.link.link_lost())
+
+    def _complete_here(self, c, st, now: float) -> bool:
+        """A COMPLETE is the part's end if the vehicle is armed at its last survey waypoint, or
+        has stayed COMPLETE and armed for COMPLETE_AWAY_S: a vehicle disarmed by a failsafe
+        reports every item REACHED and COMPLETE at once, wherever it is, up to a second before the
+        HEARTBEAT that says it disarmed (then :meth:`_disarm_watch` reports it for what it is)."""
+        if not st.armed:
+            return False
+        if c.last_wp is None or st.lat is None or _dist_m((st.lat, st.lon), c.last_wp[1:]) <= (
+                self.wp_radius_m + FINISH_MARGIN_M):
+            return True
+        if self._complete_away_at is None or self._complete_away_at < c.started:
+            self._complete_away_at = now
+        return now - self._complete_away_at >= COMPLETE_AWAY_S
+
+    # -- the link and the vehicle's own decisions ---------------------------------------------
+
+    def _link_watch(self, st) -> bool:
+        """Report a lost link (the transport declares it: no HEARTBEAT for vehicle.link_timeout_s,
+        and reconnects) and, once the vehicle is heard again, read back its mode, position and
+        mission before anything else: :meth:`_resync`. True while lost or just resynchronised."""
+        if self.link.link_lost():
+            if self.state != "link-lost":
+                self._before_loss = self.state
+                self.state = "link-lost"
+                self.last_error = (f"link lost: no HEARTBEAT for {self.cfg.vehicle.link_timeout_s:g} s; "
+                                   f"reconnecting to {self.cfg.vehicle.connect} (last seen {st.mode_name}, "
+                                   f"{'armed' if st.armed else 'disarmed'} at {st.lat},{st.lon})")
+            return True
+        if self.state == "link-lost":
+            self._resync()
+            return True
+        return False
+
+    def _resync(self) -> None:
+        """The link is back: the vehicle's state is read back (a fresh fix, its mode, the mission it
+        holds) and compared with ours. A vehicle still armed in AUTO on the mission we gave it
+        sails on; anything else (another mission, disarmed, another mode, a restarted vehicle) is
+        held and given a new remainder from where it is (:meth:`_replan`)."""
+        before = self._before_loss
+        t0 = time.monotonic()
+        try:
+            beats = self.link.status().heartbeats
+            st = self.link.wait_status(lambda s: s.heartbeats > beats and s.lat is not None, 5.0)
+            on_vehicle = self.link.download()
+        except TransportError as err:
+            self.last_error = f"after the link came back the vehicle could not be read back: {err}"
+            self.event("link-resync-failed", f"{self.last_error}; trying again", result=err.result)
+            return  # still "link-lost": the next tick tries again
+        c = self.current
+        ours = c is not None and not differences(c.mission, on_vehicle)
+        sailing = bool(st.armed) and st.mode == ArduSubMode.AUTO
+        self.event("link-resync", f"the vehicle read back {time.monotonic() - t0:.1f} s after the link came back: "
+                   f"{st.mode_name}, {'armed' if st.armed else 'disarmed'} at {st.lat:.7f},{st.lon:.7f}, "
+                   f"mission item {st.mission_seq}; its mission ({len(on_vehicle)} items) "
+                   f"{'is' if ours else 'is not'} mission v{c.version if c else 0}",
+                   mode=st.mode_name, armed=st.armed, mission_ours=ours)
+        self.last_error = ""
+        self._armed_seen = bool(st.armed)
+        if before == "running" and ours and sailing and not self._dirty:
+            self.state = "running"
+            self.event("kept", f"the vehicle sailed on mission v{c.version} while the link was lost; kept")
+            return
+        if not self._operate or before in ("done", "starting"):
+            self.state = before
+            return
+        if not st.armed and (before == "disarmed" or not self.cfg.vehicle.rearm_after_failsafe):
+            self.state = "disarmed"
+            self.event("vehicle-disarmed", "the vehicle is disarmed after the link loss; arm it to resume"
+                       + ("" if before == "disarmed" else " (vehicle.rearm_after_failsafe is false)"))
+            return
+        self.state = "held"
+        self._replan("link restored", obstacle_change=self._dirty)
+
+    def _disarm_watch(self, st) -> bool:
+        """An uncommanded disarm (a failsafe: the vehicle's STATUSTEXT says which) is reported as
+        what it is, never taken for a part's end; the survey resumes from where the vehicle is,
+        armed again after a GCS failsafe (vehicle.rearm_after_failsafe), else once someone arms it.
+        True if handled."""
+        was, self._armed_seen = self._armed_seen, bool(st.armed)
+        if self.state == "disarmed":
+            if st.armed:
+                self._replan("the vehicle was armed again")
+            return True
+        if not (was and not st.armed and self._operate and self.state in ("running", "held")):
+            return False
+        texts = [t for t in self.link.statustexts()[-5:] if t]
+        why = "; ".join(texts[-3:]) or "no reason given by the vehicle"
+        if self.current is not None:
+            self.current.finished = False  # a REACHED burst of the disarm is no end of the part
+        gcs = any(GCS_FAILSAFE.search(t) for t in texts)
+        if gcs and self.cfg.vehicle.rearm_after_failsafe:
+            self.state = "held"
+            self._retry_at = time.monotonic() + self.cfg.service.retry_delay_s
+            self.event("vehicle-disarmed", f"the vehicle disarmed on its GCS failsafe ({why}); it will be armed "
+                       f"again and the survey resumed from where it is in {self.cfg.service.retry_delay_s:g} s "
+                       "(vehicle.rearm_after_failsafe)", texts=texts)
+        else:
+            self.state = "disarmed"
+            cause = "on its GCS failsafe" if gcs else "without a command from this service"
+            self.event("vehicle-disarmed", f"the vehicle disarmed {cause} ({why}); the survey waits until "
+                       "someone arms it (never re-armed unasked: the operator, a leak or the battery may "
+                       "have disarmed it)", texts=texts)
+        self.last_error = f"the vehicle disarmed by itself: {why}"
+        return True
 
     def _reached_at_last_wp(self, seq, st) -> None:
         """A MISSION_ITEM_REACHED ``seq`` arrived, ``st`` the state reported just before it: the
@@ -513,6 +649,14 @@ class Service:
         except (MissionError, GeometryError):
             return None
 
+    def _still_clear(self, r, planned_on: np.ndarray) -> bool:
+        """True unless cells were blocked since plan ``r`` was made on ``planned_on`` and a leg of
+        its route crosses one of them (then it must not be resumed into)."""
+        now = self.free()
+        if not np.any(planned_on & ~now):
+            return True
+        return route_clear(r.route.cells, now)
+
     def _starts_at(self, r, lat: float, lon: float) -> bool:
         """True if plan ``r`` is the plan from (lat, lon): that is in the free cell ``r`` starts in
         (the same map and covered cells give the same plan from anywhere in that cell)."""
@@ -542,14 +686,16 @@ class Service:
         self._resuming = False
         try:
             st = self.link.status()
-            moving = bool(st.armed) and st.mode == ArduSubMode.AUTO and st.mission_state == mavlink.MISSION_STATE_ACTIVE
+            # brake whenever the service runs an armed vehicle, whatever mode the cache says: the
+            # mode comes from a 1 Hz HEARTBEAT that still says POSHOLD just after a resume to AUTO
+            moving = started and bool(st.armed)
             r = None
             if moving and not part_finished:
-                handoff.brake(self.link)  # stop first: nothing old is flown after this
+                braked_at = handoff.brake(self.link)  # stop first: nothing old is flown after this
                 marks["hold"] = time.monotonic()
                 r = self._plan_while_braking(free, horizon)  # it brakes anyway: plan meanwhile
                 marks["items"] = time.monotonic()
-                lat, lon = handoff.wait_stopped(self.link)  # nothing is written before this
+                lat, lon = handoff.wait_stopped(self.link, braked_at=braked_at)  # nothing is written before this
                 marks["stopped"] = time.monotonic()
                 if r is not None and not self._starts_at(r, lat, lon):
                     r = None  # it stopped in another cell: plan from where it is
@@ -583,10 +729,21 @@ class Service:
             version = self.version + 1
             t0 = marks["upload"] = time.monotonic()
             if started:
+                self.link.upload(mission)
+                marks["verified"] = time.monotonic()
+                if not self._still_clear(r, free):
+                    # the map changed during the upload and the new mission crosses it: never
+                    # resume into it; the vehicle keeps holding and the loop plans again at once
+                    self.state = "held"
+                    self.event("resume-withheld", f"{reason}: obstacles changed while mission v{version} was "
+                               f"uploaded and it crosses them; the vehicle keeps holding and is replanned",
+                               version=version)
+                    return
                 # from AUTO on the vehicle sails the new mission: its fixes count before the state
                 # says so (the mission file below can take a second to write on a busy disk)
                 self._resuming = True
-                handoff.hand_over(self.link, mission, marks=marks)
+                handoff.resume(self.link, seq=1)
+                marks["resumed"] = time.monotonic()
             else:
                 self.link.upload(mission)
                 marks["verified"] = time.monotonic()
@@ -623,7 +780,7 @@ class Service:
             self._retry_at = time.monotonic() + delay
             self.state = "held"
             self.last_error = str(err)
-            self.event("handoff-failed", f"{reason}: {err}; the vehicle is left holding; retry in {delay:.1f} s",
+            self.event("handoff-failed", f"{reason}: {err}; {self._where_words()}; retry in {delay:.1f} s",
                        result=err.result, call=err.call)
         except (MissionError, GeometryError) as err:  # rtl with home cut off; the vehicle off too far
             if self.current is None:
@@ -635,6 +792,17 @@ class Service:
             self.last_error = str(err)
             self.event("plan-failed", f"{reason}: {err}; the vehicle is left holding (the old mission is "
                        f"not resumed); retry in {delay:.1f} s")
+
+
+def _where_words_of(link, lost: bool) -> str:
+    """What is known of the vehicle after a failed hand-over, in words: never "holding" unless the
+    vehicle itself last said so."""
+    st = link.status()
+    if lost:
+        return (f"the link is lost; the vehicle was last reported {st.mode_name}, "
+                f"{'armed' if st.armed else 'disarmed'} (it holds only if POSHOLD took)")
+    state = f"the vehicle reports {st.mode_name}, {'armed' if st.armed else 'disarmed'}"
+    return state + (": it is left holding" if st.mode == ArduSubMode.POSHOLD else "")
 
 
 def _outside_m(grid, lat: float, lon: float) -> float:

@@ -68,6 +68,10 @@ class VehicleStatus:
     ground velocity north/east in m/s (GLOBAL_POSITION_INT vx, vy) and ``fix_time_s`` the vehicle's
     clock at that fix (time_boot_ms, simulated seconds on a SITL); ``mission_total`` excludes home;
     ``mission_state`` is a MISSION_STATE value (3 active, 5 complete).
+
+    ``armed`` and ``mode`` are the vehicle's HEARTBEAT, or its ACCEPTED COMMAND_ACK of our own
+    arm or mode command when that came later: the ACK is sent after the change, so on an ordered
+    link nothing older can follow it, while the next HEARTBEAT may be a second away (1 Hz).
     """
     armed: bool | None = None
     mode: int | None = None
@@ -83,6 +87,9 @@ class VehicleStatus:
     mission_state: int | None = None
     home: tuple[float, float, float] | None = None
     updated: float = 0.0
+    #: HEARTBEATs received from the vehicle since connecting, and (monotonic) when the last came
+    heartbeats: int = 0
+    heartbeat_at: float | None = None
     texts: tuple[str, ...] = field(default=(), repr=False)
 
     def with_fields(self, change: dict) -> "VehicleStatus":
@@ -204,7 +211,14 @@ class MissionTransport(ABC):
     def __init__(self, *, attempts: int = 4, command_timeout: float = 1.0, command_retries: int = 5,
                  readback_timeout: float = 12.0, heartbeat_hz: float = 2.0, target_system: int = 1,
                  target_component: int = 1, system_id: int = GCS_SYSID, component_id: int = GCS_COMPID,
-                 busy_timeout: float = 10.0):
+                 busy_timeout: float = 10.0, link_timeout_s: float = 3.0, reconnect_max_s: float = 4.0,
+                 reconnect: bool = True):
+        self.link_timeout_s, self.reconnect_max_s, self.reconnect = link_timeout_s, reconnect_max_s, reconnect
+        #: (monotonic) since when the link is lost (no HEARTBEAT for link_timeout_s), None while up
+        self.lost_since: float | None = None
+        #: times the link was lost and heard again
+        self.reconnects = 0
+        self._link_thread: threading.Thread | None = None
         self.attempts, self.command_timeout, self.command_retries = attempts, command_timeout, command_retries
         self.readback_timeout, self.heartbeat_hz = readback_timeout, heartbeat_hz
         self.target_system, self.target_component = target_system, target_component
@@ -225,6 +239,8 @@ class MissionTransport(ABC):
         self._closed = threading.Event()
         self._hb_thread: threading.Thread | None = None
         self._listeners: list[Callable[[str, dict], None]] = []
+        #: command -> the state change its ACCEPTED ACK confirms (our arm and mode commands)
+        self._effects: dict[int, dict] = {}
 
     def add_listener(self, fn: Callable[[str, dict], None]) -> None:
         """Call ``fn(name, fields)`` for every message the vehicle streams (on the reader thread:
@@ -302,7 +318,8 @@ class MissionTransport(ABC):
             # one new status per message, made by with_fields (replace() was most of this call's
             # cost, at 10 messages per simulated second of a sped-up vehicle)
             if name == "HEARTBEAT":
-                change = dict(armed=bool(f["base_mode"] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED), mode=f["custom_mode"])
+                change = dict(armed=bool(f["base_mode"] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED), mode=f["custom_mode"],
+                              heartbeats=self._status.heartbeats + 1, heartbeat_at=time.monotonic())
             elif name == "GLOBAL_POSITION_INT":
                 change = dict(lat=f["lat"] / 1e7, lon=f["lon"] / 1e7, z=f["relative_alt"] / 1000,
                               heading_deg=f["hdg"] / 100 if f["hdg"] != 65535 else None,
@@ -321,7 +338,8 @@ class MissionTransport(ABC):
                 change = dict(texts=tuple(self._texts[-10:]))
             elif name == "COMMAND_ACK":
                 self._acks.append((f["command"], f["result"]))
-                change = {}
+                effect = self._effects.pop(f["command"], None)
+                change = dict(effect) if effect and f["result"] == mavlink.MAV_RESULT_ACCEPTED else {}
             elif name == "MISSION_ACK":
                 self._mission_acks.append(f["type"])
                 change = {}
@@ -378,6 +396,58 @@ class MissionTransport(ABC):
         self._send_heartbeat()
         self._hb_thread = threading.Thread(target=beat, name=f"{self.name}-heartbeat", daemon=True)
         self._hb_thread.start()
+        self._link_thread = threading.Thread(target=self._supervise, name=f"{self.name}-link", daemon=True)
+        self._link_thread.start()
+
+    # -- link supervision ----------------------------------------------------------------------
+    def _reopen(self) -> bool:
+        """Open the connection again after the link was lost; False if the transport has nothing to
+        do (MAVSDK reconnects a TCP link by itself). Raises OSError/TransportError on failure."""
+        return False
+
+    def link_lost(self) -> bool:
+        """True while the link is lost: no HEARTBEAT from the vehicle for ``link_timeout_s``."""
+        return self.lost_since is not None
+
+    def _supervise(self) -> None:
+        """Declare the link lost after ``link_timeout_s`` without a HEARTBEAT (an event, and
+        :meth:`link_lost`), reopen it with a back-off (0.5 s doubling to ``reconnect_max_s``), and
+        declare it restored at the first HEARTBEAT after that (an event; :attr:`reconnects`)."""
+        opened = time.monotonic()
+        backoff, next_try, tries = 0.5, 0.0, 0
+        while not self._closed.wait(0.1):
+            now = time.monotonic()
+            with self._cv:
+                heard = self._status.heartbeat_at
+            if self.lost_since is None:
+                if now - (heard if heard is not None else opened) <= self.link_timeout_s:
+                    continue
+                self.lost_since, backoff, next_try, tries = now, 0.5, now, 0
+                silent = now - heard if heard is not None else now - opened
+                log.warning("%s: link lost (no HEARTBEAT for %.1f s)", self.name, silent)
+                self._event("link-lost", f"no HEARTBEAT from the vehicle for {silent:.1f} s (link_timeout_s "
+                            f"{self.link_timeout_s:g}); reconnecting", silent_s=round(silent, 2))
+                with self._cv:
+                    self._cv.notify_all()
+            elif heard is not None and heard > self.lost_since:
+                lost_for = now - self.lost_since
+                with self._cv:
+                    self.lost_since = None
+                    self.reconnects += 1
+                    self._cv.notify_all()
+                log.warning("%s: link restored after %.1f s", self.name, lost_for)
+                self._event("link-restored", f"the vehicle is heard again, {lost_for:.1f} s after the link was "
+                            f"declared lost ({tries} reconnect attempt(s))", lost_s=round(lost_for, 2))
+            elif self.reconnect and now >= next_try:
+                tries += 1
+                try:
+                    opened_one = self._reopen()
+                except (OSError, ValueError, TransportError) as err:
+                    log.debug("%s: reconnect attempt %d: %s", self.name, tries, err)
+                    opened_one = False
+                # a connection just opened gets at least 1.5 s for the vehicle's first HEARTBEAT (1 Hz)
+                next_try = now + (max(backoff, 1.5) if opened_one else backoff)
+                backoff = min(backoff * 2, self.reconnect_max_s)
 
     def close(self) -> None:
         """Stop the heartbeat and release the link (idempotent)."""
@@ -386,6 +456,8 @@ class MissionTransport(ABC):
         self._closed.set()
         if self._hb_thread is not None:
             self._hb_thread.join(2.0)
+        if self._link_thread is not None:
+            self._link_thread.join(2.0)
         self._close_link()
 
     def __enter__(self):
@@ -572,8 +644,11 @@ class MissionTransport(ABC):
         return got
 
     # -- commands ------------------------------------------------------------------------------
-    def command(self, command: int, *params: float, call: str = "") -> None:
-        """COMMAND_LONG with bounded retries until its COMMAND_ACK; raises unless ACCEPTED."""
+    def command(self, command: int, *params: float, call: str = "", effect: dict | None = None) -> None:
+        """COMMAND_LONG with bounded retries until its COMMAND_ACK; raises unless ACCEPTED.
+
+        ``effect``: the status fields an ACCEPTED ACK confirms (``{"mode": 16}``), applied when the
+        ACK is read, in the order of the vehicle's messages (see :class:`VehicleStatus`)."""
         call = call or enum_name("MAV_CMD", command)
         p = (list(params) + [0.0] * 7)[:7]
         with self._cv:
@@ -581,6 +656,10 @@ class MissionTransport(ABC):
         for _ in range(self.command_retries):
             with self._cv:
                 n_acks = len(self._acks)
+                if effect:
+                    self._effects[command] = effect
+                else:
+                    self._effects.pop(command, None)
             self._send_command_long(command, p)
             end = time.monotonic() + self.command_timeout
             with self._cv:
@@ -619,17 +698,17 @@ class MissionTransport(ABC):
 
     def arm(self) -> None:
         """Arm (MAV_CMD_COMPONENT_ARM_DISARM 1); raises with the PreArm text if refused."""
-        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, call="arm")
+        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, call="arm", effect={"armed": True})
 
     def disarm(self) -> None:
-        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, call="disarm")
+        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, call="disarm", effect={"armed": False})
 
     def set_mode(self, mode: ArduSubMode | int) -> None:
         """Switch to an ArduSub custom mode (MAV_CMD_DO_SET_MODE); raises if refused (e.g. AUTO
         without a position estimate)."""
         mode = ArduSubMode(mode)
         self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(mode),
-                     call=f"set_mode({mode.name})")
+                     call=f"set_mode({mode.name})", effect={"mode": int(mode)})
 
     def set_current(self, seq: int, *, reset: bool = False) -> None:
         """Make ``seq`` the current item (MAV_CMD_DO_SET_MISSION_CURRENT, acknowledged; DENIED for

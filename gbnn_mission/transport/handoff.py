@@ -40,11 +40,17 @@ from gbnn_mission.transport.base import ArduSubMode
 BRAKE_S = 0.85
 
 
-def brake(link) -> None:
-    """Switch to POSHOLD (unless it holds already) and return at the vehicle's ACK, while it still
-    brakes: in POSHOLD it executes no mission item. :func:`wait_stopped` waits for the stop."""
-    if link.status().mode != ArduSubMode.POSHOLD:
-        link.set_mode(ArduSubMode.POSHOLD)
+def brake(link) -> int:
+    """Command POSHOLD and return at the vehicle's ACK, while it still brakes: in POSHOLD it
+    executes no mission item. :func:`wait_stopped` waits for the stop.
+
+    Always commanded, whatever the cached mode says: the mode comes from a 1 Hz HEARTBEAT, which
+    just after a resume to AUTO still said POSHOLD, and a brake skipped on it let the vehicle sail
+    through an obstacle posted during a hand-over (issue 22). ArduSub accepts a switch to the mode
+    it is in. Returns the vehicle's HEARTBEAT count at the ACK: the confirmation is the first
+    HEARTBEAT after it (:func:`wait_stopped`)."""
+    link.set_mode(ArduSubMode.POSHOLD)
+    return link.status().heartbeats
 
 
 def stopping_point(status) -> tuple[float, float]:
@@ -72,32 +78,61 @@ def hold(link, *, below_m_s: float = 0.1, for_s: float = 0.5, timeout: float = 1
         TransportError: ``result="NOT_STOPPED"`` if that has not happened within ``timeout`` wall
             seconds (the vehicle is left in POSHOLD), or the mode switch's own failure.
     """
-    brake(link)
-    return wait_stopped(link, below_m_s=below_m_s, for_s=for_s, timeout=timeout)
+    mark = brake(link)
+    return wait_stopped(link, below_m_s=below_m_s, for_s=for_s, timeout=timeout, braked_at=mark)
 
 
-def wait_stopped(link, *, below_m_s: float = 0.1, for_s: float = 0.5, timeout: float = 10.0) -> tuple[float, float]:
+#: times POSHOLD is commanded again when a HEARTBEAT after the brake's ACK shows another mode
+REBRAKES = 2
+
+
+def wait_stopped(link, *, below_m_s: float = 0.1, for_s: float = 0.5, timeout: float = 10.0,
+                 braked_at: int | None = None) -> tuple[float, float]:
     """Wait until the vehicle, switched to POSHOLD by :func:`brake`, has stopped (see :func:`hold`,
     the same rule and errors, ``timeout`` counted from this call); returns (lat, lon) of the fix
-    that shows it. The calm streak may start at the last fix received before the call."""
+    that shows it. The calm streak may start at the last fix received before the call.
+
+    Stopped also needs the vehicle's own word that it holds: a HEARTBEAT after the brake's ACK
+    (``braked_at``, what :func:`brake` returned; default the count at this call) saying POSHOLD.
+    One saying another mode (the command crossed a mode change, or another ground station
+    switched it) gets POSHOLD commanded again, :data:`REBRAKES` times at most; then
+    TransportError(result="NOT_HELD")."""
     end = time.monotonic() + timeout
     calm_since: float | None = None
     seen: float | None = None
     st = link.status()
+    mark = st.heartbeats if braked_at is None else braked_at
+    held, rebrakes = False, 0
     while True:
         left = end - time.monotonic()
         try:
-            st = link.wait_status(lambda s: s.fix_time_s is not None and s.fix_time_s != seen and s.vn is not None,
-                                  timeout=max(0.0, left))
+            st = link.wait_status(lambda s: s.heartbeats > mark or (
+                s.fix_time_s is not None and s.fix_time_s != seen and s.vn is not None), timeout=max(0.0, left))
         except TransportError as err:
             speed = "no speed reported" if st.speed_m_s is None else f"last reported speed {st.speed_m_s:.2f} m/s"
+            left_in = ("it is left in POSHOLD" if held else "POSHOLD was commanded and acknowledged, but no "
+                       "HEARTBEAT since has confirmed it")
             raise TransportError(f"hold: the vehicle did not stay under {below_m_s} m/s for {for_s} s within "
-                                 f"{timeout} s of POSHOLD ({speed}); it is left in POSHOLD: retry, or raise "
-                                 "the hold timeout", call="hold", result="NOT_STOPPED") from err
+                                 f"{timeout} s of POSHOLD ({speed}); {left_in}: retry, or raise the hold "
+                                 "timeout", call="hold", result="NOT_STOPPED") from err
+        if st.heartbeats > mark:
+            mark = st.heartbeats
+            if st.mode == ArduSubMode.POSHOLD:
+                held = True
+            else:
+                held, calm_since = False, None
+                rebrakes += 1
+                if rebrakes > REBRAKES:
+                    raise TransportError(f"hold: POSHOLD was commanded {rebrakes} times and acknowledged, but the "
+                                         f"vehicle reports {st.mode_name}: another ground station may be "
+                                         "commanding it", call="hold", result="NOT_HELD")
+                mark = brake(link)
+        if st.fix_time_s is None or st.fix_time_s == seen or st.vn is None:
+            continue
         seen = st.fix_time_s
         if st.speed_m_s < below_m_s:
             calm_since = st.fix_time_s if calm_since is None else calm_since
-            if st.fix_time_s - calm_since >= for_s:
+            if held and st.fix_time_s - calm_since >= for_s:
                 return st.lat, st.lon
         else:
             calm_since = None

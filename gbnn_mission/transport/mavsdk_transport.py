@@ -70,9 +70,35 @@ _cmavsdk_lib.mavsdk_set_timeout_s.argtypes = [ctypes.c_void_p, ctypes.c_double]
 _cmavsdk_lib.mavsdk_set_timeout_s.restype = None
 
 
-def _route_mavsdk_log(level, message, file, line) -> bool:
-    log.log({0: logging.DEBUG, 1: logging.DEBUG, 2: logging.WARNING}.get(int(level), logging.ERROR), "%s", message)
-    return True  # keep MAVSDK's own console output quiet; it goes to Python logging instead
+class _LogRoute:
+    """MAVSDK's log into Python logging, each line at most once per ``quiet_s`` (then with how
+    often it was repeated): while a link is down MAVSDK logs "Sending message failed" and
+    "Connect error" at every try (dozens a second). One for the process, as MAVSDK's log
+    subscription is."""
+
+    def __init__(self, quiet_s: float = 5.0):
+        self.quiet_s = quiet_s
+        self.seen: dict[str, list] = {}  # message -> [when last logged, repeats since]
+        self.lock = threading.Lock()
+
+    def __call__(self, level, message, file, line) -> bool:
+        import time
+        lvl = {0: logging.DEBUG, 1: logging.DEBUG, 2: logging.WARNING}.get(int(level), logging.ERROR)
+        now = time.monotonic()
+        with self.lock:
+            entry = self.seen.get(message)
+            if entry is not None and now - entry[0] < self.quiet_s:
+                entry[1] += 1
+                return True
+            repeats = entry[1] if entry is not None else 0
+            if len(self.seen) > 256:
+                self.seen.clear()
+            self.seen[message] = [now, 0]
+        log.log(lvl, "%s%s", message, f" (repeated {repeats} times)" if repeats else "")
+        return True  # keep MAVSDK's own console output quiet; it goes to Python logging instead
+
+
+_route_mavsdk_log = _LogRoute()
 
 
 def _result_name(result: MissionRawResult) -> str:

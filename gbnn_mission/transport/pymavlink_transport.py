@@ -94,27 +94,54 @@ class PymavlinkTransport(MissionTransport):
     # -- link ----------------------------------------------------------------------------------
     def _send(self, msg) -> None:
         with self._tx_lock:
+            if self.peer_closed:  # mavutil would print "Connection reset" at every write
+                raise TransportError(f"the link to {self.url} is closed (the vehicle went away); "
+                                     "reconnecting", call=msg.get_type(), result="CONNECTION_ERROR")
             self._enc.send(msg)
+
+    def _reopen(self) -> bool:
+        """Open the connection again (the link fell silent or the vehicle closed it); the reader
+        reads from the new one at its next wake. Raises OSError/ValueError if it cannot be opened."""
+        device, baud = to_pymavlink(self.url)
+        new = mavutil.mavlink_connection(device, baud=baud or 115200, source_system=self.system_id,
+                                         source_component=self.component_id, autoreconnect=False, retries=0)
+        with self._tx_lock:
+            old, self._conn = self._conn, new
+            self._enc.file = _Writer(new)
+            dec = M.MAVLink(None)
+            dec.robust_parsing = True
+            self._dec = dec  # a partial frame of the old connection is not continued
+            self.peer_closed = False
+        try:
+            old.close()
+        except OSError:
+            pass
+        return True
 
     def _read_loop(self) -> None:
         while not self._closed.is_set():
+            if self.peer_closed:  # nothing to read until _reopen (mavutil prints "EOF" at each try)
+                self._closed.wait(0.1)
+                continue
             try:
                 ready = self._conn.select(0.05)
                 # everything that has arrived (up to READ_CHUNK): mavutil's own default is the
                 # bytes its idle parser needs next (8), i.e. 3-4 reads and parses per message
                 data = self._conn.recv(READ_CHUNK)
-            except (OSError, ValueError):
+            except (OSError, ValueError) as err:
                 if self._closed.is_set():
                     return
-                time.sleep(0.05)
+                if isinstance(err, OSError) and isinstance(self._conn, mavutil.mavtcp):
+                    self.peer_closed = True  # reset by the vehicle: nothing more on this socket
+                self._closed.wait(0.1 if self.peer_closed else 0.05)
                 continue
             if not data:
                 if ready and isinstance(self._conn, mavutil.mavtcp):
                     # readable but empty: the vehicle closed the TCP link (pymavlink printed "EOF on
-                    # TCP socket"). Nothing more will arrive on it; stop reading instead of asking
-                    # again in a tight loop: the link now looks silent, and a caller reconnects.
+                    # TCP socket"). Nothing more will arrive on it: the link falls silent, and the
+                    # link supervision (MissionTransport) reconnects (_reopen) with a back-off
                     self.peer_closed = True
-                    return
+                    self._closed.wait(0.1)
                 continue
             for msg in self._dec.parse_buffer(bytes(data)) or []:
                 name = msg.get_type()
@@ -137,6 +164,8 @@ class PymavlinkTransport(MissionTransport):
         # the same bytes for each sequence number: packed once per number, not at every beat (a
         # heartbeat per simulated second of a sped-up vehicle is tens to hundreds a second)
         with self._tx_lock:
+            if self.peer_closed:
+                return  # nobody to beat to until _reopen (and no "Connection reset" print each time)
             seq = self._enc.seq
             buf = self._heartbeats.get(seq)
             if buf is None:

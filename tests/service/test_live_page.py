@@ -134,3 +134,24 @@ def test_live_page_shows_each_vehicle_of_a_fleet_in_its_colour(browser, tmp_path
             service.stop()
         for m in mocks.values():
             m.stop()
+
+
+@pytest.mark.parametrize("mock", [5.0], indirect=True)
+def test_live_page_shows_a_lost_link_in_red(browser, tmp_path, survey_file, mock):  # noqa: F811
+    service = Service(make_config(tmp_path, survey_file, mock))
+    page = None
+    try:
+        service.start()
+        page, watch = open_page(browser, f"http://127.0.0.1:{service.api_port}/", tiles="offline")
+        page.wait_for_function(DRAWN)
+        assert page.locator("#link-alert").is_hidden()
+        mock.stop()  # the vehicle is gone: within the 3 s link timeout and a refresh, the page says so
+        page.wait_for_function("!document.getElementById('link-alert').hidden", timeout=10_000)
+        text = page.locator("#link-alert").inner_text()
+        assert text.startswith("LINK LOST") and "last ones heard" in text
+        assert page.locator("#link-alert").evaluate("e => getComputedStyle(e).backgroundColor") == "rgb(176, 0, 32)"
+        page.screenshot(path=str(tmp_path / "link-lost.png"))
+    finally:
+        if page is not None:
+            page.context.close()
+        service.stop()

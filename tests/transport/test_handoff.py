@@ -8,6 +8,7 @@ import threading
 import time
 
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
 from gbnn_mission.mission.items import Mission, MissionItem
@@ -111,3 +112,84 @@ def test_both_transports_report_speed_and_the_vehicles_clock(transport):
         # the fix time is the vehicle's clock (simulated seconds), not this machine's
         later = link.wait_status(lambda s: s.fix_time_s >= st.fix_time_s + 1.0, 2.0)
         assert abs(later.fix_time_s - v.sim_time) < 1.0
+
+
+def _stale_mode(link, mode: int) -> None:
+    """Make the link's cached mode ``mode``, as a HEARTBEAT sent before a mode change leaves it."""
+    with link._cv:
+        link._status = link._status.with_fields({"mode": int(mode)})
+
+
+def test_brake_commands_poshold_whatever_the_cached_mode_says(real_time):
+    # just after a resume to AUTO the 1 Hz HEARTBEAT still said POSHOLD, and a brake decided on
+    # that cached mode was skipped: the vehicle sailed through the obstacle (issue 22)
+    v, link = real_time
+    sail_north(v, link)
+    _stale_mode(link, ArduSubMode.POSHOLD)
+    lat, lon = handoff.hold(link, timeout=5.0)
+    assert v.mode == ArduSubMode.POSHOLD and true_speed(v) < 0.1
+
+
+def test_an_accepted_mode_command_is_the_vehicles_mode_before_its_next_heartbeat(real_time):
+    v, link = real_time
+    sail_north(v, link)
+    beats = link.status().heartbeats
+    link.set_mode(ArduSubMode.POSHOLD)
+    st = link.status()
+    assert st.mode == ArduSubMode.POSHOLD, "the ACK, sent after the change, is the newest word"
+    assert st.heartbeats - beats <= 1  # one may have crossed; the point is not to wait for it
+    link.set_mode(ArduSubMode.AUTO)
+    assert link.status().mode == ArduSubMode.AUTO
+
+
+def test_a_refused_mode_command_changes_nothing(real_time):
+    v, link = real_time
+    before = link.status().mode
+    with pytest.raises(TransportError):  # custom mode 99 does not exist: refused, as by ArduSub
+        link.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 99,
+                     call="set_mode(99)", effect={"mode": 99})
+    assert link.status().mode == before == v.mode
+
+
+class _Stream:
+    """A link whose vehicle streams a HEARTBEAT of ``mode`` and a fix at rest, turn about, on the
+    vehicle's clock (0.25 s a message); set_mode is acknowledged and counted, its mode ignored."""
+
+    def __init__(self, mode: int):
+        from gbnn_mission.transport.base import VehicleStatus
+        self.mode, self.brakes, self.t = mode, 0, 0.0
+        self.st = VehicleStatus(armed=True, mode=mode, lat=47.0, lon=8.0, vn=0.0, ve=0.0, fix_time_s=0.0)
+
+    def status(self):
+        return self.st
+
+    def set_mode(self, mode):
+        self.brakes += 1
+
+    def wait_status(self, pred, timeout):
+        for _ in range(400):
+            self.t += 0.25
+            if int(self.t * 4) % 2:
+                self.st = self.st.with_fields({"heartbeats": self.st.heartbeats + 1, "mode": self.mode})
+            else:
+                self.st = self.st.with_fields({"fix_time_s": self.t})
+            if pred(self.st):
+                return self.st
+        raise TransportError("no such state", call="wait_status", result="TIMEOUT")
+
+
+def test_stopped_needs_a_heartbeat_after_the_brake_saying_poshold():
+    link = _Stream(ArduSubMode.POSHOLD)
+    mark = handoff.brake(link)
+    handoff.wait_stopped(link, braked_at=mark)
+    assert link.brakes == 1 and link.st.heartbeats > mark
+
+
+def test_a_vehicle_that_reports_another_mode_after_the_brake_is_braked_again_then_refused():
+    # at rest but in AUTO on every HEARTBEAT after the ACK (another ground station, a pilot's
+    # joystick): never "stopped"; POSHOLD commanded again, then a clear refusal
+    link = _Stream(ArduSubMode.AUTO)
+    with pytest.raises(TransportError) as e:
+        handoff.hold(link)
+    assert e.value.result == "NOT_HELD" and "AUTO" in str(e.value)
+    assert link.brakes == 1 + handoff.REBRAKES

@@ -1,0 +1,130 @@
+"""A second obstacle posted while the first one's hand-over is under way (issue 22, part 1).
+
+On the mock at speed-up 1, as an operator would see it: obstacle A is posted on the far
+remainder, and while A's hand-over runs (brake, stop, upload, resume) obstacle B is posted 6 m
+ahead of the vehicle with a 2 m buffer. The vehicle must never come within B's buffer. Before the
+fix the brake for B was skipped whenever the 1 Hz HEARTBEAT still said POSHOLD just after the
+resume to AUTO, and the vehicle sailed through B (0.09 m from its centre).
+
+Twenty races in all, ten per transport, B posted at times spread over the hand-over (from the
+moment A is accepted to 2.5 s later), each race on a fresh stretch of the survey.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import pytest
+from shapely.geometry import Point
+
+from gbnn_mission.path.route import route_clear
+from gbnn_mission.service.runner import Service
+from tests.service.conftest import GCS_SILENT_WALL_S, HOME, make_config, offset, polygon_feature
+
+pytestmark = pytest.mark.slow
+
+RACES = 10
+#: B's distance ahead of the vehicle and its buffer (the issue's figures)
+AHEAD_M, BUFFER_M = 6.0, 2.0
+
+
+def _en(lat: float, lon: float) -> tuple[float, float]:
+    return ((lon - HOME[1]) * 111_320.0 * math.cos(math.radians(HOME[0])), (lat - HOME[0]) * 111_320.0)
+
+
+def _point_feature(e: float, n: float, **props) -> dict:
+    lon, lat = offset(n, e)
+    return {"type": "Feature", "properties": props, "geometry": {"type": "Point", "coordinates": [lon, lat]}}
+
+
+def _wait(pred, timeout: float, what: str):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.02)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def _far_cell_of_the_remainder(service) -> tuple[float, float]:
+    """(east, north) of a cell of the current mission's path far ahead of the vehicle."""
+    c = service.current
+    lonlat = service.grid.cell_to_lonlat(c.path)
+    st = service.link.status()
+    here = _en(st.lat, st.lon)
+    far = max(range(len(lonlat)), key=lambda k: math.dist(here, _en(lonlat[k][1], lonlat[k][0])))
+    return _en(lonlat[far][1], lonlat[far][0])
+
+
+def _planned_with(service, oid: str) -> bool:
+    """True if every leg of the mission being sailed avoids the obstacles known now, ``oid`` among them."""
+    return oid in service.obstacles.blocked and route_clear(service.current.path, service.free())
+
+
+@pytest.fixture
+def mock():
+    from sitl.mock_vehicle import MockVehicle
+    v = MockVehicle(speedup=1.0, home=(*HOME, 0.0), gcs_silent_wall_s=GCS_SILENT_WALL_S)
+    v.start()
+    yield v
+    v.stop()
+
+
+@pytest.fixture
+def survey_file(tmp_path):
+    """300 m x 200 m: room for twenty races without walling anything off."""
+    f = tmp_path / "survey.geojson"
+    f.write_text(json.dumps({"type": "FeatureCollection", "features": [polygon_feature(-5, -5, 195, 295)]}))
+    return f
+
+
+def _races(tmp_path, survey_file, mock, transport):
+    cfg = make_config(tmp_path, survey_file, mock, transport=transport, speed_m_s=1.0, sonar=False)
+    service = Service(cfg)
+    try:
+        service.start()
+        for race in range(RACES):
+            # the vehicle under way in AUTO, on a lane (not turning), as at any moment of a survey
+            _wait(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 0.8, 30,
+                  f"race {race}: the vehicle sailing at speed")
+            st = service.link.status()
+            heading = math.atan2(st.ve, st.vn)
+            a_e, a_n = _far_cell_of_the_remainder(service)
+            version = service.current.version
+            service.add_obstacles(json.dumps(_point_feature(a_e, a_n, id=f"a{race}", buffer_m=1.0)), source="api")
+            # B at a moment of A's hand-over: from at once to 2.5 s later (upload and resume included)
+            time.sleep(2.5 * race / max(1, RACES - 1))
+            lat, lon, _ = mock.position
+            e, n = _en(lat, lon)
+            b = Point(e + AHEAD_M * math.sin(heading), n + AHEAD_M * math.cos(heading))
+            since = len(mock.track())
+            service.add_obstacles(json.dumps(_point_feature(b.x, b.y, id=f"b{race}", buffer_m=BUFFER_M)),
+                                  source="api")
+            # both changes handled: a mission planned with B is sailed (or the survey is done)
+            _wait(lambda: service.state == "done" or (
+                service.current.version > version and service.state == "running"
+                and _planned_with(service, f"b{race}")), 30, f"race {race}: a mission planned with B")
+            time.sleep(3.0)  # and sailed a while: the old mission would have reached B by now
+            closest = min((b.distance(Point(_en(p.lat, p.lon))) for p in mock.track()[since:]), default=AHEAD_M)
+            assert closest > BUFFER_M, (f"race {race} ({transport}): the vehicle came {closest:.2f} m from B's "
+                                        f"centre (buffer {BUFFER_M} m); events: "
+                                        f"{[e['message'] for e in service.store.events(12)]}")
+            if service.state == "done":
+                break
+    finally:
+        service.stop()
+
+
+# one class per transport: pytest-xdist's loadscope hands each class to its own worker, so the two
+# minute-long runs (speed-up 1) overlap instead of following each other
+class TestPymavlink:
+    def test_an_obstacle_posted_during_a_hand_over_is_never_sailed_through(self, tmp_path, survey_file, mock):
+        _races(tmp_path, survey_file, mock, "pymavlink")
+
+
+class TestMavsdk:
+    def test_an_obstacle_posted_during_a_hand_over_is_never_sailed_through(self, tmp_path, survey_file, mock):
+        _races(tmp_path, survey_file, mock, "mavsdk")
