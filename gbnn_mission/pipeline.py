@@ -314,6 +314,24 @@ def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
     return pts[step > 0.01]
 
 
+def depth_plan(options: MissionOptions) -> list[dict]:
+    """The report's depth of each part of the mission: the survey's frame and depth (or altitude),
+    after the descent of an altitude mission (mission/build.py, docs/seabed.md)."""
+    frame = mavcodes.enum_name("MAV_FRAME", options.frame)
+    if options.altitude is None:
+        return [{"part": "survey", "frame": frame, "depth_m": -options.z,
+                 "describe": f"{-options.z:g} m below the surface ({frame})"}]
+    parts = []
+    if options.descent_depth is not None:
+        f = mavcodes.enum_name("MAV_FRAME", mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+        parts.append({"part": "descent", "frame": f, "depth_m": options.descent_depth,
+                      "describe": f"down to {options.descent_depth:g} m below the surface ({f}) over the "
+                                  f"first waypoint"})
+    parts.append({"part": "survey", "frame": frame, "altitude_m": options.altitude,
+                  "describe": f"{options.altitude:g} m above the seabed ({frame}, rangefinder)"})
+    return parts
+
+
 def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
                   sweep: str = DEFAULT_SWEEP, cell_areas=None) -> dict:
     """The JSON report of ``plan`` (see the README, section From a geo-referenced survey for
@@ -352,7 +370,7 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
         # measured on the SITL; "length_duration_s" is the plain length / speed
         "estimated_duration_s": estimate_duration_s(
             pts, speed_m_s=options.speed,
-            depth_m=-options.z if options.altitude is None else None),
+            depth_m=-options.z if options.altitude is None else options.descent_depth),
         "length_duration_s": length / speed,
         "speed_m_s": speed,
         "launch": {"lat": launch_latlon[0], "lon": launch_latlon[1],
@@ -363,6 +381,7 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
                               - max(len(missions) - 1, 0)),
         "mission_parts": len(missions), "mission_items": [len(x) for x in missions],
         "frame": mavcodes.enum_name("MAV_FRAME", options.frame), "z_m": options.z,
+        "depth_plan": depth_plan(options),
         "end": options.end,
         "planner": {k: v for k, v in m.items() if k != "unreachable"},
         "unreachable": m["unreachable"],

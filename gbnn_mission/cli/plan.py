@@ -44,7 +44,11 @@ def register(sub) -> None:
     z = p.add_mutually_exclusive_group()
     z.add_argument("--depth", type=float, metavar="M", help="depth below the surface (default 2)")
     z.add_argument("--altitude", type=float, metavar="M",
-                   help="altitude above the seabed (terrain frame; needs a rangefinder)")
+                   help="altitude above the seabed (terrain frame; needs a downward rangefinder "
+                        "and --descent-depth: docs/seabed.md)")
+    p.add_argument("--descent-depth", type=float, metavar="M",
+                   help="with --altitude: first descend to this depth (depth frame, over the first "
+                        "waypoint), where the rangefinder reads the seabed; then the survey in the terrain frame")
     p.add_argument("--speed", type=float, metavar="M/S", help="add a DO_CHANGE_SPEED item")
     # not a plan option: ArduSub does not store a waypoint's acceptance radius (param2 reads back
     # 0), so it is set on the vehicle at upload (WPNAV_RADIUS); kept hidden only to say so
@@ -105,8 +109,14 @@ def run(args: argparse.Namespace) -> int:
     if args.html or args.html_tiles is not None or args.html_attribution is not None:
         from gbnn_mission.report.tiles import Basemap  # standard library only
         args.html_basemap = Basemap.from_options(args.html_tiles, args.html_attribution)  # refused before work
+    if args.altitude is not None and args.descent_depth is None:
+        raise ParameterError(
+            f"--altitude {args.altitude:g} needs the depth to descend to first: ArduSub trips its terrain "
+            f"failsafe and disarms when a terrain-frame waypoint starts with the seabed beyond its "
+            f"rangefinder (from the surface, in over 30 m of water); give --descent-depth M, a depth where "
+            f"the seabed is within the rangefinder's range (e.g. --descent-depth 40 over 50 m of water)")
     options = MissionOptions(depth=args.depth, altitude=args.altitude, speed=args.speed,
-                             end=args.end,
+                             end=args.end, descent_depth=args.descent_depth,
                              max_items=args.max_items, split=not args.no_split,
                              name=Path(args.survey).stem)
     if fleet.is_fleet(args):
@@ -144,6 +154,8 @@ def run(args: argparse.Namespace) -> int:
               f"the survey area; {r['unreachable_cells']} unreachable; {r['waypoint_count']} "
               f"waypoints in {r['mission_parts']} part(s); {r['path_length_m']:.0f} m, about "
               f"{r['estimated_duration_s'] / 60:.0f} min")
+        for part in r["depth_plan"]:
+            print(f"  {part['part']}: {part['describe']}")
         if r["launch"]["outside_survey_m"] > 0:
             print(f"  launch point {r['launch']['outside_survey_m']:.0f} m outside the survey: a "
                   f"{r['transit_m']:.0f} m transit to the first lane")

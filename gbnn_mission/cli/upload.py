@@ -14,6 +14,8 @@ from gbnn_mission.errors import TransportError
 from gbnn_mission.transport import TRANSPORTS, ArduSubMode, connect, handoff
 from gbnn_mission.transport.base import GCS_COMPID, GCS_SYSID
 from gbnn_mission.transport.params import RADIUS_RANGE_CM, check_acceptance_radius, set_acceptance_radius
+from gbnn_mission.transport.rangefinder import check_rangefinder, terrain_altitudes
+from gbnn_mission.transport.start import SETTLE_S, confirm_start
 
 
 def add_link_arguments(p) -> None:
@@ -55,7 +57,12 @@ def register(sub) -> None:
                         f"ArduSub ignores a waypoint's own radius (param2); without this option the vehicle "
                         f"keeps its WPNAV_RADIUS (200 cm by default). The parameter stays set after the "
                         f"mission")
-    p.add_argument("--start", action="store_true", help="arm, switch to AUTO and start the mission")
+    p.add_argument("--start", action="store_true",
+                   help="arm, switch to AUTO, start the mission and confirm it sails: armed in AUTO and "
+                        "closer to its first waypoint, else the vehicle's reason and exit code 2")
+    p.add_argument("--start-timeout", type=float, default=30.0, metavar="S",
+                   help=f"with --start: wall seconds to wait for that confirmation (default 30; it watches "
+                        f"at least {SETTLE_S:g} s of the vehicle's clock)")
     p.add_argument("--follow", action="store_true",
                    help="with --start: stay connected (keeping the GCS heartbeat, which ArduSub's GCS "
                         "failsafe needs) and print progress until the mission completes or Ctrl-C")
@@ -129,6 +136,9 @@ def run(args: argparse.Namespace) -> int:
             if sailing:
                 handoff.hold(link)
                 print("held the vehicle in POSHOLD for the upload")
+            altitudes = terrain_altitudes(mission)
+            if altitudes:  # an altitude mission: a downward rangefinder, reporting, with the range for it
+                print(check_rangefinder(link, altitudes_m=altitudes).describe())
             radius = None
             if args.acceptance_radius is not None:
                 try:
@@ -153,8 +163,9 @@ def run(args: argparse.Namespace) -> int:
                 handoff.resume(link, seq=1)
                 print("resumed in AUTO at item 1 of the new mission")
             elif args.start:
-                st = link.start()
-                print(f"started: armed, mode {st.mode_name}, current item {st.mission_seq}")
+                mark = len(link.statustexts())
+                link.start()
+                print(f"started: {confirm_start(link, on_vehicle, texts_since=mark, timeout=args.start_timeout).describe()}")
             if args.start or sailing:
                 if args.follow:
                     _follow(link)

@@ -3,7 +3,13 @@
 Straight runs of cells merge into single legs: only turning points become waypoints. Item 0 is
 home (ArduSub ignores the uploaded one; we write the launch point). Depth is
 ``MAV_FRAME_GLOBAL_RELATIVE_ALT_INT`` with z = -depth (ArduSub skips a positive z at run time);
-``altitude`` (above the seabed) uses the terrain frame with z >= 0, which needs a rangefinder.
+``altitude`` (above the seabed) uses the terrain frame with z >= 0, which needs a rangefinder
+reading the seabed: ArduSub trips its terrain failsafe and disarms when a terrain-frame waypoint
+starts with the seabed out of range (from the surface, over 30 m of water, with the SITL's
+analog rangefinder). So an altitude mission's first part starts with a descent: a waypoint in
+the depth frame at ``descent_depth`` over the first survey waypoint, then the survey in the
+terrain frame (docs/seabed.md). ``descent_depth=None`` builds no descent, for a vehicle already
+within range (a replan under way).
 A mission longer than ``max_items`` (home included; a board holds 655) is split into parts that
 each start where the last ended; the vehicle holds at the end of a part until the next upload.
 """
@@ -40,6 +46,9 @@ class MissionOptions:
     split: bool = True
     terrain_frame: int = mavcodes.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
     name: str = "mission"
+    #: with ``altitude``: the depth (m below the surface, depth frame) the first part descends to
+    #: before its terrain-frame waypoints; None: no descent (the vehicle is already within range)
+    descent_depth: float | None = None
 
     def __post_init__(self) -> None:
         if self.depth is not None and self.altitude is not None:
@@ -52,6 +61,13 @@ class MissionOptions:
                 "depth is metres below the surface, e.g. --depth 3")
         if self.altitude is not None and (not math.isfinite(self.altitude) or self.altitude <= 0):
             raise ParameterError(f"--altitude {self.altitude!r} must be > 0 metres above the seabed")
+        if self.descent_depth is not None:
+            if self.altitude is None:
+                raise ParameterError("--descent-depth goes with --altitude (a depth mission descends "
+                                     "to its --depth on its own)")
+            if not math.isfinite(self.descent_depth) or self.descent_depth <= 0:
+                raise ParameterError(f"--descent-depth {self.descent_depth:g} must be > 0 metres below "
+                                     "the surface, e.g. --descent-depth 40 over 50 m of water")
         if self.speed is not None and (not math.isfinite(self.speed) or self.speed <= 0):
             raise ParameterError(f"--speed {self.speed!r} must be > 0 m/s")
         if not math.isfinite(self.acceptance_radius) or self.acceptance_radius < 0:
@@ -68,7 +84,11 @@ class MissionOptions:
 
     @property
     def _overhead(self) -> int:
-        return 1 + (1 if self.speed else 0) + 1  # home, speed, end
+        return 1 + (1 if self.speed else 0) + 1 + self._descent  # home, speed, end, descent
+
+    @property
+    def _descent(self) -> int:
+        return 1 if self.altitude is not None and self.descent_depth is not None else 0
 
     @property
     def frame(self) -> int:
@@ -161,6 +181,11 @@ def _part(wps, home, o: MissionOptions, last: bool, k: int, n: int) -> Mission:
                                  command=mavcodes.MAV_CMD_DO_CHANGE_SPEED,
                                  param1=mavcodes.SPEED_TYPE_GROUNDSPEED, param2=float(o.speed),
                                  param3=-1.0))
+    if o._descent and k == 0:  # the depth frame down to where the rangefinder reads the seabed
+        lat, lon = wps[0]
+        items.append(MissionItem.waypoint(len(items), lat, lon, -float(o.descent_depth),
+                                          frame=mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                          acceptance_radius=o.acceptance_radius))
     first, z, frame, radius = len(items), o.z, o.frame, o.acceptance_radius
     items += MissionItem.waypoints(first, wps, z, frame=frame, acceptance_radius=radius)
     if last:

@@ -91,6 +91,13 @@ class VehicleStatus:
     heartbeats: int = 0
     heartbeat_at: float | None = None
     texts: tuple[str, ...] = field(default=(), repr=False)
+    #: the downward rangefinder (DISTANCE_SENSOR of orientation MAV_SENSOR_ROTATION_PITCH_270, or
+    #: ArduPilot's RANGEFINDER): the distance it reads (m; beyond ``rangefinder_max_m`` it sees
+    #: no seabed), its range as it reports it (None from RANGEFINDER), and (monotonic) when it came
+    rangefinder_m: float | None = None
+    rangefinder_min_m: float | None = None
+    rangefinder_max_m: float | None = None
+    rangefinder_at: float | None = None
 
     def with_fields(self, change: dict) -> "VehicleStatus":
         """A copy with ``change`` (field name -> value): ``dataclasses.replace`` without its
@@ -328,6 +335,13 @@ class MissionTransport(ABC):
                 change = dict(mission_seq=f["seq"], mission_total=f.get("total"), mission_state=f.get("mission_state"))
             elif name == "HOME_POSITION":
                 change = dict(home=(f["latitude"] / 1e7, f["longitude"] / 1e7, f["altitude"] / 1000))
+            elif name == "DISTANCE_SENSOR":
+                if f["orientation"] != mavlink.MAV_SENSOR_ROTATION_PITCH_270:
+                    return  # not looking down at the seabed
+                change = dict(rangefinder_m=f["current_distance"] / 100, rangefinder_min_m=f["min_distance"] / 100,
+                              rangefinder_max_m=f["max_distance"] / 100, rangefinder_at=time.monotonic())
+            elif name == "RANGEFINDER":
+                change = dict(rangefinder_m=float(f["distance"]), rangefinder_at=time.monotonic())
             elif name == "MISSION_ITEM_REACHED":
                 self._reached.append(f["seq"])
                 change = {}

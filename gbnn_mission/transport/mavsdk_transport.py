@@ -56,7 +56,7 @@ M = mavlink
 log = logging.getLogger(__name__)
 STREAMS = ("HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "STATUSTEXT",
            "COMMAND_ACK", "HOME_POSITION", "MISSION_ACK", "OBSTACLE_DISTANCE", "MISSION_REQUEST",
-           "MISSION_REQUEST_INT")
+           "MISSION_REQUEST_INT", "DISTANCE_SENSOR")
 #: taken only when addressed to us (or broadcast, 0): behind a router every client sees them all
 ADDRESSED = ("COMMAND_ACK", "MISSION_ACK", "MISSION_REQUEST", "MISSION_REQUEST_INT")
 #: how long to wait for MavlinkDirect's copy of the DENIED that ended a MissionRaw upload
@@ -257,7 +257,12 @@ class MavsdkTransport(MissionTransport):
         try:
             return ParamReading(name, float(self._param.get_param_float(name)), M.MAV_PARAM_TYPE_REAL32)
         except ParamError as err:
-            raise RawFailure(_param_result(err), f"MAVSDK get_param_float({name}): {err}") from err
+            if _param_result(err) != "WRONG_TYPE":
+                raise RawFailure(_param_result(err), f"MAVSDK get_param_float({name}): {err}") from err
+        try:  # an integer parameter (RNGFND1_TYPE is an INT8): MAVSDK reads it only as one
+            return ParamReading(name, float(self._param.get_param_int(name)), M.MAV_PARAM_TYPE_INT32)
+        except ParamError as err:
+            raise RawFailure(_param_result(err), f"MAVSDK get_param_int({name}): {err}") from err
 
     def _param_set(self, name: str, value: float) -> None:
         try:

@@ -40,6 +40,25 @@ def test_plan_writes_everything(tmp_path, capsys):
     assert rc == 0 and "MAV_CMD_NAV_WAYPOINT / MAV_FRAME_GLOBAL_RELATIVE_ALT_INT" in out
 
 
+def test_altitude_mission_descends_first(tmp_path, capsys):
+    """--altitude with --descent-depth: a depth-frame descent, then terrain-frame waypoints; the
+    report and the summary say the depth of each part."""
+    from gbnn_mission.export import read_mission
+    from gbnn_mission.mission import mavcodes
+    out, rep = tmp_path / "h.waypoints", tmp_path / "r.json"
+    rc, text, err = run(["plan", SURVEY, "--cell-size", "8", "--altitude", "10", "--descent-depth", "41",
+                         "--out", str(out), "--report", str(rep), "--quiet"], capsys)
+    assert rc == 0, err
+    items = read_mission(out).items
+    assert (items[1].frame, items[1].z) == (mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, -41)
+    wps = [it for it in items[2:] if it.command == mavcodes.MAV_CMD_NAV_WAYPOINT]
+    assert {(it.frame, it.z) for it in wps} == {(mavcodes.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, 10)}
+    plan = json.loads(rep.read_text())["depth_plan"]
+    assert [(p["part"], p.get("depth_m"), p.get("altitude_m")) for p in plan] == [
+        ("descent", 41, None), ("survey", None, 10)]
+    assert "descent: down to 41 m below the surface" in text and "survey: 10 m above the seabed" in text
+
+
 @pytest.mark.parametrize("extra, match", [
     (["--cell-size", "0"], "--cell-size 0"),
     (["--cell-size", "-2"], "--cell-size -2"),
@@ -52,6 +71,8 @@ def test_plan_writes_everything(tmp_path, capsys):
     (["--cell-size", "8", "--start=147.33,-42.87"], "LON,LAT"),
     (["--cell-size", "8", "--no-split", "--max-items", "20"], "allow splitting"),
     (["--cell-size", "8", "--clearance", "-1"], "--clearance"),
+    (["--cell-size", "8", "--altitude", "10"], "--altitude 10 needs the depth to descend to first"),
+    (["--cell-size", "8", "--altitude", "10", "--descent-depth", "0"], "--descent-depth 0 must be > 0"),
 ])
 def test_bad_input_leaves_no_files(tmp_path, capsys, extra, match):
     rc, out, err = run(["plan", SURVEY, "--obstacles", OBST, *extra, "--out", str(tmp_path / "h.plan"),

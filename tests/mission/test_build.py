@@ -68,6 +68,29 @@ def test_altitude_uses_the_terrain_frame():
     assert {it.z for it in wps} == {1.5}
 
 
+@pytest.mark.parametrize("max_items", [8, 12, 40])
+def test_altitude_mission_descends_in_the_depth_frame_first(max_items):
+    """The first part descends (depth frame, over the first survey waypoint) before any
+    terrain-frame item; later parts start at altitude where the last ended, without a descent."""
+    path = lanes(6, 5)
+    parts = build_mission(path, FlatGrid(), MissionOptions(altitude=10, descent_depth=41, speed=0.8,
+                                                           max_items=max_items))
+    terrain = (mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT)
+    for k, p in enumerate(parts):
+        check_mission_seq(p)
+        assert len(p) <= max_items
+        nav = [it for it in p.items[1:] if it.command < mavlink.MAV_CMD_NAV_LAST]
+        if k == 0:
+            first, second = nav[0], nav[1]
+            assert first.command == mavlink.MAV_CMD_NAV_WAYPOINT
+            assert first.frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT and first.z == -41
+            assert (first.x, first.y) == (second.x, second.y) and second.frame in terrain
+            nav = nav[1:]
+        wps = [it for it in nav if it.command == mavlink.MAV_CMD_NAV_WAYPOINT]
+        assert {it.frame for it in wps} <= set(terrain) and {it.z for it in wps} == {10}
+    assert len(parts) > 1 or max_items == 40
+
+
 @pytest.mark.parametrize("max_items", [6, 7, 10, 20])
 def test_split_parts_start_where_the_last_ended(max_items):
     path = lanes(9, 5)
@@ -103,6 +126,9 @@ def test_no_split_refuses():
     (dict(end="sink"), "--end 'sink'"),
     (dict(max_items=3), "--max-items 3 is too small"),
     (dict(acceptance_radius=-1), "--acceptance-radius"),
+    (dict(depth=3, descent_depth=40), "--descent-depth goes with --altitude"),
+    (dict(altitude=10, descent_depth=-40), "--descent-depth -40 must be > 0"),
+    (dict(altitude=10, descent_depth=float("nan")), "--descent-depth nan"),
 ])
 def test_bad_options(kw, match):
     with pytest.raises(ParameterError, match=match):
