@@ -4,7 +4,8 @@
 
 A row script prints, with ``--json``, a JSON list of ``[figure, value, target]`` rows as its last
 line; :data:`ROWS` lists them (bench/scale.py: the README, section Scale; bench/startup.py: section
-Start-up), and their rows are printed as one table, each figure beside its target, so that a
+Start-up; bench/link_loss.py: docs/service.md), and their rows are printed as one table, each
+figure beside its target, so that a
 regression shows. bench/plan_grid.py (fast mode), bench/grid_paths.py, bench/survey_paths.py,
 bench/compare_bnn.py, bench/upload.py and bench/replan_latency.py are run when present and their
 output is appended under their names; a missing or failing script is reported and skipped.
@@ -21,11 +22,13 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 #: Scripts that print ``[figure, value, target]`` rows (``--json``), with their arguments.
-ROWS = (("scale.py", ["--json"]), ("startup.py", ["--json"]), ("plan_survey.py", ["--json"]))
+ROWS = (("scale.py", ["--json"]), ("startup.py", ["--json"]), ("plan_survey.py", ["--json"]),
+        ("link_loss.py", ["--json"]))
 OTHERS = (("plan_grid.py", ["--mode", "fast", "--repeat", "3"]), ("grid_paths.py", []), ("survey_paths.py", []),
           ("compare_bnn.py", []), ("upload.py", []), ("replan_latency.py", []))
 #: extra arguments under --quick
-QUICK = {"survey_paths.py": ["--quick"], "scale.py": ["--quick"], "plan_survey.py": ["--quick"]}
+QUICK = {"survey_paths.py": ["--quick"], "scale.py": ["--quick"], "plan_survey.py": ["--quick"],
+         "link_loss.py": ["--repeat", "1", "--races", "5"]}
 
 
 def run(script: str, args: list[str]) -> subprocess.CompletedProcess:
