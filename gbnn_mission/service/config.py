@@ -111,6 +111,16 @@ class VehicleSection(_Strict):
     #: battery) always waits until someone arms it
     rearm_after_failsafe: bool = True
 
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str | None) -> str | None:
+        # it names the vehicle's state folder (state_dir/vehicles/NAME): "." or ".." would be
+        # the fleet's own folder or the one above it
+        if v is not None and set(v) == {"."}:
+            raise ValueError(f"{v!r} names a folder of its own (state_dir/vehicles/{v}); give the vehicle a "
+                             "name with a letter or digit")
+        return v
+
     @field_validator("dock")
     @classmethod
     def _dock(cls, v: str | None) -> str | None:

@@ -15,6 +15,9 @@ import numpy as np
 REACH = 0.45
 #: Segments whose box holds more cells than this are tested as arrays (see _segment).
 SMALL_BOX_CELLS = 64
+#: Two fixes further apart than this on the vehicle's clock (s) are not joined: ArduSub sends one
+#: every 1/3 s, so this is a telemetry gap (a lost link), and the chord across it is no track
+MAX_GAP_S = 2.0
 
 
 def fixes_to_cells(grid, lonlat) -> list[tuple[float, float]]:
@@ -33,12 +36,19 @@ class CoverageTracker:
     def __init__(self, shape: tuple[int, int], covered: np.ndarray | None = None):
         self.covered = np.zeros(shape, dtype=bool) if covered is None else covered.copy()
         self._last: tuple[float, float] | None = None
+        self._last_t: float | None = None
         self.changed = False
 
-    def add(self, u: float, v: float) -> int:
-        """Add a fix at grid position (u, v) (cell (x, y) spans [x, x+1) x [y, y+1)). Returns how
-        many cells became covered."""
+    def add(self, u: float, v: float, t: float | None = None) -> int:
+        """Add a fix at grid position (u, v) (cell (x, y) spans [x, x+1) x [y, y+1)), taken at
+        ``t`` on the vehicle's clock (s; None: unknown). A fix more than :data:`MAX_GAP_S` after
+        the last one (or before it: the vehicle restarted) is not joined to it. Returns how many
+        cells became covered."""
         p = (float(u), float(v))
+        if t is not None and self._last_t is not None and not 0.0 <= t - self._last_t <= MAX_GAP_S:
+            self._last = None
+        if t is not None:
+            self._last_t = t
         a = self._last if self._last is not None else p
         self._last = p
         return self._segment(a, p)
@@ -46,6 +56,7 @@ class CoverageTracker:
     def break_track(self) -> None:
         """Forget the last fix (after a gap in telemetry, do not join across it)."""
         self._last = None
+        self._last_t = None
 
     def _segment(self, a, b) -> int:
         # plain floats over the few cells of the segment's box (3 x 3 for a fix's step): at a fix

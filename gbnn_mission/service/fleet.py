@@ -67,7 +67,7 @@ from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.fleet_vehicle import FleetVehicle, moving
 from gbnn_mission.service.obstacle_map import ObstacleMap
-from gbnn_mission.service.replan import clear_entry, nearest_free, replan
+from gbnn_mission.service.replan import NoClearLeg, clear_entry, replan
 from gbnn_mission.service.state import StateStore, fingerprint
 from gbnn_mission.transport import ArduSubMode, connect, handoff
 from gbnn_mission.transport.params import check_acceptance_radius
@@ -78,6 +78,8 @@ SAVE_EVERY_S = 0.5
 SEPARATION_RETRY_S = 5.0
 #: above this z (m relative to home) a vehicle is at the surface: out of the others' way when at rest
 SURFACE_Z_M = -0.5
+#: how long stop() waits for the vehicles' running jobs (hand-overs) to end, wall seconds
+STOP_JOBS_S = 20.0
 log = logging.getLogger("gbnn_mission.service.fleet")
 
 
@@ -141,6 +143,7 @@ class FleetService:
                          repr((s.cell_size_m, s.lane_angle, s.clearance_m, s.crs)), repr(("fleet", names)))
         self.store = StateStore(cfg.service.state_dir, fp)
         self._lock = threading.RLock()
+        self._save_lock = threading.Lock()  # one writer of the state files at a time, never under _lock
         self._stop = threading.Event()
         self._wake = threading.Event()
         self.obstacles = ObstacleMap(self.grid)
@@ -174,6 +177,8 @@ class FleetService:
         self._retry_at: float | None = None
         self._jobs: dict[str, object] = {}
         self._pending: dict[str, str] = {}  # vehicles to replan for an obstacle change, and why
+        #: vehicles whose job ran when obstacles changed: their mission is checked once it ends
+        self._recheck: dict[str, str] = {}
         #: one separation check and start at a time: a vehicle is checked against the others'
         #: missions as they are once theirs have been checked and set
         self._sep_lock = threading.Lock()
@@ -302,7 +307,7 @@ class FleetService:
             total = sum(shares.values())
             vehicles = [v.entry(shares[v.name], total) for v in self.vehicles]
             first = next((e for e in vehicles if e.get("lat") is not None), {})
-            return {
+            out = {
                 "state": self.state, "mission_version": max((v.version for v in self.vehicles), default=0),
                 "covered_cells": int(cov.sum()), "navigable_cells": int(free.sum()), "reachable_cells": n,
                 # nothing reachable (obstacles take every cell): the survey's share covered, not 100 %
@@ -311,8 +316,9 @@ class FleetService:
                 "vehicle": {k: first.get(k) for k in ("lat", "lon", "z", "heading_deg", "mode", "armed",
                                                       "mission_seq", "mission_state")} if first else {},
                 "vehicles": vehicles,
-                "events": self.store.events(20),
             }
+        out["events"] = self.store.events(20)  # outside the lock the reader thread needs
+        return out
 
     def mission_json(self) -> dict:
         out = []
@@ -378,8 +384,10 @@ class FleetService:
             from gbnn_mission.service.watcher import FolderWatcher
             self._spawn(FolderWatcher(self, self.cfg.service.watch_dir, self.cfg.service.watch_interval_s).run,
                         "watcher")
+        # at the surface (on their docks) unless a restarted service finds them at depth
+        at_surface = all((st := v.status()) is None or st.z is None or st.z > SURFACE_Z_M for v in self.active())
         self._divide("resumed" if self.store.resumed else "initial plan", since=time.monotonic(),
-                     at_surface=True, first=True)
+                     at_surface=at_surface, first=True)
         self._spawn(self._loop, "control")  # first: the vehicles sail from here on, tracked
         route_clear(np.array([[0, 0], [1, 1]]), np.ones((2, 2), bool))  # load its compiled code now
         return self
@@ -410,7 +418,9 @@ class FleetService:
         for t in self._threads:
             t.join(10)
         self._threads.clear()
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        # the vehicles' jobs end within their transports' own timeouts; waited for, bounded
+        wait_futures([j for j in self._jobs.values() if j is not None], timeout=STOP_JOBS_S)
+        self._pool.shutdown(wait=False, cancel_futures=True)
         self._persist(force=True)
         for v in self.vehicles:
             v.close()
@@ -469,6 +479,14 @@ class FleetService:
         for v in self.active():
             if self._running(v):
                 continue
+            if v.name in self._recheck:
+                why = self._recheck.pop(v.name)
+                c = v.current
+                if c is not None and v.state != "done" and not route_clear(c.path, self.free()):
+                    self._pending.setdefault(v.name, why)
+                elif c is not None:
+                    self.event("kept", f"{why}: {v.name}'s mission v{c.version}, handed over meanwhile, is "
+                               "clear of it; kept", vehicle=v.name)
             if v.name in self._pending:
                 v.state = "replanning"
                 self._submit(v, self._replan_vehicle, v, self._pending.pop(v.name), False)
@@ -551,12 +569,12 @@ class FleetService:
         its mission's items from the one it heads for; waiting: holding where it is (counted
         when in the water) until its launch, then its mission from item 1; otherwise at rest
         where it is, for ever."""
-        st = v.status()
+        # a vehicle gone silent: where it was last heard, sailing what it sailed then
+        st, c = v.lost_share if v.dropped is not None and v.lost_share else (v.status(), v.current)
         if st is None or st.lat is None:
             return None
         here = (st.lat, st.lon)
         surfaced = st.z is not None and st.z > SURFACE_Z_M
-        c = v.current
         if v.state == "waiting" and c is not None:
             delay = max(0.0, (v.resume_at or 0.0) - (st.fix_time_s or 0.0))
             return self._track(here, c.mission.items[1:], surfaced=surfaced, waits=not surfaced), delay
@@ -578,7 +596,7 @@ class FleetService:
         st = v.status()
         surfaced = st.z is not None and st.z > SURFACE_Z_M
         mine = self._track((st.lat, st.lon), mission.items[1:], surfaced=surfaced, waits=not surfaced)
-        others = [(o, tr) for o in self.active() if o is not v and (tr := self.remaining_track(o)) is not None]
+        others = [(o, tr) for o in self._maybe_sailing() if o is not v and (tr := self.remaining_track(o)) is not None]
         # the tracks are the waypoint polylines; ArduSub turns for the next waypoint within its
         # waypoint radius of one, so each vehicle may be that far off its polyline: checked with
         # both radii added (at 15 m without them two mocks came within 14.3-14.9 m, 4 runs in 5)
@@ -598,19 +616,33 @@ class FleetService:
                        f"(else within {sep:g} m of {o.name})", vehicle=v.name, delay_s=d, pair=[v.name, o.name])
         return d
 
+    def _maybe_sailing(self) -> list[FleetVehicle]:
+        """The vehicles to keep clear of: those taking part, and those dropped out on a silent
+        link (they may still be sailing their old share where they were last heard)."""
+        return [o for o in self.vehicles if (o.dropped is None and o.link is not None)
+                or (o.dropped is not None and o.dropped.startswith("link silent") and o.lost_share)]
+
     def _persist(self, force: bool = False) -> None:
         now = time.monotonic()
         if not force and now - self._last_save < SAVE_EVERY_S:
             return
         self._last_save = now
+        # a snapshot under the lock, written after it (an fsync can take a second on a busy disk,
+        # and an obstacle posted meanwhile must not wait for it: the single-vehicle service's rule)
+        obstacles = covered = None
         with self._lock:
             if self._obstacles_unsaved or force:
-                self.store.save_obstacles(self.obstacles.collection())
+                obstacles = self.obstacles.collection()
                 self._obstacles_unsaved = False
             if force or any(v.tracker.changed for v in self.vehicles):
-                self.store.save_covered(self.covered())
+                covered = self.covered()
                 for v in self.vehicles:
                     v.tracker.changed = False
+        with self._save_lock:
+            if obstacles is not None:
+                self.store.save_obstacles(obstacles)
+            if covered is not None:
+                self.store.save_covered(covered)
         for v in self.vehicles:
             buf, v.track_buf = v.track_buf, []
             self.vstores[v.name].append_track(buf)
@@ -647,9 +679,11 @@ class FleetService:
             return launch_entry(self.grid, lat, lon, free=free, keepout_m=hazards,
                                 max_transit_m=self.cfg.survey.max_transit_m, what=f"vehicle {v.name} at",
                                 limit="survey.max_transit_m").cell
-        gu, gv = self.grid.frame.to_grid(e, n)
-        s = self.grid.cell_size
-        return clear_entry(self.grid, free, e, n, hazards) or nearest_free(free, float(gu) / s, float(gv) / s)
+        cell = clear_entry(self.grid, free, e, n, hazards)
+        if cell is None and free.any():  # never the nearest cell across a hazard: it holds (replan.py)
+            raise NoClearLeg(f"no clear first leg from vehicle {v.name} at {lat:.7f},{lon:.7f}: every straight leg "
+                             "to the nearest navigable cells crosses a grown obstacle; it keeps holding")
+        return cell
 
     def _divide(self, reason: str, *, since: float, at_surface: bool = False, first: bool = False) -> None:
         """Hold every vehicle that takes part, divide the cells left among them from where they
@@ -940,8 +974,12 @@ class FleetService:
         self._planned_free = free
         for v in active:
             c = v.current
-            if v.index in grown or (c is not None and v.state in ("running", "waiting", "held", "uploaded")
-                                    and not route_clear(c.path, free)):
+            if self._running(v) or v.state == "replanning":
+                # its new mission is being planned on the old map or handed over: checked against
+                # this change once its job ends (before, it was "kept" unchecked and never looked at)
+                self._recheck[v.name] = reason
+            elif v.index in grown or (c is not None and v.state in ("running", "waiting", "held", "uploaded")
+                                      and not route_clear(c.path, free)):
                 self._pending[v.name] = reason  # replanned by the loop once no job of its runs
             elif c is not None:
                 self.event("kept", f"{reason}: the rest of {v.name}'s mission v{c.version} is clear; kept",

@@ -105,6 +105,7 @@ class FleetVehicle:
         #: the vehicle clock (s) at which a waiting vehicle starts its mission (a launch delay)
         self.resume_at: float | None = None
         self.rejoin_ready = False
+        self.lost_share: tuple | None = None
         self.last_error = ""
         #: held by whoever is handing a mission over or re-dividing (one at a time per vehicle)
         self.busy = threading.Lock()
@@ -174,7 +175,7 @@ class FleetVehicle:
                          and st is not None and bool(st.armed) and st.mode == ArduSubMode.AUTO)
             with self._tlock:
                 self._fixes.append((time.time(), f["lon"] / 1e7, f["lat"] / 1e7, f["relative_alt"] / 1000,
-                                    surveying))
+                                    surveying, f["time_boot_ms"] / 1000))
         elif name == "HEARTBEAT":
             armed = bool(f["base_mode"] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             with self._lock:
@@ -216,7 +217,7 @@ class FleetVehicle:
             # before it (a sped-up vehicle, a busy machine; as the single-vehicle service does),
             # after the fixes before it (follow)
             with self._tlock:
-                self._fixes.append((None, c.last_wp[2], c.last_wp[1], None, True))
+                self._fixes.append((None, c.last_wp[2], c.last_wp[1], None, True, None))
             c.finished = True
 
     def status(self):
@@ -245,13 +246,13 @@ class FleetVehicle:
             if st is None or st.lat is None or self.dropped:
                 self.tracker.break_track()
                 return
-            cells = iter(fixes_to_cells(self.grid, [(lon, lat) for _, lon, lat, _, surveying in fixes if surveying]))
-            for t, lon, lat, z, surveying in fixes:
+            cells = iter(fixes_to_cells(self.grid, [f[1:3] for f in fixes if f[4]]))
+            for t, lon, lat, z, surveying, vt in fixes:
                 if t is not None and (not self.track or tuple(self.track[-1][1:3]) != (lon, lat)):
                     self.track.append((t, lon, lat, z))
                     self.track_buf.append((t, lon, lat, z))
                 if surveying:
-                    self.tracker.add(*next(cells))
+                    self.tracker.add(*next(cells), vt)  # not joined across a telemetry gap
                 else:
                     self.tracker.break_track()
         c = self.current
@@ -284,6 +285,8 @@ class FleetVehicle:
     def drop(self, cause: str) -> None:
         """Take the vehicle out: it keeps no share; a silent link is closed and reconnected."""
         self.dropped, self.dropped_at = cause, time.monotonic()
+        #: what it was last seen doing (status, share): a vehicle gone silent may still sail it
+        self.lost_share = (self.status(), self.current)
         self.state = "dropped"
         self.current = None
         self.resume_at = None
@@ -351,6 +354,7 @@ class FleetVehicle:
 
     def rejoined(self) -> None:
         self.dropped = None
+        self.lost_share = None
         self.rejoin_ready = False
         self.state = "idle"
 

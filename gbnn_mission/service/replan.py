@@ -23,6 +23,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point
 
+from gbnn_mission.errors import GeometryError
 from gbnn_mission.geo.launch import DEFAULT_MAX_TRANSIT_M, launch_entry
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import reachable_mask
@@ -73,6 +74,10 @@ class Replan:
         return self.remaining_cells == 0
 
 
+class NoClearLeg(GeometryError):
+    """A vehicle inside a clearance (or off the grid) has no clear straight leg to a navigable cell."""
+
+
 def snap_heading(grid_heading_rad: float | None):
     """A heading angle in the grid frame (radians from +x, counter-clockwise) -> a grid move."""
     if grid_heading_rad is None or not math.isfinite(grid_heading_rad):
@@ -111,12 +116,20 @@ def clear_entry(survey_grid, free: np.ndarray, e: float, n: float, hazards_m, *,
 
 
 def _start(free: np.ndarray, u: float, v: float, entry=None):
-    """(start cell or None, vehicle_blocked) for grid position (u, v): see :func:`start_cell`."""
+    """(start cell or None, vehicle_blocked) for grid position (u, v): see :func:`start_cell`.
+
+    A blocked vehicle with an ``entry`` rule (a clear first leg) that finds no cell is never sent
+    to the nearest cell anyway (that leg may cross a hazard): :class:`NoClearLeg` is raised, and
+    the service keeps the vehicle holding and says why."""
     h, w = free.shape
     cell = (int(math.floor(u)), int(math.floor(v)))
     blocked = not (0 <= cell[0] < w and 0 <= cell[1] < h and free[cell[1], cell[0]])
     if blocked:
-        cell = (entry(free) if entry is not None else None) or nearest_free(free, u, v)
+        cell = entry(free) if entry is not None else nearest_free(free, u, v)
+        if cell is None and entry is not None and free.any():
+            raise NoClearLeg(f"no clear first leg from the vehicle at grid ({u:.1f}, {v:.1f}): every straight leg "
+                             "to the nearest navigable cells crosses a grown obstacle; it is not sent across "
+                             "one (it keeps holding: move the obstacle, or steer it out by hand)")
     return cell, blocked
 
 

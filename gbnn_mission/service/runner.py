@@ -206,7 +206,7 @@ class Service:
                          and st.mode == ArduSubMode.AUTO)
             with self._lock:
                 self._fixes.append((time.time(), fields["lon"] / 1e7, fields["lat"] / 1e7,
-                                    fields["relative_alt"] / 1000, surveying))
+                                    fields["relative_alt"] / 1000, surveying, fields["time_boot_ms"] / 1000))
             self._wake.set()
         if name == "OBSTACLE_DISTANCE" and self.cfg.service.sonar:
             # with the vehicle's state when the scan came (its fix before it, on the reader
@@ -266,7 +266,7 @@ class Service:
             cov = self.tracker.covered & reach
             st = self.link.status() if self.link is not None else None
             n = int(reach.sum())
-            return {
+            out = {
                 "state": self.state, "mission_version": self.current.version if self.current else 0,
                 "covered_cells": int(cov.sum()), "navigable_cells": int(free.sum()), "reachable_cells": n,
                 # nothing reachable (obstacles take every cell): the survey's share covered, not 100 %
@@ -278,8 +278,9 @@ class Service:
                     "mode": st.mode_name if st.mode is not None else None, "armed": st.armed,
                     "mission_seq": st.mission_seq, "mission_state": st.mission_state,
                     "last_reached": (self.link.reached() or [None])[-1]},
-                "events": self.store.events(20),
             }
+        out["events"] = self.store.events(20)  # outside the lock the reader thread needs
+        return out
 
     def _link_status(self) -> dict:
         """The link as the operator needs it: lost or not, for how long, since the last HEARTBEAT."""
@@ -581,13 +582,13 @@ class Service:
         every fix received since the last tick, in order."""
         with self._lock:
             fixes, self._fixes = self._fixes, []
-            cells = iter(fixes_to_cells(self.grid, [(lon, lat) for _, lon, lat, _, surveying in fixes if surveying]))
-            for t, lon, lat, z, surveying in fixes:
+            cells = iter(fixes_to_cells(self.grid, [f[1:3] for f in fixes if f[4]]))
+            for t, lon, lat, z, surveying, vt in fixes:
                 if not self.track or tuple(self.track[-1][1:3]) != (lon, lat):
                     self.track.append((t, lon, lat, z))
                     self._track_buf.append((t, lon, lat, z))
                 if surveying:
-                    self.tracker.add(*next(cells))
+                    self.tracker.add(*next(cells), vt)  # not joined across a telemetry gap
                 else:
                     self.tracker.break_track()
 

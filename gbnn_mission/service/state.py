@@ -15,7 +15,9 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import threading
 import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -41,12 +43,17 @@ def fingerprint(*parts: bytes | str) -> str:
     return h.hexdigest()[:16]
 
 
+#: events kept in memory for :meth:`StateStore.events` (the status re-read the whole file before)
+RECENT_EVENTS = 5000
+
+
 class StateStore:
     """Reads and writes the state folder of one survey."""
 
     def __init__(self, folder: Path, survey_fingerprint: str):
         self.folder = Path(folder)
         self.fp = survey_fingerprint
+        self._events_lock = threading.Lock()
         try:
             (self.folder / "missions").mkdir(parents=True, exist_ok=True)
         except OSError as err:
@@ -67,6 +74,10 @@ class StateStore:
             self.meta = {"survey": self.fp, "mission_version": 0, "created": time.time()}
             self.resumed = False
             self.save_meta()
+        old = self._read_events(RECENT_EVENTS + 1) if self.resumed else []
+        #: the newest events; complete when the file holds no more than these
+        self._recent: deque = deque(old[-RECENT_EVENTS:], maxlen=RECENT_EVENTS)
+        self._recent_complete = len(old) <= RECENT_EVENTS
 
     # -- meta --------------------------------------------------------------------------------
 
@@ -113,10 +124,23 @@ class StateStore:
         return json.loads(f.read_text()) if f.exists() else None
 
     def append_event(self, event: dict) -> None:
-        with open(self.folder / "events.jsonl", "a") as f:
-            f.write(json.dumps(event) + "\n")
+        line = json.dumps(event) + "\n"
+        with self._events_lock:
+            with open(self.folder / "events.jsonl", "a") as f:
+                f.write(line)
+            if len(self._recent) == RECENT_EVENTS:
+                self._recent_complete = False  # the oldest falls out of memory: the file has it
+            self._recent.append(event)
 
     def events(self, limit: int = 200) -> list[dict]:
+        """The last ``limit`` events, oldest first: from memory (the last :data:`RECENT_EVENTS`,
+        what /api/status shows several times a second), else from the file."""
+        with self._events_lock:
+            if limit <= len(self._recent) or self._recent_complete:
+                return list(self._recent)[-limit:] if limit > 0 else []
+        return self._read_events(limit)
+
+    def _read_events(self, limit: int) -> list[dict]:
         f = self.folder / "events.jsonl"
         if not f.exists():
             return []

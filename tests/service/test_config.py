@@ -61,3 +61,13 @@ def test_unreadable_and_invalid_toml(tmp_path):
     f.write_text("[survey\n")
     with pytest.raises(InputError, match="not valid TOML"):
         ServiceConfig.from_file(f)
+
+
+@pytest.mark.parametrize("name", [".", "..", "..."])
+def test_a_vehicle_named_like_a_folder_is_refused(tmp_path, name):
+    # the name is its state folder's (state_dir/vehicles/NAME): ".." was the fleet's own parent
+    data = {"survey": {"file": "s.geojson", "cell_size_m": 5.0},
+            "vehicle": [{"connect": "tcpout://127.0.0.1:5760", "name": name},
+                        {"connect": "tcpout://127.0.0.1:5770", "name": "b"}]}
+    with pytest.raises(InputError, match="names a folder of its own"):
+        ServiceConfig.from_dict(data, base=tmp_path)

@@ -43,3 +43,18 @@ def test_resume_from_mask():
     m[0, 0] = True
     t = CoverageTracker((2, 2), m)
     assert t.covered[0, 0] and not t.changed
+
+
+def test_fixes_across_a_telemetry_gap_are_not_joined():
+    # a lost link: the last fix before it and the first after it, 10 cells apart and 6 s of the
+    # vehicle's clock; the chord between them is no track (before, it was marked swept)
+    t = CoverageTracker((3, 20))
+    t.add(0.5, 1.5, 10.0)
+    t.add(1.5, 1.5, 10.33)
+    assert t.covered[1, :2].all()
+    t.add(12.5, 1.5, 16.33)
+    assert not t.covered[1, 2:12].any() and t.covered[1, 12]
+    t.add(13.5, 1.5, 16.66)  # joined again after it
+    assert t.covered[1, 12:14].all()
+    t.add(15.5, 1.5, 3.0)  # the vehicle's clock went back (it restarted): not joined either
+    assert not t.covered[1, 14]

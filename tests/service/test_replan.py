@@ -1,7 +1,10 @@
 import numpy as np
+import pytest
 from shapely.geometry import LineString, Point, box
 
 from gbnn_mission.service.replan import (
+    NoClearLeg,
+    _start,
     clear_entry,
     nearest_free,
     plan_remaining,
@@ -64,3 +67,18 @@ def test_nothing_left_and_unreachable():
 def test_snap_heading():
     assert snap_heading(0.0) == (1, 0) and snap_heading(np.pi / 2) == (0, 1)
     assert snap_heading(-np.pi / 4 + 0.1) == (1, -1) and snap_heading(None) is None
+
+
+def test_a_vehicle_with_no_clear_first_leg_is_never_sent_across_a_hazard():
+    # inside a ring of obstacles: every leg out crosses one; before, the nearest free cell was
+    # taken anyway (an unchecked leg across the ring)
+    free = np.ones((12, 12), bool)
+    free[4:8, 4:8] = False  # the ring's cells and the vehicle's own
+    ring = Point(6.0, 6.0).buffer(2.0).difference(Point(6.0, 6.0).buffer(1.2))
+    inside = Point(6.0, 6.0).buffer(0.5)  # the clearance the vehicle is inside (ignored for its own leg)
+    hazards = ring.union(inside)
+    with pytest.raises(NoClearLeg, match="no clear first leg"):
+        _start(free, 6.0, 6.0, lambda f: clear_entry(_Grid(), f, 6.0, 6.0, hazards))
+    # with no hazard known the nearest free cell is still taken
+    cell, blocked = _start(free, 6.0, 6.0, None)
+    assert blocked and cell is not None

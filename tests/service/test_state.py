@@ -40,3 +40,20 @@ def test_wrong_shape_and_torn_track(tmp_path):
 
 def test_fingerprint_changes_with_input():
     assert fingerprint("a", b"b") != fingerprint("a", b"c")
+
+
+def test_events_come_from_memory_and_the_file_agrees(tmp_path, monkeypatch):
+    # /api/status asks for the last events several times a second: from memory, not by reading
+    # the whole log again; what memory no longer holds comes from the file
+    from gbnn_mission.service import state
+    monkeypatch.setattr(state, "RECENT_EVENTS", 5)
+    s = state.StateStore(tmp_path, "fp")
+    for k in range(8):
+        s.append_event({"t": k, "kind": "k", "message": str(k)})
+    monkeypatch.setattr(s, "_read_events", lambda limit: (_ for _ in ()).throw(AssertionError("read the file")))
+    assert [e["t"] for e in s.events(3)] == [5, 6, 7]
+    monkeypatch.undo()
+    monkeypatch.setattr(state, "RECENT_EVENTS", 5)
+    assert [e["t"] for e in s.events(8)] == list(range(8))  # beyond memory: the file
+    again = state.StateStore(tmp_path, "fp")  # a restarted service: the newest from the file
+    assert [e["t"] for e in again.events(5)] == [3, 4, 5, 6, 7]
