@@ -449,6 +449,8 @@ class FleetService:
     def _tick(self) -> None:
         for v in self.vehicles:
             v.follow()
+        if self.cfg.service.sonar:
+            self._sonar()
         self._persist()
         now = time.monotonic()
         out = [(v, cause) for v in self.active() if (cause := v.dropout_cause())]
@@ -504,6 +506,16 @@ class FleetService:
             st = self.status()
             self.event("done", f"every vehicle's share is covered; coverage {st['coverage_rate']:.1%} "
                        f"({st['covered_cells']}/{st['reachable_cells']} cells)")
+
+    def _sonar(self) -> None:
+        """Every vehicle's sonar contacts become obstacles, as the single vehicle's do: the
+        vehicles whose missions cross one are replanned (before, a fleet ignored the sonar)."""
+        for v in self.active():
+            with self._lock:
+                o = v.sonar.contact(self.obstacles, self.cfg.service.sonar_clearance_m)
+                if o is not None:
+                    self.obstacles.put(o)
+                    self._changed(f"sonar contact ({o.id}) from {v.name}")
 
     def _running(self, v: FleetVehicle) -> bool:
         job = self._jobs.get(v.name)

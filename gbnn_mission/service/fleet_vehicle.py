@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gbnn_mission.errors import InputError, TransportError
 from gbnn_mission.service.config import FleetSection, VehicleSection
 from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
+from gbnn_mission.service.obstacle_map import SonarScans
 from gbnn_mission.transport import ArduSubMode, handoff
 
 #: ArduSub's default WPNAV_RADIUS, and the margin of the last fix before a REACHED (runner.py)
@@ -91,6 +92,8 @@ class FleetVehicle:
         self.grid = grid
         self._connect_fn, self._topts, self._event = connect_fn, dict(transport_options), event
         self.tracker = CoverageTracker(grid.navigable.shape)
+        #: its OBSTACLE_DISTANCE scans, turned into obstacles by the fleet's loop (service.sonar)
+        self.sonar = SonarScans()
         self.track: list[tuple] = []
         self.track_buf: list[tuple] = []
         self.state = "connecting"
@@ -202,6 +205,9 @@ class FleetVehicle:
         elif name == "MISSION_ITEM_REACHED":
             link = self.link
             self._reached(f.get("seq"), link.status() if link is not None else None)
+        elif name == "OBSTACLE_DISTANCE" and self.dropped is None:
+            link = self.link
+            self.sonar.take(f, link.status() if link is not None else None)
 
     def _reached(self, seq, st) -> None:
         """The runner's rule: the share's last survey waypoint reached while sailing, near it."""

@@ -9,6 +9,8 @@ Not thread-safe by itself: the service calls it under its lock.
 
 from __future__ import annotations
 
+import threading
+
 from collections.abc import Mapping
 
 import numpy as np
@@ -133,3 +135,41 @@ class ObstacleMap:
             if 0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]:
                 new.append(p)
         return obs.sonar_obstacle(np.asarray(new), clearance_m) if new else None
+
+
+class SonarScans:
+    """One vehicle's OBSTACLE_DISTANCE scans since the control loop last looked, each with the
+    vehicle's state when it came (its fix before it, on the reader thread: a fast vehicle is
+    metres on by the time the loop reads it). The one sonar intake of the service, per vehicle."""
+
+    #: the newest scans taken at a time: older ones were taken from where the vehicle was before
+    NEWEST = 3
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._msgs: list = []
+
+    def take(self, fields: dict, status) -> None:
+        """Keep one scan (the message's fields) and the vehicle's ``status`` when it came."""
+        with self._lock:
+            self._msgs.append((fields, status))
+
+    def contact(self, obstacles: ObstacleMap, clearance_m: float):
+        """The obstacle the newest scans show on cells still free (:meth:`ObstacleMap.sonar_contact`),
+        placed from where the vehicle was at the newest; None if none (or no fix yet)."""
+        with self._lock:
+            msgs, self._msgs = self._msgs, []
+        if not msgs:
+            return None
+        st = msgs[-1][1]
+        if st is None or st.lat is None:
+            return None
+        scans = [_Fields(f) for f, _ in msgs[-self.NEWEST:]]
+        return obstacles.sonar_contact(st.lon, st.lat, st.heading_deg, scans, clearance_m)
+
+
+class _Fields:
+    """Attribute access to a message's fields dict (what sonar_points reads)."""
+
+    def __init__(self, f: dict):
+        self.__dict__.update(f)

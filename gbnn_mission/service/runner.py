@@ -31,7 +31,7 @@ from gbnn_mission.service import obstacles as obs
 from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
-from gbnn_mission.service.obstacle_map import ObstacleMap
+from gbnn_mission.service.obstacle_map import ObstacleMap, SonarScans
 from gbnn_mission.service.replan import HORIZON_MOVES, replan, warm_up
 from gbnn_mission.service.state import StateStore, fingerprint
 from gbnn_mission.transport import ArduSubMode, connect, differences, handoff
@@ -109,7 +109,7 @@ class Service:
         self._changed_at: float | None = None  # when it changed first since then (monotonic)
         self._dirty_reason = ""
         self._obstacles_unsaved = False
-        self._sonar_msgs: list = []
+        self.sonar = SonarScans()
         self._fixes: list = []  # (wall time, lon, lat, z, surveying) of each fix since the last tick
         #: (monotonic time, seq, state just before) of the latest MISSION_ITEM_REACHEDs: a part
         #: can be sailed to its end before the service has made it current (see _replan)
@@ -209,11 +209,7 @@ class Service:
                                     fields["relative_alt"] / 1000, surveying, fields["time_boot_ms"] / 1000))
             self._wake.set()
         if name == "OBSTACLE_DISTANCE" and self.cfg.service.sonar:
-            # with the vehicle's state when the scan came (its fix before it, on the reader
-            # thread), not when the loop reads it: a fast vehicle may be metres on by then
-            st = self.link.status() if self.link is not None else None
-            with self._lock:
-                self._sonar_msgs.append((fields, st))
+            self.sonar.take(fields, self.link.status() if self.link is not None else None)
             self._wake.set()
         elif name == "MISSION_CURRENT":
             if fields.get("mission_state") == mavlink.MISSION_STATE_ACTIVE:
@@ -227,17 +223,7 @@ class Service:
 
     def _sonar(self, st) -> None:
         with self._lock:
-            msgs, self._sonar_msgs = self._sonar_msgs, []
-        if not msgs:
-            return
-        st = msgs[-1][1] or st  # where the vehicle was at the newest scan
-        if st.lat is None:
-            return
-        # the newest scans only: older ones were taken from where the vehicle was before
-        scans = [_Fields(f) for f, _ in msgs[-3:]]
-        with self._lock:
-            o = self.obstacles.sonar_contact(st.lon, st.lat, st.heading_deg, scans,
-                                             self.cfg.service.sonar_clearance_m)
+            o = self.sonar.contact(self.obstacles, self.cfg.service.sonar_clearance_m)
             if o is not None:
                 self.obstacles.put(o)
                 self._changed(f"sonar contact ({o.id})")
@@ -830,10 +816,3 @@ def _dist_m(a, b) -> float:
     dlat = math.radians(b[0] - a[0])
     dlon = math.radians(b[1] - a[1]) * math.cos(math.radians(a[0]))
     return 6371000.0 * math.hypot(dlat, dlon)
-
-
-class _Fields:
-    """Attribute access to a message's fields dict (what sonar_points reads)."""
-
-    def __init__(self, f: dict):
-        self.__dict__.update(f)

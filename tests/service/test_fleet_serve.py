@@ -548,3 +548,75 @@ def test_a_failsafe_text_drops_a_sailing_vehicle_out_and_it_holds_instead_of_sai
         assert service.status()["coverage_rate"] == 1.0
     finally:
         service.stop()
+
+
+def test_a_fleet_vehicle_whose_sonar_alone_sees_a_rock_on_its_lane_sails_around_it(tmp_path, fleet_files, mocks):
+    # before, service.sonar did nothing for [[vehicle]] entries: the vehicle sailed into the rock
+    from shapely.geometry import LineString, Polygon
+
+    service = FleetService(fleet_config(tmp_path, fleet_files, mocks))
+    try:
+        service.start()
+        v3, mock3 = service.vehicles[2], mocks["v3"]
+        # a rock on the middle of one of v3's lanes, 4 m square, that the service does not know of
+        legs = [mock3._frame.to_en(it.lat, it.lon) for it in v3.current.mission.items[1:] if it.x or it.y]
+        a, b = max(zip(legs, legs[1:]), key=lambda ab: abs(ab[1][1] - ab[0][1]))  # its longest north-south leg
+        e, n = (a[0] + b[0]) / 2, (a[1] + b[1]) / 2
+        rock_en = Polygon([(e - 2, n - 2), (e + 2, n - 2), (e + 2, n + 2), (e - 2, n + 2)])
+        assert LineString([a, b]).intersects(rock_en)
+        rock = [(HOME[1] + x / (M_LAT * np.cos(np.radians(HOME[0]))), HOME[0] + y / M_LAT)
+                for x, y in rock_en.exterior.coords[:-1]]
+        for m in mocks.values():
+            m.add_obstacle(rock)  # every vehicle's sonar can see it; only v3's lane crosses it
+        wait(lambda: [o for o in service.obstacles.items.values() if o.source == "sonar"], 60, "a sonar obstacle")
+        assert any("sonar contact" in e["message"] for e in events(service, "obstacles"))
+        assert service.wait_done(120), service.status()
+        for name, m in mocks.items():
+            assert not m.entered_obstacle(), f"{name} sailed into the rock"
+        assert service.status()["coverage_rate"] == 1.0
+    finally:
+        service.stop()
+
+
+def test_an_obstacle_posted_while_a_vehicle_replans_is_checked_against_its_new_mission(tmp_path, fleet_files, mocks,
+                                                                                       monkeypatch):
+    # before, the vehicle being replanned was logged "kept ... is clear" unchecked and handed the
+    # plan made on the old map: it sailed into the obstacle posted meanwhile
+    from gbnn_mission.path.route import route_clear
+    from gbnn_mission.service import fleet as fleet_module
+
+    service = FleetService(fleet_config(tmp_path, fleet_files, mocks))
+    posted = {}
+    real = fleet_module.replan
+
+    def replan_then_post(*args, **kwargs):
+        r = real(*args, **kwargs)
+        if not posted and len(r.route.cells) > 4:  # the first replan: an obstacle on its new route
+            x, y = (int(c) for c in r.route.cells[len(r.route.cells) // 2])
+            lon, lat = service.grid.cell_to_lonlat([(x, y)])[0]
+            n, e = (lat - HOME[0]) * M_LAT, (lon - HOME[1]) * M_LAT * np.cos(np.radians(HOME[0]))
+            service.add_obstacles(json.dumps(polygon_feature(n - 2, e - 2, n + 2, e + 2, id="late", buffer_m=1.0)),
+                                  source="api")
+            posted["cell"] = (x, y)
+        return r
+
+    monkeypatch.setattr(fleet_module, "replan", replan_then_post)
+    try:
+        service.start()
+        v3 = service.vehicles[2]
+        ys, xs = np.nonzero(service.owner == 2)
+        x = int(xs.max())
+        y = int(np.median(ys[xs == x]))
+        lon, lat = service.grid.cell_to_lonlat([(x, y)])[0]
+        n, e = (lat - HOME[0]) * M_LAT, (lon - HOME[1]) * M_LAT * np.cos(np.radians(HOME[0]))
+        service.add_obstacles(json.dumps(polygon_feature(n - 2, e - 2, n + 2, e + 2, id="first", buffer_m=1.0)),
+                              source="api")
+        wait(lambda: posted, 20, "the obstacle posted during v3's replan")
+        # v3's mission is planned again with it: its legs clear of every obstacle known
+        wait(lambda: v3.current is not None and v3.state in ("running", "done")
+             and route_clear(v3.current.path, service.free()), 30, "v3's mission clear of the late obstacle")
+        assert service.wait_done(120), service.status()
+        late = service.obstacles.blocked["late"]
+        assert not (service.covered() & late).any(), "a vehicle's track swept the late obstacle's cells"
+    finally:
+        service.stop()
