@@ -21,10 +21,8 @@ POSHOLD first (an ArduSub in AUTO would otherwise sail its old mission the momen
 from __future__ import annotations
 
 import contextlib
-import math
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -33,45 +31,8 @@ from gbnn_mission.errors import InputError, TransportError
 from gbnn_mission.service.config import FleetSection, VehicleSection
 from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
 from gbnn_mission.service.obstacle_map import SonarScans
+from gbnn_mission.service.part import FINISH_MARGIN_M, WPNAV_RADIUS_M, Part, complete_here, last_waypoint, reached_end
 from gbnn_mission.transport import ArduSubMode, handoff
-
-#: ArduSub's default WPNAV_RADIUS, and the margin of the last fix before a REACHED (runner.py)
-WPNAV_RADIUS_M = 2.0
-FINISH_MARGIN_M = 2.0
-
-
-@dataclass
-class Share:
-    """The mission version a vehicle sails: its items, the route's cells, its last survey waypoint."""
-
-    version: int
-    mission: object
-    path: np.ndarray
-    #: (monotonic) when its read-back matched: a MISSION_CURRENT ACTIVE after it is this share's
-    started: float
-    last_wp: tuple[int, float, float] | None = None
-    seen_active: bool = False
-    finished: bool = False
-
-
-def last_waypoint(mission, path_end: tuple[float, float] | None = None) -> tuple[int, float, float] | None:
-    """(seq, lat, lon) of the mission's last survey waypoint: the last NAV_WAYPOINT on the path's
-    last cell ``path_end`` (lat, lon) when there is one (rtl's way home follows it), else the last
-    NAV_WAYPOINT (the single-vehicle service's rule)."""
-    wps = [it for it in mission.items[1:] if it.command == mavlink.MAV_CMD_NAV_WAYPOINT]
-    if not wps:
-        return None
-    on_end = [it for it in wps if path_end is not None and dist_m((it.lat, it.lon), path_end) < 0.5]
-    it = (on_end or wps)[-1]
-    return it.seq, it.lat, it.lon
-
-
-def dist_m(a, b) -> float:
-    """Metres between two (lat, lon) points a few hundred metres apart (equirectangular)."""
-    dlat = math.radians(b[0] - a[0])
-    dlon = math.radians(b[1] - a[1]) * math.cos(math.radians(a[0]))
-    return 6371000.0 * math.hypot(dlat, dlon)
-
 
 def moving(st) -> bool:
     """Armed in AUTO with the mission active: sailing it."""
@@ -99,7 +60,7 @@ class FleetVehicle:
         self.state = "connecting"
         self.link = None
         self.home: tuple[float, float] | None = cfg.dock_latlon
-        self.current: Share | None = None
+        self.current: Part | None = None
         self.version = 0
         self.wp_radius_m = WPNAV_RADIUS_M
         #: why it dropped out (None while it takes part) and when (monotonic)
@@ -210,18 +171,13 @@ class FleetVehicle:
             self.sonar.take(f, link.status() if link is not None else None)
 
     def _reached(self, seq, st) -> None:
-        """The runner's rule: the share's last survey waypoint reached while sailing, near it."""
+        """The share's end (:func:`~gbnn_mission.service.part.reached_end`), while it runs or is
+        being resumed (a short share can be sailed before resume returns)."""
         c = self.current
-        if c is None or c.last_wp is None or seq != c.last_wp[0] or st is None or st.lat is None:
-            return
-        sailing = (bool(st.armed) and st.mode == ArduSubMode.AUTO
-                   and st.mission_state in (mavlink.MISSION_STATE_ACTIVE, mavlink.MISSION_STATE_COMPLETE))
-        # running, or being resumed (a short share can be sailed before resume returns)
-        if sailing and (self.state == "running" or self._resuming) and dist_m((st.lat, st.lon), c.last_wp[1:]) <= (
-                self.wp_radius_m + FINISH_MARGIN_M):
+        taken, _ = reached_end(c, seq, st, self.wp_radius_m + FINISH_MARGIN_M)
+        if taken and (self.state == "running" or self._resuming):
             # it is at the waypoint: its track reaches it too, even when the last fix sampled came
-            # before it (a sped-up vehicle, a busy machine; as the single-vehicle service does),
-            # after the fixes before it (follow)
+            # before it (a sped-up vehicle, a busy machine), after the fixes before it (follow)
             with self._tlock:
                 self._fixes.append((None, c.last_wp[2], c.last_wp[1], None, True, None))
             c.finished = True
@@ -269,7 +225,8 @@ class FleetVehicle:
     def part_finished(self) -> bool:
         st, c = self.status(), self.current
         return (self.state == "running" and c is not None and st is not None
-                and (c.finished or (c.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE)))
+                and (c.finished or (c.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
+                                    and complete_here(c, st, time.monotonic(), self.wp_radius_m + FINISH_MARGIN_M))))
 
     # -- dropping out and coming back ---------------------------------------------------------
 
@@ -390,8 +347,8 @@ class FleetVehicle:
         if self.dropped is not None:  # dropped out meanwhile: it keeps holding, nothing is resumed
             raise TransportError(f"{self.name} dropped out ({self.dropped}) during the hand-over; "
                                  "left holding", call="hand_over", result="DROPPED")
-        self.current = Share(version, mission, np.asarray(path_cells), verified,
-                             last_waypoint(mission, path_end_latlon))
+        self.current = Part(version, mission, np.asarray(path_cells), verified,
+                            last_waypoint(mission, path_end_latlon))
         self.version = version
         if self.cfg.start and delay_fn is not None:
             delay_s = delay_fn()

@@ -10,12 +10,10 @@ Threads (all stopped by :meth:`Service.stop`, every wait bounded):
 from __future__ import annotations
 
 import logging
-import math
 import re
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 import shapely
@@ -32,39 +30,17 @@ from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
 from gbnn_mission.service.obstacle_map import ObstacleMap, SonarScans
+from gbnn_mission.service.part import FINISH_MARGIN_M, WPNAV_RADIUS_M, Part, complete_here, last_waypoint, reached_end
 from gbnn_mission.service.replan import HORIZON_MOVES, replan, warm_up
 from gbnn_mission.service.state import StateStore, fingerprint
 from gbnn_mission.transport import ArduSubMode, connect, differences, handoff
 from gbnn_mission.transport.params import check_acceptance_radius, set_acceptance_radius
 
 SAVE_EVERY_S = 0.5
-#: ArduSub's default WPNAV_RADIUS (every waypoint is reached within it; param2 is not stored),
-#: assumed unless mission.acceptance_radius_m sets it (then the value read back is used)
-WPNAV_RADIUS_M = 2.0
-#: how much farther the last fix before a REACHED may be (one fix of travel at 3 Hz and 2 m/s)
-FINISH_MARGIN_M = 2.0
-#: a COMPLETE away from the last survey waypoint counts as the part's end after this long armed
-#: (wall seconds: a failsafe's disarm shows in the next HEARTBEAT, within a second)
-COMPLETE_AWAY_S = 2.0
 #: ArduSub's STATUSTEXTs of its GCS failsafe ("MYGCS: 255, heartbeat lost" on the SITL; the mock
 #: says "GCS Failsafe")
 GCS_FAILSAFE = re.compile(r"gcs.*(failsafe|heartbeat lost)|heartbeat lost", re.IGNORECASE)
 log = logging.getLogger("gbnn_mission.service")
-
-
-@dataclass
-class _Current:
-    """The mission version the vehicle is sailing."""
-    version: int
-    mission: object
-    path: np.ndarray
-    #: (monotonic) when its read-back matched: a MISSION_CURRENT ACTIVE after it is this part's
-    started: float
-    seen_active: bool = False
-    #: seq and (lat, lon) of the last survey waypoint (the end item, if any, comes after it)
-    last_wp: tuple[int, float, float] | None = None
-    #: the last survey waypoint was reached while sailing (see :meth:`Service._reached_at_last_wp`)
-    finished: bool = False
 
 
 class Service:
@@ -102,7 +78,7 @@ class Service:
         self.tracker = CoverageTracker(self.base_free.shape, self.store.load_covered(self.base_free.shape))
         self.track = [tuple(p) for p in self.store.load_track()]
         self._track_buf: list = []
-        self.current: _Current | None = None
+        self.current: Part | None = None
         self.state = "starting"
         self.last_error = ""
         self._dirty = False                  # the obstacle map changed since the last plan
@@ -119,7 +95,6 @@ class Service:
         self._resuming = False  # a hand-over is under way: in AUTO the vehicle sails the new mission
         self._armed_seen = False  # armed at the last tick (an uncommanded disarm is reported)
         self._before_loss = "running"  # the state when the link was lost
-        self._complete_away_at: float | None = None  # a COMPLETE away from the last waypoint, since
         self._connect_fn, self._topts = connect_fn, dict(transport_options or {})
         #: True once the service starts missions itself (vehicle.start) or the operator started one
         self._operate = cfg.vehicle.start
@@ -425,27 +400,13 @@ class Service:
             self._replan("retry after failure")
         elif self.state == "running" and c is not None and (
                 c.finished or (c.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
-                               and self._complete_here(c, st, now))):
+                               and complete_here(c, st, now, self.wp_radius_m + FINISH_MARGIN_M))):
             # the last survey waypoint reached while sailing (whatever end item follows: a
             # NAV_LOITER_UNLIM end never completes on ArduSub), or the part COMPLETE
             self._replan("mission part complete", part_finished=True)
 
     def _where_words(self) -> str:
         return _where_words_of(self.link, self.link.link_lost())
-
-    def _complete_here(self, c, st, now: float) -> bool:
-        """A COMPLETE is the part's end if the vehicle is armed at its last survey waypoint, or
-        has stayed COMPLETE and armed for COMPLETE_AWAY_S: a vehicle disarmed by a failsafe
-        reports every item REACHED and COMPLETE at once, wherever it is, up to a second before the
-        HEARTBEAT that says it disarmed (then :meth:`_disarm_watch` reports it for what it is)."""
-        if not st.armed:
-            return False
-        if c.last_wp is None or st.lat is None or _dist_m((st.lat, st.lon), c.last_wp[1:]) <= (
-                self.wp_radius_m + FINISH_MARGIN_M):
-            return True
-        if self._complete_away_at is None or self._complete_away_at < c.started:
-            self._complete_away_at = now
-        return now - self._complete_away_at >= COMPLETE_AWAY_S
 
     # -- the link and the vehicle's own decisions ---------------------------------------------
 
@@ -540,28 +501,25 @@ class Service:
 
     def _reached_at_last_wp(self, seq, st) -> None:
         """A MISSION_ITEM_REACHED ``seq`` arrived, ``st`` the state reported just before it: the
-        current part is finished if it is the last survey waypoint, reached while armed in AUTO
-        with the mission active, and the vehicle's last fix is near that waypoint."""
+        current part is finished if it is its end (:func:`~gbnn_mission.service.part.reached_end`)
+        and the service is running it."""
         c = self.current
-        if c is None or c.last_wp is None or seq != c.last_wp[0] or st is None or st.lat is None:
+        taken, off = reached_end(c, seq, st, self.wp_radius_m + FINISH_MARGIN_M)
+        if off is None:
             return
-        sailing = (bool(st.armed) and st.mode == ArduSubMode.AUTO
-                   and st.mission_state in (mavlink.MISSION_STATE_ACTIVE, mavlink.MISSION_STATE_COMPLETE))
-        radius = self.wp_radius_m + FINISH_MARGIN_M
-        off = _dist_m((st.lat, st.lon), c.last_wp[1:])
-        if not (sailing and self.state == "running" and off <= radius):
+        if not (taken and self.state == "running"):
             log.info("REACHED %s of mission v%s not taken as its end: state %s, armed %s, mode %s, "
                      "mission state %s, last fix %.1f m from it", seq, c.version, self.state, st.armed,
                      st.mode, st.mission_state, off)
-        if sailing and self.state == "running" and off <= radius:
-            # the vehicle is at the waypoint (ArduSub reaches within 0.2 m): its track reaches it
-            # too, even when the last fixes sampled came before it (a sped-up mock, a busy machine)
-            e, n = self.grid.lonlat_to_metres(c.last_wp[2], c.last_wp[1])
-            u, v = self.grid.frame.to_grid(e, n)
-            with self._lock:
-                self.tracker.add(float(u) / self.grid.cell_size, float(v) / self.grid.cell_size)
-            c.finished = True
-            self._wake.set()
+            return
+        # the vehicle is at the waypoint (ArduSub reaches within 0.2 m): its track reaches it
+        # too, even when the last fixes sampled came before it (a sped-up mock, a busy machine)
+        e, n = self.grid.lonlat_to_metres(c.last_wp[2], c.last_wp[1])
+        u, v = self.grid.frame.to_grid(e, n)
+        with self._lock:
+            self.tracker.add(float(u) / self.grid.cell_size, float(v) / self.grid.cell_size)
+        c.finished = True
+        self._wake.set()
 
     def _follow(self, st) -> None:
         """Mark the cells the vehicle's track passes over (only while it sails the survey), from
@@ -744,8 +702,8 @@ class Service:
                                                   "planned_while_braking": braking_plan, **timing}})
             self.version = version
             lon_end, lat_end = self.grid.cell_to_lonlat(np.asarray(r.path)[-1:])[0]
-            c = _Current(version, mission, r.route.cells, marks["verified"])
-            c.last_wp = _last_waypoint(  # the path's end is in this part if it is the last
+            c = Part(version, mission, r.route.cells, marks["verified"])
+            c.last_wp = last_waypoint(  # the path's end is in this part if it is the last
                 mission, (float(lat_end), float(lon_end)) if len(r.missions) == 1 else None)
             self.current = c
             self._planned_free = free
@@ -796,23 +754,3 @@ def _outside_m(grid, lat: float, lon: float) -> float:
     """How far (lat, lon) is outside the survey area, metres (0 inside)."""
     e, n = grid.lonlat_to_metres(lon, lat)
     return float(grid.area_m.distance(shapely.Point(float(e), float(n))))
-
-
-def _last_waypoint(mission, path_end: tuple[float, float] | None = None) -> tuple[int, float, float] | None:
-    """(seq, lat, lon) of the mission's last survey waypoint: the last MAV_CMD_NAV_WAYPOINT on
-    the planned path's last cell ``path_end`` (lat, lon) when there is one (with ``end = "rtl"``
-    the way home follows it as waypoints), else the last MAV_CMD_NAV_WAYPOINT (a part of a split
-    mission ends on its own last waypoint; the end item, if any, comes after it)."""
-    wps = [it for it in mission.items[1:] if it.command == mavlink.MAV_CMD_NAV_WAYPOINT]
-    if not wps:
-        return None
-    on_end = [it for it in wps if path_end is not None and _dist_m((it.lat, it.lon), path_end) < 0.5]
-    it = (on_end or wps)[-1]
-    return it.seq, it.lat, it.lon
-
-
-def _dist_m(a, b) -> float:
-    """Metres between two (lat, lon) points a few hundred metres apart (equirectangular)."""
-    dlat = math.radians(b[0] - a[0])
-    dlon = math.radians(b[1] - a[1]) * math.cos(math.radians(a[0]))
-    return 6371000.0 * math.hypot(dlat, dlon)

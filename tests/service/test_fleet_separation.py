@@ -21,7 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.fleet.separation import TimedTrack, closest_approach
 from gbnn_mission.service.fleet import FleetService, hold_delay
-from gbnn_mission.service.fleet_vehicle import Share
+from gbnn_mission.service.part import Part
 from gbnn_mission.transport import ArduSubMode
 from gbnn_mission.transport.base import VehicleStatus
 from tests.service.conftest import HOME, M_LAT, polygon_feature
@@ -120,7 +120,7 @@ def test_the_service_delays_a_replan_that_crosses_a_sailing_vehicle_at_the_same_
     # b sails east along n = 20, from e = 20 through (20, 40) to e = 60 and on; a holds at (0, 40) and
     # is replanned north through (20, 40): the same 20 m to the crossing for both, the same time
     b.link = Still(status_at(20, 20, sailing=True, seq=2))
-    b.current = Share(1, mission_through([(20, 0), (20, 20), (20, 60), (20, 100)]), np.zeros((0, 2)), 0.0)
+    b.current = Part(1, mission_through([(20, 0), (20, 20), (20, 60), (20, 100)]), np.zeros((0, 2)), 0.0)
     b.state = "running"
     a.link = Still(status_at(0, 40))
     crossing = mission_through([(0, 40), (40, 40)])
