@@ -255,10 +255,11 @@ PEER_UNIT_FACTORS = (1.0, 1.25, 1.6)
 
 
 def peer_plan(grid, launch_en, *, spacing: float | None = None, angles_deg=None,
-              unit_factors=PEER_UNIT_FACTORS) -> dict:
+              unit_factors=PEER_UNIT_FACTORS, laps: bool = False) -> dict:
     """The peer's boustrophedon on ``grid``'s water from ``launch_en`` (projected metres): the best
-    (shortest) of its lane directions and coordinate units. Returns its path (metres), polyline
-    figures and timings; ``{"error": ...}`` if no run gave a path."""
+    (shortest) of its lane directions and coordinate units. ``laps``: with one lap around the
+    border and around each obstacle (its mowBorder and mowExclusionsBorder). Returns its path
+    (metres), polyline figures and timings; ``{"error": ...}`` if no run gave a path."""
     import coverage_path_planner as cpp
     spacing = float(spacing or grid.cell_size)
     water, nparts = peer_water(grid, launch_en)
@@ -278,7 +279,7 @@ def peer_plan(grid, launch_en, *, spacing: float | None = None, angles_deg=None,
             st = cpp.PathSettings()
             st.pattern, st.offset, st.angle = "lines", spacing / unit, math.radians(a)
             st.distanceToBorder, st.mowArea = spacing / 2 / unit, True
-            st.mowBorder, st.mowExclusionsBorder = False, False
+            st.mowBorder, st.mowExclusionsBorder = laps, laps
             t0 = time.perf_counter()
             r = cpp.PathService().computeFullTask(env, st, start)
             dt = time.perf_counter() - t0

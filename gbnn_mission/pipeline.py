@@ -9,7 +9,7 @@ place, :func:`run_planner`, so the planning mode and the sweep can be switched.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from operator import attrgetter
 
 import numpy as np
@@ -17,7 +17,7 @@ import shapely
 
 from gbnn_mission.export.layers import MapLayers
 from gbnn_mission.export.qgc_plan import PlanFence
-from gbnn_mission.geo.gridding import MAX_CELLS, Beside, Keepout, SurveyGrid, grid_survey
+from gbnn_mission.geo.gridding import MAX_CELLS, Beside, Keepout, SurveyGrid, grid_survey, with_edge_margin
 from gbnn_mission.geo.launch import DEFAULT_MAX_TRANSIT_M, leg_from_outside_ok, launch_entry
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap
@@ -27,6 +27,8 @@ from gbnn_mission.mission.duration import estimate_duration_s
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.metrics import path_metrics
 from gbnn_mission.path.route import Route, build_route, turn_angles
+from gbnn_mission.path.swath import (EdgeOptions, EdgeResult, cell_squares, complete_edges, margin_buffer, sail_area,
+                                    swath, water_m)
 from gbnn_mission.planner import plan
 from gbnn_mission.planner.base import SWEEPS, sweep_moves
 from gbnn_mission.planner.result import PlanResult
@@ -59,10 +61,11 @@ def sailed_cells(path: np.ndarray) -> np.ndarray:
     return path[np.r_[True, np.any(path[1:] != path[:-1], axis=1)]] if len(path) else path
 
 
-def leg_check(grid: SurveyGrid):
+def leg_check(grid: SurveyGrid, *, edge_margin: float = 0.0):
     """``leg_ok(a, b)`` for :func:`build_route`: the straight leg between the centres of cells a
-    and b lies inside the survey and clear of every grown obstacle (exact, in metres)."""
-    area = grid.area_m
+    and b lies inside the survey (``edge_margin`` metres inside its edge) and clear of every grown
+    obstacle (exact, in metres)."""
+    area = grid.area_m if edge_margin <= 0 else grid.area_m.buffer(-margin_buffer(edge_margin), quad_segs=8)
     keep = grid.keepout_union_m()
     shapely.prepare(area)
     if not keep.is_empty:
@@ -80,13 +83,14 @@ def leg_check(grid: SurveyGrid):
     return leg_ok
 
 
-def make_route(grid: SurveyGrid, result: PlanResult, sweep: str = DEFAULT_SWEEP) -> Route:
+def make_route(grid: SurveyGrid, result: PlanResult, sweep: str = DEFAULT_SWEEP, *,
+               edge_margin: float = 0.0) -> Route:
     """The route the vehicle sails for ``result``: with the "lanes" sweep, transits pulled taut over
     the final map's navigable cells (each pulled leg checked exactly against the survey and the
     grown obstacles); with the paper's sweep, the cell path as the paper sails it."""
     passable = result.free if sweep == "lanes" else None
     return build_route(result.path, result.move_kind_codes, passable, overlaps=result.move_overlaps,
-                       leg_ok=leg_check(grid) if passable is not None else None,
+                       leg_ok=leg_check(grid, edge_margin=edge_margin) if passable is not None else None,
                        see_through=~grid.navigable)
 
 
@@ -160,31 +164,78 @@ def return_route(grid: SurveyGrid, free: np.ndarray, frm: tuple[int, int],
 
 @dataclass(frozen=True)
 class GridPlan:
-    """One planning run on a grid: the planner's result, the route, the mission parts."""
+    """One planning run on a grid: the planner's result, the route, the mission parts, and the
+    track the missions sail (``track``: (N, 2) float cell coordinates, the route finished to the
+    water's edges by path/swath.py; the route's own cells when edges were not completed)."""
 
     result: PlanResult
     route: Route
     missions: tuple[Mission, ...]
+    track: np.ndarray | None = None
+    edges: EdgeResult | None = None
+
+
+def edge_track(grid: SurveyGrid, route: Route, *, free: np.ndarray | None = None, hazards_m=None,
+               swept_m=None, covered: np.ndarray | None = None, edge_margin: float = 0.0, at_end: bool = True,
+               edges: EdgeOptions = EdgeOptions()) -> EdgeResult:
+    """``route`` finished to the water's edges (path/swath.py :func:`complete_edges`), in grid
+    metres: lane ends run on to the edge, passes where water is left unswept. The water is the
+    survey minus every grown keepout, ``hazards_m`` (obstacles added since, grown, projected
+    metres) and the cells ``free`` lost; ``swept_m`` (projected metres) and the squares of the
+    ``covered`` cells were swept already; ``edge_margin``: legs keep that far inside the survey's
+    edge."""
+    s = grid.cell_size
+    fr = grid.frame
+    water_g = fr.geometry_to_grid(water_m(grid, hazards=hazards_m, free=free))
+    safe = sail_area(water_g, grid.area_grid(), edge_margin=edge_margin)
+    pts = (np.asarray(route.cells, float) + 0.5) * s
+    swept_g = None if swept_m is None else fr.geometry_to_grid(swept_m)
+    if covered is not None and covered.any():
+        # the covered cells' water is swept already: by this vehicle before a replan, or by the
+        # fleet's other vehicles (their parts are covered cells to this one)
+        sq = cell_squares(covered, s)
+        swept_g = sq if swept_g is None else shapely.union(swept_g, sq)
+    return complete_edges(pts, route.transit, water_g, safe, s, at_end=at_end, swept_g=swept_g,
+                          options=edges)
 
 
 def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tuple[float, float],
                  options: MissionOptions = MissionOptions(), free: np.ndarray | None = None,
                  covered: np.ndarray | None = None, heading=None, sweep: str = DEFAULT_SWEEP,
-                 algorithm: str = "gbnn", progress=None) -> GridPlan:
+                 algorithm: str = "gbnn", progress=None, edges: EdgeOptions | None = EdgeOptions(),
+                 edge_margin: float = 0.0, hazards_m=None, swept_m=None,
+                 edge_water: np.ndarray | None = None) -> GridPlan:
     """Plan coverage on ``grid`` from cell ``start`` and build the mission parts (home =
     ``launch_latlon``). ``free`` ([y, x] bool, default the navigable cells) is the map as it is now
     (a replan's dynamic obstacles); ``covered`` and ``heading`` carry what the vehicle has done.
-    The first leg of the missions goes from home to ``start``."""
+    The first leg of the missions goes from home to ``start``. ``edges``: how the route is
+    finished to the water's edges (:func:`edge_track`; None: the route as planned, through the
+    cell centres), with ``edge_margin``, ``hazards_m`` (obstacles added since gridding, grown,
+    projected metres), ``swept_m`` (the water the vehicle has swept already) and ``edge_water``
+    ([y, x] bool, default ``free``: the cells whose water the edge stage may sail; a fleet's
+    vehicle gets its own part, the others' kept a cell away as obstacles are)."""
     grid_map = GridMap(grid.navigable if free is None else free, name=grid.survey.name)
     result = run_planner(grid_map, start, algorithm=algorithm, sweep=sweep, covered=covered,
                          heading=heading, progress=progress)
-    route = make_route(grid, result, sweep)
+    route = make_route(grid, result, sweep, edge_margin=edge_margin)
     back = None
     if options.end == "rtl":
         back = return_route(grid, result.free, tuple(route.cells[-1]), launch_latlon)
-    missions = tuple(build_mission(route.cells, grid, options, launch_latlon=launch_latlon,
+    track, done = route.cells, None
+    if edges is not None and sweep != "lanes":
+        # the paper's route is its cell path: a transit leg there may pass over cells nothing else
+        # sweeps (the lanes sweep ends a transit at the first such cell), so no pass replaces one
+        edges = replace(edges, transits=False)
+    if edges is not None and len(route.cells) > 1:
+        done = edge_track(grid, route, free=free if edge_water is None else edge_water, hazards_m=hazards_m,
+                          swept_m=swept_m, covered=covered,
+                          edge_margin=edge_margin, at_end=options.end != "rtl", edges=edges)
+        track = done.track / grid.cell_size - 0.5   # float cells: build_mission's cell_to_lonlat
+        if back is not None and not np.allclose(track[-1], route.cells[-1]):
+            track = np.vstack([track, route.cells[-1:]])   # the way home starts at the route's end
+    missions = tuple(build_mission(track, grid, options, launch_latlon=launch_latlon,
                                    return_cells=back))
-    return GridPlan(result, route, missions)
+    return GridPlan(result, route, missions, np.asarray(track, float), done)
 
 
 @dataclass(frozen=True)
@@ -204,18 +255,22 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
                 crs: str | int | None = None, start_latlon: tuple[float, float] | None = None,
                 options: MissionOptions = MissionOptions(), max_cells: int = MAX_CELLS,
                 algorithm: str = "gbnn", sweep: str = DEFAULT_SWEEP, progress=None,
-                max_transit_m: float = DEFAULT_MAX_TRANSIT_M) -> SurveyPlan:
+                max_transit_m: float = DEFAULT_MAX_TRANSIT_M, edge_margin: float = 0.0,
+                edges: EdgeOptions | None = EdgeOptions()) -> SurveyPlan:
     """Grid ``survey``, plan coverage from the launch point, and build the mission parts.
 
     ``start_latlon`` (lat, lon) is the launch point, inside the survey or outside it (a dock; at
     most ``max_transit_m`` from it): the mission sails a clear straight transit from it to the
     nearest cell it can reach (geo/launch.py). By default the launch point is the centre of the
     first navigable cell in lane order. ``sweep``: "lanes" (default, survey-grade) or "paper".
+    ``edges`` and ``edge_margin`` (metres the track keeps inside the survey's edge): how the route
+    is finished to the water's edges (:func:`plan_on_grid`; docs/swath.md).
     Raises the package's errors (see :func:`grid_survey`, :func:`launch_entry`, :func:`build_mission`).
     """
     if sweep not in SWEEPS:
         sweep_moves(sweep)  # raises, naming the choices
     grid = grid_survey(survey, cell_size=cell_size, lane_angle=lane_angle, crs=crs, max_cells=max_cells)
+    grid = with_edge_margin(grid, edge_margin)
     if start_latlon is None:
         xs, ys = np.nonzero(grid.navigable.T)  # x-major: first lane, lowest cell
         start = (int(xs[0]), int(ys[0]))
@@ -230,25 +285,30 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
     areas = Beside(grid.cell_areas, grid.navigable, area_grid=grid.area_grid())
     try:
         gp = plan_on_grid(grid, start, launch_latlon=start_latlon, options=options, sweep=sweep,
-                          algorithm=algorithm, progress=progress)
+                          algorithm=algorithm, progress=progress, edges=edges, edge_margin=edge_margin)
     finally:
         areas.join()
-    layers = map_layers(grid, gp.missions, start_latlon)
+    swept = measure_swept(grid, track_metres(grid, gp.missions, start_latlon))
+    layers = map_layers(grid, gp.missions, start_latlon, swept=swept)
     return SurveyPlan(grid, gp.result, start_latlon, gp.missions, layers,
                       plan_fence(grid, start_latlon, first_cell=start),
                       survey_report(grid, gp, start_latlon, options, sweep=sweep,
-                                    cell_areas=areas.result()))
+                                    cell_areas=areas.result(), edge_margin=edge_margin, swept=swept))
 
 
-def map_layers(grid: SurveyGrid, missions, launch_latlon) -> MapLayers:
+def map_layers(grid: SurveyGrid, missions, launch_latlon, *, swept: "SweptFigures | None" = None) -> MapLayers:
     track = [(launch_latlon[1], launch_latlon[0])]
     for m in missions:
         for it in m.items[1:]:
             if it.has_position and (it.lon, it.lat) != track[-1]:
                 track.append((it.lon, it.lat))
-    keep = tuple(Keepout(grid.geometry_to_lonlat(k.geometry), k.label, k.clearance_m, k.source)
+    keep = tuple(Keepout(grid.geometry_to_lonlat(k.geometry), k.label, k.clearance_m, k.source, k.cause)
                  for k in grid.keepouts)
-    return MapLayers(grid.survey.name, grid.survey.area, keep, tuple(track), tuple(missions), grid.epsg)
+    extra = {} if swept is None else {"swath": grid.geometry_to_lonlat(swept.swept_m),
+                                      "unswept": grid.geometry_to_lonlat(swept.unswept_m),
+                                      "swept_share": swept.share}
+    return MapLayers(grid.survey.name, grid.survey.area, keep, tuple(track), tuple(missions), grid.epsg,
+                     **extra)
 
 
 def _ring(ring) -> tuple:
@@ -332,8 +392,41 @@ def depth_plan(options: MissionOptions) -> list[dict]:
     return parts
 
 
+@dataclass(frozen=True)
+class SweptFigures:
+    """The water a track sweeps (path/swath.py, docs/swath.md), in projected metres: the
+    navigable water within its swath (``swept_m``: the track grown by half the spacing), the
+    water it leaves (``unswept_m``, pieces of at least 1 cm2), the ``share`` swept, the water's
+    area."""
+
+    swept_m: object
+    unswept_m: object
+    share: float
+    water_m2: float
+
+
+def measure_swept(grid: SurveyGrid, track_m: np.ndarray) -> SweptFigures:
+    """:class:`SweptFigures` of the exported track ``track_m`` (projected metres)."""
+    water = water_m(grid)
+    sw = swath(track_m, grid.cell_size)
+    left = shapely.difference(water, sw)
+    share = 1.0 if water.area == 0 else 1.0 - float(left.area / water.area)
+    pieces = [g for g in shapely.get_parts(left) if g.area >= 1e-4]
+    return SweptFigures(shapely.intersection(water, sw), shapely.union_all(pieces) if pieces else shapely.Polygon(), share,
+                        float(water.area))
+
+
+def swept_figures(swept: SweptFigures, *, edge_margin: float = 0.0) -> dict:
+    """The report's swept-water fields: ``swept_share`` (the share of the navigable water within
+    half a spacing of the exported track), ``navigable_water_m2``, ``unswept_water_m2``,
+    ``edge_margin_m``."""
+    return {"swept_share": swept.share, "navigable_water_m2": swept.water_m2,
+            "unswept_water_m2": swept.water_m2 * (1.0 - swept.share), "edge_margin_m": float(edge_margin)}
+
+
 def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
-                  sweep: str = DEFAULT_SWEEP, cell_areas=None) -> dict:
+                  sweep: str = DEFAULT_SWEEP, cell_areas=None, edge_margin: float = 0.0,
+                  swept: SweptFigures | None = None) -> dict:
     """The JSON report of ``plan`` (see the README, section From a geo-referenced survey for
     every field). ``cell_areas``: the grid's :meth:`SurveyGrid.cell_areas`, if computed already."""
     result, missions = gp.result, gp.missions
@@ -359,6 +452,9 @@ def survey_report(grid: SurveyGrid, gp: GridPlan, launch_latlon, options, *,
         "survey_area_m2": survey_area, "covered_area_m2": covered,
         "coverage_rate": covered / survey_area if survey_area else 0.0,
         "navigable_coverage_rate": m["covered_cells"] / nav if nav else 0.0,
+        # the water the sensor swept (docs/swath.md): the exported track grown by half the
+        # spacing against the survey minus every grown obstacle; coverage_rate counts cells
+        **swept_figures(swept or measure_swept(grid, pts), edge_margin=edge_margin),
         "sweep": sweep,
         "path_length_m": length, "path_length_cells": pm["path_length"],
         "transit_m": transit, "survey_path_m": length - transit,

@@ -26,7 +26,8 @@ def _wps(plan):
 
 def test_lane_aligned_open_survey_two_waypoints_per_lane_and_no_diagonal():
     s = _rect(200, 120)
-    p = plan_survey(s, cell_size=10, lane_angle=0, options=MissionOptions(depth=3))
+    # the route through the cell centres (edges=None): exactly the lanes
+    p = plan_survey(s, cell_size=10, lane_angle=0, options=MissionOptions(depth=3), edges=None)
     r = p.report
     lanes = int(np.count_nonzero(p.grid.navigable.any(axis=0)))  # columns with water
     assert r["navigable_coverage_rate"] == 1.0
@@ -34,6 +35,13 @@ def test_lane_aligned_open_survey_two_waypoints_per_lane_and_no_diagonal():
     assert r["waypoint_count"] == 2 * lanes
     assert r["path_length_m"] == pytest.approx(r["floor_m"] - 10, abs=0.5)  # one cell fewer moves than cells
     assert r["turns"] == 2 * lanes - 2
+    # finished to the edges (the default): the same lanes, each end run on by at most a spacing
+    # (the survey, square in lon/lat, is 1 degree off the lanes in UTM), a pass along the edges
+    # the lanes slant away from, and the whole water swept
+    e = plan_survey(s, cell_size=10, lane_angle=0, options=MissionOptions(depth=3)).report
+    assert e["swept_share"] >= 0.9999 > r["swept_share"]
+    assert r["path_length_m"] < e["path_length_m"] <= r["path_length_m"] + 2 * lanes * 10 + 2 * 120
+    assert 2 * lanes <= e["waypoint_count"] <= 2 * lanes + 6
     # the duration counts ArduSub's stop at every waypoint and its turns (mission/duration.py)
     from gbnn_mission.mission.duration import estimate_duration_s
     from gbnn_mission.pipeline import track_metres

@@ -17,7 +17,9 @@ from gbnn_mission.mission.items import Mission
 @dataclass(frozen=True)
 class MapLayers:
     """Layers of a planned survey. ``track`` is (lon, lat) pairs: launch point, then every
-    waypoint of every part in order; ``missions`` are the parts."""
+    waypoint of every part in order; ``missions`` are the parts. ``swath`` (the water the track
+    sweeps), ``unswept`` (the navigable water it leaves) and ``swept_share`` (docs/swath.md),
+    when the pipeline measured them."""
 
     name: str
     survey: BaseGeometry
@@ -25,6 +27,9 @@ class MapLayers:
     track: tuple[tuple[float, float], ...]
     missions: tuple[Mission, ...]
     epsg: int | None = None
+    swath: BaseGeometry | None = None
+    unswept: BaseGeometry | None = None
+    swept_share: float | None = None
 
     def waypoint_rows(self) -> tuple[tuple, ...]:
         """(part, seq, command, lat, lon, z) of every item that has a position (home excluded);

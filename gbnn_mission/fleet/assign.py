@@ -23,6 +23,7 @@ from gbnn_mission.geo.gridding import SurveyGrid
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import MissionOptions
+from gbnn_mission.path.swath import EdgeOptions
 from gbnn_mission.pipeline import (DEFAULT_SPEED_M_S, DEFAULT_SWEEP, GridPlan, plan_on_grid, run_planner,
                                    track_metres)
 
@@ -185,14 +186,17 @@ def divide(grid: SurveyGrid, starts, *, launch_latlons, options: MissionOptions 
     speed = options.speed or DEFAULT_SPEED_M_S
     stays = options.end == "loiter"  # surfaced (surface) or recovered (rtl): out of the way
 
-    def plan_all(state):
+    def plan_all(state, edges=None):
         parts = make(state)
         out = []
         for k in range(n):
             part = parts[runs[k]]
             given = covered | (todo & ~part)
+            # the edge stage (path/swath.py) sails and sweeps only this vehicle's own water: the
+            # other parts are kept out of it by a cell, as obstacles are
             gp = plan_on_grid(grid, starts[k], launch_latlon=launch_latlons[k], options=options,
-                              free=free, covered=given, heading=headings[k], sweep=sweep)
+                              free=free, covered=given, heading=headings[k], sweep=sweep,
+                              edges=edges, edge_water=free & ~(todo & ~part))
             pts = track_metres(grid, gp.missions, launch_latlons[k])
             track = TimedTrack.from_points(pts, speed_m_s=options.speed, depth_m=depth, stays=stays,
                                            waits=not at_surface)
@@ -200,12 +204,15 @@ def divide(grid: SurveyGrid, starts, *, launch_latlons, options: MissionOptions 
                                    gp.result.covered & ~given, track))
         return out
 
-    best, done = None, 0
+    # the parts are balanced on the routes through the cell centres (the edge stage's passes
+    # come and go as a cut moves along an edge, which the balancing does not converge on), then
+    # each part is finished to its edges once
+    best, done, best_state = None, 0, state
     for done in range(1, max(rounds, 1) + 1):
         vehicles = plan_all(state)
         durations = [v.duration_s for v in vehicles]
         if best is None or max(durations) < max(x.duration_s for x in best):
-            best = vehicles
+            best, best_state = vehicles, state
         if n == 1 or max(durations) <= BALANCE_TOLERANCE * min(durations):
             break
         by_run = [0.0] * n
@@ -215,6 +222,25 @@ def divide(grid: SurveyGrid, starts, *, launch_latlons, options: MissionOptions 
         if new == state:
             break
         state = new
+    # then balanced again with the edges finished, from there, in smaller steps (a part's passes
+    # make its duration jump as a cut moves; the best of those rounds is kept)
+    gentle = {partition.rebalance: dict(damping=0.3), partition.reweight: dict(power=0.25)}.get(update, {})
+    state, best = best_state, None
+    for more in range(max(rounds, 1)):
+        vehicles = plan_all(state, EdgeOptions())
+        durations = [v.duration_s for v in vehicles]
+        if best is None or max(durations) < max(x.duration_s for x in best):
+            best = vehicles
+        if n == 1 or max(durations) <= BALANCE_TOLERANCE * min(durations):
+            break
+        by_run = [0.0] * n
+        for k, v in enumerate(vehicles):
+            by_run[runs[k]] = v.duration_s
+        new = update(state, by_run, **gentle)
+        if new == state:
+            break
+        state = new
+    done += more + 1
     delays, closest = separate([v.track for v in best], separation_m, speed_m_s=speed)
     vehicles = tuple(VehiclePlan(v.index, v.start, v.launch_latlon, v.part, v.plan, v.swept, v.track, d)
                      for v, d in zip(best, delays))

@@ -488,3 +488,28 @@ def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float, *, near=
                 break
         if not changed:
             return
+
+
+def with_edge_margin(grid: SurveyGrid, margin_m: float) -> SurveyGrid:
+    """``grid`` with the navigable cells kept ``margin_m`` (metres, >= 0) inside the survey's
+    edge: a cell whose centre is nearer the edge is dropped, and so is one whose leg to a
+    navigable neighbour comes nearer (as :func:`grid_survey` drops legs leaving the survey).
+    Raises :class:`ParameterError` for a margin that is negative or not finite, and
+    :class:`GeometryError` when no cell is left."""
+    if not isinstance(margin_m, (int, float)) or not math.isfinite(margin_m) or margin_m < 0:
+        raise ParameterError(f"--edge-margin {margin_m!r} must be a finite number >= 0 metres")
+    if margin_m == 0:
+        return grid
+    s = grid.cell_size
+    # a buffer's rounded corners are chords, nearer the edge than its radius: 16 segments a
+    # quarter come at most 0.5 % nearer (path/swath.py margin_buffer)
+    area_g = grid.area_grid().buffer(-_INSET_M - float(margin_m) / math.cos(math.pi / 64))
+    shapely.prepare(area_g)
+    nav = grid.navigable & centres_inside(area_g, s, grid.navigable.shape)
+    _drop_legs_leaving(nav, area_g, s)
+    if not nav.any():
+        raise GeometryError(f"{grid.survey.name}: no navigable cell is {margin_m:g} m inside the "
+                            "survey's edge; lower --edge-margin")
+    nav.setflags(write=False)
+    from dataclasses import replace
+    return replace(grid, navigable=nav)

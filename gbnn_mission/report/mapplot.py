@@ -46,6 +46,16 @@ def _rings(g):
             yield np.asarray(p.exterior.coords), [np.asarray(r.coords) for r in p.interiors]
 
 
+def _area(ax, geom, *, label: str, **style) -> None:
+    """Draw the polygons of ``geom`` with their holes (one legend entry)."""
+    from shapely.plotting import patch_from_polygon
+    first = True
+    for p in shapely.get_parts(geom):
+        if p.geom_type == "Polygon" and not p.is_empty:
+            ax.add_patch(patch_from_polygon(p, label=label if first else None, **style))
+            first = False
+
+
 def _nice(length: float) -> float:
     """A 1/2/5 x 10^k length near a fifth of ``length``."""
     target = max(length / 5.0, 1e-9)
@@ -80,6 +90,13 @@ def render_png(layers: MapLayers, *, vehicles=()) -> bytes:
             t = pr.xy(v.layers.track)
             ax.plot(*t.T, color=v.colour, lw=0.8, zorder=4, label=f"vehicle {v.number}")
             ax.plot(*t[0], marker="o", color=v.colour, mec="k", ms=7, ls="none", zorder=6)
+    if layers.swath is not None and not layers.swath.is_empty:
+        _area(ax, pr.geom(layers.swath), fc="#7fc97f", alpha=0.45, lw=0, zorder=2.5,
+              label="water swept (track + half a spacing each side)")
+    if layers.unswept is not None and not layers.unswept.is_empty:
+        # strong and outlined: a sliver a few centimetres wide still shows
+        _area(ax, pr.geom(layers.unswept), fc="#ff00cc", ec="#ff00cc", lw=1.5, zorder=3.5,
+              label="water left unswept")
     if len(layers.track) >= 2:
         t = pr.xy(layers.track)
         ax.plot(*t.T, color="#333", lw=0.6, zorder=4, label="track")
@@ -95,7 +112,8 @@ def render_png(layers: MapLayers, *, vehicles=()) -> bytes:
     ax.set_xlabel(f"east (m) from {pr.e0:.0f} E, EPSG:{layers.epsg}")
     ax.set_ylabel(f"north (m) from {pr.n0:.0f} N")
     what = f"{len(vehicles)} vehicles" if vehicles else f"{len(layers.missions)} mission part(s)"
-    ax.set_title(f"{layers.name}: {what}, red = obstacles grown by their clearance", fontsize=9)
+    swept = "" if layers.swept_share is None else f", {100 * layers.swept_share:.2f}% of the water swept"
+    ax.set_title(f"{layers.name}: {what}{swept}, red = obstacles grown by their clearance", fontsize=9)
     ax.legend(loc="upper right", fontsize=8)
     buf = io.BytesIO()
     try:

@@ -125,6 +125,8 @@ def plan_data(layers: MapLayers, *, vehicles=()) -> dict:
         "launch": None if fleet else _launch(layers),
         "parts": len(layers.missions),
         "vehicles": fleet,
+        # the water the swath leaves (docs/swath.md), drawn in a strong colour
+        "unswept": _geo(layers.unswept), "swept_share": layers.swept_share,
     }
 
 
@@ -199,6 +201,8 @@ def render_html(layers: MapLayers, *, vehicles=(), basemap: Basemap | None = Non
     what = (_fleet_summary(data["vehicles"]) if data["vehicles"] else
             f"{data['parts']} mission part(s), {n_wp} waypoint(s)")
     summary = (f"{what}, {len(data['keepouts'])} obstacle(s) and island(s) grown by their clearance"
+               + (f", {100 * layers.swept_share:.2f}% of the navigable water swept"
+                  if layers.swept_share is not None else "")
                + (f", planned in EPSG:{layers.epsg}" if layers.epsg else ""))
     return _PAGE.format(title=html.escape(layers.name), summary=html.escape(summary),
                         referrer=REFERRER_POLICY, attribution=html.escape(basemap.attribution),

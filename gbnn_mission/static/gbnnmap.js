@@ -51,6 +51,7 @@ window.GbnnMap = (function () {
     launch:   {className: "gbnn-launch", radius: 7, color: "#000", weight: 2, fillColor: "#ffd400", fillOpacity: 1},
     covered:  {className: "gbnn-covered", color: "#2e7d32", weight: 0, fillColor: "#66bb6a", fillOpacity: 0.55},
     remainder: {className: "gbnn-remainder", color: "#1565c0", weight: 2, dashArray: "6 4"},
+    unswept:  {className: "gbnn-unswept", color: "#ff00cc", weight: 2, fillColor: "#ff00cc", fillOpacity: 0.9},
     sailed:   {className: "gbnn-sailed", color: "#000", weight: 1.5},
     vehicle:  {className: "gbnn-vehicle", color: "#000", fillColor: "#ff6f00"},
     // a fleet vehicle's layers: the colour is the vehicle's (vehicleStyle)
@@ -291,7 +292,7 @@ window.GbnnMap = (function () {
    * with a fleet, ``vehicles`` holds each vehicle's {number, colour, area, track, waypoints, launch}.
    */
   function drawPlan(map, data) {
-    const n = {survey: 0, islands: 0, grown: 0, raw: 0, track: 0, waypoints: 0, launch: 0, vehicles: []};
+    const n = {survey: 0, islands: 0, grown: 0, raw: 0, track: 0, unswept: 0, waypoints: 0, launch: 0, vehicles: []};
     const groups = {};
     const group = name => (groups[name] = groups[name] || L.featureGroup().addTo(map));
     const survey = L.geoJSON(data.survey, {style: () => STYLE.survey, interactive: false});
@@ -322,6 +323,12 @@ window.GbnnMap = (function () {
         .addTo(group("Mission track"));
       n.track = 1;
     }
+    if (data.unswept) {
+      const share = data.swept_share == null ? "" : ` (${(100 * data.swept_share).toFixed(2)}% of the water swept)`;
+      const u = shape(data.unswept, STYLE.unswept);
+      tip(u, `water the swath leaves unswept${share}`, true).addTo(group("Unswept water"));
+      n.unswept = 1;
+    }
     fl.rest();
     const wps = group("Waypoints");
     for (const w of data.waypoints) {
@@ -347,6 +354,7 @@ window.GbnnMap = (function () {
     if (n.grown) entries.push(["grown", "obstacle + clearance", "area"]);
     if (n.raw) entries.push(["raw", "obstacle as given", "area"]);
     if (n.track) entries.push(["track", "mission track", "line"]);
+    if (n.unswept) entries.push(["unswept", "water left unswept", "area"]);
     if (n.waypoints) entries.push(["waypoint", `${n.waypoints} waypoints`, "dot"]);
     if (n.launch) entries.push(["launch", "launch / home", "dot"]);
     for (const v of fleet) {

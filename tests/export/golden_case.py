@@ -17,8 +17,11 @@ START = (-42.87953005, 147.33073155)
 def golden_plan():
     s = Survey.from_file(EXAMPLES / "harbour.survey.geojson",
                          obstacles=[EXAMPLES / "harbour.obstacles.geojson"], clearance=1)
+    # the route through the cell centres (edges=None): the golden files pin the file formats, and
+    # the edge stage (path/swath.py, tested in tests/path and tests/test_swept_water.py) only
+    # moves and adds waypoints, written by the same writers
     return plan_survey(s, cell_size=10, start_latlon=START,
-                       options=MissionOptions(depth=3, speed=0.8, max_items=40, name="harbour"))
+                       options=MissionOptions(depth=3, speed=0.8, max_items=40, name="harbour"), edges=None)
 
 
 def golden_outputs(folder: Path):

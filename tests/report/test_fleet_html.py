@@ -8,6 +8,7 @@ import dataclasses
 import json
 import re
 
+import numpy as np
 import pytest
 from shapely.geometry import Point, shape
 
@@ -81,8 +82,11 @@ def test_the_page_carries_each_vehicle_as_planned(fleet):
         assert v["duration_s"] == pytest.approx(rep["estimated_duration_s"])
         assert v["launch_delay_s"] == pytest.approx(rep["launch_delay_s"])
         assert area.area > 0 and survey.contains(area)
-        # most of its waypoints lie in its own area (the rest are transits over another's)
-        inside = sum(area.buffer(1e-6).contains(Point(w["lon"], w["lat"])) for w in v["waypoints"])
+        # most of its waypoints lie in its own area, or within a cell of it where its lane ends run
+        # on to the survey's edge and its passes sweep the water there (docs/swath.md); the rest
+        # are transits over another's
+        cell_deg = 8.0 / (111_320.0 * np.cos(np.radians(DOCK[0])))
+        inside = sum(area.buffer(cell_deg).contains(Point(w["lon"], w["lat"])) for w in v["waypoints"])
         assert inside > 0.8 * len(v["waypoints"])
     for i in range(N):  # each cell swept by one vehicle: the areas only touch
         for j in range(i + 1, N):

@@ -1,0 +1,192 @@
+"""The swept water (path/swath.py): the share against an independent computation, the edge stage's
+legs inside the survey and clear of every grown obstacle, the swept water a replan starts from."""
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from shapely.geometry import Polygon, box
+
+from gbnn_mission.path.swath import (ROUNDING_M, EdgeOptions, SweptWater, complete_edges, sail_area,
+                                     swath, swept_share)
+
+
+def independent_share(track, water, spacing: float) -> float:
+    """The share of ``water`` within half a spacing (+ the rounding allowance) of ``track``,
+    built without shapely's line buffer: each leg's rectangle (its two sides offset along the
+    normal) and a disc (a 256-gon) at each vertex, unioned."""
+    r = spacing / 2 + ROUNDING_M
+    p = np.asarray(track, float)
+    shapes = []
+    ang = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+    for x, y in p:
+        shapes.append(Polygon(np.column_stack([x + r * np.cos(ang), y + r * np.sin(ang)])))
+    for a, b in zip(p[:-1], p[1:]):
+        d = b - a
+        n = np.hypot(*d)
+        if n == 0:
+            continue
+        nx, ny = -d[1] / n * r, d[0] / n * r
+        shapes.append(Polygon([(a[0] + nx, a[1] + ny), (b[0] + nx, b[1] + ny),
+                               (b[0] - nx, b[1] - ny), (a[0] - nx, a[1] - ny)]))
+    swept = shapely.union_all(shapes)
+    return shapely.intersection(water, swept).area / water.area
+
+
+@st.composite
+def surveys(draw):
+    """A random survey (a jittered polygon) with island holes, minus a few obstacles, and a
+    random track in it."""
+    w = draw(st.floats(20, 120))
+    h = draw(st.floats(20, 120))
+    jit = draw(st.lists(st.floats(-0.2, 0.2), min_size=8, max_size=8))
+    ring = [(0 + jit[0] * w, 0 + jit[1] * h), (w + jit[2] * w, 0 + jit[3] * h),
+            (w + jit[4] * w, h + jit[5] * h), (0 + jit[6] * w, h + jit[7] * h)]
+    outer = Polygon(ring).buffer(0)
+    holes = []
+    for cx, cy, r in draw(st.lists(st.tuples(st.floats(0.2, 0.8), st.floats(0.2, 0.8), st.floats(1, 6)), max_size=3)):
+        holes.append(shapely.Point(cx * w, cy * h).buffer(r, quad_segs=4))
+    survey = outer.difference(shapely.union_all(holes)) if holes else outer
+    obstacles = [box(cx * w, cy * h, cx * w + a, cy * h + b) for cx, cy, a, b in draw(st.lists(
+        st.tuples(st.floats(0, 1), st.floats(0, 1), st.floats(1, 15), st.floats(1, 15)), max_size=3))]
+    water = survey.difference(shapely.union_all(obstacles)) if obstacles else survey
+    n = draw(st.integers(2, 12))
+    pts = draw(st.lists(st.tuples(st.floats(-0.1 * w, 1.1 * w), st.floats(-0.1 * h, 1.1 * h)),
+                        min_size=n, max_size=n))
+    spacing = draw(st.floats(1.0, 12.0))
+    return water, np.asarray(pts, float), spacing
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(surveys())
+def test_swept_share_matches_an_independent_computation(case):
+    water, track, spacing = case
+    if water.is_empty or water.area < 1.0:
+        return
+    ours = swept_share(track, water, spacing)
+    theirs = independent_share(track, water, spacing)
+    # the two polygonal circles differ (shapely's 32-gon, the test's 256-gon): at most the area
+    # between them at each vertex, 0.65 % of a disc of radius r
+    r = spacing / 2 + ROUNDING_M
+    slack = len(track) * 0.0065 * math.pi * r * r / water.area + 1e-9
+    assert 0.0 <= ours <= 1.0
+    assert ours == pytest.approx(theirs, abs=slack)
+
+
+def test_swept_share_of_a_lane_and_of_nothing():
+    water = box(0, 0, 100, 10)
+    assert swept_share([(0, 5), (100, 5)], water, 10.0) == pytest.approx(1.0)
+    assert swept_share([(0, 2.5), (100, 2.5)], water, 5.0) == pytest.approx(0.5 + ROUNDING_M / 10, rel=1e-6)
+    assert swept_share([(50, 50)], water, 1.0) == 0.0
+
+
+def _lanes(w: int, h: int, s: float):
+    """A boustrophedon through the centres of a w x h grid of s-metre cells (grid metres)."""
+    pts = []
+    for x in range(w):
+        ys = (0, h - 1) if x % 2 == 0 else (h - 1, 0)
+        pts += [((x + 0.5) * s, (ys[0] + 0.5) * s), ((x + 0.5) * s, (ys[1] + 0.5) * s)]
+    return np.asarray(pts)
+
+
+@st.composite
+def edge_cases(draw):
+    """A rectangle of lanes whose survey edge is cut by a slanted line, with an obstacle inside."""
+    s = draw(st.sampled_from([2.0, 4.0, 5.0, 10.0]))
+    w, h = draw(st.integers(3, 9)), draw(st.integers(3, 12))
+    top = draw(st.floats(0.0, 0.9)) * s
+    slope = draw(st.floats(-0.3, 0.3))
+    area = Polygon([(-draw(st.floats(0, 0.49)) * s, -draw(st.floats(0, 0.49)) * s), (w * s + 0.3 * s, -0.2 * s),
+                    (w * s + 0.4 * s, h * s + top + slope * w * s), (-0.1 * s, h * s + top)]).buffer(0)
+    ox, oy = draw(st.floats(1, w - 2)), draw(st.floats(1, h - 2))
+    keep = box(ox * s, oy * s, ox * s + 0.6 * s, oy * s + 0.6 * s)
+    return s, w, h, area, keep
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(edge_cases())
+def test_every_leg_the_edge_stage_makes_stays_inside_and_clear(case):
+    s, w, h, area, keep = case
+    water = area.difference(keep)
+    # the lanes, with the cells whose square touches the obstacle left out (as the grid does)
+    pts = _lanes(w, h, s)
+    pts = pts[[not keep.intersects(box(x - s / 2, y - s / 2, x + s / 2, y + s / 2)) or i in (0, len(pts) - 1)
+               for i, (x, y) in enumerate(pts)]]
+    legs = shapely.linestrings(np.stack([pts[:-1], pts[1:]], axis=1))
+    if not shapely.covers(area, legs).all() or shapely.intersects(keep, legs).any():
+        return   # not a track the planner would make: nothing to finish
+    transit = np.zeros(len(pts) - 1, bool)
+    safe = sail_area(water, area)
+    for opts in (EdgeOptions(), EdgeOptions(lane_ends="edge"), EdgeOptions(transits=False)):
+        res = complete_edges(pts, transit, water, safe, s, options=opts)
+        q = res.track
+        out = shapely.linestrings(np.stack([q[:-1], q[1:]], axis=1))
+        assert shapely.covers(area, out).all(), "a leg leaves the survey"
+        assert not shapely.intersects(keep, out).any(), "a leg touches the obstacle"
+        before = swept_share(pts, water, s)
+        assert swept_share(q, water, s) >= before - 1e-9
+
+
+def test_the_edge_stage_sweeps_a_slanted_edge_and_a_parallel_strip():
+    s = 10.0
+    pts = _lanes(5, 8, s)
+    # the last lane's centre is 8 m from the east edge (a strip of 3 m the lanes miss), the north
+    # edge slants up by 6 m across the survey
+    area = Polygon([(0, 0), (58, 0), (58, 86), (0, 80)])
+    transit = np.zeros(len(pts) - 1, bool)
+    before = swept_share(pts, area, s)
+    res = complete_edges(pts, transit, area, sail_area(area, area), s)
+    assert before < 0.95
+    assert swept_share(res.track, area, s) >= 0.999
+    assert res.extended > 0 and res.passes > 0
+    # the passes go where water was left, not round the whole border
+    border = area.exterior.length
+    assert res.added_m < 0.6 * border
+
+
+def test_an_edge_margin_keeps_every_new_leg_off_the_edge():
+    s = 10.0
+    pts = _lanes(5, 8, s)
+    area = Polygon([(0, 0), (58, 0), (58, 86), (0, 80)])
+    transit = np.zeros(len(pts) - 1, bool)
+    res = complete_edges(pts, transit, area, sail_area(area, area, edge_margin=2.0), s)
+    inner = area.buffer(-2.0 + 1e-6)
+    q = res.track
+    new = [shapely.LineString([a, b]) for a, b in zip(q[:-1], q[1:])]
+    # the lanes' own legs (through the centres, 5 m from the edge) and every added leg
+    assert all(inner.covers(g) for g in new)
+    assert swept_share(q, area, s) > swept_share(pts, area, s)
+
+
+def test_swept_water_of_a_track_and_the_remainder():
+    water = box(0, 0, 100, 20)
+    sw = SweptWater(water, 10.0)
+    for x in range(0, 51, 5):
+        sw.add(float(x), 5.0)
+    sw.break_track()
+    sw.add(60.0, 15.0)   # a lone fix after a gap: a disc, not joined to the run before
+    # the lane (its round start is outside the water, its round end inside) and the whole disc
+    assert sw.share() == pytest.approx((50 * 10 + math.pi * 25 / 2 + math.pi * 25) / 2000, rel=0.01)
+    left = sw.remaining()
+    assert left.area == pytest.approx(water.area * (1 - sw.share()), rel=1e-6)
+    # the remainder of a route is judged by that water: a lane over swept water adds nothing
+    again = swept_share([(0, 5), (50, 5)], water, 10.0, swept=sw.swept)
+    assert again == pytest.approx(sw.share(), abs=1e-3)
+
+
+def test_a_replan_passes_only_where_water_is_left():
+    s = 10.0
+    area = box(0, 0, 58, 80)
+    pts = _lanes(5, 8, s)
+    transit = np.zeros(len(pts) - 1, bool)
+    safe = sail_area(area, area)
+    fresh = complete_edges(pts, transit, area, safe, s)
+    # the strip along the east edge was swept already: no pass for it
+    done = box(50, 0, 58, 80)
+    res = complete_edges(pts, transit, area, safe, s, swept_g=done)
+    assert res.added_m < fresh.added_m
+    assert swept_share(res.track, area, s, swept=done) >= 0.999
+    assert len(swath(res.track, s).exterior.coords) > 4
