@@ -30,8 +30,8 @@ laps and with one lap around the border and each obstacle, on the same water fro
 Targets (issue 23): swept share >= 0.995 (>= 0.99 on a survey under 100 m across) and >= the
 peer-with-laps' share; length <= the peer-with-laps' and, on lake-bay at 4 m, <= 1.05x the peer
 without laps; no leg outside or into a keepout. Then the planning time of the 2 km square at 2 m
-(40 obstacles, bench/_common.py): ``plan_survey`` of the code before the edge stage (HEAD's
-parent tree, ``--base REV``, in a worktree) and of this tree, in alternate child processes,
+(40 obstacles, bench/_common.py): ``plan_survey`` of the code before the edge stage (the parent
+of the commit that added path/swath.py, or ``--base REV``, checked out in a worktree) and of this tree, in alternate child processes,
 each warmed by one plan first, median of 3: the ratio (target <= 1.2). ``--quick`` skips it.
 """
 
@@ -228,6 +228,15 @@ print(json.dumps({"seconds": dt, "share": plan.report.get("swept_share")}))
 """
 
 
+def base_revision() -> str:
+    """The parent of the commit that added the edge stage (gbnn_mission/path/swath.py)."""
+    out = subprocess.run(["git", "-C", str(C.REPO), "log", "--diff-filter=A", "--format=%H", "--",
+                          "gbnn_mission/path/swath.py"], capture_output=True, text=True, check=True)
+    first = out.stdout.split()[-1]
+    return subprocess.run(["git", "-C", str(C.REPO), "rev-parse", "--short", f"{first}~1"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+
+
 def timing(base: str, repeat: int) -> dict:
     """Both sides in alternate child processes (so the machine's load falls on both)."""
     repo = C.REPO
@@ -260,7 +269,8 @@ def timing(base: str, repeat: int) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the 2 km planning-time ratio")
-    ap.add_argument("--base", default="HEAD", help="the revision before the edge stage, for the time ratio")
+    ap.add_argument("--base", default=None, help="the revision before the edge stage, for the time ratio "
+                    "(default: the parent of the commit that added gbnn_mission/path/swath.py)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", action="store_true", help="print [figure, value, target] rows as the last line")
     ap.add_argument("--png", type=Path, metavar="DIR", help="write each kept plan's PNG there")
@@ -269,7 +279,7 @@ def main(argv=None) -> int:
         args.png.mkdir(parents=True, exist_ok=True)
     res = run(args.png)
     if not args.quick:
-        res["timing"] = timing(args.base, args.repeat)
+        res["timing"] = timing(args.base or base_revision(), args.repeat)
     print(fmt(res))
     if args.json:
         rows = [[f"swept share {r['survey']}", f"{r['designs']['kept']['share']:.4f}",

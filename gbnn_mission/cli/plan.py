@@ -41,6 +41,9 @@ def register(sub) -> None:
                         "negative values as they are: --start -33.8497,151.2503 (default: a survey corner)")
     p.add_argument("--max-transit", type=float, default=1000.0, metavar="M",
                    help="refuse a launch point farther than this from the survey (default 1000 m)")
+    p.add_argument("--edge-margin", type=float, default=0.0, metavar="M",
+                   help="keep the track this far inside the survey's edge (default 0); the report's "
+                        "swept_share says what it costs in swept water (docs/swath.md)")
     z = p.add_mutually_exclusive_group()
     z.add_argument("--depth", type=float, metavar="M", help="depth below the surface (default 2)")
     z.add_argument("--altitude", type=float, metavar="M",
@@ -104,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
             f"waypoint; set that when uploading: gbnn-mission upload FILE --connect URL --acceptance-radius "
             f"{args.acceptance_radius:g}")
     check_extensions(args.out)   # before any work: a typo must not cost a planning run
+    if args.edge_margin != 0.0 and fleet.is_fleet(args):
+        raise ParameterError("--edge-margin plans one vehicle for now; drop --vehicles or the margin")
     _check_side_outputs(args)
     args.html_basemap = None
     if args.html or args.html_tiles is not None or args.html_attribution is not None:
@@ -129,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         plan = plan_survey(survey, cell_size=args.cell_size, lane_angle=args.lane_angle, crs=args.crs,
                            start_latlon=start, options=options, max_cells=args.max_cells,
                            algorithm=args.algorithm, sweep=args.sweep, progress=progress,
-                           max_transit_m=args.max_transit)
+                           max_transit_m=args.max_transit, edge_margin=args.edge_margin)
     files: dict[Path, str | bytes] = dict(render_outputs(args.out, plan.layers, plan.fence,
                                                          cruise_speed=plan.report["speed_m_s"]))
     if args.report:
@@ -151,7 +156,8 @@ def run(args: argparse.Namespace) -> int:
               f"{r['cell_size_m']:g} m, lanes at {r['lane_angle_deg']:g} deg; covered "
               f"{r['covered_cells']}/{r['navigable_cells']} navigable cells "
               f"({100 * r['navigable_coverage_rate']:.2f}%), {100 * r['coverage_rate']:.1f}% of "
-              f"the survey area; {r['unreachable_cells']} unreachable; {r['waypoint_count']} "
+              f"the survey area; {100 * r['swept_share']:.2f}% of the navigable water swept; "
+              f"{r['unreachable_cells']} unreachable; {r['waypoint_count']} "
               f"waypoints in {r['mission_parts']} part(s); {r['path_length_m']:.0f} m, about "
               f"{r['estimated_duration_s'] / 60:.0f} min")
         for part in r["depth_plan"]:
