@@ -66,6 +66,8 @@ class Keepout:
     clearance_m: float
     #: the obstacle as given (lon/lat), None for an island of the survey
     source: BaseGeometry | None = None
+    #: what it is, for the map: the obstacle's cause (geo/survey.py Obstacle), "island"
+    cause: str = "obstacle"
 
 
 @dataclass(frozen=True)
