@@ -181,20 +181,19 @@ def edge_track(grid: SurveyGrid, route: Route, *, free: np.ndarray | None = None
     """``route`` finished to the water's edges (path/swath.py :func:`complete_edges`), in grid
     metres: lane ends run on to the edge, passes where water is left unswept. The water is the
     survey minus every grown keepout, ``hazards_m`` (obstacles added since, grown, projected
-    metres) and the cells ``free`` lost; ``swept_m`` (projected metres) and the squares of the
-    ``covered`` cells were swept already; ``edge_margin``: legs keep that far inside the survey's
-    edge."""
+    metres) and the cells ``free`` lost; ``swept_m`` (projected metres; without it, the squares
+    of the ``covered`` cells) was swept already; ``edge_margin``: legs keep that far inside the
+    survey's edge."""
     s = grid.cell_size
     fr = grid.frame
     water_g = fr.geometry_to_grid(water_m(grid, hazards=hazards_m, free=free))
     safe = sail_area(water_g, grid.area_grid(), edge_margin=edge_margin)
     pts = (np.asarray(route.cells, float) + 0.5) * s
     swept_g = None if swept_m is None else fr.geometry_to_grid(swept_m)
-    if covered is not None and covered.any():
-        # the covered cells' water is swept already: by this vehicle before a replan, or by the
-        # fleet's other vehicles (their parts are covered cells to this one)
-        sq = cell_squares(covered, s)
-        swept_g = sq if swept_g is None else shapely.union(swept_g, sq)
+    if swept_g is None and covered is not None and covered.any():
+        # without the water the vehicle's track swept (``swept_m``), the covered cells' squares
+        # count as swept: this vehicle's before a replan, or the fleet's other vehicles' parts
+        swept_g = cell_squares(covered, s)
     return complete_edges(pts, route.transit, water_g, safe, s, at_end=at_end, swept_g=swept_g,
                           options=edges)
 
@@ -221,21 +220,38 @@ def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tup
     back = None
     if options.end == "rtl":
         back = return_route(grid, result.free, tuple(route.cells[-1]), launch_latlon)
-    track, done = route.cells, None
-    if edges is not None and sweep != "lanes":
-        # the paper's route is its cell path: a transit leg there may pass over cells nothing else
-        # sweeps (the lanes sweep ends a transit at the first such cell), so no pass replaces one
-        edges = replace(edges, transits=False)
-    if edges is not None and len(route.cells) > 1:
-        done = edge_track(grid, route, free=free if edge_water is None else edge_water, hazards_m=hazards_m,
-                          swept_m=swept_m, covered=covered,
-                          edge_margin=edge_margin, at_end=options.end != "rtl", edges=edges)
-        track = done.track / grid.cell_size - 0.5   # float cells: build_mission's cell_to_lonlat
-        if back is not None and not np.allclose(track[-1], route.cells[-1]):
-            track = np.vstack([track, route.cells[-1:]])   # the way home starts at the route's end
+    track, done = finished_track(grid, route, sweep=sweep, free=free, covered=covered, hazards_m=hazards_m,
+                                 swept_m=swept_m, edge_margin=edge_margin, edges=edges,
+                                 edge_water=edge_water, at_end=options.end != "rtl",
+                                 end_at_route=back is not None)
     missions = tuple(build_mission(track, grid, options, launch_latlon=launch_latlon,
                                    return_cells=back))
     return GridPlan(result, route, missions, np.asarray(track, float), done)
+
+
+def finished_track(grid: SurveyGrid, route: Route, *, sweep: str = DEFAULT_SWEEP,
+                   free: np.ndarray | None = None, covered: np.ndarray | None = None, hazards_m=None,
+                   swept_m=None, edge_margin: float = 0.0, edges: EdgeOptions | None = EdgeOptions(),
+                   edge_water: np.ndarray | None = None, at_end: bool = True,
+                   end_at_route: bool = False) -> tuple[np.ndarray, EdgeResult | None]:
+    """The track the missions of ``route`` sail, in float cells (for build_mission), and what the
+    edge stage did (:func:`edge_track`; None with ``edges=None``: the route's own cells).
+    ``at_end``: passes may follow the route's last vertex; ``end_at_route``: the track ends at
+    the route's last cell (a way home or the next horizon starts there). The other parameters
+    are :func:`plan_on_grid`'s."""
+    if edges is None or len(route.cells) < 2:
+        return route.cells, None
+    if sweep != "lanes":
+        # the paper's route is its cell path: a transit leg there may pass over cells nothing else
+        # sweeps (the lanes sweep ends a transit at the first such cell), so no pass replaces one
+        edges = replace(edges, transits=False)
+    done = edge_track(grid, route, free=free if edge_water is None else edge_water, hazards_m=hazards_m,
+                      swept_m=swept_m, covered=covered, edge_margin=edge_margin,
+                      at_end=at_end and not end_at_route, edges=edges)
+    track = done.track / grid.cell_size - 0.5   # float cells: build_mission's cell_to_lonlat
+    if end_at_route and not np.allclose(track[-1], route.cells[-1]):
+        track = np.vstack([track, route.cells[-1:]])   # back along the lane it ran on
+    return track, done
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,9 @@ DEFAULT_SEPARATION_CELLS = 2.0
 BALANCE_ROUNDS = 8
 #: Balancing stops when the longest part is within this factor of the shortest.
 BALANCE_TOLERANCE = 1.02
+#: With the edges finished, a division whose longest part is within this factor of the shortest
+#: (issue 14's balance) is preferred to a quicker one that is not.
+BALANCED = 1.15
 
 
 @dataclass(frozen=True)
@@ -226,10 +229,14 @@ def divide(grid: SurveyGrid, starts, *, launch_latlons, options: MissionOptions 
     # make its duration jump as a cut moves; the best of those rounds is kept)
     gentle = {partition.rebalance: dict(damping=0.3), partition.reweight: dict(power=0.25)}.get(update, {})
     state, best = best_state, None
+
+    def rank(vs):   # balanced within BALANCED first (issue 14), then the earliest finish
+        d = [v.duration_s for v in vs]
+        return (max(d) > BALANCED * min(d), max(d))
     for more in range(max(rounds, 1)):
         vehicles = plan_all(state, EdgeOptions())
         durations = [v.duration_s for v in vehicles]
-        if best is None or max(durations) < max(x.duration_s for x in best):
+        if best is None or rank(vehicles) < rank(best):
             best = vehicles
         if n == 1 or max(durations) <= BALANCE_TOLERANCE * min(durations):
             break

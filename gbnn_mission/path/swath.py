@@ -38,6 +38,8 @@ ROUNDING_M = 0.012
 #: Legs are kept this far (m) inside the survey and off every grown obstacle, so that the 1e-7
 #: degree rounding of the waypoints keeps them inside (the grid's own inset: geo/gridding.py).
 INSET_M = 0.05
+#: Vertices per piece of a long track's swath (:func:`swath`).
+SWATH_CHUNK = 500
 #: Unswept pieces smaller than this share of a cell (spacing squared) get no pass.
 MIN_PIECE_CELLS = 0.001
 #: Rounds of passes: the second sweeps what the first left (corners beside a pass).
@@ -53,8 +55,15 @@ def swath(track, spacing: float) -> BaseGeometry:
     p = np.asarray(track, float).reshape(-1, 2)
     if len(p) == 0:
         return shapely.Polygon()
-    line = shapely.Point(p[0]) if len(p) == 1 or not np.any(p[1:] != p[:-1]) else shapely.LineString(p)
-    return line.buffer(spacing / 2 + ROUNDING_M, quad_segs=8)
+    r = spacing / 2 + ROUNDING_M
+    if len(p) == 1 or not np.any(p[1:] != p[:-1]):
+        return shapely.Point(p[0]).buffer(r, quad_segs=8)
+    if len(p) <= SWATH_CHUNK:
+        return shapely.LineString(p).buffer(r, quad_segs=8)
+    # a long track in pieces of SWATH_CHUNK vertices, their buffers unioned: the same area
+    # (to a millionth) in an eighth of the time of one buffer of a track that crosses itself
+    pieces = [shapely.LineString(p[i:i + SWATH_CHUNK + 1]) for i in range(0, len(p) - 1, SWATH_CHUNK)]
+    return shapely.union_all(shapely.buffer(np.array(pieces, dtype=object), r, quad_segs=8))
 
 
 def swept_share(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry | None = None) -> float:
@@ -153,6 +162,34 @@ def margin_buffer(margin: float, quad_segs: int = 8) -> float:
     return margin / math.cos(math.pi / (4 * quad_segs))
 
 
+def _needs(left: BaseGeometry | None, pts: np.ndarray, sgn: np.ndarray, spacing: float, reach: float) -> np.ndarray:
+    """:func:`_need` of every lane end ``pts`` (heading ``sgn`` along v) at once."""
+    out = np.zeros(len(pts))
+    pieces = [] if left is None else [g for g in shapely.get_parts(left) if g.area > 1e-6]
+    if not pieces or not len(pts):
+        return out
+    pieces = np.array(pieces, dtype=object)
+    tree = shapely.STRtree(pieces)
+    r = spacing / 2
+    v0 = np.minimum(pts[:, 1], pts[:, 1] + sgn * reach)
+    v1 = np.maximum(pts[:, 1], pts[:, 1] + sgn * reach)
+    bands = shapely.box(pts[:, 0] - r, v0, pts[:, 0] + r, v1)
+    bi, pi = tree.query(bands)
+    if not len(bi):
+        return out
+    parts = [shapely.clip_by_rect(pieces[j], px - r, a, px + r, b)   # far quicker than intersection
+             for j, px, a, b in zip(pi.tolist(), pts[bi, 0].tolist(), v0[bi].tolist(), v1[bi].tolist())]
+    coords, which = shapely.get_coordinates(np.array(parts, dtype=object), return_index=True)
+    if not len(coords):
+        return out
+    k = bi[which]
+    x = coords[:, 0] - pts[k, 0]
+    dv = sgn[k] * (coords[:, 1] - pts[k, 1])
+    need = dv - np.sqrt(np.maximum(r * r - x * x, 0.0))
+    np.maximum.at(out, k, need)
+    return np.maximum(out, 0.0)
+
+
 def _need(pieces, tree, p: np.ndarray, sg: float, spacing: float, reach: float) -> float:
     """How far the lane end at ``p`` (heading ``sg`` along v) must run on for its swath's round
     end to sweep the unswept water (``pieces``, in an STRtree) in its band ahead: a point x
@@ -161,8 +198,9 @@ def _need(pieces, tree, p: np.ndarray, sg: float, spacing: float, reach: float) 
     r = spacing / 2
     band = shapely.box(p[0] - r, min(p[1], p[1] + sg * reach), p[0] + r, max(p[1], p[1] + sg * reach))
     t = 0.0
+    x0, y0, x1, y1 = band.bounds
     for k in tree.query(band).tolist():
-        part = shapely.intersection(pieces[k], band)
+        part = shapely.clip_by_rect(pieces[k], x0, y0, x1, y1)
         if part.is_empty or part.area < 1e-6:
             continue
         c = shapely.get_coordinates(part)
@@ -201,48 +239,50 @@ def _extend(track: np.ndarray, transit: np.ndarray, safe, spacing: float, opts: 
     # how far each ray stays in the sail area: the part of it from its start inside ``safe``
     inside = shapely.intersection(rays, safe)
     moved, out_back = 0, {}
-    pieces = None
-    if opts.lane_ends == "needed":
-        pieces = [g for g in shapely.get_parts(left) if g.area > 1e-6] if left is not None else []
-        tree = shapely.STRtree(pieces) if pieces else None
-    for k, (i, sg, j) in enumerate(cand):
-        part = inside[k]
-        t = 0.0
-        for seg in shapely.get_parts(part):
+    m = len(cand)
+    t = np.zeros(m)
+    for k, (i, sg, j) in enumerate(cand):   # how far each ray runs in the sail area from its start
+        for seg in shapely.get_parts(inside[k]):
             c = np.asarray(seg.coords) if seg.geom_type == "LineString" else np.zeros((0, 2))
-            if len(c) and abs(c[0, 1] - p[i, 1]) < 1e-6 and abs(c[0, 0] - p[i, 0]) < 1e-6:
-                t = abs(c[-1, 1] - c[0, 1])
+            if len(c) and (np.abs(c[0] - p[i]).max() < 1e-6 or np.abs(c[-1] - p[i]).max() < 1e-6):
+                t[k] = abs(c[-1, 1] - c[0, 1])
                 break
-            if len(c) and abs(c[-1, 1] - p[i, 1]) < 1e-6 and abs(c[-1, 0] - p[i, 0]) < 1e-6:
-                t = abs(c[-1, 1] - c[0, 1])
-                break
-        t = max(t - short - 1e-3, 0.0)
-        if pieces is not None:
-            t = min(t, _need(pieces, tree, p[i], sg, spacing, reach) + 0.01) if tree is not None else 0.0
-        if t <= 1e-3:
-            continue
-        # the other leg at the vertex (the lane's is the one it runs on along): a step of one
-        # cell may turn with it (its two cells stay on the track, one on each lane), a longer
-        # leg sweeps cells between its ends, so the vertex stays and the track goes out and back
-        other = track[j] - track[i] if 0 <= j < n else np.zeros(2)
-        bounce = i == 0 or float(np.hypot(*other)) > 1.5 * spacing
-        for f in (1.0, 0.75, 0.5, 0.25):
-            q = p[i] + np.array([0.0, sg * t * f])
-            if bounce:
-                if safe.covers(shapely.LineString([p[i], q])):
-                    out_back[i] = q
-                    moved += 1
-                    break
-                continue
-            legs = []
-            if i > 0:
-                legs.append(shapely.LineString([p[i - 1], q]))
-            if i < n - 1:
-                legs.append(shapely.LineString([q, p[i + 1]]))
-            if all(safe.covers(g) for g in legs):
-                p[i] = q
-                moved += 1
-                break
+    t = np.maximum(t - short - 1e-3, 0.0)
+    if opts.lane_ends == "needed":
+        t = np.minimum(t, _needs(left, p[idx], sgn, spacing, reach) + 0.01)
+    # the other leg at the vertex (the lane's is the one it runs on along): a step of one cell
+    # may turn with it (its two cells stay on the track, one on each lane), a longer leg sweeps
+    # cells between its ends, so the vertex stays and the track goes out and back
+    jdx = np.array([c[2] for c in cand])
+    other = np.where(((jdx >= 0) & (jdx < n))[:, None], track[np.clip(jdx, 0, n - 1)] - track[idx], 0.0)
+    bounce = (idx == 0) | (np.hypot(other[:, 0], other[:, 1]) > 1.5 * spacing)
+    go = t > 1e-3
+    q = p[idx] + np.column_stack([np.zeros(m), sgn * t])
+    # every proposal at once, each checked with its neighbours where they are proposed to be
+    prop = p.copy()
+    prop[idx[go & ~bounce]] = q[go & ~bounce]
+    orig = {(tuple(a), tuple(b)) for a, b in zip(track[:-1].tolist(), track[1:].tolist())}
+    bl = shapely.linestrings(np.stack([p[idx], q], axis=1))
+    ok_b = go & bounce & shapely.covers(safe, bl)
+    for k in np.flatnonzero(ok_b).tolist():
+        out_back[int(idx[k])] = q[k]
+    moved += int(ok_b.sum())
+    p = prop
+    # legs of moved vertices that leave the sail area: their ends go back where they were, until
+    # none is left (a leg of two unmoved vertices is the route's own)
+    for _ in range(n):
+        a, b = p[:-1], p[1:]
+        changed = np.any(a != track[:-1], axis=1) | np.any(b != track[1:], axis=1)
+        legs = np.flatnonzero(changed)
+        if not len(legs):
+            break
+        bad = legs[~shapely.covers(safe, shapely.linestrings(np.stack([a[legs], b[legs]], axis=1)))]
+        if not len(bad):
+            break
+        p[bad] = track[bad]
+        p[bad + 1] = track[bad + 1]
+    moved += int(np.count_nonzero(np.any(p != track, axis=1)))
+    del orig
     if out_back:
         pts, tr = [], []
         for i in range(n):
@@ -433,22 +473,22 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     p0 = np.asarray(track, float).reshape(-1, 2)
     transit = np.asarray(transit, bool)
     shapely.prepare(safe)
-    left = None
-    if options.lane_ends == "needed":
-        done = swath(p0, spacing)
+    done = swath(p0, spacing)
+    if swept_g is not None and not swept_g.is_empty:
+        done = shapely.union(done, swept_g)
+    left = shapely.difference(water_g, done)
+    p, tr, moved = _extend(p0, transit, safe, spacing, options, left if options.lane_ends == "needed" else None)
+    if not _all_inside(p0, p, safe):
+        p, tr, moved = p0, transit, 0
+    if p is not p0:
+        done = swath(p, spacing)
         if swept_g is not None and not swept_g.is_empty:
             done = shapely.union(done, swept_g)
         left = shapely.difference(water_g, done)
-    p, tr, moved = _extend(p0, transit, safe, spacing, options, left)
-    if not _all_inside(p0, p, safe):
-        p, tr, moved = p0, transit, 0
     q, passes = p, 0
     # passes, then passes for what those left (a pass beside a piece may leave a corner of it)
     for _ in range(ROUNDS if options.passes else 0):
-        done = swath(q, spacing)
-        if swept_g is not None and not swept_g.is_empty:
-            done = shapely.union(done, swept_g)
-        pieces = _pieces(shapely.difference(water_g, done), spacing)
+        pieces = _pieces(left, spacing)
         if not pieces:
             break
         ins = _insertions(q, tr, _passes(pieces, water_g, safe, spacing), safe, spacing,
@@ -458,16 +498,33 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
         q2, tr2 = _apply(q, tr, ins)
         if not _all_inside(q, q2, safe):
             break
+        # the water left less the swath of the new legs (a pass's, its connections'); the
+        # legs a pass replaces were transits, over water the lanes sweep
+        left = shapely.difference(left, swath_of_new(q, q2, spacing))
         q, tr, passes = q2, tr2, passes + len(ins)
     return EdgeResult(q, moved, passes, _length(q) - _length(p0))
+
+
+def _new_legs(before: np.ndarray, after: np.ndarray) -> list:
+    """The legs ((a, b) pairs) of ``after`` that are not legs of ``before``."""
+    old = {(tuple(a), tuple(b)) for a, b in zip(before[:-1].tolist(), before[1:].tolist())}
+    return [(a, b) for a, b in zip(after[:-1].tolist(), after[1:].tolist()) if (tuple(a), tuple(b)) not in old]
+
+
+def swath_of_new(before: np.ndarray, after: np.ndarray, spacing: float) -> BaseGeometry:
+    """The swath of the legs of ``after`` that ``before`` does not have."""
+    new = _new_legs(before, after)
+    if not new:
+        return shapely.Polygon()
+    legs = shapely.linestrings(np.array(new, float))
+    return shapely.union_all(shapely.buffer(legs, spacing / 2 + ROUNDING_M, quad_segs=8))
 
 
 def _all_inside(before: np.ndarray, after: np.ndarray, safe) -> bool:
     """Every leg of ``after`` that is not a leg of ``before`` lies inside ``safe``."""
     if len(after) < 2:
         return True
-    old = {(tuple(a), tuple(b)) for a, b in zip(before[:-1].tolist(), before[1:].tolist())}
-    new = [(a, b) for a, b in zip(after[:-1].tolist(), after[1:].tolist()) if (tuple(a), tuple(b)) not in old]
+    new = _new_legs(before, after)
     if not new:
         return True
     legs = shapely.linestrings(np.array(new, float))
@@ -515,3 +572,19 @@ class SweptWater:
     def share(self) -> float:
         a = self.water.area
         return 1.0 if a == 0 else float(shapely.intersection(self.water, self.swept).area / a)
+
+
+def track_clear(grid, track_cells, hazards_m: BaseGeometry | None) -> bool:
+    """True if no leg of a track (``track_cells``: (N, 2) float cells of ``grid``, as
+    :class:`~gbnn_mission.pipeline.GridPlan` ``track`` and the service's ``Replan.track`` hold
+    it) touches ``hazards_m`` (obstacles grown by their clearance, projected metres): checked
+    exactly, for a mission planned before an obstacle arrived. (A route's cells in sight over
+    the free cells, path/route.py ``route_clear``, says the same of the route only: the lane ends
+    and passes of the edge stage run beyond its cells.)"""
+    if hazards_m is None or hazards_m.is_empty:
+        return True
+    p = grid.cell_to_metres(np.asarray(track_cells, float).reshape(-1, 2))
+    if len(p) == 1:
+        return not hazards_m.intersects(shapely.Point(p[0]))
+    legs = shapely.linestrings(np.stack([p[:-1], p[1:]], axis=1))
+    return not bool(shapely.intersects(hazards_m, legs).any())

@@ -30,7 +30,8 @@ from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import MissionOptions, build_mission
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.route import Route, build_route
-from gbnn_mission.pipeline import DEFAULT_SWEEP, make_route, plan_on_grid, return_route, run_planner
+from gbnn_mission.pipeline import (DEFAULT_SWEEP, finished_track, make_route, plan_on_grid, return_route,
+                                   run_planner)
 from gbnn_mission.planner import make_planner
 from gbnn_mission.planner.base import CoveragePlanner, sweep_moves
 
@@ -68,6 +69,9 @@ class Replan:
     planning_seconds: float
     route: Route | None = None
     complete: bool = True
+    #: the track the missions sail (float cells: the route finished to the water's edges,
+    #: pipeline.finished_track); None when nothing is left
+    track: np.ndarray | None = None
 
     @property
     def done(self) -> bool:
@@ -168,7 +172,7 @@ def _one(cell, shape) -> np.ndarray:
 def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: float, *,
            options: MissionOptions, home_latlon: tuple[float, float], heading_deg: float | None = None,
            hazards_m=None, sweep: str = DEFAULT_SWEEP, max_transit_m: float = DEFAULT_MAX_TRANSIT_M,
-           horizon: int | None = None) -> Replan:
+           horizon: int | None = None, swept_m=None) -> Replan:
     """Replan from the vehicle at (lon, lat) with compass heading ``heading_deg``: the pipeline's
     :func:`~gbnn_mission.pipeline.plan_on_grid` with the covered cells, the start cell and the
     heading as inputs (the same sweep, transits and mission building as ``plan``).
@@ -182,6 +186,10 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
     A vehicle outside the survey (at its dock) is treated as ``plan`` treats a launch point there
     (geo/launch.py): a clear straight transit in, refused (:class:`GeometryError`) farther than
     ``max_transit_m`` from the survey or inside an obstacle's clearance.
+
+    ``swept_m``: the water the vehicle's own track has swept so far (projected metres:
+    :class:`gbnn_mission.path.swath.SweptWater`); the remainder is judged by the water not yet
+    swept (path/swath.py); without it, the covered cells' squares count as swept.
     """
     e, n = survey_grid.lonlat_to_metres(lon, lat)
     gu, gv = survey_grid.frame.to_grid(e, n)
@@ -212,22 +220,25 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
             todo = int(np.count_nonzero(free & ~covered))
             return Replan(np.zeros((0, 2), np.int64), [], None, True, 0, todo, 0.0)
         return plan_ahead(survey_grid, free, covered, cell, blocked, heading=heading, moves=horizon,
-                          options=options, home_latlon=home_latlon, sweep=sweep)
+                          options=options, home_latlon=home_latlon, sweep=sweep,
+                          hazards_m=hazards() if hazards_m is not None else None, swept_m=swept_m)
     cell, blocked, remaining, unreachable = start_cell(free, covered, u, v, entry=entry)
     if cell is None or remaining == 0:
         return Replan(np.zeros((0, 2), np.int64), [], cell, blocked, remaining, unreachable, 0.0)
     t0 = time.perf_counter()
     gp = plan_on_grid(survey_grid, cell, launch_latlon=home_latlon, options=options, free=free,
-                      covered=covered & free, heading=heading, sweep=sweep)
+                      covered=covered & free, heading=heading, sweep=sweep,
+                      hazards_m=hazards() if hazards_m is not None else None, swept_m=swept_m)
     secs = time.perf_counter() - t0
     path = gp.result.path
     missions = list(gp.missions) if len(path) > 1 else []
-    return Replan(path, missions, cell, blocked, remaining, unreachable, secs, gp.route)
+    return Replan(path, missions, cell, blocked, remaining, unreachable, secs, gp.route, track=gp.track)
 
 
 def plan_ahead(survey_grid, free: np.ndarray, covered: np.ndarray, cell: tuple[int, int],
                blocked: bool = False, *, heading, moves: int, options: MissionOptions,
-               home_latlon: tuple[float, float], sweep: str = DEFAULT_SWEEP) -> Replan:
+               home_latlon: tuple[float, float], sweep: str = DEFAULT_SWEEP, hazards_m=None,
+               swept_m=None) -> Replan:
     """The next ``moves`` planner moves from ``cell`` (module doc), as a :class:`Replan`.
 
     The planner is :func:`~gbnn_mission.pipeline.run_planner`'s (GBNN, fast mode, ``sweep``),
@@ -251,18 +262,25 @@ def plan_ahead(survey_grid, free: np.ndarray, covered: np.ndarray, cell: tuple[i
     result = _moves(planner, max(int(moves), 1))
     complete = bool(planner.done)
     route = make_route(survey_grid, result, sweep)
+    # finished to the water's edges as plan_on_grid finishes a plan; a horizon short of the end
+    # only within the water of the cells it covers (the rest is the next horizon's) and ending
+    # at its last cell, where the next horizon starts
+    track, _ = finished_track(survey_grid, route, sweep=sweep, free=free, covered=cov, hazards_m=hazards_m,
+                              swept_m=swept_m, edge_water=None if complete else result.covered & free,
+                              at_end=complete and options.end != "rtl",
+                              end_at_route=not complete or options.end == "rtl")
     if complete:
         back = None
         if options.end == "rtl":
             back = return_route(survey_grid, result.free, tuple(route.cells[-1]), home_latlon)
-        missions = build_mission(route.cells, survey_grid, options, launch_latlon=home_latlon,
+        missions = build_mission(track, survey_grid, options, launch_latlon=home_latlon,
                                  return_cells=back)
     else:
-        missions = _open_ended(build_mission(route.cells, survey_grid, replace(options, end="loiter"),
+        missions = _open_ended(build_mission(track, survey_grid, replace(options, end="loiter"),
                                              launch_latlon=home_latlon))
     missions = missions if len(result.path) > 1 else []
     return Replan(result.path, missions, cell, blocked, remaining, unreachable,
-                  time.perf_counter() - t0, route, complete)
+                  time.perf_counter() - t0, route, complete, np.asarray(track, float))
 
 
 def _moves(planner, moves: int):
