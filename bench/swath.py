@@ -56,6 +56,10 @@ SHARE_SMALL = 0.99
 SMALL_M = 100.0
 LAKE_PEER = 1.05
 TIME_RATIO = 1.2
+#: "At least the peer-with-laps' share" to 10 parts per million of the water (0.25 m2 of
+#: lake-bay): below that, the two tracks' swaths differ by the polygons of their round ends and
+#: joins (32-gons), not by water either one leaves
+PEER_SHARE_SLACK = 1e-5
 
 
 def designs():
@@ -168,7 +172,7 @@ def checks(row: dict) -> dict:
            "legs inside and clear": k["legs_outside"] == 0 and k["legs_in_keepout"] == 0}
     pl, p = row.get("peer_laps"), row.get("peer")
     if pl and "error" not in pl:
-        out["share >= peer+laps"] = k["share"] >= pl["share"] - 1e-9
+        out["share >= peer+laps"] = k["share"] >= pl["share"] - PEER_SHARE_SLACK
         out["length <= peer+laps"] = k["length_m"] <= pl["length_m"]
     if p and "error" not in p and row["survey"] == "lake-bay 4 m":
         out[f"length <= {LAKE_PEER}x peer"] = k["length_m"] <= LAKE_PEER * p["length_m"]
