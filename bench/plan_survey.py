@@ -1,6 +1,7 @@
 """Benchmark: the whole ``gbnn-mission plan`` command on 2 km and 4 km squares at 2 m cells.
 
     python bench/plan_survey.py [--repeat N] [--sides 2000 4000] [--obstacles K] [--profile] [--json]
+                                [--bathymetry]
 
 Each run is a fresh process, as a user starts it (interpreter start, imports, loading the compiled
 kernels included): the generated square near Hobart (bench/_common.py ``survey_files``, seeded)
@@ -16,6 +17,15 @@ timers and prints the wall and CPU seconds of each and the peak RSS once it is d
 is the time from the child's start to the command's first stage. The child runs the same
 ``gbnn_mission.cli.main`` the console script runs. CPU seconds are the process's, every thread's:
 the planner's row includes the covered-area thread that runs beside it (pipeline.plan_survey).
+
+``--bathymetry`` (issue 25) measures each side twice in the same run, interleaved after one
+warm-up run of each: the command as above, and the same with ``--bathymetry`` a depth raster of a
+million cells over the square (GeoTIFF in UTM 55S, 20 m deep with ``--shoals`` seeded 2 m shoals,
+default 10, which become no-go water at the default 2 m depth plus 1 m under the keel); it prints
+both and their ratios against the target of at most 1.5x the time and the memory. A third
+command plans the same no-go water given as a GeoJSON obstacle layer instead of the raster: what
+the raster itself costs (reading it, rasterio's import, its no-go outlines), apart from the harder
+survey its shoals make (more obstacles, lanes broken into more waypoints).
 
 The package is byte-compiled first, as an install is (bench/startup.py says why).
 """
@@ -62,6 +72,86 @@ def plan_args(d: Path, side_m: float, obstacles: int) -> list[str]:
     s, o = survey_files(d, side_m, obstacles)
     return ["plan", str(s), "--obstacles", str(o), "--cell-size", f"{CELL_M:g}",
             "--out", *(str(d / f) for f in OUTPUTS), "--report", str(d / "r.json"), "--quiet"]
+
+
+#: issue 25: a plan with a million-cell raster within this many times the plan without it
+RASTER_TARGET = 1.5
+RASTER_CELLS = 1000  # a side: 1000 x 1000 cells
+
+
+def bathymetry_raster(d: Path, side_m: float, seed: int = 5, shoals: int = 10) -> Path:
+    """A RASTER_CELLS x RASTER_CELLS GeoTIFF of depths (m, positive down) over the square of
+    :func:`survey_files` (20 m margin), 20 m deep with ``shoals`` discs at 2 m (seeded)."""
+    import numpy as np
+    import rasterio
+    from pyproj import Transformer
+    from rasterio.transform import from_origin
+
+    surv = json.loads((d / "square.survey.geojson").read_text())["features"][0]["geometry"]["coordinates"][0]
+    t = Transformer.from_crs(4326, 32755, always_xy=True)
+    xs, ys = t.transform([c[0] for c in surv], [c[1] for c in surv])
+    x0, y0, x1, y1 = min(xs) - 20, min(ys) - 20, max(xs) + 20, max(ys) + 20
+    cell = max(x1 - x0, y1 - y0) / RASTER_CELLS
+    rng = np.random.default_rng(seed)
+    cx, cy = np.meshgrid(x0 + (np.arange(RASTER_CELLS) + 0.5) * cell, y1 - (np.arange(RASTER_CELLS) + 0.5) * cell)
+    depth = np.full((RASTER_CELLS, RASTER_CELLS), 20.0, np.float32)
+    for _ in range(shoals):
+        px, py = rng.uniform(x0 + 100, x0 + side_m - 100), rng.uniform(y0 + 100, y0 + side_m - 100)
+        depth[(cx - px) ** 2 + (cy - py) ** 2 < rng.uniform(15, 60) ** 2] = 2.0
+    f = d / "depths.tif"
+    with rasterio.open(f, "w", driver="GTiff", width=RASTER_CELLS, height=RASTER_CELLS, count=1, dtype="float32",
+                       crs="EPSG:32755", transform=from_origin(x0, y1, cell, cell)) as ds:
+        ds.write(depth, 1)
+    return f
+
+
+def no_go_layer(d: Path, tif: Path) -> Path:
+    """The raster's no-go water (at the default 2 m depth + 1 m under the keel) as GeoJSON."""
+    from shapely.geometry import mapping
+
+    from gbnn_mission.geo.bathymetry import Bathymetry
+    from gbnn_mission.geo.survey import Survey
+    area = Survey.from_file(d / "square.survey.geojson").area
+    areas = Bathymetry.from_file(tif, area_lonlat=area).no_go(min_depth=3.0, max_depth=None)
+    f = d / "no-go.geojson"
+    f.write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"name": a.cause}, "geometry": mapping(a.geometry.intersection(area))}
+        for a in areas]}))
+    return f
+
+
+def raster_rows(sides, obstacles: int, repeat: int, shoals: int) -> list[tuple[str, str, str]]:
+    """Each side without and with the raster (and with its no-go water as a vector layer),
+    interleaved in one run after a warm-up of each."""
+    out = []
+    for side in sides:
+        km = f"{side / 1000:g} km"
+        with tempfile.TemporaryDirectory() as d:
+            plain = plan_args(Path(d), side, obstacles)
+            tif = bathymetry_raster(Path(d), side, shoals=shoals)
+            with_raster = [*plain, "--bathymetry", str(tif)]
+            with_layer = [*plain[:4], str(no_go_layer(Path(d), tif)), *plain[4:]]
+            run_once(plain), run_once(with_raster), run_once(with_layer)   # warm: page cache, kernels
+            a, b, c = [], [], []
+            for _ in range(repeat):
+                a.append(run_once(plain))
+                b.append(run_once(with_raster))
+                c.append(run_once(with_layer))
+            wa, ma = statistics.median(r[0] for r in a), statistics.median(r[1] for r in a)
+            wb, mb = statistics.median(r[0] for r in b), statistics.median(r[1] for r in b)
+            ok = wb <= RASTER_TARGET * wa and mb <= RASTER_TARGET * ma
+            out.append((f"plan {km} at 2 m, {obstacles} obstacles, without / with a {RASTER_CELLS ** 2:,}-cell raster "
+                        f"({shoals} shoals)",
+                        f"{wa:.2f} s / {ma:.0f} MB; {wb:.2f} s / {mb:.0f} MB",
+                        f"ratio {wb / wa:.2f}x time, {mb / ma:.2f}x memory (target <= {RASTER_TARGET:g}x: "
+                        f"{'meets' if ok else 'MISSES'}); medians of {repeat} interleaved runs"))
+            wc, mc = statistics.median(r[0] for r in c), statistics.median(r[1] for r in c)
+            out.append((f"  the same no-go water as a vector layer instead (its shoals' share of the cost)",
+                        f"{wc:.2f} s / {mc:.0f} MB", f"the raster against it: {wb / wc:.2f}x time, {mb / mc:.2f}x memory"))
+            out.append(("  CPU (user + system), median: without / with",
+                        f"{statistics.median(r[2] for r in a):.2f} s / {statistics.median(r[2] for r in b):.2f} s",
+                        "runs' wall times with: " + ", ".join(f"{r[0]:.2f} s" for r in b)))
+    return out
 
 
 def run_once(args: list[str]) -> tuple[float, float, float]:
@@ -172,6 +262,9 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", action="store_true", help="per-stage breakdown (one more run per side)")
     ap.add_argument("--quick", action="store_true", help="the 2 km square only, one run")
     ap.add_argument("--json", action="store_true", help="print the rows as JSON")
+    ap.add_argument("--bathymetry", action="store_true",
+                    help="each side without and with a million-cell depth raster, paired (issue 25)")
+    ap.add_argument("--shoals", type=int, default=10, help="with --bathymetry: shoals in the raster (default 10)")
     ap.add_argument("--child-profile", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child_profile:
@@ -179,7 +272,12 @@ def main(argv=None) -> int:
         return 0
     if a.quick:
         a.sides, a.repeat = [2000.0], 1
-    r = rows(a.sides, a.obstacles, a.repeat, a.profile)
+    if a.bathymetry:
+        import compileall
+        compileall.compile_dir(str(Path(REPO) / "gbnn_mission"), quiet=1)
+        r = raster_rows(a.sides, a.obstacles, a.repeat, a.shoals)
+    else:
+        r = rows(a.sides, a.obstacles, a.repeat, a.profile)
     if a.json:
         print(json.dumps(r))
     else:

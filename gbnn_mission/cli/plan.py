@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from gbnn_mission.cli.progress import plan_progress
@@ -27,7 +28,9 @@ def register(sub) -> None:
                     "(format by extension: .waypoints, .plan, .geojson, .kml).")
     p.add_argument("survey", help="survey area: .geojson/.json, .kml, or a QGC .plan geoFence")
     p.add_argument("--obstacles", nargs="+", action="extend", default=[], metavar="FILE",
-                   help="obstacle layers (GeoJSON or KML); a feature's buffer_m is its clearance")
+                   help="obstacle layers: GeoJSON, KML, or any vector file GDAL reads (Shapefile, GeoPackage, "
+                        "an S-57 chart .000: its land, rocks, wrecks, obstructions and shallow depth areas; "
+                        "docs/charts.md); a feature's buffer_m is its clearance")
     p.add_argument("--clearance", type=float, default=0.0, metavar="M",
                    help="clearance for obstacles without buffer_m, and around islands (default 0)")
     p.add_argument("--cell-size", type=float, required=True, metavar="M",
@@ -52,6 +55,19 @@ def register(sub) -> None:
     p.add_argument("--descent-depth", type=float, metavar="M",
                    help="with --altitude: first descend to this depth (depth frame, over the first "
                         "waypoint), where the rangefinder reads the seabed; then the survey in the terrain frame")
+    p.add_argument("--bathymetry", metavar="FILE",
+                   help="a depth raster (GeoTIFF, BAG...): water too shallow for --depth/--altitude plus "
+                        "--under-keel, or too deep for --max-depth, becomes no-go; an altitude mission's "
+                        "descent depth comes from it (docs/charts.md)")
+    p.add_argument("--bathymetry-positive-down", action=argparse.BooleanOptionalAction, default=None,
+                   help="the raster's values are depths, positive down (--no-...: elevations, negative up); "
+                        "default: told from the values under the survey")
+    p.add_argument("--under-keel", type=float, default=1.0, metavar="M",
+                   help="water kept under the vehicle: below its depth, or below its altitude above the seabed "
+                        "(default 1); with --bathymetry, and for a chart's depth areas")
+    p.add_argument("--max-depth", type=float, metavar="M",
+                   help="the vehicle's depth rating: with --bathymetry and --altitude, water where the expected "
+                        "depth (seabed - altitude) would pass it is no-go")
     p.add_argument("--speed", type=float, metavar="M/S", help="add a DO_CHANGE_SPEED item")
     # not a plan option: ArduSub does not store a waypoint's acceptance radius (param2 reads back
     # 0), so it is set on the vehicle at upload (WPNAV_RADIUS); kept hidden only to say so
@@ -114,27 +130,51 @@ def run(args: argparse.Namespace) -> int:
     if args.html or args.html_tiles is not None or args.html_attribution is not None:
         from gbnn_mission.report.tiles import Basemap  # standard library only
         args.html_basemap = Basemap.from_options(args.html_tiles, args.html_attribution)  # refused before work
-    if args.altitude is not None and args.descent_depth is None:
+    if args.altitude is not None and args.descent_depth is None and args.bathymetry is None:
         raise ParameterError(
             f"--altitude {args.altitude:g} needs the depth to descend to first: ArduSub trips its terrain "
             f"failsafe and disarms when a terrain-frame waypoint starts with the seabed beyond its "
             f"rangefinder (from the surface, in over 30 m of water); give --descent-depth M, a depth where "
-            f"the seabed is within the rangefinder's range (e.g. --descent-depth 40 over 50 m of water)")
+            f"the seabed is within the rangefinder's range (e.g. --descent-depth 40 over 50 m of water), "
+            f"or --bathymetry FILE to take it from the seabed under the first waypoint")
+    descent = args.descent_depth
+    if args.altitude is not None and descent is None:
+        descent = 1.0  # set from the bathymetry once the first waypoint is known (seabed.with_seabed_descent)
     options = MissionOptions(depth=args.depth, altitude=args.altitude, speed=args.speed,
-                             end=args.end, descent_depth=args.descent_depth,
+                             end=args.end, descent_depth=descent,
                              max_items=args.max_items, split=not args.no_split,
                              name=Path(args.survey).stem)
+    if args.bathymetry is not None and args.vehicles not in (None, 1):
+        raise ParameterError("--bathymetry plans one vehicle for now; drop --vehicles or the raster")
     if fleet.is_fleet(args):
         return fleet.run_fleet(args, options)
     args.start = args.start[-1] if args.start else None  # one vehicle: the last --start
     start = parse_latlon(args.start) if args.start else None
-    survey = Survey.from_file(args.survey, obstacles=args.obstacles, clearance=args.clearance)
+    from gbnn_mission.geo.bathymetry import keel_safe_depth
+    keel = keel_safe_depth(depth=-options.z, altitude=args.altitude, under_keel=args.under_keel)
+    survey = Survey.from_file(args.survey, obstacles=args.obstacles, clearance=args.clearance,
+                              keel_safe_depth=keel)
+    bathy = None
+    if args.bathymetry is not None:
+        from gbnn_mission import seabed  # rasterio (GDAL): only with a raster
+        from gbnn_mission.geo.bathymetry import Bathymetry
+        bathy = Bathymetry.from_file(args.bathymetry, area_lonlat=survey.area,
+                                     positive_down=args.bathymetry_positive_down)
+        survey, no_go = seabed.no_go_obstacles(survey, bathy, options, under_keel=args.under_keel,
+                                               max_depth=args.max_depth)
     with plan_progress(0 if args.cell_size <= 0 else _cells_estimate(survey, args.cell_size),
                        quiet=args.quiet or args.json) as progress:
         plan = plan_survey(survey, cell_size=args.cell_size, lane_angle=args.lane_angle, crs=args.crs,
                            start_latlon=start, options=options, max_cells=args.max_cells,
                            algorithm=args.algorithm, sweep=args.sweep, progress=progress,
                            max_transit_m=args.max_transit, edge_margin=args.edge_margin)
+    if bathy is not None:
+        if args.altitude is not None and args.descent_depth is None:
+            plan = seabed.with_seabed_descent(plan, bathy, options)
+        plan = replace(plan, report={**plan.report, "seabed": seabed.seabed_report(
+            plan, bathy, no_go, options, under_keel=args.under_keel, max_depth=args.max_depth)})
+    if survey.inputs:
+        plan = replace(plan, report={**plan.report, "inputs": list(survey.inputs)})
     files: dict[Path, str | bytes] = dict(render_outputs(args.out, plan.layers, plan.fence,
                                                          cruise_speed=plan.report["speed_m_s"]))
     if args.report:
@@ -160,6 +200,13 @@ def run(args: argparse.Namespace) -> int:
               f"{r['unreachable_cells']} unreachable; {r['waypoint_count']} "
               f"waypoints in {r['mission_parts']} part(s); {r['path_length_m']:.0f} m, about "
               f"{r['estimated_duration_s'] / 60:.0f} min")
+        for line in r.get("inputs", []):
+            print(f"  {line}")
+        if "seabed" in r:
+            sb = r["seabed"]
+            no_go = ", ".join(f"{c} {a:.0f} m2" for c, a in sb["no_go_m2"].items()) or "none"
+            print(f"  bathymetry {sb['bathymetry']}: {sb['sign']}; {sb['depth_range_m'][0]:.1f}-"
+                  f"{sb['depth_range_m'][1]:.1f} m under the survey; no-go: {no_go}")
         for part in r["depth_plan"]:
             print(f"  {part['part']}: {part['describe']}")
         if r["launch"]["outside_survey_m"] > 0:

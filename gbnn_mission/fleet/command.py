@@ -62,7 +62,10 @@ def run_fleet(args: argparse.Namespace, options: MissionOptions) -> int:
     if getattr(args, "algorithm", "gbnn") != "gbnn":
         raise ParameterError(f"--algorithm {args.algorithm} is the one-vehicle baseline; a fleet is "
                              "planned with gbnn: drop --algorithm, or plan one vehicle")
-    survey = Survey.from_file(args.survey, obstacles=args.obstacles, clearance=args.clearance)
+    from gbnn_mission.geo.bathymetry import keel_safe_depth
+    keel = keel_safe_depth(depth=-options.z, altitude=options.altitude, under_keel=getattr(args, "under_keel", 0.0))
+    survey = Survey.from_file(args.survey, obstacles=args.obstacles, clearance=args.clearance,
+                              keel_safe_depth=keel)  # a chart's depth areas shallower than this are obstacles
     grid = grid_survey(survey, cell_size=args.cell_size, lane_angle=args.lane_angle, crs=args.crs,
                        max_cells=args.max_cells)
     launches = _launches(args, grid)

@@ -326,11 +326,11 @@ def grid_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
     if not area.is_valid:
         raise GeometryError(f"{survey.name}: the survey polygon is invalid once projected to "
                             f"EPSG:{metric.to_epsg()}: {shapely.is_valid_reason(area)}")
-    keepouts = [Keepout(_grow(proj(o.geometry), o.clearance_m), o.label, o.clearance_m, o.geometry)
+    keepouts = [Keepout(_grow(proj(o.geometry), o.clearance_m), o.label, o.clearance_m, o.geometry, o.cause)
                 for o in survey.obstacles]
     for k, hole in enumerate(_holes(area)):
         keepouts.append(Keepout(_grow(hole, survey.clearance_m), f"{survey.name}, island {k}",
-                                survey.clearance_m))
+                                survey.clearance_m, cause="island"))
     keepout = shapely.union_all([k.geometry for k in keepouts]) if keepouts else None
     water = area.difference(keepout) if keepout is not None else area
     if water.is_empty or water.area < s * s:

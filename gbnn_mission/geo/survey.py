@@ -36,11 +36,13 @@ _READERS = {".geojson": read_geojson, ".json": read_geojson, ".kml": read_kml,
 
 @dataclass(frozen=True)
 class Obstacle:
-    """An obstacle in lon/lat and the clearance (metres) to keep around it."""
+    """An obstacle in lon/lat and the clearance (metres) to keep around it; ``cause`` says what it
+    is for the map ("obstacle", a chart class such as "LNDARE (land)", "shallow water"...)."""
 
     geometry: BaseGeometry
     clearance_m: float
     label: str
+    cause: str = "obstacle"
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,8 @@ class Survey:
     name: str = "survey"
     #: clearance (m) kept from the survey's holes (islands) and obstacles without ``buffer_m``.
     clearance_m: float = 0.0
+    #: what the readers said about their inputs (a chart's classes taken: geo/charts.py)
+    inputs: tuple[str, ...] = ()
 
     @property
     def representative_lonlat(self) -> tuple[float, float]:
@@ -59,7 +63,7 @@ class Survey:
         return (float(c.x), float(c.y))
 
     def with_obstacles(self, extra: Iterable[Obstacle]) -> "Survey":
-        return Survey(self.area, self.obstacles + tuple(extra), self.name, self.clearance_m)
+        return Survey(self.area, self.obstacles + tuple(extra), self.name, self.clearance_m, self.inputs)
 
     @classmethod
     def from_features(cls, features: list[Feature], *, name: str, clearance: float = 0.0,
@@ -85,9 +89,11 @@ class Survey:
 
     @classmethod
     def from_file(cls, path: str | Path, *, obstacles: Iterable[str | Path] = (),
-                  clearance: float = 0.0) -> "Survey":
+                  clearance: float = 0.0, keel_safe_depth: float = 0.0) -> "Survey":
         """Read a survey (``.geojson``/``.json``, ``.kml`` or QGC ``.plan``) and obstacle layers
-        (GeoJSON or KML). ``clearance`` (m) applies to obstacles without a ``buffer_m``.
+        (GeoJSON, KML, or any vector format GDAL reads: Shapefile, GeoPackage, an S-57 chart...,
+        geo/charts.py). ``clearance`` (m) applies to obstacles without a ``buffer_m``;
+        ``keel_safe_depth`` (m): a chart's depth areas shallower than this are obstacles.
 
         Raises :class:`InputError` (unreadable, unknown extension), :class:`GeometryError`
         (invalid geometry, not lon/lat) or :class:`ParameterError` (bad clearance).
@@ -96,16 +102,24 @@ class Survey:
             raise ParameterError(f"--clearance {clearance!r} must be a finite number >= 0 metres")
         path = Path(path)
         feats = read_features(path)
-        obs = []
+        obs, said = [], []
         for op in obstacles:
             op = Path(op)
             if op.suffix.lower() == ".plan":
-                raise InputError(f"{op}: obstacle layers are GeoJSON or KML; a .plan can only be "
-                                 "the survey (its exclusion fences become obstacles)")
-            for f in read_features(op):
+                raise InputError(f"{op}: obstacle layers are GeoJSON, KML or a GDAL vector format; a .plan "
+                                 "can only be the survey (its exclusion fences become obstacles)")
+            if op.suffix.lower() in _READERS:
+                layer = read_features(op)
+            else:
+                from gbnn_mission.geo.charts import read_vector  # pyogrio (GDAL): only for such files
+                got = read_vector(op, keel_safe_depth=keel_safe_depth)
+                layer = list(got.features)
+                said.append(got.describe(op.name))
+            for f in layer:
                 obs.append(f if f.role == "obstacle" else Feature(f.geometry, f.label,
                                                                   {**f.properties, "role": "obstacle"}))
-        return cls.from_features(feats, name=path.name, clearance=clearance, obstacle_features=obs)
+        s = cls.from_features(feats, name=path.name, clearance=clearance, obstacle_features=obs)
+        return Survey(s.area, s.obstacles, s.name, s.clearance_m, tuple(said)) if said else s
 
 
 def read_features(path: Path) -> list[Feature]:
@@ -120,4 +134,5 @@ def read_features(path: Path) -> list[Feature]:
 def _obstacle(f: Feature, default: float) -> Obstacle:
     # A .plan exclusion circle's radius is part of the obstacle: clearance adds to it.
     radius = float(f.properties.get("radius_m", 0.0))
-    return Obstacle(f.geometry, clearance_of(f, default) + radius, f.label)
+    return Obstacle(f.geometry, clearance_of(f, default) + radius, f.label,
+                    str(f.properties.get("cause") or "obstacle"))

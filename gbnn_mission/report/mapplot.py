@@ -80,9 +80,15 @@ def render_png(layers: MapLayers, *, vehicles=()) -> bytes:
         for r in holes:
             ax.fill(*r.T, color="#d9c9a3", zorder=1)
         ax.plot(*ext.T, color="#1f5fa8", lw=1.2, zorder=2)
+    from gbnn_mission.report.causes import colour, legend_label
+    causes = {getattr(k, "cause", "obstacle") for k in layers.keepouts} - {"island"}
+    labelled = set() if causes - {"obstacle"} else {"obstacle"}  # a legend by cause when there are causes
     for k in layers.keepouts:
+        cause = getattr(k, "cause", "obstacle")
         for ext, _ in _rings(pr.geom(k.geometry)):
-            ax.fill(*ext.T, color="#e45756", alpha=0.45, zorder=3)
+            label = None if cause in labelled or cause == "island" else legend_label(cause)
+            labelled.add(cause)
+            ax.fill(*ext.T, color=colour(cause), alpha=0.45, zorder=3, label=label)
     for v in vehicles:  # areas under the islands (zorder 1), tracks over the obstacles
         for ext, _ in _rings(pr.geom(v.area)):
             ax.fill(*ext.T, color=v.colour, alpha=0.22, lw=0, zorder=0.5)

@@ -30,6 +30,7 @@ from shapely.geometry.base import BaseGeometry
 
 from gbnn_mission.errors import ExportError
 from gbnn_mission.export.layers import MapLayers
+from gbnn_mission.report.causes import colour
 from gbnn_mission.report.tiles import REFERRER_POLICY, Basemap
 
 
@@ -119,7 +120,8 @@ def plan_data(layers: MapLayers, *, vehicles=()) -> dict:
         "name": layers.name, "epsg": layers.epsg,
         "survey": _geo(layers.survey),
         "keepouts": [{"label": k.label, "clearance_m": k.clearance_m, "grown": _geo(k.geometry),
-                      "raw": _geo(k.source)} for k in layers.keepouts],
+                      "raw": _geo(k.source), "cause": k.cause, "colour": colour(k.cause)}
+                     for k in layers.keepouts],
         "track": [list(p) for p in layers.track],
         "waypoints": _waypoints(layers),
         "launch": None if fleet else _launch(layers),

@@ -308,9 +308,14 @@ window.GbnnMap = (function () {
       tip(L.polygon(ring, STYLE.island), "island (land inside the survey)").addTo(group("Islands"));
       n.islands++;
     }
+    const causes = {};
     for (const k of data.keepouts) {
-      tip(shape(k.grown, STYLE.grown), `${k.label}: grown by its clearance of ${k.clearance_m} m`, true)
-        .addTo(group("Obstacles, grown by their clearance"));
+      // no-go areas by cause (a chart's class, shallow water: report/causes.py), each a layer of its own
+      const byCause = k.cause && k.cause !== "obstacle" && k.cause !== "island";
+      const style = byCause ? { ...STYLE.grown, color: k.colour, fillColor: k.colour } : STYLE.grown;
+      tip(shape(k.grown, style), `${k.label}${byCause ? ` [${k.cause}]` : ""}: grown by its clearance of ${k.clearance_m} m`, true)
+        .addTo(group(byCause ? `No-go: ${k.cause}` : "Obstacles, grown by their clearance"));
+      if (byCause) causes[k.cause] = style;
       n.grown++;
       if (k.raw) {
         tip(shape(k.raw, STYLE.raw), `${k.label} (as given; clearance ${k.clearance_m} m)`, true)
@@ -352,6 +357,7 @@ window.GbnnMap = (function () {
     const entries = [["survey", "survey area", "area"]];
     if (n.islands) entries.push(["island", "island", "area"]);
     if (n.grown) entries.push(["grown", "obstacle + clearance", "area"]);
+    for (const [cause, style] of Object.entries(causes)) entries.push([style, `no-go: ${cause}`, "area"]);
     if (n.raw) entries.push(["raw", "obstacle as given", "area"]);
     if (n.track) entries.push(["track", "mission track", "line"]);
     if (n.unswept) entries.push(["unswept", "water left unswept", "area"]);
