@@ -59,6 +59,18 @@ def _far_cell_of_the_remainder(service) -> tuple[float, float]:
     return _en(lonlat[far][1], lonlat[far][0])
 
 
+def _ahead_in_water(service, mock) -> bool:
+    """B's point, AHEAD_M ahead of the vehicle, lies in the survey clear of its edge by B's buffer:
+    the vehicle is on a lane, not on a lane end or pass running out to the survey's edge
+    (docs/swath.md), where the point ahead would be outside it."""
+    st = service.link.status()
+    heading = math.atan2(st.ve, st.vn)
+    lat, lon, _ = mock.position
+    e, n = service.grid.lonlat_to_metres(lon, lat)
+    ahead = Point(float(e) + AHEAD_M * math.sin(heading), float(n) + AHEAD_M * math.cos(heading))
+    return service.grid.area_m.buffer(-BUFFER_M - 1.0).covers(ahead)
+
+
 def _planned_with(service, oid: str) -> bool:
     """True if every leg of the mission being sailed avoids the obstacles known now, ``oid`` among them."""
     return oid in service.obstacles.blocked and route_clear(service.current.path, service.free())
@@ -88,8 +100,8 @@ def _races(tmp_path, survey_file, mock, transport):
         service.start()
         for race in range(RACES):
             # the vehicle under way in AUTO, on a lane (not turning), as at any moment of a survey
-            _wait(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 0.8, 30,
-                  f"race {race}: the vehicle sailing at speed")
+            _wait(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 0.8
+                  and _ahead_in_water(service, mock), 30, f"race {race}: the vehicle sailing at speed on a lane")
             st = service.link.status()
             heading = math.atan2(st.ve, st.vn)
             a_e, a_n = _far_cell_of_the_remainder(service)
