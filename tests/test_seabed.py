@@ -58,3 +58,20 @@ def test_descent_from_the_seabed(tmp_path):
     shallow = Bathymetry.from_file(depth_raster(tmp_path / "s.tif", deep=4.0), area_lonlat=SURVEY.area)
     with pytest.raises(ParameterError, match="is 4 m deep in s.tif: no depth to descend to at --altitude 5"):
         with_seabed_descent(plan_survey(SURVEY, cell_size=10, options=o), shallow, o)
+
+
+@pytest.mark.parametrize("options", [MissionOptions(depth=3), MissionOptions(altitude=4, descent_depth=10)],
+                         ids=["depth", "altitude"])
+def test_every_leg_stays_clear_of_the_no_go_water(tmp_path, options):
+    """The shoal (3 m, no-go at 3 m + 1 m and at 4 m + 1 m) is kept clear by every leg of the plan,
+    the checker of every planned survey (tests/checkers.py) on the exported coordinates."""
+    from tests.checkers import check_legs_clear, check_mission_seq
+
+    b = Bathymetry.from_file(depth_raster(tmp_path / "d.tif"), area_lonlat=SURVEY.area)
+    s, areas = no_go_obstacles(SURVEY, b, options, under_keel=1.0, max_depth=None)
+    assert [a.cause for a in areas] == ["shallow water"]
+    p = plan_survey(s, cell_size=6, options=options)
+    for m in p.missions:
+        check_mission_seq(m)
+    shoal = [a.geometry for a in areas]
+    assert check_legs_clear(list(p.missions), SURVEY.area, shoal, p.grid.epsg, launch=p.launch_latlon) > 10
