@@ -4,7 +4,8 @@
 
 A row script prints, with ``--json``, a JSON list of ``[figure, value, target]`` rows as its last
 line; :data:`ROWS` lists them (bench/scale.py: the README, section Scale; bench/startup.py: section
-Start-up; bench/link_loss.py: docs/service.md), and their rows are printed as one table, each
+Start-up; bench/plan_survey.py --bathymetry: docs/charts.md; bench/link_loss.py: docs/service.md),
+and their rows are printed as one table, each
 figure beside its target, so that a
 regression shows. bench/plan_grid.py (fast mode), bench/grid_paths.py, bench/survey_paths.py,
 bench/compare_bnn.py, bench/upload.py, bench/replan_latency.py and bench/swath.py (docs/swath.md) are
@@ -24,7 +25,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 #: Scripts that print ``[figure, value, target]`` rows (``--json``), with their arguments.
 ROWS = (("scale.py", ["--json"]), ("startup.py", ["--json"]), ("plan_survey.py", ["--json"]),
-        ("link_loss.py", ["--json"]))
+        ("plan_survey.py", ["--json", "--bathymetry", "--sides", "2000"]), ("link_loss.py", ["--json"]))
 OTHERS = (("plan_grid.py", ["--mode", "fast", "--repeat", "3"]), ("grid_paths.py", []), ("survey_paths.py", []),
           ("compare_bnn.py", []), ("upload.py", []), ("replan_latency.py", []), ("swath.py", []))
 #: extra arguments under --quick
