@@ -13,7 +13,8 @@ Appendix A, the object catalogue):
 - ``LNDARE`` land area, ``UWTROC`` underwater / awash rock, ``WRECKS`` wrecks, ``OBSTRN``
   obstructions: all of them;
 - ``DEPARE`` depth areas whose shallow limit ``DRVAL1`` (metres) is above ``keel_safe_depth`` (the
-  vehicle's depth plus its under-keel margin): water the vehicle cannot sail at its depth.
+  vehicle's depth plus its under-keel margin): water the vehicle cannot sail at its depth; and
+  those without a ``DRVAL1`` (nothing says they are deep enough).
 
 Every other class (soundings, buoys, the coverage...) is left out, and :class:`ChartRead` says which
 classes were taken and how many features each. A chart with none of them is refused.
@@ -91,7 +92,8 @@ def read_vector(path: str | Path, *, keel_safe_depth: float) -> ChartRead:
         cls = layer.upper() if is_chart else None
         where = None
         if cls == "DEPARE":
-            where = f"DRVAL1 < {float(keel_safe_depth)!r}"
+            # a depth area without a shallow limit is taken too: nothing says it is deep enough
+            where = f"DRVAL1 < {float(keel_safe_depth)!r} OR DRVAL1 IS NULL"
         got = _read_layer(path, layer, where=where, options=opts)
         if cls is not None:
             taken[cls] = len(got)
@@ -150,9 +152,11 @@ def _stack(xy):
 
 
 def _plain(v):
-    """A field value as JSON-able Python (numpy scalars, bytes)."""
+    """A field value as JSON-able Python (numpy scalars, bytes; a null read as NaN: None)."""
     if hasattr(v, "item"):
         v = v.item()
     if isinstance(v, bytes):
         v = v.decode(errors="replace")
+    if isinstance(v, float) and math.isnan(v):
+        return None
     return v

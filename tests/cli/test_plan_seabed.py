@@ -33,7 +33,7 @@ def test_depth_mission_over_a_shoal_and_a_chart(tmp_path, capsys):
                         "--under-keel", "1", "--cell-size", "5", "--quiet", "--out", str(tmp_path / "m.waypoints"),
                         "--report", str(rep), "--png", str(tmp_path / "m.png"), "--html", str(html)], capsys)
     assert rc == 0, err
-    assert "enc.gpkg: chart classes taken: LNDARE 1, UWTROC 2, WRECKS 1, OBSTRN 1, DEPARE 1" in out
+    assert "enc.gpkg: chart classes taken: LNDARE 1, UWTROC 2, WRECKS 1, OBSTRN 1, DEPARE 2" in out
     assert "bathymetry depths.tif: positive down (depths) (detected: 100%" in out and "shallow water" in out
     r = json.loads(rep.read_text())
     sb = r["seabed"]

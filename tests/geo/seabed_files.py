@@ -64,17 +64,20 @@ LAND = shapely.box(147.3306, -42.8797, 147.3312, -42.8792)
 OBSTRUCTION = shapely.box(147.3322, -42.8794, 147.3324, -42.8792)
 SHALLOW = shapely.box(147.3326, -42.8796, 147.3332, -42.8792)   # DRVAL1 1 m
 DEEP = shapely.box(147.3306, -42.8790, 147.3338, -42.8781)       # DRVAL1 20 m
+UNSURVEYED = shapely.box(147.3334, -42.8796, 147.3337, -42.8793)  # no DRVAL1 (written as NULL)
 
 
 def enc_geopackage(path: Path) -> Path:
-    """A GeoPackage with an ENC's layers (S-57 object classes and attribute names): two rocks...
-    one of each hazard class, two depth areas (DRVAL1 1 m and 20 m) and soundings (not a hazard)."""
+    """A GeoPackage with an ENC's layers (S-57 object classes and attribute names): two rocks and
+    one of each other hazard class, three depth areas (DRVAL1 1 m, 20 m, none) and soundings (not
+    a hazard)."""
     write_layer(path, "LNDARE", [LAND], {"OBJNAM": ["Pier head"]}, driver="GPKG")
     write_layer(path, "UWTROC", [ROCK, shapely.Point(147.3318, -42.8788)], {"VALSOU": [0.5, 1.2]},
                 driver="GPKG", append=True)
     write_layer(path, "WRECKS", [WRECK], {"OBJNAM": ["Old ferry"]}, driver="GPKG", append=True)
     write_layer(path, "OBSTRN", [OBSTRUCTION], {"VALSOU": [2.0]}, driver="GPKG", append=True)
-    write_layer(path, "DEPARE", [SHALLOW, DEEP], {"DRVAL1": [1.0, 20.0], "DRVAL2": [5.0, 30.0]},
+    write_layer(path, "DEPARE", [SHALLOW, DEEP, UNSURVEYED], {"DRVAL1": [1.0, 20.0, float("nan")],
+                                                              "DRVAL2": [5.0, 30.0, float("nan")]},
                 driver="GPKG", append=True)
     write_layer(path, "SOUNDG", [shapely.Point(147.3320, -42.8786)], {"DEPTH": [14.0]}, driver="GPKG",
                 append=True)

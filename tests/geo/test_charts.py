@@ -19,21 +19,21 @@ SURVEY = EXAMPLES / "harbour.survey.geojson"
 
 def test_chart_classes_taken_with_counts(tmp_path):
     got = read_vector(enc_geopackage(tmp_path / "enc.gpkg"), keel_safe_depth=4.0)
-    assert got.taken == {"LNDARE": 1, "UWTROC": 2, "WRECKS": 1, "OBSTRN": 1, "DEPARE": 1}
+    assert got.taken == {"LNDARE": 1, "UWTROC": 2, "WRECKS": 1, "OBSTRN": 1, "DEPARE": 2}
     causes = sorted({f.properties["cause"] for f in got.features})
     assert causes == ["DEPARE (shallow depth area)", "LNDARE (land)", "OBSTRN (obstruction)", "UWTROC (rock)",
                       "WRECKS (wreck)"]
     depare = [f for f in got.features if f.properties["cause"].startswith("DEPARE")]
-    assert [f.properties["DRVAL1"] for f in depare] == [1.0]          # 20 m is deep enough
-    assert "chart classes taken: LNDARE 1, UWTROC 2, WRECKS 1, OBSTRN 1, DEPARE 1" in got.describe("enc.gpkg")
+    assert [f.properties["DRVAL1"] for f in depare] == [1.0, None]   # 20 m is deep enough; none: unknown
+    assert "chart classes taken: LNDARE 1, UWTROC 2, WRECKS 1, OBSTRN 1, DEPARE 2" in got.describe("enc.gpkg")
     assert any("Pier head" in f.label for f in got.features)
     # a deeper keel-safe depth takes the 20 m depth area too
-    assert read_vector(tmp_path / "enc.gpkg", keel_safe_depth=25.0).taken["DEPARE"] == 2
+    assert read_vector(tmp_path / "enc.gpkg", keel_safe_depth=25.0).taken["DEPARE"] == 3
 
 
 def test_survey_takes_chart_obstacles_with_their_cause(tmp_path):
     s = Survey.from_file(SURVEY, obstacles=[enc_geopackage(tmp_path / "enc.gpkg")], keel_safe_depth=4.0)
-    assert len(s.obstacles) == 6 and s.inputs and "UWTROC 2" in s.inputs[0]
+    assert len(s.obstacles) == 7 and s.inputs and "UWTROC 2" in s.inputs[0]
     assert {o.cause for o in s.obstacles} >= {"UWTROC (rock)", "LNDARE (land)"}
 
 
