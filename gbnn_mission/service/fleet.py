@@ -54,23 +54,20 @@ from gbnn_mission.errors import (
 from gbnn_mission.fleet import divide
 from gbnn_mission.fleet.assign import DEFAULT_SEPARATION_CELLS
 from gbnn_mission.fleet.separation import TimedTrack, closest_approach, delay_steps
-from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.launch import launch_entry
-from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.moves import reachable_mask
-from gbnn_mission.mission.build import MissionOptions, build_mission
+from gbnn_mission.mission.build import build_mission
 from gbnn_mission.mission.duration import descent_time_s
 from gbnn_mission.path.route import route_clear
 from gbnn_mission.pipeline import return_route
 from gbnn_mission.service import obstacles as obs
 from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
+from gbnn_mission.service.core import ServiceCore
 from gbnn_mission.service.fleet_vehicle import FleetVehicle, moving
-from gbnn_mission.service.obstacle_map import ObstacleMap
 from gbnn_mission.service.replan import NoClearLeg, clear_entry, replan
-from gbnn_mission.service.state import StateStore, fingerprint
+from gbnn_mission.service.state import StateStore
 from gbnn_mission.transport import ArduSubMode, connect, handoff
-from gbnn_mission.transport.params import check_acceptance_radius
 
 SAVE_EVERY_S = 0.5
 #: a vehicle no launch delay keeps clear of the others yet holds and is checked again this much
@@ -120,7 +117,7 @@ def hold_delay(track: TimedTrack, others, separation_m: float, *, speed_m_s: flo
     return None, closest(floor_s)
 
 
-class FleetService:
+class FleetService(ServiceCore):
     """One survey on the vehicles of ``cfg.vehicles``. ``start()`` returns once every connected
     vehicle has its first mission (or raises, uploading nothing, if the survey cannot be planned)."""
 
@@ -128,28 +125,10 @@ class FleetService:
         if not cfg.is_fleet:
             raise InputError(f"{cfg.source or 'config'}: no [[vehicle]] entries; a single [vehicle] table "
                              "is served by gbnn_mission.service.runner.Service")
-        self.cfg = cfg
-        s = cfg.survey
-        self.survey = Survey.from_file(s.file, obstacles=s.obstacles, clearance=s.clearance_m)
-        self.grid = grid_survey(self.survey, cell_size=s.cell_size_m, lane_angle=s.lane_angle, crs=s.crs)
-        self.base_free = self.grid.navigable.copy()
-        m = cfg.mission
-        if m.acceptance_radius_m:
-            check_acceptance_radius(m.acceptance_radius_m, option="mission.acceptance_radius_m")
-        self.options = MissionOptions(depth=m.depth_m, altitude=m.altitude_m, speed=m.speed_m_s, end=m.end,
-                                      max_items=m.max_items, name=self.survey.name)
         names = tuple(v.name for v in cfg.vehicles)
-        fp = fingerprint(s.file.read_bytes(), *[p.read_bytes() for p in s.obstacles],
-                         repr((s.cell_size_m, s.lane_angle, s.clearance_m, s.crs)), repr(("fleet", names)))
-        self.store = StateStore(cfg.service.state_dir, fp)
-        self._lock = threading.RLock()
-        self._save_lock = threading.Lock()  # one writer of the state files at a time, never under _lock
-        self._stop = threading.Event()
-        self._wake = threading.Event()
-        self.obstacles = ObstacleMap(self.grid)
-        saved = self.store.load_obstacles()
-        for o in obs.from_collection(saved) if saved else []:
-            self.obstacles.put(o)
+        super().__init__(cfg, fingerprint_extra=(repr(("fleet", names)),))
+        m = cfg.mission
+        fp = self.fingerprint
         shape = self.base_free.shape
         loaded = self.store.load_covered(shape)
         self._restored = np.zeros(shape, bool) if loaded is None else loaded
@@ -168,13 +147,7 @@ class FleetService:
         #: every division: reason, vehicles, cells, and seconds from the detection (or start) to
         #: each vehicle's verified read-back
         self.divisions: list[dict] = []
-        self.state = "starting"
-        self.last_error = ""
-        self._dirty = False
-        self._dirty_reason = ""
-        self._obstacles_unsaved = False
         self._planned_free = self.obstacles.free()
-        self._retry_at: float | None = None
         self._jobs: dict[str, object] = {}
         self._pending: dict[str, str] = {}  # vehicles to replan for an obstacle change, and why
         #: vehicles whose job ran when obstacles changed: their mission is checked once it ends
@@ -183,16 +156,8 @@ class FleetService:
         #: missions as they are once theirs have been checked and set
         self._sep_lock = threading.Lock()
         self._pool = ThreadPoolExecutor(max_workers=len(self.vehicles) + 2, thread_name_prefix="fleet")
-        self._threads: list[threading.Thread] = []
-        self._http = None
-        self.api_port: int | None = None
-        self._last_save = 0.0
 
     # -- the map ------------------------------------------------------------------------------
-
-    def free(self) -> np.ndarray:
-        with self._lock:
-            return self.obstacles.free()
 
     def covered(self) -> np.ndarray:
         """The fleet's coverage map: every vehicle's tracked cells, and those restored."""
@@ -201,73 +166,29 @@ class FleetService:
             out |= v.tracker.covered
         return out
 
+    def _coverage_changed(self) -> bool:
+        changed = any(v.tracker.changed for v in self.vehicles)
+        for v in self.vehicles:
+            v.tracker.changed = False
+        return changed
+
+    def _take_tracks(self):
+        out = {}
+        for v in self.vehicles:
+            out[v.name], v.track_buf = v.track_buf, []
+        return out
+
+    def _write_tracks(self, tracks) -> None:
+        for name, buf in tracks.items():
+            self.vstores[name].append_track(buf)
+
     def active(self) -> list[FleetVehicle]:
         """The vehicles that take part now (connected, not dropped out)."""
         return [v for v in self.vehicles if v.dropped is None and v.link is not None]
 
-    def _hazards(self):
-        with self._lock:
-            return self.obstacles.hazards_m()
-
     # -- obstacles (the API, the folder watcher; the single-vehicle service's entry points) ----
 
-    def add_obstacles(self, text: str, *, source: str) -> list[str]:
-        """Add a GeoJSON obstacle layer; returns the ids. Raises :class:`InputError` (as
-        :meth:`gbnn_mission.service.runner.Service.add_obstacles`: the same limits)."""
-        sv = self.cfg.service
-        layer = obs.parse_layer(text, source=source, default_clearance=sv.obstacle_clearance_m,
-                                max_buffer_m=obs.buffer_limit(sv, self.grid))
-        with self._lock:
-            obs.check_count(self.obstacles.items, layer, limit=sv.max_obstacles, source=source)
-            for o in layer:
-                self.obstacles.put(o)
-            self._obstacles_edited(f"{len(layer)} obstacle(s) from {source}: {', '.join(o.id for o in layer)}",
-                                    layer)
-        return [o.id for o in layer]
-
-    def remove_obstacle(self, oid: str) -> bool:
-        with self._lock:
-            gone = self.obstacles.items.get(oid)
-            if not self.obstacles.remove(oid):
-                return False
-            self._obstacles_edited(f"obstacle {oid} removed", [gone])
-            return True
-
-    def replace_source(self, source: str, layer: list) -> None:
-        with self._lock:
-            obs.check_count(self.obstacles.items, layer, limit=self.cfg.service.max_obstacles, source=source,
-                            replacing=source)
-            old = [o for o in self.obstacles.items.values() if o.source == source]
-            self.obstacles.replace_source(source, layer)
-            self._obstacles_edited(f"{source}: {len(layer)} obstacle(s)", old + list(layer))
-
-    def _obstacles_edited(self, reason: str, touched: list) -> None:
-        """As :meth:`gbnn_mission.service.runner.Service._obstacles_edited`: no replan for
-        obstacles wholly outside the survey area, and a word when none of its cells is left."""
-        if not obs.needs_replan(self.grid, touched):
-            self._obstacles_unsaved = True
-            if not any(t.is_alive() for t in self._threads):
-                self._persist(force=True)
-            self.event("obstacles", f"{reason}: wholly outside the survey area, stored; no replan",
-                       outside=[o.id for o in touched])
-            return
-        self._changed(reason)
-        if not self.obstacles.free().any():
-            self.event("no-navigable-cell", obs.nothing_navigable(self.grid, self.covered()))
-
-    def _changed(self, reason: str) -> None:
-        self._dirty = True
-        self._dirty_reason = reason
-        self._obstacles_unsaved = True
-        self._wake.set()
-        if not any(t.is_alive() for t in self._threads):
-            self._persist(force=True)
-        self.event("obstacles", reason)
-
     # -- events, status and views -------------------------------------------------------------
-
-    def event(self, kind: str, message: str = "", **extra) -> None:
-        self.store.append_event({"t": time.time(), "kind": kind, "message": message, **extra})
 
     def reachable(self, free: np.ndarray | None = None) -> np.ndarray:
         """Cells some vehicle that takes part can reach from its cell, plus those covered."""
@@ -339,20 +260,9 @@ class FleetService:
                                       vehicle=v.name, colour=views.vehicle_colour(v.index)))
         return views.merged(parts)
 
-    def covered_geojson(self) -> dict:
-        with self._lock:
-            return views.covered_runs(self.grid, self.covered())
-
     def track_geojson(self) -> dict:
         return views.merged(views.tagged(views.track_line(list(v.track)), vehicle=v.name,
                                          colour=views.vehicle_colour(v.index)) for v in self.vehicles)
-
-    def survey_geojson(self) -> dict:
-        return views.survey_layer(self.grid)
-
-    def obstacles_geojson(self) -> dict:
-        with self._lock:
-            return self.obstacles.collection()
 
     # -- lifecycle ----------------------------------------------------------------------------
 
@@ -369,7 +279,7 @@ class FleetService:
                 errors[v.name] = err
         if len(errors) == len(self.vehicles):
             first = next(iter(errors.values()))
-            raise TransportError(f"no vehicle of the fleet answered: " + "; ".join(
+            raise TransportError("no vehicle of the fleet answered: " + "; ".join(
                 f"{n}: {e}" for n, e in errors.items()), call="connect",
                 result=getattr(first, "result", "")) from first
         for v in self.vehicles:
@@ -379,11 +289,7 @@ class FleetService:
                            "when it answers", vehicle=v.name)
         self.event("start", "resumed from the state folder" if self.store.resumed else "new survey",
                    covered=int(self._restored.sum()), vehicles=[v.name for v in self.active()])
-        self._start_http()
-        if self.cfg.service.watch_dir is not None:
-            from gbnn_mission.service.watcher import FolderWatcher
-            self._spawn(FolderWatcher(self, self.cfg.service.watch_dir, self.cfg.service.watch_interval_s).run,
-                        "watcher")
+        self._start_http_and_watcher()
         # at the surface (on their docks) unless a restarted service finds them at depth
         at_surface = all((st := v.status()) is None or st.z is None or st.z > SURFACE_Z_M for v in self.active())
         self._divide("resumed" if self.store.resumed else "initial plan", since=time.monotonic(),
@@ -392,32 +298,9 @@ class FleetService:
         route_clear(np.array([[0, 0], [1, 1]]), np.ones((2, 2), bool))  # load its compiled code now
         return self
 
-    def _spawn(self, fn, name: str) -> None:
-        t = threading.Thread(target=fn, name=f"fleet-{name}", daemon=True)
-        t.start()
-        self._threads.append(t)
-
-    def _start_http(self) -> None:
-        from gbnn_mission.service.api import make_server
-        sv = self.cfg.service
-        self._http = make_server(self)  # HTTPS with service.tls_cert / tls_key
-        self._spawn(self._http.run, "http")
-        end = time.monotonic() + 10
-        while not self._http.started:
-            if time.monotonic() > end or not self._threads[-1].is_alive():
-                raise InputError(f"the HTTP API could not listen on {sv.host}:{sv.port} (port in use?)")
-            time.sleep(0.02)
-        self.api_port = self._http.servers[0].sockets[0].getsockname()[1]
-
     def stop(self) -> None:
         """Stop every thread (bounded), flush the state, close the links (idempotent)."""
-        self._stop.set()
-        self._wake.set()
-        if self._http is not None:
-            self._http.should_exit = True
-        for t in self._threads:
-            t.join(10)
-        self._threads.clear()
+        self._stop_threads()
         # the vehicles' jobs end within their transports' own timeouts; waited for, bounded
         wait_futures([j for j in self._jobs.values() if j is not None], timeout=STOP_JOBS_S)
         self._pool.shutdown(wait=False, cancel_futures=True)
@@ -425,26 +308,7 @@ class FleetService:
         for v in self.vehicles:
             v.close()
 
-    def wait_done(self, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end and self.state != "done" and not self._stop.is_set():
-            time.sleep(0.05)
-        return self.state == "done"
-
     # -- the control loop ---------------------------------------------------------------------
-
-    def _loop(self) -> None:
-        while not self._stop.is_set():
-            self._wake.wait(0.05)
-            self._wake.clear()
-            try:
-                self._tick()
-            except Exception as err:  # reported, never a crash; the vehicles keep holding
-                if not isinstance(err, GBNNMissionError):
-                    log.exception("fleet control loop")
-                self.last_error = f"{type(err).__name__}: {err}"
-                self.event("error", self.last_error)
-                self._retry_at = time.monotonic() + self.cfg.service.retry_delay_s
 
     def _tick(self) -> None:
         for v in self.vehicles:
@@ -511,11 +375,7 @@ class FleetService:
         """Every vehicle's sonar contacts become obstacles, as the single vehicle's do: the
         vehicles whose missions cross one are replanned (before, a fleet ignored the sonar)."""
         for v in self.active():
-            with self._lock:
-                o = v.sonar.contact(self.obstacles, self.cfg.service.sonar_clearance_m)
-                if o is not None:
-                    self.obstacles.put(o)
-                    self._changed(f"sonar contact ({o.id}) from {v.name}")
+            self._add_sonar_contact(v.sonar, v.name)
 
     def _running(self, v: FleetVehicle) -> bool:
         job = self._jobs.get(v.name)
@@ -633,31 +493,6 @@ class FleetService:
         link (they may still be sailing their old share where they were last heard)."""
         return [o for o in self.vehicles if (o.dropped is None and o.link is not None)
                 or (o.dropped is not None and o.dropped.startswith("link silent") and o.lost_share)]
-
-    def _persist(self, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - self._last_save < SAVE_EVERY_S:
-            return
-        self._last_save = now
-        # a snapshot under the lock, written after it (an fsync can take a second on a busy disk,
-        # and an obstacle posted meanwhile must not wait for it: the single-vehicle service's rule)
-        obstacles = covered = None
-        with self._lock:
-            if self._obstacles_unsaved or force:
-                obstacles = self.obstacles.collection()
-                self._obstacles_unsaved = False
-            if force or any(v.tracker.changed for v in self.vehicles):
-                covered = self.covered()
-                for v in self.vehicles:
-                    v.tracker.changed = False
-        with self._save_lock:
-            if obstacles is not None:
-                self.store.save_obstacles(obstacles)
-            if covered is not None:
-                self.store.save_covered(covered)
-        for v in self.vehicles:
-            buf, v.track_buf = v.track_buf, []
-            self.vstores[v.name].append_track(buf)
 
     # -- dropping out -------------------------------------------------------------------------
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import re
-import threading
 import time
 from collections import deque
 
@@ -19,31 +18,27 @@ import numpy as np
 import shapely
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.errors import GBNNMissionError, GeometryError, InputError, MissionError, TransportError
-from gbnn_mission.geo.gridding import grid_survey
-from gbnn_mission.geo.survey import Survey
+from gbnn_mission.errors import GeometryError, MissionError, TransportError
 from gbnn_mission.grid.moves import reachable_mask
-from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.path.route import route_clear
 from gbnn_mission.service import obstacles as obs
 from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
+from gbnn_mission.service.core import ServiceCore
 from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
-from gbnn_mission.service.obstacle_map import ObstacleMap, SonarScans
+from gbnn_mission.service.obstacle_map import SonarScans
 from gbnn_mission.service.part import FINISH_MARGIN_M, WPNAV_RADIUS_M, Part, complete_here, last_waypoint, reached_end
 from gbnn_mission.service.replan import HORIZON_MOVES, replan, warm_up
-from gbnn_mission.service.state import StateStore, fingerprint
 from gbnn_mission.transport import ArduSubMode, connect, differences, handoff
-from gbnn_mission.transport.params import check_acceptance_radius, set_acceptance_radius
+from gbnn_mission.transport.params import set_acceptance_radius
 
-SAVE_EVERY_S = 0.5
 #: ArduSub's STATUSTEXTs of its GCS failsafe ("MYGCS: 255, heartbeat lost" on the SITL; the mock
 #: says "GCS Failsafe")
 GCS_FAILSAFE = re.compile(r"gcs.*(failsafe|heartbeat lost)|heartbeat lost", re.IGNORECASE)
 log = logging.getLogger("gbnn_mission.service")
 
 
-class Service:
+class Service(ServiceCore):
     """One survey on one vehicle. ``start()`` returns once the first mission runs (or failed).
 
     ``horizon_moves``: how far ahead a replan after an obstacle change plans (replan.py).
@@ -51,40 +46,14 @@ class Service:
 
     def __init__(self, cfg: ServiceConfig, *, connect_fn=connect, transport_options: dict | None = None,
                  horizon_moves: int = HORIZON_MOVES):
-        self.cfg = cfg
+        super().__init__(cfg)
         self.horizon_moves = horizon_moves
-        s = cfg.survey
-        self.survey = Survey.from_file(s.file, obstacles=s.obstacles, clearance=s.clearance_m)
-        self.grid = grid_survey(self.survey, cell_size=s.cell_size_m, lane_angle=s.lane_angle, crs=s.crs)
-        self.base_free = self.grid.navigable.copy()
-        m = cfg.mission
-        if m.acceptance_radius_m:  # set on the vehicle (WPNAV_RADIUS) at start, not in param2
-            check_acceptance_radius(m.acceptance_radius_m, option="mission.acceptance_radius_m")
         #: the vehicle's acceptance radius (m): its WPNAV_RADIUS as read back once set, else the default
         self.wp_radius_m = WPNAV_RADIUS_M
-        self.options = MissionOptions(depth=m.depth_m, altitude=m.altitude_m, speed=m.speed_m_s, end=m.end,
-                                      max_items=m.max_items, name=self.survey.name)
-        fp = fingerprint(s.file.read_bytes(), *[p.read_bytes() for p in s.obstacles],
-                         repr((s.cell_size_m, s.lane_angle, s.clearance_m, s.crs)))
-        self.store = StateStore(cfg.service.state_dir, fp)
-        self._lock = threading.RLock()
-        self._save_lock = threading.Lock()  # never held while waiting for _lock
-        self._stop = threading.Event()
-        self._wake = threading.Event()
-        self.obstacles = ObstacleMap(self.grid)
-        saved = self.store.load_obstacles()
-        for o in obs.from_collection(saved) if saved else []:
-            self.obstacles.put(o)
         self.tracker = CoverageTracker(self.base_free.shape, self.store.load_covered(self.base_free.shape))
         self.track = [tuple(p) for p in self.store.load_track()]
         self._track_buf: list = []
         self.current: Part | None = None
-        self.state = "starting"
-        self.last_error = ""
-        self._dirty = False                  # the obstacle map changed since the last plan
-        self._changed_at: float | None = None  # when it changed first since then (monotonic)
-        self._dirty_reason = ""
-        self._obstacles_unsaved = False
         self.sonar = SonarScans()
         self._fixes: list = []  # (wall time, lon, lat, z, surveying) of each fix since the last tick
         #: (monotonic time, seq, state just before) of the latest MISSION_ITEM_REACHEDs: a part
@@ -99,77 +68,8 @@ class Service:
         #: True once the service starts missions itself (vehicle.start) or the operator started one
         self._operate = cfg.vehicle.start
         self.link = None
-        self._threads: list[threading.Thread] = []
-        self._http = None
-        self.api_port: int | None = None
 
     # -- obstacles (API, folder, sonar) -------------------------------------------------------
-
-    def free(self) -> np.ndarray:
-        """Navigable cells now: the survey's, less every dynamic obstacle's."""
-        with self._lock:
-            return self.obstacles.free()
-
-    def add_obstacles(self, text: str, *, source: str) -> list[str]:
-        """Add a GeoJSON obstacle layer; returns the ids. Raises :class:`InputError` (also for a
-        buffer_m over ``service.max_buffer_m``, or more than ``service.max_obstacles`` in all).
-        Obstacles wholly outside the survey area are stored but ask for no replan."""
-        sv = self.cfg.service
-        layer = obs.parse_layer(text, source=source, default_clearance=sv.obstacle_clearance_m,
-                                max_buffer_m=obs.buffer_limit(sv, self.grid))
-        with self._lock:
-            obs.check_count(self.obstacles.items, layer, limit=sv.max_obstacles, source=source)
-            for o in layer:
-                self.obstacles.put(o)
-            self._obstacles_edited(f"{len(layer)} obstacle(s) from {source}: {', '.join(o.id for o in layer)}",
-                                    layer)
-        return [o.id for o in layer]
-
-    def remove_obstacle(self, oid: str) -> bool:
-        with self._lock:
-            gone = self.obstacles.items.get(oid)
-            if not self.obstacles.remove(oid):
-                return False
-            self._obstacles_edited(f"obstacle {oid} removed", [gone])
-            return True
-
-    def replace_source(self, source: str, layer: list) -> None:
-        """The watched folder's file changed: its obstacles are replaced by ``layer``. Raises
-        :class:`InputError` (nothing changed) if that makes more than ``service.max_obstacles``."""
-        with self._lock:
-            obs.check_count(self.obstacles.items, layer, limit=self.cfg.service.max_obstacles, source=source,
-                            replacing=source)
-            old = [o for o in self.obstacles.items.values() if o.source == source]
-            self.obstacles.replace_source(source, layer)
-            self._obstacles_edited(f"{source}: {len(layer)} obstacle(s)", old + list(layer))
-
-    def _obstacles_edited(self, reason: str, touched: list) -> None:
-        """Obstacles ``touched`` were added or removed (under the lock): a replan is asked for
-        (:meth:`_changed`) unless every one is wholly outside the survey area; then they are only
-        stored and reported (a vehicle is never held for a point on the other side of the world)."""
-        if not obs.needs_replan(self.grid, touched):
-            self._obstacles_unsaved = True  # written by the control loop, or here without one
-            if not any(t.is_alive() for t in self._threads):
-                self._persist(force=True)
-            self.event("obstacles", f"{reason}: wholly outside the survey area, stored; no replan",
-                       outside=[o.id for o in touched])
-            return
-        self._changed(reason)
-        if not self.obstacles.free().any():
-            self.event("no-navigable-cell", obs.nothing_navigable(self.grid, self.tracker.covered))
-
-    def _changed(self, reason: str) -> None:
-        # the control loop first (it holds the vehicle if the obstacle is in its way); the file
-        # is written by the loop after that (an fsync can take a second on a busy disk)
-        if not self._dirty:
-            self._changed_at = time.monotonic()  # the replan's latency counts from here
-        self._dirty = True
-        self._dirty_reason = reason
-        self._obstacles_unsaved = True
-        self._wake.set()
-        if not any(t.is_alive() for t in self._threads):
-            self._persist(force=True)  # no control loop to do it (not started, or stopped)
-        self.event("obstacles", reason)
 
     def _on_message(self, name: str, fields: dict) -> None:
         if name == "GLOBAL_POSITION_INT":
@@ -196,17 +96,23 @@ class Service:
             self._reached_log.append((time.monotonic(), fields.get("seq"), st))
             self._reached_at_last_wp(fields.get("seq"), st)
 
-    def _sonar(self, st) -> None:
-        with self._lock:
-            o = self.sonar.contact(self.obstacles, self.cfg.service.sonar_clearance_m)
-            if o is not None:
-                self.obstacles.put(o)
-                self._changed(f"sonar contact ({o.id})")
+    # -- what the core asks of a service ------------------------------------------------------
+
+    def covered(self) -> np.ndarray:
+        return self.tracker.covered.copy()
+
+    def _coverage_changed(self) -> bool:
+        changed, self.tracker.changed = self.tracker.changed, False
+        return changed
+
+    def _take_tracks(self):
+        buf, self._track_buf = self._track_buf, []
+        return buf
+
+    def _write_tracks(self, tracks) -> None:
+        self.store.append_track(tracks)
 
     # -- events and status --------------------------------------------------------------------
-
-    def event(self, kind: str, message: str = "", **extra) -> None:
-        self.store.append_event({"t": time.time(), "kind": kind, "message": message, **extra})
 
     def reachable(self, free: np.ndarray | None = None) -> np.ndarray:
         """Navigable cells the vehicle can still reach from its cell, plus those already covered."""
@@ -264,20 +170,9 @@ class Service:
         seq = self.link.status().mission_seq if self.link is not None else 1
         return views.mission_line(c.mission if c else None, seq or 1)
 
-    def covered_geojson(self) -> dict:
-        with self._lock:
-            return views.covered_runs(self.grid, self.tracker.covered.copy())
-
     def track_geojson(self) -> dict:
         with self._lock:
             return views.track_line(list(self.track))
-
-    def survey_geojson(self) -> dict:
-        return views.survey_layer(self.grid)
-
-    def obstacles_geojson(self) -> dict:
-        with self._lock:
-            return self.obstacles.collection()
 
     # -- lifecycle ----------------------------------------------------------------------------
 
@@ -302,10 +197,7 @@ class Service:
         self.version = int(self.store.meta.get("mission_version", 0))
         self.event("start", "resumed from the state folder" if self.store.resumed else "new survey",
                    covered=int(self.tracker.covered.sum()))
-        self._start_http()
-        if self.cfg.service.watch_dir is not None:
-            from gbnn_mission.service.watcher import FolderWatcher
-            self._spawn(FolderWatcher(self, self.cfg.service.watch_dir, self.cfg.service.watch_interval_s).run, "watcher")
+        self._start_http_and_watcher()
         self._retry_at = None
         self._attempt = 0
         self._replan("resumed" if self.store.resumed else "initial plan")
@@ -318,62 +210,18 @@ class Service:
         warm_up(self.grid.navigable.shape, sweep=self.cfg.survey.sweep)  # and the replan's kernels
         return self
 
-    def _spawn(self, fn, name: str) -> None:
-        t = threading.Thread(target=fn, name=f"service-{name}", daemon=True)
-        t.start()
-        self._threads.append(t)
-
-    def _start_http(self) -> None:
-        from gbnn_mission.service.api import make_server
-        sv = self.cfg.service
-        self._http = make_server(self)  # HTTPS with service.tls_cert / tls_key
-        self._spawn(self._http.run, "http")
-        end = time.monotonic() + 10
-        while not self._http.started:
-            if time.monotonic() > end or not self._threads[-1].is_alive():
-                raise InputError(f"the HTTP API could not listen on {sv.host}:{sv.port} (port in use?)")
-            time.sleep(0.02)
-        self.api_port = self._http.servers[0].sockets[0].getsockname()[1]
-
     def stop(self) -> None:
         """Stop every thread (bounded), flush the state, close the link (idempotent)."""
-        self._stop.set()
-        self._wake.set()
-        if self._http is not None:
-            self._http.should_exit = True
-        for t in self._threads:
-            t.join(10)
-        self._threads.clear()
-        self._persist(force=True)
+        self._stop_threads()
         if self.link is not None:
             self.link.close()
 
-    def wait_done(self, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end and self.state != "done" and not self._stop.is_set():
-            time.sleep(0.05)
-        return self.state == "done"
-
     # -- the control loop ---------------------------------------------------------------------
-
-    def _loop(self) -> None:
-        self._last_save = 0.0
-        while not self._stop.is_set():
-            self._wake.wait(0.05)
-            self._wake.clear()
-            try:
-                self._tick()
-            except Exception as err:  # reported, never a crash; the vehicle keeps holding
-                if not isinstance(err, GBNNMissionError):
-                    log.exception("service control loop")
-                self.last_error = f"{type(err).__name__}: {err}"
-                self.event("error", self.last_error)
-                self._retry_at = time.monotonic() + self.cfg.service.retry_delay_s
 
     def _tick(self) -> None:
         st = self.link.status()
         self._follow(st)
-        self._sonar(st)
+        self._add_sonar_contact(self.sonar)
         if not self._dirty:
             self._persist()  # after the replan when an obstacle changed (see _changed)
         if self._link_watch(st):
@@ -536,34 +384,7 @@ class Service:
                 else:
                     self.tracker.break_track()
 
-    def _persist(self, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - getattr(self, "_last_save", 0.0) < SAVE_EVERY_S:
-            return
-        self._last_save = now
-        # a snapshot under the lock, written after it: an fsync can take a second on a busy disk,
-        # and an obstacle posted meanwhile (add_obstacles takes the lock) must not wait for it
-        obstacles = covered = None
-        with self._lock:
-            if self._obstacles_unsaved or force:
-                obstacles = self.obstacles.collection()
-                self._obstacles_unsaved = False
-            if self.tracker.changed or force:
-                covered = self.tracker.covered.copy()
-                self.tracker.changed = False
-            buf, self._track_buf = self._track_buf, []
-        with self._save_lock:  # one writer at a time (the files' temporary names are fixed)
-            if obstacles is not None:
-                self.store.save_obstacles(obstacles)
-            if covered is not None:
-                self.store.save_covered(covered)
-            self.store.append_track(buf)
-
     # -- replanning ---------------------------------------------------------------------------
-
-    def _hazards(self):
-        with self._lock:
-            return self.obstacles.hazards_m()
 
     def _old_mission_clear(self, free: np.ndarray) -> bool:
         """True if only obstacles were added and the rest of the current mission avoids them."""

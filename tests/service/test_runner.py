@@ -310,7 +310,7 @@ def test_a_sonar_scan_is_placed_from_the_fix_the_vehicle_had_when_it_came(tmp_pa
     service.link.st = at(10, 30)
     service._on_message("OBSTACLE_DISTANCE", scan)
     service.link.st = at(30, 30)  # 20 m on when the loop reads the scan
-    service._sonar(service.link.st)
+    service._add_sonar_contact(service.sonar)
     (o,) = [o for o in service.obstacles.items.values() if o.source == "sonar"]
     c = o.geometry.centroid
     e, n = service.grid.lonlat_to_metres(*offset(20, 30))
