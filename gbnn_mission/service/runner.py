@@ -31,11 +31,16 @@ from gbnn_mission.service.part import FINISH_MARGIN_M, WPNAV_RADIUS_M, Part, com
 from gbnn_mission.service.replan import HORIZON_MOVES, replan, warm_up
 from gbnn_mission.transport import ArduSubMode, connect, differences, handoff
 from gbnn_mission.transport.params import set_acceptance_radius
+from gbnn_mission.transport.rangefinder import check_rangefinder, terrain_altitudes
+from gbnn_mission.transport.start import confirm_start
 
 #: ArduSub's STATUSTEXTs of its GCS failsafe ("MYGCS: 255, heartbeat lost" on the SITL; the mock
 #: says "GCS Failsafe")
 GCS_FAILSAFE = re.compile(r"gcs.*(failsafe|heartbeat lost)|heartbeat lost", re.IGNORECASE)
 log = logging.getLogger("gbnn_mission.service")
+#: a first start refused by the vehicle or its rangefinder: serve stops and says why
+START_REFUSALS = {"DISARMED", "MODE_CHANGED", "NO_PROGRESS", "NO_RANGEFINDER", "NOT_DOWNWARD", "NO_RANGE",
+                  "OUT_OF_RANGE", "NOT_REPORTING"}
 
 
 class Service(ServiceCore):
@@ -494,6 +499,10 @@ class Service(ServiceCore):
             mission = r.missions[0]
             version = self.version + 1
             t0 = marks["upload"] = time.monotonic()
+            first = self.current is None  # the first mission of this run (a start, or a resume)
+            if first and (alts := terrain_altitudes(mission)):
+                # a terrain-frame mission needs a downward rangefinder in range (docs/seabed.md)
+                check_rangefinder(self.link, altitudes_m=alts)
             if started:
                 self.link.upload(mission)
                 marks["verified"] = time.monotonic()
@@ -508,8 +517,13 @@ class Service(ServiceCore):
                 # from AUTO on the vehicle sails the new mission: its fixes count before the state
                 # says so (the mission file below can take a second to write on a busy disk)
                 self._resuming = True
+                texts = len(self.link.statustexts())
                 handoff.resume(self.link, seq=1)
                 marks["resumed"] = time.monotonic()
+                if first:  # armed in AUTO and sailing towards its first waypoint, or why not
+                    ok = confirm_start(self.link, mission, seq=1, texts_since=texts,
+                                       timeout=max(30.0, self.cfg.vehicle.timeout_s))
+                    self.event("start-confirmed", f"{reason}: {ok.describe()}")
             else:
                 self.link.upload(mission)
                 marks["verified"] = time.monotonic()
@@ -541,6 +555,11 @@ class Service(ServiceCore):
                        f"{'started' if started else 'uploaded'} ({len(mission)} items, {len(r.path)} cells, "
                        f"{r.remaining_cells} to cover, {r.unreachable_cells} unreachable)", version=version)
         except TransportError as err:
+            if self.current is None and err.result in START_REFUSALS:
+                self.state = "failed"
+                self.last_error = str(err)
+                self.event("start-failed", f"{reason}: {err}", result=err.result, call=err.call)
+                raise  # serve says why (exit 2), never "started"
             self._attempt += 1
             delay = min(self.cfg.service.retry_delay_s * self._attempt, self.cfg.service.retry_max_s)
             self._retry_at = time.monotonic() + delay
