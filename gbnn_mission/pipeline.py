@@ -220,6 +220,11 @@ def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tup
     back = None
     if options.end == "rtl":
         back = return_route(grid, result.free, tuple(route.cells[-1]), launch_latlon)
+    if edge_water is None and swept_m is None and covered is not None and covered.any():
+        # what a vehicle swept is known only by its covered cells: their water was swept when it
+        # sailed them (a plan finished to the edges), so a replan finishes the edges of the rest
+        # only (else each replan would sail the same passes again)
+        edge_water = (grid.navigable if free is None else free) & ~covered
     track, done = finished_track(grid, route, sweep=sweep, free=free, covered=covered, hazards_m=hazards_m,
                                  swept_m=swept_m, edge_margin=edge_margin, edges=edges,
                                  edge_water=edge_water, at_end=options.end != "rtl",

@@ -265,8 +265,11 @@ def plan_ahead(survey_grid, free: np.ndarray, covered: np.ndarray, cell: tuple[i
     # finished to the water's edges as plan_on_grid finishes a plan; a horizon short of the end
     # only within the water of the cells it covers (the rest is the next horizon's) and ending
     # at its last cell, where the next horizon starts
+    # (without swept_m, the covered cells' water counts as swept when they were sailed: only the
+    # water of the cells this plan covers is finished, as plan_on_grid does)
+    mine = free if swept_m is not None else free & ~cov
     track, _ = finished_track(survey_grid, route, sweep=sweep, free=free, covered=cov, hazards_m=hazards_m,
-                              swept_m=swept_m, edge_water=None if complete else result.covered & free,
+                              swept_m=swept_m, edge_water=mine if complete else result.covered & mine,
                               at_end=complete and options.end != "rtl",
                               end_at_route=not complete or options.end == "rtl")
     if complete:
