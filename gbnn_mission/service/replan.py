@@ -189,7 +189,8 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
 
     ``swept_m``: the water the vehicle's own track has swept so far (projected metres:
     :class:`gbnn_mission.path.swath.SweptWater`); the remainder is judged by the water not yet
-    swept (path/swath.py); without it, the covered cells' squares count as swept.
+    swept (path/swath.py); without it, the covered cells' water counts as swept (only the edges of
+    the cells not yet covered are finished).
     """
     e, n = survey_grid.lonlat_to_metres(lon, lat)
     gu, gv = survey_grid.frame.to_grid(e, n)
