@@ -502,6 +502,10 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
         # legs a pass replaces were transits, over water the lanes sweep
         left = shapely.difference(left, swath_of_new(q, q2, spacing))
         q, tr, passes = q2, tr2, passes + len(ins)
+    # a vertex within 2 cm of the one before would be the same waypoint once rounded to 1e-7
+    # degree: dropped (the legs then move by under 2 cm, within the sail area's 5 cm inset)
+    keep = np.r_[True, np.hypot(*np.diff(q, axis=0).T) > 0.02] if len(q) > 1 else np.ones(len(q), bool)
+    q = q[keep]
     return EdgeResult(q, moved, passes, _length(q) - _length(p0))
 
 
