@@ -65,6 +65,7 @@ from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.core import ServiceCore
 from gbnn_mission.service.fleet_vehicle import FleetVehicle, moving
+from gbnn_mission.service.part import legs_clear
 from gbnn_mission.service.replan import NoClearLeg, clear_entry, replan
 from gbnn_mission.service.state import StateStore
 from gbnn_mission.transport import ArduSubMode, connect, handoff
@@ -348,7 +349,7 @@ class FleetService(ServiceCore):
             if v.name in self._recheck:
                 why = self._recheck.pop(v.name)
                 c = v.current
-                if c is not None and v.state != "done" and not route_clear(c.path, self.free()):
+                if c is not None and v.state != "done" and not self._mission_clear(v, self.free()):
                     self._pending.setdefault(v.name, why)
                 elif c is not None:
                     self.event("kept", f"{why}: {v.name}'s mission v{c.version}, handed over meanwhile, is "
@@ -487,6 +488,18 @@ class FleetService(ServiceCore):
             self.event("separation-delay", f"{reason}: {v.name} holds {d:.0f} s before it sails its new mission "
                        f"(else within {sep:g} m of {o.name})", vehicle=v.name, delay_s=d, pair=[v.name, o.name])
         return d
+
+    def _mission_clear(self, v: FleetVehicle, free: np.ndarray) -> bool:
+        """``v``'s mission avoids the obstacles: its route's cells, and its own legs from where it
+        is checked exactly in metres (a route finished to the edges sails off the cell centres)."""
+        c = v.current
+        if not route_clear(c.path, free):
+            return False
+        st = v.status()
+        with self._lock:
+            hazards = self.obstacles.dynamic_hazards_m()
+        return legs_clear(c.mission, self.grid, hazards, here=None if st is None else (st.lat, st.lon),
+                          from_seq=(st.mission_seq if st is not None else 1) or 1)
 
     def _maybe_sailing(self) -> list[FleetVehicle]:
         """The vehicles to keep clear of: those taking part, and those dropped out on a silent
@@ -826,7 +839,7 @@ class FleetService(ServiceCore):
                 # this change once its job ends (before, it was "kept" unchecked and never looked at)
                 self._recheck[v.name] = reason
             elif v.index in grown or (c is not None and v.state in ("running", "waiting", "held", "uploaded")
-                                      and not route_clear(c.path, free)):
+                                      and not self._mission_clear(v, free)):
                 self._pending[v.name] = reason  # replanned by the loop once no job of its runs
             elif c is not None:
                 self.event("kept", f"{reason}: the rest of {v.name}'s mission v{c.version} is clear; kept",

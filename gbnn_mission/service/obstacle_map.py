@@ -114,6 +114,10 @@ class ObstacleMap:
         return shapely.union_all([k.geometry for k in self.grid.keepouts]
                                  + [w.grown_m for w in self._windows.values()])
 
+    def dynamic_hazards_m(self):
+        """The dynamic obstacles only, grown by their clearances (projected metres; empty if none)."""
+        return shapely.union_all([w.grown_m for w in self._windows.values()])
+
     def collection(self) -> dict:
         return obs.collection(list(self.items.values()))
 

@@ -93,3 +93,27 @@ def complete_here(part: Part, st, now: float, radius_m: float) -> bool:
     if part.complete_away_at is None:
         part.complete_away_at = now
     return now - part.complete_away_at >= COMPLETE_AWAY_S
+
+
+def legs_clear(mission, grid, hazards_m, *, here: tuple[float, float] | None = None, from_seq: int = 1) -> bool:
+    """True if no leg of ``mission`` from item ``from_seq`` on (from ``here``, the vehicle's
+    (lat, lon), when given) touches ``hazards_m`` (grown obstacles, projected metres), checked
+    exactly in metres. The legs are the mission's own waypoints: a route finished to the water's
+    edges (lane ends run on, passes along the edge: path/swath.py) sails where no cell centre is,
+    and a check of the route's cells alone would miss an obstacle posted on such a pass."""
+    import shapely
+    from shapely.geometry import LineString, Point
+
+    if hazards_m is None or hazards_m.is_empty:
+        return True
+    pts = [(it.lat, it.lon) for it in mission.items[max(1, from_seq):] if it.has_position]
+    if here is not None and here[0] is not None:
+        pts.insert(0, here)
+    if not pts:
+        return True
+    lat, lon = np.array(pts, float).T
+    e, n = grid.lonlat_to_metres(lon, lat)
+    xy = np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
+    geom = Point(xy[0]) if len(xy) == 1 else LineString(xy)
+    shapely.prepare(hazards_m)
+    return not hazards_m.intersects(geom)

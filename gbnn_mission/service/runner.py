@@ -27,7 +27,15 @@ from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.core import ServiceCore
 from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
 from gbnn_mission.service.obstacle_map import SonarScans
-from gbnn_mission.service.part import FINISH_MARGIN_M, WPNAV_RADIUS_M, Part, complete_here, last_waypoint, reached_end
+from gbnn_mission.service.part import (
+    FINISH_MARGIN_M,
+    WPNAV_RADIUS_M,
+    Part,
+    complete_here,
+    last_waypoint,
+    legs_clear,
+    reached_end,
+)
 from gbnn_mission.service.replan import HORIZON_MOVES, replan, warm_up
 from gbnn_mission.transport import ArduSubMode, connect, differences, handoff
 from gbnn_mission.transport.params import set_acceptance_radius
@@ -398,7 +406,11 @@ class Service(ServiceCore):
             return False
         if np.any(free & ~self._planned_free):
             return False  # cells were freed: they need covering, so a replan is due
-        return route_clear(c.path, free)  # c.path: the route's vertices; every leg in sight
+        if not route_clear(c.path, free):  # c.path: the route's vertices; every leg in sight
+            return False
+        st = self.link.status()  # and the mission's own legs from where it is, in metres
+        return legs_clear(c.mission, self.grid, self._dynamic_hazards(), here=(st.lat, st.lon),
+                          from_seq=st.mission_seq or 1)
 
     def _plan_rest(self, free: np.ndarray, lat: float, lon: float, horizon: int | None = None):
         with self._lock:
@@ -426,7 +438,11 @@ class Service(ServiceCore):
         now = self.free()
         if not np.any(planned_on & ~now):
             return True
-        return route_clear(r.route.cells, now)
+        return route_clear(r.route.cells, now) and legs_clear(r.missions[0], self.grid, self._dynamic_hazards())
+
+    def _dynamic_hazards(self):
+        with self._lock:
+            return self.obstacles.dynamic_hazards_m()
 
     def _starts_at(self, r, lat: float, lon: float) -> bool:
         """True if plan ``r`` is the plan from (lat, lon): that is in the free cell ``r`` starts in
