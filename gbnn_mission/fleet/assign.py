@@ -111,7 +111,8 @@ def _assign_runs(parts, starts) -> list[int]:
 def divide(grid: SurveyGrid, starts, *, launch_latlons, options: MissionOptions = MissionOptions(),
            free: np.ndarray | None = None, covered: np.ndarray | None = None, headings=None,
            method: str = "strips", separation_m: float | None = None, at_surface: bool = True,
-           sweep: str = DEFAULT_SWEEP, rounds: int = BALANCE_ROUNDS) -> FleetPlan:
+           sweep: str = DEFAULT_SWEEP, rounds: int = BALANCE_ROUNDS,
+           edges: EdgeOptions | None = EdgeOptions()) -> FleetPlan:
     """Divide the reachable cells not yet ``covered`` among ``len(starts)`` vehicles and plan each.
 
     Args:
@@ -130,6 +131,9 @@ def divide(grid: SurveyGrid, starts, *, launch_latlons, options: MissionOptions 
             descent, and a vehicle waiting for its launch is out of the water); False: they are
             in the water at depth and one given a launch delay holds where it is until then.
         rounds: balancing rounds at most.
+        edges: how each part is finished to the water's edges (path/swath.py); None: the parts'
+            routes through the cell centres (what the live fleet service sails: its separation
+            checks were made for those routes; with the edges a launch was held for ever).
 
     Returns:
         A :class:`FleetPlan`; its vehicles are in the order of ``starts``.
@@ -227,27 +231,28 @@ def divide(grid: SurveyGrid, starts, *, launch_latlons, options: MissionOptions 
         state = new
     # then balanced again with the edges finished, from there, in smaller steps (a part's passes
     # make its duration jump as a cut moves; the best of those rounds is kept)
-    gentle = {partition.rebalance: dict(damping=0.3), partition.reweight: dict(power=0.25)}.get(update, {})
-    state, best = best_state, None
+    if edges is not None:  # None: the parts as balanced on the centres' routes
+        gentle = {partition.rebalance: dict(damping=0.3), partition.reweight: dict(power=0.25)}.get(update, {})
+        state, best = best_state, None
 
-    def rank(vs):   # balanced within BALANCED first (issue 14), then the earliest finish
-        d = [v.duration_s for v in vs]
-        return (max(d) > BALANCED * min(d), max(d))
-    for more in range(max(rounds, 1)):
-        vehicles = plan_all(state, EdgeOptions())
-        durations = [v.duration_s for v in vehicles]
-        if best is None or rank(vehicles) < rank(best):
-            best = vehicles
-        if n == 1 or max(durations) <= BALANCE_TOLERANCE * min(durations):
-            break
-        by_run = [0.0] * n
-        for k, v in enumerate(vehicles):
-            by_run[runs[k]] = v.duration_s
-        new = update(state, by_run, **gentle)
-        if new == state:
-            break
-        state = new
-    done += more + 1
+        def rank(vs):   # balanced within BALANCED first (issue 14), then the earliest finish
+            d = [v.duration_s for v in vs]
+            return (max(d) > BALANCED * min(d), max(d))
+        for more in range(max(rounds, 1)):
+            vehicles = plan_all(state, edges)
+            durations = [v.duration_s for v in vehicles]
+            if best is None or rank(vehicles) < rank(best):
+                best = vehicles
+            if n == 1 or max(durations) <= BALANCE_TOLERANCE * min(durations):
+                break
+            by_run = [0.0] * n
+            for k, v in enumerate(vehicles):
+                by_run[runs[k]] = v.duration_s
+            new = update(state, by_run, **gentle)
+            if new == state:
+                break
+            state = new
+        done += more + 1
     delays, closest = separate([v.track for v in best], separation_m, speed_m_s=speed)
     vehicles = tuple(VehiclePlan(v.index, v.start, v.launch_latlon, v.part, v.plan, v.swept, v.track, d)
                      for v, d in zip(best, delays))

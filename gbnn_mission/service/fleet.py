@@ -596,7 +596,10 @@ class FleetService(ServiceCore):
             fp = divide(self.grid, starts[:take], launch_latlons=[p for _, p in keep[:take]], options=self.options,
                         free=free, covered=covered, method=self.cfg.fleet.method,
                         separation_m=self.cfg.fleet.separation_m, at_surface=at_surface,
-                        sweep=self.cfg.survey.sweep, rounds=self.cfg.fleet.rounds)
+                        sweep=self.cfg.survey.sweep, rounds=self.cfg.fleet.rounds,
+                        # the shares through the cell centres: with the edges finished (issue 23) two
+                        # vehicles' passes met at a share's border and a launch was held for ever
+                        edges=None)
             record["planned_s"] = time.monotonic() - since
             record["unswept"], record["swept_twice"] = fp.unswept, fp.swept_twice
             if fp.closest is not None and np.isfinite(fp.closest.distance_m):
@@ -683,7 +686,10 @@ class FleetService(ServiceCore):
             return missions
         cells = vp.plan.route.cells
         back = return_route(self.grid, vp.plan.result.free, tuple(int(c) for c in cells[-1]), v.home)
-        return tuple(build_mission(cells, self.grid, self.options, launch_latlon=v.home, return_cells=back))
+        # the track the plan sails (its route finished to the water's edges, ending at the route's
+        # last cell with an rtl end), not the route's cells alone
+        track = vp.plan.track if vp.plan.track is not None else cells
+        return tuple(build_mission(track, self.grid, self.options, launch_latlon=v.home, return_cells=back))
 
     def _hold_for_division(self, v: FleetVehicle):
         """Hold ``v``; (lat, lon) where it holds, or None (it could not be stopped: it drops out)."""
