@@ -4,7 +4,9 @@ Measured on ArduSub 4.7.0-dev SITL (``../shared/sitl``, vectored frame, default 
 WPNAV_SPEED 100 cm/s, WPNAV_RADIUS 200 cm), speed-up 5 and 10 (the same to 0.7 s a leg), from
 the vehicle's own clock (time_boot_ms at each MISSION_ITEM_REACHED); 47 legs of 4-100 m at
 0.5, 0.8, 1 and 2 m/s (DO_CHANGE_SPEED), turns of 0, 45, 90 and 135 degrees, depths 3 and 10 m
-(``bench/sitl_duration.py`` flies whole missions against it). What the SITL does:
+(``bench/sitl_duration.py`` flies whole missions against it; ``bench/duration_legs.py`` flies
+legs again into ``bench/data/sitl_legs.json`` and ``bench/duration_fit.py`` scores and refits the
+model on them). What the SITL does:
 
 - **It stops at every waypoint**, a straight pass-through too (ArduSub's AUTO gives the
   navigation no next waypoint, so each leg is an S-curve from rest to rest). A waypoint costs
@@ -51,6 +53,12 @@ DESCENT_START_S = 3.36
 DESCENT_RATE_M_S = 1.31
 #: ArduSub's default WPNAV_SPEED (m/s): the speed without a DO_CHANGE_SPEED
 DEFAULT_SPEED_M_S = 1.0
+#: how far (m) a vehicle may be from where this model's timed track puts it at the same time
+#: (fleet/separation.py's TimedTrack: each waypoint at the cumulative leg time, a constant rate
+#: between): the 95th percentile over whole missions flown on the SITL, as printed by
+#: bench/duration_fit.py (legs in bench/data/sitl_legs.json, flown by bench/duration_legs.py).
+#: It is along the track: the flown track stays within 0.7 m of the waypoint polyline.
+TRACK_ERROR_M = 7.4
 
 
 def leg_times_s(points_m: np.ndarray, *, speed_m_s: float = DEFAULT_SPEED_M_S) -> np.ndarray:
@@ -111,4 +119,4 @@ def estimate_duration_s(points_m: np.ndarray, *, speed_m_s: float | None = None,
     return first + float(legs[1:].sum())
 
 
-__all__ = ["estimate_duration_s", "leg_times_s", "descent_time_s"]
+__all__ = ["TRACK_ERROR_M", "descent_time_s", "estimate_duration_s", "leg_times_s"]
