@@ -9,7 +9,7 @@ them, depths 2-10 m. The first mission starts at the surface (it descends on its
 each later one starts at rest where the one before ended (POSHOLD, upload, AUTO). For each
 mission the file holds its waypoints (north, east metres from home), speed, depth, whether it
 started at the surface, the start and every MISSION_ITEM_REACHED on the vehicle's clock
-(time_boot_ms) and the flown track (vehicle clock, north, east, z) at about 2 Hz of vehicle time.
+(time_boot_ms; the start is the ACK of the command that starts it) and the flown track (vehicle clock, north, east, z) at about 2 Hz of vehicle time.
 Nothing here is timed by the wall clock.
 """
 
@@ -58,6 +58,7 @@ MISSIONS = [
      [(30, 0), (4, 90), (30, 90), (4, -90), (30, -90)]),
 ]
 QUICK = [0, 3]
+MAV_CMD_DO_SET_MISSION_CURRENT = mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
 
 
 def ll(n: float, e: float) -> tuple[float, float]:
@@ -95,6 +96,7 @@ class Log:
         self.t = 0.0
         self.fixes: list[tuple[float, float, float, float]] = []
         self.reached: list[tuple[int, float]] = []
+        self.acks: list[tuple[int, float]] = []
 
     def __call__(self, name: str, f: dict) -> None:
         with self.lock:
@@ -104,6 +106,8 @@ class Log:
                 self.fixes.append((self.t, n, e, f["relative_alt"] / 1000))
             elif name == "MISSION_ITEM_REACHED":
                 self.reached.append((f["seq"], self.t))
+            elif name == "COMMAND_ACK" and f["result"] == mavlink.MAV_RESULT_ACCEPTED:
+                self.acks.append((f["command"], self.t))
 
 
 def fly(link, log: Log, name: str, speed: float, depth: float, legs, *, timeout_s: float) -> dict:
@@ -114,11 +118,21 @@ def fly(link, log: Log, name: str, speed: float, depth: float, legs, *, timeout_
     mission = mission_of(pts, speed=speed, depth=depth)
     last = len(mission.items) - 1
     link.upload(mission)
+    complete = link.status().mission_state == mavlink.MISSION_STATE_COMPLETE
     with log.lock:
         mark = len(log.fixes)
-        t_start = log.t
-        n_reached = len(log.reached)
+        t_command = log.t
+        n_reached, n_acks = len(log.reached), len(log.acks)
     link.start()
+    # the start: AUTO accepted (a fresh mission starts at item 1 then), or, after a mission that
+    # is COMPLETE, the set-current that restarts it (the vehicle's clock at its ACK; at speed-up
+    # 10 the three commands of start() take a second or two of vehicle time)
+    starts = MAV_CMD_DO_SET_MISSION_CURRENT if complete else mavlink.MAV_CMD_DO_SET_MODE
+    wait_ack = time.monotonic() + 2.0
+    while (t_start := next((t for c, t in log.acks[n_acks:] if c == starts), None)) is None:
+        if time.monotonic() > wait_ack:
+            raise RuntimeError(f"{name}: no COMMAND_ACK of command {starts} seen after start()")
+        time.sleep(0.02)
     end = time.monotonic() + timeout_s
     while True:
         with log.lock:
@@ -131,7 +145,7 @@ def fly(link, log: Log, name: str, speed: float, depth: float, legs, *, timeout_
         time.sleep(0.05)
     time.sleep(0.3)
     with log.lock:
-        fixes = [f for f in log.fixes[mark:] if f[0] >= t_start and f[0] <= got[last] + 1.0]
+        fixes = [f for f in log.fixes[mark:] if f[0] >= t_command and f[0] <= got[last] + 1.0]
     track, next_t = [], -math.inf
     for f in fixes:
         if f[0] >= next_t:
@@ -141,7 +155,7 @@ def fly(link, log: Log, name: str, speed: float, depth: float, legs, *, timeout_
     link.set_mode(ArduSubMode.POSHOLD)
     return {"name": name, "speed_m_s": speed, "depth_m": depth, "from_surface": surfaced,
             "start_ne": [round(here[1], 3), round(here[2], 3)], "waypoints_ne": pts,
-            "t_start_s": round(t_start, 3), "reached_s": [round(t, 3) if t is not None else None for t in reached],
+            "t_command_s": round(t_command, 3), "t_start_s": round(t_start, 3), "reached_s": [round(t, 3) if t is not None else None for t in reached],
             "track": track}
 
 

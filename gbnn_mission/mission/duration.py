@@ -58,7 +58,7 @@ DEFAULT_SPEED_M_S = 1.0
 #: between): the 95th percentile over whole missions flown on the SITL, as printed by
 #: bench/duration_fit.py (legs in bench/data/sitl_legs.json, flown by bench/duration_legs.py).
 #: It is along the track: the flown track stays within 0.7 m of the waypoint polyline.
-TRACK_ERROR_M = 7.4
+TRACK_ERROR_M = 5.9
 
 
 def leg_times_s(points_m: np.ndarray, *, speed_m_s: float = DEFAULT_SPEED_M_S) -> np.ndarray:
