@@ -8,8 +8,10 @@ constants of today (and with ``--refit`` for constants least-squares fitted to t
 - per leg: the duration error, model minus flown (s, and relative to the flown time);
 - along each track: the distance (m) between where the model's timed track puts the vehicle and
   where it was, at the same time, over each whole mission from its start (the fleet's separation
-  check times whole tracks so: this is the figure its margin is based on); and, for comparison,
+  check times whole tracks so); and, for comparison,
   the same within each leg timed from its own start (the shape of the speed profile alone);
+- for a pair of vehicles: how far the model misjudges their distance (the difference of two
+  vehicles' error vectors at fixes drawn from two different missions): the separation margin;
 - how far the flown track strays sideways from the waypoint polyline (ArduSub stops at every
   waypoint: it does not cut corners within its waypoint radius).
 
@@ -126,7 +128,29 @@ def position_errors(track: TimedTrack, start: float, flown: np.ndarray, until: f
 
 def mission_errors(f: Flown, c: dict[str, float]) -> np.ndarray:
     """Along the whole mission: the model timed from the mission's start (the fleet's case)."""
-    return position_errors(model_track(f, c), f.t_start, f.track, float(f.reached[-1]))
+    return np.hypot(*error_vectors(f, c).T)
+
+
+def error_vectors(f: Flown, c: dict[str, float]) -> np.ndarray:
+    """(M, 2) model minus flown position at each fix of the mission, timed from its start."""
+    sel = (f.track[:, 0] >= f.t_start) & (f.track[:, 0] <= f.reached[-1])
+    return model_track(f, c).at(f.track[sel, 0], delay_s=f.t_start) - f.track[sel, 1:3]
+
+
+#: pairs of fixes drawn for the pair figure (fixed seed: the same figure on every run)
+PAIRS, SEED = 200_000, 0
+
+
+def pair_errors(vectors: list[np.ndarray], *, pairs: int = PAIRS, seed: int = SEED) -> np.ndarray:
+    """How far the model misjudges the distance between two vehicles: ``|e_a - e_b|`` for error
+    vectors ``e_a``, ``e_b`` (model minus flown) drawn from two different missions of ``vectors``
+    (one (M, 2) array per mission), ``pairs`` draws. The fleet's separation margin is its p95."""
+    ids = np.concatenate([np.full(len(v), k) for k, v in enumerate(vectors)])
+    v = np.vstack(vectors)
+    rng = np.random.default_rng(seed)
+    i, j = rng.integers(0, len(v), pairs), rng.integers(0, len(v), pairs)
+    ok = ids[i] != ids[j]
+    return np.hypot(*(v[i[ok]] - v[j[ok]]).T)
 
 
 def leg_errors(f: Flown, c: dict[str, float]) -> np.ndarray:
@@ -162,7 +186,8 @@ def report(missions: list[Flown], c: dict[str, float]) -> dict[str, tuple[float,
     return {"leg duration error (s)": figures(model - flown),
             "leg duration error (%)": figures(100 * (model - flown)[flown > 0] / flown[flown > 0]),
             "position error along a mission (m)": figures(np.concatenate([mission_errors(f, c) for f in missions])),
-            "position error within a leg (m)": figures(np.concatenate([leg_errors(f, c) for f in missions]))}
+            "position error within a leg (m)": figures(np.concatenate([leg_errors(f, c) for f in missions])),
+            "error of a pair's distance (m)": figures(pair_errors([error_vectors(f, c) for f in missions]))}
 
 
 def refit(missions: list[Flown], c0: dict[str, float]) -> dict[str, float]:
@@ -212,9 +237,12 @@ def main(argv=None) -> int:
           f"max {off[2]:6.2f}")
     bias = np.mean(np.concatenate([model_legs(f, c0) - f.legs_s for f in missions]))
     print(f"  {'leg duration error, mean signed (s)':38s} {bias:+.2f} (model minus flown)")
-    print(f"TRACK_ERROR_M (mission/duration.py) is the p95 along a mission: {figs['position error along a mission (m)'][1]:.1f} m "
-          f"from these legs, {duration.TRACK_ERROR_M:g} m in the code; the fleet's separation margin adds it "
-          f"for both vehicles of a pair: {2 * duration.TRACK_ERROR_M:g} m (both default waypoint radii were 4 m)")
+    print(f"TRACK_ERROR_M (mission/duration.py, one vehicle) is the p95 along a mission: "
+          f"{figs['position error along a mission (m)'][1]:.1f} m from these legs, {duration.TRACK_ERROR_M:g} m in the code")
+    pair = figs["error of a pair's distance (m)"][1]
+    print(f"PAIR_TRACK_ERROR_M (the fleet's separation margin, mission/duration.py) is the p95 of a pair's: "
+          f"{pair:.1f} m from these legs, {duration.PAIR_TRACK_ERROR_M:g} m in the "
+          f"code (both default waypoint radii were 4 m)")
     if args.refit:
         c1 = refit(missions, c0)
         print("\nconstant              today     refit")

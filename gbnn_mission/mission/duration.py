@@ -59,6 +59,10 @@ DEFAULT_SPEED_M_S = 1.0
 #: bench/duration_fit.py (legs in bench/data/sitl_legs.json, flown by bench/duration_legs.py).
 #: It is along the track: the flown track stays within 0.7 m of the waypoint polyline.
 TRACK_ERROR_M = 5.9
+#: how far (m) the model may misjudge the distance between two vehicles at the same time: the 95th
+#: percentile of the difference of their errors (error vectors of two different SITL missions), as
+#: printed by bench/duration_fit.py; the fleet's separation margin (service/fleet.py)
+PAIR_TRACK_ERROR_M = 8.2
 
 
 def leg_times_s(points_m: np.ndarray, *, speed_m_s: float = DEFAULT_SPEED_M_S) -> np.ndarray:
@@ -119,4 +123,4 @@ def estimate_duration_s(points_m: np.ndarray, *, speed_m_s: float | None = None,
     return first + float(legs[1:].sum())
 
 
-__all__ = ["TRACK_ERROR_M", "descent_time_s", "estimate_duration_s", "leg_times_s"]
+__all__ = ["PAIR_TRACK_ERROR_M", "TRACK_ERROR_M", "descent_time_s", "estimate_duration_s", "leg_times_s"]

@@ -19,6 +19,7 @@ from bench.duration_fit import (
     model_legs,
     model_track,
     off_polyline,
+    pair_errors,
     refit,
     report,
     today,
@@ -113,3 +114,11 @@ def test_the_data_file_round_trips_through_load(tmp_path):
     [f] = load(path)
     assert f.name == "m" and f.climb_m == pytest.approx(3.0) and f.legs_s == pytest.approx([38.0, 7.5])
     assert f.track.shape == (3, 3) and model_track(f, today()).points.shape == (3, 2)
+
+
+def test_a_pair_error_is_the_difference_of_two_missions_errors_never_one_missions_own():
+    east, west = np.tile([1.0, 0.0], (50, 1)), np.tile([-1.0, 0.0], (30, 1))
+    d = pair_errors([east, west], pairs=2000)
+    assert len(d) > 500 and np.all(d == 2.0)  # never 0: a fix is not paired with its own mission
+    d3 = pair_errors([east, west, np.tile([1.0, 0.0], (40, 1))], pairs=4000)
+    assert set(np.round(d3, 9)) == {0.0, 2.0}
