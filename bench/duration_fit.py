@@ -240,9 +240,9 @@ def main(argv=None) -> int:
     print(f"TRACK_ERROR_M (mission/duration.py, one vehicle) is the p95 along a mission: "
           f"{figs['position error along a mission (m)'][1]:.1f} m from these legs, {duration.TRACK_ERROR_M:g} m in the code")
     pair = figs["error of a pair's distance (m)"][1]
-    print(f"PAIR_TRACK_ERROR_M (the fleet's separation margin, mission/duration.py) is the p95 of a pair's: "
+    print(f"PAIR_TRACK_ERROR_M (mission/duration.py, the margin the fleet's separation check needs) is the p95 of a pair's: "
           f"{pair:.1f} m from these legs, {duration.PAIR_TRACK_ERROR_M:g} m in the "
-          f"code (both default waypoint radii were 4 m)")
+          f"code (the check adds both default waypoint radii today: 4 m)")
     if args.refit:
         c1 = refit(missions, c0)
         print("\nconstant              today     refit")

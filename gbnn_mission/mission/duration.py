@@ -61,7 +61,7 @@ DEFAULT_SPEED_M_S = 1.0
 TRACK_ERROR_M = 5.9
 #: how far (m) the model may misjudge the distance between two vehicles at the same time: the 95th
 #: percentile of the difference of their errors (error vectors of two different SITL missions), as
-#: printed by bench/duration_fit.py; the fleet's separation margin (service/fleet.py)
+#: printed by bench/duration_fit.py: the margin the fleet's separation check needs (docs/fleet.md)
 PAIR_TRACK_ERROR_M = 8.2
 
 

@@ -57,7 +57,7 @@ from gbnn_mission.fleet.separation import TimedTrack, closest_approach, delay_st
 from gbnn_mission.geo.launch import launch_entry
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import build_mission
-from gbnn_mission.mission.duration import PAIR_TRACK_ERROR_M, descent_time_s
+from gbnn_mission.mission.duration import descent_time_s
 from gbnn_mission.path.route import route_clear
 from gbnn_mission.pipeline import return_route
 from gbnn_mission.service import obstacles as obs
@@ -470,12 +470,10 @@ class FleetService(ServiceCore):
         surfaced = st.z is not None and st.z > SURFACE_Z_M
         mine = self._track((st.lat, st.lon), mission.items[1:], surfaced=surfaced, waits=not surfaced)
         others = [(o, tr) for o in self._maybe_sailing() if o is not v and (tr := self.remaining_track(o)) is not None]
-        # the tracks are timed by the duration model, which may misjudge two vehicles' distance at
-        # the same time by PAIR_TRACK_ERROR_M (ArduSub stops at every waypoint and keeps to the
-        # polyline, but sails a leg at another pace than the model's constant rate:
-        # bench/duration_fit.py), so that is added (at 15 m without a margin two mocks came within
-        # 14.3-14.9 m, 4 runs in 5)
-        sep = self.separation_m() + PAIR_TRACK_ERROR_M
+        # the tracks are the waypoint polylines; ArduSub turns for the next waypoint within its
+        # waypoint radius of one, so each vehicle may be that far off its polyline: checked with
+        # both radii added (at 15 m without them two mocks came within 14.3-14.9 m, 4 runs in 5)
+        sep = self.separation_m() + v.wp_radius_m + max((o.wp_radius_m for o, _ in others), default=0.0)
         d, c = hold_delay(mine, [tr for _, tr in others], sep, speed_m_s=self.options.speed or 1.0)
         if d is None:
             o = others[c[0]][0]
