@@ -31,6 +31,30 @@ def polygon_feature(n0, e0, n1, e1, **props) -> dict:
     return {"type": "Feature", "properties": props, "geometry": {"type": "Polygon", "coordinates": rect(n0, e0, n1, e1)}}
 
 
+def local_en(lat: float, lon: float) -> tuple[float, float]:
+    """(east, north) metres from HOME of (lat, lon): the inverse of :func:`offset`."""
+    return (lon - HOME[1]) * M_LAT * math.cos(math.radians(HOME[0])), (lat - HOME[0]) * M_LAT
+
+
+def wait_until(pred, timeout: float, what: str, *, poll_s: float = 0.02):
+    """``pred()``'s first truthy value, polled every ``poll_s`` (bounded by ``timeout`` s)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(poll_s)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+@pytest.fixture
+def big_survey_file(tmp_path):
+    """300 m x 200 m (600 cells at 10 m): room for many obstacles without walling anything off."""
+    f = tmp_path / "big.geojson"
+    f.write_text(json.dumps({"type": "FeatureCollection", "features": [polygon_feature(-5, -5, 195, 295)]}))
+    return f
+
+
 @pytest.fixture
 def survey_file(tmp_path):
     """A 100 m x 60 m survey whose south-west corner is 5 m from home."""

@@ -10,19 +10,11 @@ import pytest
 
 from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import connect
-from tests.service.conftest import heartbeat_hz, make_config
+from tests.service.conftest import heartbeat_hz, make_config, wait_until
 
 pytestmark = pytest.mark.slow
 
 
-def _wait(pred, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 def _events(service, kind=None):
@@ -38,15 +30,15 @@ def test_a_gcs_failsafe_is_reported_then_the_vehicle_is_armed_again_and_the_surv
     service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=5.0))
     try:
         service.start()
-        _wait(lambda: service.status()["coverage_rate"] > 0.2 and mock.armed, 60, "a fifth covered")
+        wait_until(lambda: service.status()["coverage_rate"] > 0.2 and mock.armed, 60, "a fifth covered")
         beat = service.link._send_heartbeat
         service.link._send_heartbeat = lambda: None  # our heartbeats stop: the vehicle's failsafe fires
         t0 = time.time()
         try:
-            _wait(lambda: not mock.armed, 10, "the GCS failsafe's disarm")
+            wait_until(lambda: not mock.armed, 10, "the GCS failsafe's disarm")
         finally:
             service.link._send_heartbeat = beat
-        ev = _wait(lambda: _events(service, "vehicle-disarmed"), 5, "the disarm reported")[-1]
+        ev = wait_until(lambda: _events(service, "vehicle-disarmed"), 5, "the disarm reported")[-1]
         assert "GCS failsafe" in ev["message"] and "armed again" in ev["message"], ev
         assert any("GCS Failsafe" in t for t in ev["texts"]), ev
         assert not _part_completions_after(service, t0), "the disarm's REACHED burst is no part's end"
@@ -61,11 +53,11 @@ def test_any_other_disarm_waits_until_someone_arms_the_vehicle(tmp_path, survey_
     service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=5.0))
     try:
         service.start()
-        _wait(lambda: service.status()["coverage_rate"] > 0.2 and mock.armed, 60, "a fifth covered")
+        wait_until(lambda: service.status()["coverage_rate"] > 0.2 and mock.armed, 60, "a fifth covered")
         t0 = time.time()
         with mock._lock:
             mock._disarm("Leak Detected")
-        ev = _wait(lambda: _events(service, "vehicle-disarmed"), 5, "the disarm reported")[-1]
+        ev = wait_until(lambda: _events(service, "vehicle-disarmed"), 5, "the disarm reported")[-1]
         assert "Leak Detected" in ev["message"] and "waits until someone arms it" in ev["message"], ev
         time.sleep(1.5)  # 75 s of the vehicle's clock: never armed again unasked
         assert not mock.armed and service.status()["state"] == "disarmed"
@@ -74,7 +66,7 @@ def test_any_other_disarm_waits_until_someone_arms_the_vehicle(tmp_path, survey_
         # the operator (another ground station) arms it: the survey resumes from where it is
         with connect(mock.url, "pymavlink", heartbeat_hz=heartbeat_hz(mock), component_id=190) as qgc:
             qgc.arm()
-            _wait(lambda: service.status()["state"] == "running", 20, "the survey resumed")
+            wait_until(lambda: service.status()["state"] == "running", 20, "the survey resumed")
         assert service.wait_done(90), service.status()
     finally:
         service.stop()

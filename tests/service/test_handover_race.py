@@ -21,7 +21,7 @@ from shapely.geometry import Point
 
 from gbnn_mission.path.route import route_clear
 from gbnn_mission.service.runner import Service
-from tests.service.conftest import GCS_SILENT_WALL_S, HOME, make_config, offset, polygon_feature
+from tests.service.conftest import local_en, make_config, offset, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -30,8 +30,6 @@ RACES = 10
 AHEAD_M, BUFFER_M = 6.0, 2.0
 
 
-def _en(lat: float, lon: float) -> tuple[float, float]:
-    return ((lon - HOME[1]) * 111_320.0 * math.cos(math.radians(HOME[0])), (lat - HOME[0]) * 111_320.0)
 
 
 def _point_feature(e: float, n: float, **props) -> dict:
@@ -39,14 +37,6 @@ def _point_feature(e: float, n: float, **props) -> dict:
     return {"type": "Feature", "properties": props, "geometry": {"type": "Point", "coordinates": [lon, lat]}}
 
 
-def _wait(pred, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 def _far_cell_of_the_remainder(service) -> tuple[float, float]:
@@ -54,9 +44,9 @@ def _far_cell_of_the_remainder(service) -> tuple[float, float]:
     c = service.current
     lonlat = service.grid.cell_to_lonlat(c.path)
     st = service.link.status()
-    here = _en(st.lat, st.lon)
-    far = max(range(len(lonlat)), key=lambda k: math.dist(here, _en(lonlat[k][1], lonlat[k][0])))
-    return _en(lonlat[far][1], lonlat[far][0])
+    here = local_en(st.lat, st.lon)
+    far = max(range(len(lonlat)), key=lambda k: math.dist(here, local_en(lonlat[k][1], lonlat[k][0])))
+    return local_en(lonlat[far][1], lonlat[far][0])
 
 
 def _ahead_in_water(service, mock) -> bool:
@@ -76,21 +66,8 @@ def _planned_with(service, oid: str) -> bool:
     return oid in service.obstacles.blocked and route_clear(service.current.path, service.free())
 
 
-@pytest.fixture
-def mock():
-    from sitl.mock_vehicle import MockVehicle
-    v = MockVehicle(speedup=1.0, home=(*HOME, 0.0), gcs_silent_wall_s=GCS_SILENT_WALL_S)
-    v.start()
-    yield v
-    v.stop()
 
 
-@pytest.fixture
-def survey_file(tmp_path):
-    """300 m x 200 m: room for twenty races without walling anything off."""
-    f = tmp_path / "survey.geojson"
-    f.write_text(json.dumps({"type": "FeatureCollection", "features": [polygon_feature(-5, -5, 195, 295)]}))
-    return f
 
 
 def _races(tmp_path, survey_file, mock, transport):
@@ -100,7 +77,7 @@ def _races(tmp_path, survey_file, mock, transport):
         service.start()
         for race in range(RACES):
             # the vehicle under way in AUTO, on a lane (not turning), as at any moment of a survey
-            _wait(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 0.8
+            wait_until(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 0.8
                   and _ahead_in_water(service, mock), 30, f"race {race}: the vehicle sailing at speed on a lane")
             st = service.link.status()
             heading = math.atan2(st.ve, st.vn)
@@ -110,17 +87,17 @@ def _races(tmp_path, survey_file, mock, transport):
             # B at a moment of A's hand-over: from at once to 2.5 s later (upload and resume included)
             time.sleep(2.5 * race / max(1, RACES - 1))
             lat, lon, _ = mock.position
-            e, n = _en(lat, lon)
+            e, n = local_en(lat, lon)
             b = Point(e + AHEAD_M * math.sin(heading), n + AHEAD_M * math.cos(heading))
             since = len(mock.track())
             service.add_obstacles(json.dumps(_point_feature(b.x, b.y, id=f"b{race}", buffer_m=BUFFER_M)),
                                   source="api")
             # both changes handled: a mission planned with B is sailed (or the survey is done)
-            _wait(lambda: service.state == "done" or (
+            wait_until(lambda: service.state == "done" or (
                 service.current.version > version and service.state == "running"
                 and _planned_with(service, f"b{race}")), 30, f"race {race}: a mission planned with B")
             time.sleep(3.0)  # and sailed a while: the old mission would have reached B by now
-            closest = min((b.distance(Point(_en(p.lat, p.lon))) for p in mock.track()[since:]), default=AHEAD_M)
+            closest = min((b.distance(Point(local_en(p.lat, p.lon))) for p in mock.track()[since:]), default=AHEAD_M)
             assert closest > BUFFER_M, (f"race {race} ({transport}): the vehicle came {closest:.2f} m from B's "
                                         f"centre (buffer {BUFFER_M} m); events: "
                                         f"{[e['message'] for e in service.store.events(12)]}")
@@ -132,11 +109,13 @@ def _races(tmp_path, survey_file, mock, transport):
 
 # one class per transport: pytest-xdist's loadscope hands each class to its own worker, so the two
 # minute-long runs (speed-up 1) overlap instead of following each other
+@pytest.mark.parametrize("mock", [1.0], indirect=True)  # real time: the 1 Hz HEARTBEAT of the issue
 class TestPymavlink:
-    def test_an_obstacle_posted_during_a_hand_over_is_never_sailed_through(self, tmp_path, survey_file, mock):
-        _races(tmp_path, survey_file, mock, "pymavlink")
+    def test_an_obstacle_posted_during_a_hand_over_is_never_sailed_through(self, tmp_path, big_survey_file, mock):
+        _races(tmp_path, big_survey_file, mock, "pymavlink")
 
 
+@pytest.mark.parametrize("mock", [1.0], indirect=True)
 class TestMavsdk:
-    def test_an_obstacle_posted_during_a_hand_over_is_never_sailed_through(self, tmp_path, survey_file, mock):
-        _races(tmp_path, survey_file, mock, "mavsdk")
+    def test_an_obstacle_posted_during_a_hand_over_is_never_sailed_through(self, tmp_path, big_survey_file, mock):
+        _races(tmp_path, big_survey_file, mock, "mavsdk")

@@ -18,19 +18,11 @@ import pytest
 
 from gbnn_mission.service.runner import Service
 from tests.relay import Relay
-from tests.service.conftest import GCS_SILENT_WALL_S, HOME, make_config, polygon_feature
+from tests.service.conftest import GCS_SILENT_WALL_S, HOME, make_config, polygon_feature, wait_until
 
 pytestmark = pytest.mark.slow
 
 
-def _wait(pred, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 def _kinds(service) -> list[str]:
@@ -58,10 +50,10 @@ def test_a_vehicle_that_goes_away_is_reported_and_the_survey_goes_on_when_it_is_
     second = None
     try:
         service.start()
-        _wait(lambda: service.status()["coverage_rate"] > 0.3, 60, "a third covered")
+        wait_until(lambda: service.status()["coverage_rate"] > 0.3, 60, "a third covered")
         mock.stop()  # the vehicle's process is gone
         t_gone = time.monotonic()
-        _wait(lambda: service.status()["state"] == "link-lost", 5.0, "the loss reported in the status")
+        wait_until(lambda: service.status()["state"] == "link-lost", 5.0, "the loss reported in the status")
         lost_after = time.monotonic() - t_gone
         st = service.status()
         assert "link lost" in st["last_error"] and st["link"]["lost"] is True, st
@@ -71,7 +63,7 @@ def test_a_vehicle_that_goes_away_is_reported_and_the_survey_goes_on_when_it_is_
         assert service.status()["state"] == "link-lost"  # and stays so: no false "holding"
         second = _mock(port, 20.0)  # back on the same address (a new process: disarmed, no mission)
         t_back = time.monotonic()
-        _wait(lambda: service.status()["state"] not in ("link-lost",), 10.0, "the reconnect")
+        wait_until(lambda: service.status()["state"] not in ("link-lost",), 10.0, "the reconnect")
         back_after = time.monotonic() - t_back
         kinds = _kinds(service)
         assert "link-restored" in kinds and "link-resync" in kinds, kinds
@@ -102,13 +94,13 @@ def test_a_short_drop_leaves_a_vehicle_sailing_our_mission(tmp_path, survey_file
         service = Service(cfg)
         try:
             service.start()
-            _wait(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 1.5, 30,
+            wait_until(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 1.5, 30,
                   "under way")
             version = service.current.version
             relay.cut()
-            _wait(lambda: service.status()["state"] == "link-lost", 3.0, "the loss reported")
+            wait_until(lambda: service.status()["state"] == "link-lost", 3.0, "the loss reported")
             relay.mend()
-            _wait(lambda: service.status()["state"] == "running", 10.0, "the link back")
+            wait_until(lambda: service.status()["state"] == "running", 10.0, "the link back")
             assert mock.armed and mock.mode == 3, "the vehicle sailed on in AUTO"
             kinds = _kinds(service)
             assert kinds.index("link-lost") < kinds.index("link-restored") < kinds.index("link-resync")
@@ -117,7 +109,7 @@ def test_a_short_drop_leaves_a_vehicle_sailing_our_mission(tmp_path, survey_file
             assert service.current.version == version, "kept, not replanned"
             # and the service still manages it: an obstacle ahead is handled as before
             service.add_obstacles(json.dumps(polygon_feature(0, 40, 50, 45, id="wall", buffer_m=1.0)), source="api")
-            _wait(lambda: service.current.version > version, 20, "a replan after the drop")
+            wait_until(lambda: service.current.version > version, 20, "a replan after the drop")
         finally:
             service.stop()
             mock.stop()

@@ -16,7 +16,7 @@ import pytest
 from shapely.geometry import Point
 
 from gbnn_mission.service.runner import Service
-from tests.service.conftest import GCS_SILENT_WALL_S, HOME, make_config, offset, polygon_feature
+from tests.service.conftest import local_en, make_config, offset
 
 pytestmark = pytest.mark.slow
 
@@ -26,29 +26,16 @@ TOTAL, BURST, INSIDE_SHARE = 2000, 50, 0.05
 REACT_M = 3.0
 
 
-def _en(lat, lon):
-    return ((lon - HOME[1]) * 111_320.0 * math.cos(math.radians(HOME[0])), (lat - HOME[0]) * 111_320.0)
 
 
-@pytest.fixture
-def survey_file(tmp_path):
-    f = tmp_path / "survey.geojson"
-    f.write_text(json.dumps({"type": "FeatureCollection", "features": [polygon_feature(-5, -5, 195, 295)]}))
-    return f
 
 
-@pytest.fixture
-def mock():
-    from sitl.mock_vehicle import MockVehicle
-    v = MockVehicle(speedup=1.0, home=(*HOME, 0.0), gcs_silent_wall_s=GCS_SILENT_WALL_S)
-    v.start()
-    yield v
-    v.stop()
 
 
-def test_a_flood_of_obstacles_is_never_sailed_into(tmp_path, survey_file, mock):
+@pytest.mark.parametrize("mock", [1.0], indirect=True)
+def test_a_flood_of_obstacles_is_never_sailed_into(tmp_path, big_survey_file, mock):
     rng = random.Random(22)
-    service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=1.0, sonar=False, max_obstacles=TOTAL + 10))
+    service = Service(make_config(tmp_path, big_survey_file, mock, speed_m_s=1.0, sonar=False, max_obstacles=TOTAL + 10))
     posted = []  # (obstacle centre (e, n), buffer, track index when accepted, vehicle distance then)
     try:
         service.start()
@@ -61,7 +48,7 @@ def test_a_flood_of_obstacles_is_never_sailed_into(tmp_path, survey_file, mock):
             for k in range(BURST):
                 inside = rng.random() < INSIDE_SHARE
                 if inside and speed > 0.3 and rng.random() < 0.5:  # ahead of the vehicle
-                    e0, n0 = _en(lat, lon)
+                    e0, n0 = local_en(lat, lon)
                     d = rng.uniform(6.0, 15.0)
                     e, n = e0 + d * ve / speed, n0 + d * vn / speed
                 elif inside:
@@ -76,13 +63,13 @@ def test_a_flood_of_obstacles_is_never_sailed_into(tmp_path, survey_file, mock):
                                   source="api")
             i = len(mock.track())
             lat, lon, _ = mock.position
-            here = Point(_en(lat, lon))
+            here = Point(local_en(lat, lon))
             posted += [(c, buf, i, here.distance(Point(c)) - buf) for _, inside, c, buf in feats if inside]
             time.sleep(rng.uniform(0.1, 1.5))
             if service.state == "done":
                 break
         time.sleep(5.0)  # the last bursts handled and sailed on
-        track = [Point(_en(p.lat, p.lon)) for p in mock.track()]
+        track = [Point(local_en(p.lat, p.lon)) for p in mock.track()]
         hits = []
         for c, buf, i, away in posted:
             if away <= REACT_M:
