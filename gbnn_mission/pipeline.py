@@ -28,7 +28,7 @@ from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.metrics import path_metrics
 from gbnn_mission.path.route import Route, build_route, turn_angles
 from gbnn_mission.path.swath import (EdgeOptions, EdgeResult, cell_squares, complete_edges, margin_buffer, sail_area,
-                                    swath, water_m)
+                                    unswept, water_m)
 from gbnn_mission.planner import plan
 from gbnn_mission.planner.base import SWEEPS, sweep_moves
 from gbnn_mission.planner.result import PlanResult
@@ -427,14 +427,16 @@ class SweptFigures:
 
 
 def measure_swept(grid: SurveyGrid, track_m: np.ndarray) -> SweptFigures:
-    """:class:`SweptFigures` of the exported track ``track_m`` (projected metres)."""
+    """:class:`SweptFigures` of the exported track ``track_m`` (projected metres): the water
+    left unswept (path/swath.py :func:`unswept`), its share, and the water swept as the water
+    less what is left (the same set as the water within the swath)."""
     water = water_m(grid)
-    sw = swath(track_m, grid.cell_size)
-    left = shapely.difference(water, sw)
+    left = unswept(track_m, water, grid.cell_size)
     share = 1.0 if water.area == 0 else 1.0 - float(left.area / water.area)
-    pieces = [g for g in shapely.get_parts(left) if g.area >= 1e-4]
-    return SweptFigures(shapely.intersection(water, sw), shapely.union_all(pieces) if pieces else shapely.Polygon(), share,
-                        float(water.area))
+    parts = shapely.get_parts(left)
+    pieces = parts[(shapely.get_type_id(parts) == 3) & (shapely.area(parts) >= 1e-4)]
+    return SweptFigures(shapely.difference(water, left), shapely.multipolygons(pieces) if len(pieces) else shapely.Polygon(),
+                        share, float(water.area))
 
 
 def swept_figures(swept: SweptFigures, *, edge_margin: float = 0.0) -> dict:

@@ -62,8 +62,40 @@ def swath(track, spacing: float) -> BaseGeometry:
         return shapely.LineString(p).buffer(r, quad_segs=8)
     # a long track in pieces of SWATH_CHUNK vertices, their buffers unioned: the same area
     # (to a millionth) in an eighth of the time of one buffer of a track that crosses itself
-    pieces = [shapely.LineString(p[i:i + SWATH_CHUNK + 1]) for i in range(0, len(p) - 1, SWATH_CHUNK)]
-    return shapely.union_all(shapely.buffer(np.array(pieces, dtype=object), r, quad_segs=8))
+    return shapely.union_all(shapely.buffer(_pieces_of(p), r, quad_segs=8))
+
+
+def _pieces_of(p: np.ndarray) -> np.ndarray:
+    """The track's lines as :func:`swath` buffers them: pieces of :data:`SWATH_CHUNK` vertices."""
+    return np.array([shapely.LineString(p[i:i + SWATH_CHUNK + 1]) for i in range(0, len(p) - 1, SWATH_CHUNK)],
+                    dtype=object)
+
+
+def unswept(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry | None = None) -> BaseGeometry:
+    """``water`` less the swath of ``track`` (:func:`swath`) and less ``swept`` (water swept
+    already): the water left unswept. A long track's pieces are buffered in two halves, one on a
+    thread of its own (GEOS runs without the GIL), and taken off the water one after the other:
+    the same set as the difference with their union.
+
+    >>> round(unswept([(0, 0.5), (6, 0.5)], shapely.box(0, 0, 10, 1), 1.0).area, 3)
+    3.488
+    """
+    p = np.asarray(track, float).reshape(-1, 2)
+    left = water
+    if swept is not None and not swept.is_empty:
+        left = shapely.difference(left, swept)
+    if len(p) <= 4 * SWATH_CHUNK:
+        return shapely.difference(left, swath(p, spacing))
+    from gbnn_mission.geo.gridding import Beside
+    pieces = _pieces_of(p)
+    r = spacing / 2 + ROUNDING_M
+    half = len(pieces) // 2
+
+    def union(ps):
+        return shapely.union_all(shapely.buffer(ps, r, quad_segs=8))
+    other = Beside(union, pieces[half:])
+    left = shapely.difference(left, union(pieces[:half]))
+    return shapely.difference(left, other.result())
 
 
 def swept_share(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry | None = None) -> float:
@@ -163,50 +195,57 @@ def margin_buffer(margin: float, quad_segs: int = 8) -> float:
 
 
 def _needs(left: BaseGeometry | None, pts: np.ndarray, sgn: np.ndarray, spacing: float, reach: float) -> np.ndarray:
-    """:func:`_need` of every lane end ``pts`` (heading ``sgn`` along v) at once."""
+    """How far each lane end ``pts`` (heading ``sgn`` along v) must run on for its swath's round
+    end to sweep the unswept water ``left`` in its band ahead (``reach`` long, a spacing wide):
+    a point x across and d ahead is swept once the end is at d - sqrt((s/2)^2 - x^2). That is a
+    convex function, so its largest value over the water in the band is at a vertex of the water
+    clipped to the band: a vertex inside the band, where an edge crosses the band's side, or a
+    corner of the band inside the water. Those are found for all lane ends at once (edges by an
+    STRtree and clipped in numpy, corners by a point-in-polygon test)."""
     out = np.zeros(len(pts))
-    pieces = [] if left is None else [g for g in shapely.get_parts(left) if g.area > 1e-6]
-    if not pieces or not len(pts):
+    if left is None or left.is_empty or not len(pts):
         return out
-    pieces = np.array(pieces, dtype=object)
-    tree = shapely.STRtree(pieces)
+    parts = shapely.get_parts(left)
+    parts = parts[shapely.area(parts) > 1e-6]
+    if not len(parts):
+        return out
     r = spacing / 2
+    u0, u1 = pts[:, 0] - r, pts[:, 0] + r
     v0 = np.minimum(pts[:, 1], pts[:, 1] + sgn * reach)
     v1 = np.maximum(pts[:, 1], pts[:, 1] + sgn * reach)
-    bands = shapely.box(pts[:, 0] - r, v0, pts[:, 0] + r, v1)
-    bi, pi = tree.query(bands)
-    if not len(bi):
-        return out
-    parts = [shapely.clip_by_rect(pieces[j], px - r, a, px + r, b)   # far quicker than intersection
-             for j, px, a, b in zip(pi.tolist(), pts[bi, 0].tolist(), v0[bi].tolist(), v1[bi].tolist())]
-    coords, which = shapely.get_coordinates(np.array(parts, dtype=object), return_index=True)
-    if not len(coords):
-        return out
-    k = bi[which]
-    x = coords[:, 0] - pts[k, 0]
-    dv = sgn[k] * (coords[:, 1] - pts[k, 1])
-    need = dv - np.sqrt(np.maximum(r * r - x * x, 0.0))
-    np.maximum.at(out, k, need)
-    return np.maximum(out, 0.0)
+    need = np.full(len(pts), -np.inf)
 
+    def score(k, x, y):   # the need of lane end k for the water point (x, y)
+        dx = x - pts[k, 0]
+        return sgn[k] * (y - pts[k, 1]) - np.sqrt(np.maximum(r * r - dx * dx, 0.0))
 
-def _need(pieces, tree, p: np.ndarray, sg: float, spacing: float, reach: float) -> float:
-    """How far the lane end at ``p`` (heading ``sg`` along v) must run on for its swath's round
-    end to sweep the unswept water (``pieces``, in an STRtree) in its band ahead: a point x
-    across and d ahead is swept once the end is at d - sqrt((s/2)^2 - x^2) (a convex function,
-    so its largest value over a piece is at one of the piece's vertices)."""
-    r = spacing / 2
-    band = shapely.box(p[0] - r, min(p[1], p[1] + sg * reach), p[0] + r, max(p[1], p[1] + sg * reach))
-    t = 0.0
-    x0, y0, x1, y1 = band.bounds
-    for k in tree.query(band).tolist():
-        part = shapely.clip_by_rect(pieces[k], x0, y0, x1, y1)
-        if part.is_empty or part.area < 1e-6:
-            continue
-        c = shapely.get_coordinates(part)
-        x, dv = c[:, 0] - p[0], sg * (c[:, 1] - p[1])
-        t = max(t, float(np.max(dv - np.sqrt(np.maximum(r * r - x * x, 0.0)))))
-    return t
+    c, ring = shapely.get_coordinates(shapely.get_rings(parts), return_index=True)
+    same = ring[1:] == ring[:-1]
+    a, b = c[:-1][same], c[1:][same]
+    segs = shapely.linestrings(np.stack([a, b], axis=1))
+    k, e = shapely.STRtree(segs).query(shapely.box(u0, v0, u1, v1))
+    if len(k):
+        # each edge clipped to the band's box (Liang-Barsky): its clipped ends are the vertices
+        ax, ay = a[e, 0], a[e, 1]
+        dx, dy = b[e, 0] - ax, b[e, 1] - ay
+        lo, hi = np.zeros(len(k)), np.ones(len(k))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for d, p0, m0, m1 in ((dx, ax, u0[k], u1[k]), (dy, ay, v0[k], v1[k])):
+                t0, t1 = (m0 - p0) / d, (m1 - p0) / d
+                flat = d == 0
+                lo = np.where(flat, np.where((p0 < m0) | (p0 > m1), np.inf, lo), np.maximum(lo, np.minimum(t0, t1)))
+                hi = np.where(flat, hi, np.minimum(hi, np.maximum(t0, t1)))
+        ok = lo <= hi
+        for t in (lo, hi):
+            x, y = ax[ok] + t[ok] * dx[ok], ay[ok] + t[ok] * dy[ok]
+            np.maximum.at(need, k[ok], score(k[ok], x, y))
+    shapely.prepare(left)
+    for cu, cv in ((u0, v0), (u0, v1), (u1, v0), (u1, v1)):
+        inside = shapely.contains_xy(left, cu, cv)
+        if inside.any():
+            kk = np.flatnonzero(inside)
+            np.maximum.at(need, kk, score(kk, cu[kk], cv[kk]))
+    return np.maximum(need, 0.0)
 
 
 def _extend(track: np.ndarray, transit: np.ndarray, safe, spacing: float, opts: EdgeOptions,
@@ -214,7 +253,7 @@ def _extend(track: np.ndarray, transit: np.ndarray, safe, spacing: float, opts: 
     """Step 1 of :func:`complete_edges`: each lane end (a vertex where a sweeping leg along the
     lanes ends, or one begins) moved on along its lane towards the edge of ``safe``: with
     ``lane_ends="needed"``, only as far as its swath needs to sweep the water ``left`` unswept
-    in its band (:func:`_need`). At the start (where the vehicle begins) the track goes out and
+    in its band (:func:`_needs`). At the start (where the vehicle begins) the track goes out and
     back instead. Returns the track, its legs' transit flags and how many lane ends were moved."""
     p = track.copy()
     n = len(p)
@@ -225,43 +264,32 @@ def _extend(track: np.ndarray, transit: np.ndarray, safe, spacing: float, opts: 
     reach = opts.max_reach * spacing
     short = spacing / 2 if opts.lane_ends == "half" else 0.0
     # (vertex, direction along v): the end of a lane leg, pushed on; the start of one, pushed back
-    cand = []
-    for i in range(n):
-        if i > 0 and along[i - 1] and (i == n - 1 or not (along[i] and np.sign(d[i, 1]) == np.sign(d[i - 1, 1]))):
-            cand.append((i, float(np.sign(d[i - 1, 1])), i + 1))   # a lane's end; its other leg to i + 1
-        elif i < n - 1 and along[i] and (i == 0 or not along[i - 1]):
-            cand.append((i, -float(np.sign(d[i, 1])), i - 1))      # a lane's start; from i - 1
-    if not cand:
+    sg = np.sign(d[:, 1])
+    cont = np.r_[along[1:] & (sg[1:] == sg[:-1]), False]   # leg i - 1 goes on along leg i
+    is_end = np.r_[False, along & ~cont]
+    is_start = np.r_[along & ~np.r_[False, along[:-1]], False] & ~is_end
+    idx = np.flatnonzero(is_end | is_start)
+    if not len(idx):
         return p, transit, 0
-    idx = np.array([c[0] for c in cand])
-    sgn = np.array([c[1] for c in cand])
-    rays = shapely.linestrings(np.stack([p[idx], p[idx] + np.column_stack([np.zeros(len(idx)), sgn * reach])], axis=1))
-    # how far each ray stays in the sail area: the part of it from its start inside ``safe``
-    inside = shapely.intersection(rays, safe)
-    moved, out_back = 0, {}
-    m = len(cand)
-    t = np.zeros(m)
-    for k, (i, sg, j) in enumerate(cand):   # how far each ray runs in the sail area from its start
-        for seg in shapely.get_parts(inside[k]):
-            c = np.asarray(seg.coords) if seg.geom_type == "LineString" else np.zeros((0, 2))
-            if len(c) and (np.abs(c[0] - p[i]).max() < 1e-6 or np.abs(c[-1] - p[i]).max() < 1e-6):
-                t[k] = abs(c[-1, 1] - c[0, 1])
-                break
+    end = is_end[idx]
+    sgn = np.where(end, sg[np.maximum(idx - 1, 0)], -sg[np.minimum(idx, n - 2)])
+    jdx = np.where(end, idx + 1, idx - 1)   # the vertex at the other leg's far end
+    t = _reach_inside(p[idx], sgn, reach, safe)
     t = np.maximum(t - short - 1e-3, 0.0)
     if opts.lane_ends == "needed":
         t = np.minimum(t, _needs(left, p[idx], sgn, spacing, reach) + 0.01)
     # the other leg at the vertex (the lane's is the one it runs on along): a step of one cell
     # may turn with it (its two cells stay on the track, one on each lane), a longer leg sweeps
     # cells between its ends, so the vertex stays and the track goes out and back
-    jdx = np.array([c[2] for c in cand])
     other = np.where(((jdx >= 0) & (jdx < n))[:, None], track[np.clip(jdx, 0, n - 1)] - track[idx], 0.0)
     bounce = (idx == 0) | (np.hypot(other[:, 0], other[:, 1]) > 1.5 * spacing)
+    m = len(idx)
+    moved, out_back = 0, {}
     go = t > 1e-3
     q = p[idx] + np.column_stack([np.zeros(m), sgn * t])
     # every proposal at once, each checked with its neighbours where they are proposed to be
     prop = p.copy()
     prop[idx[go & ~bounce]] = q[go & ~bounce]
-    orig = {(tuple(a), tuple(b)) for a, b in zip(track[:-1].tolist(), track[1:].tolist())}
     bl = shapely.linestrings(np.stack([p[idx], q], axis=1))
     ok_b = go & bounce & shapely.covers(safe, bl)
     for k in np.flatnonzero(ok_b).tolist():
@@ -282,7 +310,6 @@ def _extend(track: np.ndarray, transit: np.ndarray, safe, spacing: float, opts: 
         p[bad] = track[bad]
         p[bad + 1] = track[bad + 1]
     moved += int(np.count_nonzero(np.any(p != track, axis=1)))
-    del orig
     if out_back:
         pts, tr = [], []
         for i in range(n):
@@ -294,6 +321,42 @@ def _extend(track: np.ndarray, transit: np.ndarray, safe, spacing: float, opts: 
                 tr.append(bool(transit[i]))
         return np.asarray(pts, float), np.asarray(tr, bool), moved
     return p, transit, moved
+
+
+def _reach_inside(pts: np.ndarray, sgn: np.ndarray, reach: float, safe: BaseGeometry) -> np.ndarray:
+    """How far (0..``reach``) each ray from ``pts`` along v (``sgn``: +1 or -1) runs inside
+    ``safe`` from its start (0 for a start outside it): the nearest crossing of the ray with an
+    edge of ``safe``, found among the edges an STRtree gives for the ray's box (a guess, not a
+    check: every leg made from it is checked exactly)."""
+    out = np.zeros(len(pts))
+    if not len(pts) or safe.is_empty:
+        return out
+    inside = shapely.contains_xy(safe, pts[:, 0], pts[:, 1])
+    rings = shapely.get_rings(shapely.get_parts(safe))
+    c, ri = shapely.get_coordinates(rings, return_index=True)
+    same = ri[1:] == ri[:-1]
+    a, b = c[:-1][same], c[1:][same]
+    tree = shapely.STRtree(shapely.linestrings(np.stack([a, b], axis=1)))
+    v0 = np.minimum(pts[:, 1], pts[:, 1] + sgn * reach)
+    v1 = np.maximum(pts[:, 1], pts[:, 1] + sgn * reach)
+    ri_, ei = tree.query(shapely.box(pts[:, 0], v0, pts[:, 0], v1))
+    out[inside] = reach
+    if not len(ri_):
+        return out
+    x, y, sg = pts[ri_, 0], pts[ri_, 1], sgn[ri_]
+    ax, ay, bx, by = a[ei, 0], a[ei, 1], b[ei, 0], b[ei, 1]
+    du = bx - ax
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.where(du != 0, (x - ax) / du, 0.0)
+    # where the edge crosses the ray's line (an edge along it: its nearer end)
+    vy = np.where(du != 0, ay + w * (by - ay), np.where(sg * (ay - y) < sg * (by - y), ay, by))
+    hit = (w >= 0) & (w <= 1)
+    d = np.where(hit, sg * (vy - y), np.inf)
+    d = np.where(d >= -1e-9, np.maximum(d, 0.0), np.inf)
+    near = np.full(len(pts), np.inf)
+    np.minimum.at(near, ri_, d)
+    out[inside] = np.minimum(reach, near[inside])
+    return out
 
 
 def _pieces(left: BaseGeometry, spacing: float) -> list[BaseGeometry]:
@@ -316,60 +379,89 @@ def _contours(water_g, spacing: float):
     return out
 
 
-def _candidates(piece, contours, safe, spacing: float, safe_in):
-    """Ways to sweep ``piece``: the stretch of each contour beside it, the midline of its
-    minimum rotated rectangle (a thin piece along no contour), a visit to its inner point."""
-    near_box = piece.buffer(spacing / 2 + 2 * ROUNDING_M, quad_segs=4)
+def _candidates(pieces: np.ndarray, contours, safe, spacing: float, safe_in):
+    """Ways to sweep each of ``pieces``, for all of them at once: the stretch of each contour
+    beside it, the midline of its minimum rotated rectangle (a thin piece along no contour), a
+    visit to its inner point. Returns (piece index, parts) pairs, each piece's in that order."""
+    m = len(pieces)
+    cands: list[list] = [[] for _ in range(m)]
+    near_box = shapely.buffer(pieces, spacing / 2 + 2 * ROUNDING_M, quad_segs=4)
     for lines in contours:
         near = shapely.intersection(lines, near_box)
-        near = shapely.line_merge(near) if near.geom_type == "MultiLineString" else near
-        parts = []
-        for line in shapely.get_parts(near):
-            if line.geom_type != "LineString" or line.length < 1e-3:
-                continue
-            simple = line.simplify(spacing / 50)
-            c = np.asarray((simple if safe.covers(simple) else line).coords)
-            if safe.covers(shapely.LineString(c)):
-                parts.append(c)
-        if parts:
-            yield parts
-    rect = shapely.minimum_rotated_rectangle(piece)
-    if rect.geom_type == "Polygon":
-        c = np.asarray(rect.exterior.coords)[:4]
-        sides = np.hypot(*np.diff(np.vstack([c, c[:1]]), axis=0).T)
-        k = int(np.argmax(sides[:2]))   # the long sides are k and k + 2
-        a = (c[k] + c[(k + 3) % 4]) / 2
-        b = (c[(k + 1) % 4] + c[(k + 2) % 4]) / 2
+        multi = shapely.get_type_id(near) == 5
+        near[multi] = shapely.line_merge(near[multi])
+        line, which = shapely.get_parts(near, return_index=True)
+        ok = (shapely.get_type_id(line) == 1) & (shapely.length(line) >= 1e-3)
+        line, which = line[ok], which[ok]
+        simple = shapely.simplify(line, spacing / 50)
+        use = np.where(shapely.covers(safe, simple), simple, line)
+        ok = shapely.covers(safe, use)
+        got: dict[int, list] = {}
+        for w, g in zip(which[ok].tolist(), use[ok]):
+            got.setdefault(w, []).append(shapely.get_coordinates(g))
+        for w, parts in got.items():
+            cands[w].append(parts)
+    rect = shapely.minimum_rotated_rectangle(pieces)
+    poly = np.flatnonzero(shapely.get_type_id(rect) == 3)
+    if len(poly):
+        c = shapely.get_coordinates(shapely.get_exterior_ring(rect[poly])).reshape(len(poly), 5, 2)[:, :4]
+        sides = np.hypot(*np.diff(np.concatenate([c, c[:, :1]], axis=1), axis=1).transpose(2, 0, 1))
+        k = np.argmax(sides[:, :2], axis=1)   # the long sides are k and k + 2
+        row = np.arange(len(poly))
+        a = (c[row, k] + c[row, (k + 3) % 4]) / 2
+        b = (c[row, (k + 1) % 4] + c[row, (k + 2) % 4]) / 2
+        mid = shapely.linestrings(np.stack([a, b], axis=1))
         # cut by a sail area a hair smaller: an end cut exactly on the edge may test outside it
-        mid = shapely.intersection(shapely.LineString([a, b]), safe_in)
-        parts = [np.asarray(g.coords) for g in shapely.get_parts(mid)
-                 if g.geom_type == "LineString" and g.length > 1e-3]
-        if parts:
-            yield parts
-    q = shapely.intersection(piece, safe_in)
-    at = (q if not q.is_empty else piece).representative_point()
-    if safe.covers(at):
-        yield [np.asarray(at.coords)]
+        cut = ~shapely.covers(safe_in, mid)
+        mid[cut] = shapely.intersection(mid[cut], safe_in)
+        part, which = shapely.get_parts(mid, return_index=True)
+        ok = (shapely.get_type_id(part) == 1) & (shapely.length(part) > 1e-3)
+        got = {}
+        for w, g in zip(which[ok].tolist(), part[ok]):
+            got.setdefault(int(poly[w]), []).append(shapely.get_coordinates(g))
+        for w, parts in got.items():
+            cands[w].append(parts)
+    inner = pieces.copy()
+    cut = ~shapely.covers(safe_in, pieces)
+    inner[cut] = shapely.intersection(pieces[cut], safe_in)
+    inner = np.where(shapely.is_empty(inner), pieces, inner)
+    at = shapely.point_on_surface(inner)
+    for w in np.flatnonzero(shapely.covers(safe, at)).tolist():
+        cands[w].append([shapely.get_coordinates(at[w])])
+    return [(w, parts) for w in range(m) for parts in cands[w]]
 
 
-def _passes(pieces, water_g, safe, spacing: float) -> list[np.ndarray]:
+def _passes(pieces, contours, safe, safe_in, spacing: float) -> list[np.ndarray]:
     """Step 2: for each unswept piece, the candidate (:func:`_candidates`) that sweeps most of
-    it, the shortest of those within 0.1 % of the best."""
-    contours = _contours(water_g, spacing)
-    safe_in = safe.buffer(-0.005)
+    it, the shortest of those within 0.1 % of the best. ``contours``: :func:`_contours` of the
+    water; ``safe_in``: ``safe`` a hair smaller (5 mm). The candidates' swaths and the water of
+    the piece they sweep are computed for all of them at once."""
+    pieces = np.asarray(pieces, dtype=object)
+    if not len(pieces):
+        return []
+    cands = _candidates(pieces, contours, safe, spacing, safe_in)
+    if not cands:
+        return []
+    r = spacing / 2 + ROUNDING_M
+    parts = [c for _, ps in cands for c in ps]
+    owner = np.repeat(np.arange(len(cands)), [len(ps) for _, ps in cands])
+    geoms = np.array([shapely.LineString(c) if len(c) > 1 else shapely.Point(c[0]) for c in parts], dtype=object)
+    bufs = shapely.buffer(geoms, r, quad_segs=8)
+    grid = np.full((len(cands), int(np.bincount(owner).max())), None, dtype=object)
+    first = np.r_[0, np.cumsum(np.bincount(owner))[:-1]]
+    grid[owner, np.arange(len(owner)) - first[owner]] = bufs
+    done = shapely.union_all(grid, axis=1)
+    which = np.array([w for w, _ in cands])
+    score = shapely.area(shapely.intersection(pieces[which], done))
+    length = np.array([sum(_length(c) for c in ps) for _, ps in cands])
     out = []
-    for piece in pieces:
-        scored = []
-        for parts in _candidates(piece, contours, safe, spacing, safe_in):
-            done = shapely.union_all([swath(c, spacing) for c in parts])
-            scored.append((float(shapely.intersection(piece, done).area), sum(_length(c) for c in parts), parts))
-        if not scored:
-            continue
-        top = max(s[0] for s in scored)
+    for w in np.unique(which).tolist():
+        k = np.flatnonzero(which == w)
+        top = score[k].max()
         if top <= 0:
             continue
-        best = min((s for s in scored if s[0] >= 0.999 * top), key=lambda s: s[1])
-        out.extend(best[2])
+        good = k[score[k] >= 0.999 * top]
+        out.extend(cands[int(good[np.argmin(length[good])])][1])
     return out
 
 
@@ -378,48 +470,75 @@ def _insertions(track: np.ndarray, transit: np.ndarray, passes, safe, spacing: f
     """Step 3: for each pass, where it costs least: (leg index, position along the leg 0..1,
     points to sail from there, replace-the-leg flag). Candidates: in place of a transit leg
     (either way round), after the last vertex (``at_end``), or out and back from the point of a
-    leg nearest either end of the pass, among the legs within a few spacings of it."""
-    legs = shapely.linestrings(np.stack([track[:-1], track[1:]], axis=1)) if len(track) > 1 else np.array([])
-    tree = shapely.STRtree(legs) if len(legs) else None
+    leg nearest either end of the pass, among the legs whose box comes within 4 spacings of the
+    pass's box. Their costs are computed for every pass at once; then, pass by pass in order, the
+    cheapest whose legs stay inside ``safe`` (checked exactly) is taken (a leg takes one pass in
+    its place, or detours)."""
+    n = len(track)
+    if not passes or not n:
+        return []
+    a_all, b_all = track[:-1], track[1:]
+    lens = [_length(ps) for ps in passes]
+    pairs = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+    if n > 1:
+        tree = shapely.STRtree(shapely.linestrings(np.stack([a_all, b_all], axis=1)))
+        bb = np.array([[*ps.min(axis=0), *ps.max(axis=0)] for ps in passes]) + np.array([-1, -1, 1, 1]) * 4 * spacing
+        pairs = tree.query(shapely.box(bb[:, 0], bb[:, 1], bb[:, 2], bb[:, 3]))
+    by_pass = np.split(pairs[1], np.searchsorted(pairs[0], np.arange(1, len(passes))))
     used, detours = set(), set()   # legs a pass replaces / legs with a detour: one or the other
     out = []
-    for ps in passes:
-        best = None
-        plen = _length(ps)
+    for j, ps in enumerate(passes):
+        plen = lens[j]
         ends = [ps, ps[::-1]] if len(ps) > 1 else [ps]
-        cands = []
-        if tree is not None:
-            box = shapely.LineString(ps).buffer(4 * spacing) if len(ps) > 1 else shapely.Point(ps[0]).buffer(4 * spacing)
-            for k in tree.query(box).tolist():
-                a, b = track[k], track[k + 1]
-                if k in used:
-                    continue
-                if transits and transit[k] and k not in detours:
-                    for q in ends:
-                        cost = math.dist(a, q[0]) + plen + math.dist(q[-1], b) - math.dist(a, b)
-                        cands.append((cost, k, 0.0, q, True))
-                for q in ends:
-                    t = float(legs[k].project(shapely.Point(q[0]), normalized=True))
-                    x = a + (b - a) * t
-                    cost = math.dist(x, q[0]) + plen + math.dist(q[-1], x)
-                    cands.append((cost, k, t, np.vstack([q, x[None]]), False))
-                    if len(q) > 2:   # out along the pass and back along it (its far end may not see x)
-                        cost = 2 * (math.dist(x, q[0]) + plen)
-                        cands.append((cost, k, t, np.vstack([q, q[-2::-1], x[None]]), False))
-        if at_end and len(track) and len(track) - 1 not in used:   # one pass after the end
-            for q in ends:
-                cands.append((math.dist(track[-1], q[0]) + plen, len(track) - 1, 1.0, q, False))
-        for cost, k, t, q, repl in sorted(cands, key=lambda c: c[0]):
-            repl = repl or k == len(track) - 1   # after the end: nothing may follow on that "leg"
-            start = track[k] if k == len(track) - 1 or repl and k < len(track) - 1 else \
-                (track[k] + (track[k + 1] - track[k]) * t)
-            pts = np.vstack([start[None], q])
-            if repl and k < len(track) - 1:
-                pts = np.vstack([pts, track[k + 1][None]])
-            seg = shapely.LineString(pts) if len(pts) > 1 else None
-            if seg is not None and not safe.covers(seg):
+        ks = by_pass[j]
+        # candidates as arrays (cost, order, kind, k, t, end): kind 0 in place of the leg, 1 a
+        # detour from it, 2 out and back along the pass, 3 after the end; ``end`` 0 sails the
+        # pass as it is, 1 reversed; ``order`` breaks ties as the candidates were listed (leg by
+        # leg in the tree's order: in place either way round, then detours either way)
+        cols = []
+        if len(ks):
+            a, b = a_all[ks], b_all[ks]
+            ab = b - a
+            ll = np.einsum("ij,ij->i", ab, ab)
+            lab = np.sqrt(ll)
+            pos = np.arange(len(ks)) * 6.0
+            for e, q in enumerate(ends):
+                q0, q1 = q[0], q[-1]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t = np.where(ll > 0, np.clip(np.einsum("ij,ij->i", ab, q0 - a) / ll, 0.0, 1.0), 0.0)
+                x = a + ab * t[:, None]
+                dxq = np.hypot(*(x - q0).T)
+                if transits:
+                    tk = transit[ks]
+                    cost = np.hypot(*(a - q0).T) + plen + np.hypot(*(q1 - b).T) - lab
+                    cols.append(np.column_stack([cost, pos + e, np.zeros(len(ks)), ks, np.zeros(len(ks)),
+                                                 np.full(len(ks), e)])[tk])
+                cost = dxq + plen + np.hypot(*(x - q1).T)
+                cols.append(np.column_stack([cost, pos + 2 + 2 * e, np.ones(len(ks)), ks, t, np.full(len(ks), e)]))
+                if len(q) > 2:   # out along the pass and back along it (its far end may not see x)
+                    cols.append(np.column_stack([2 * (dxq + plen), pos + 3 + 2 * e, np.full(len(ks), 2.0), ks, t,
+                                                 np.full(len(ks), e)]))
+        if at_end and n - 1 not in used:   # one pass after the end
+            cols += [np.array([[math.dist(track[-1], q[0]) + plen, 6 * len(ks) + e, 3, n - 1, 1.0, e]])
+                     for e, q in enumerate(ends)]
+        best = None
+        c = np.vstack(cols) if cols else np.zeros((0, 6))
+        for i in np.lexsort((c[:, 1], c[:, 0])).tolist():
+            kind, k, t, q = int(c[i, 2]), int(c[i, 3]), float(c[i, 4]), ends[int(c[i, 5])]
+            if k in used or (kind == 0 and k in detours):
                 continue
-            best = (k, t, q, repl)
+            repl = kind == 0 or k == n - 1   # after the end: nothing may follow on that "leg"
+            if kind == 0:
+                pts = np.vstack([track[k][None], q, track[k + 1][None]])
+            elif k == n - 1:
+                pts = np.vstack([track[k][None], q])
+            else:
+                x = track[k] + (track[k + 1] - track[k]) * t
+                q = np.vstack([q, x[None]]) if kind == 1 else np.vstack([q, q[-2::-1], x[None]])
+                pts = np.vstack([x[None], q])
+            if len(pts) > 1 and not safe.covers(shapely.LineString(pts)):
+                continue
+            best = (k, t if kind else 0.0, q, repl)
             break
         if best is not None:
             (used if best[3] else detours).add(best[0])
@@ -473,25 +592,23 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     p0 = np.asarray(track, float).reshape(-1, 2)
     transit = np.asarray(transit, bool)
     shapely.prepare(safe)
-    done = swath(p0, spacing)
-    if swept_g is not None and not swept_g.is_empty:
-        done = shapely.union(done, swept_g)
-    left = shapely.difference(water_g, done)
+    left = unswept(p0, water_g, spacing, swept=swept_g)
     p, tr, moved = _extend(p0, transit, safe, spacing, options, left if options.lane_ends == "needed" else None)
     if not _all_inside(p0, p, safe):
         p, tr, moved = p0, transit, 0
     if p is not p0:
-        done = swath(p, spacing)
-        if swept_g is not None and not swept_g.is_empty:
-            done = shapely.union(done, swept_g)
-        left = shapely.difference(water_g, done)
+        left = unswept(p, water_g, spacing, swept=swept_g)
     q, passes = p, 0
+    contours = safe_in = None   # made when a pass is needed
     # passes, then passes for what those left (a pass beside a piece may leave a corner of it)
     for _ in range(ROUNDS if options.passes else 0):
         pieces = _pieces(left, spacing)
         if not pieces:
             break
-        ins = _insertions(q, tr, _passes(pieces, water_g, safe, spacing), safe, spacing,
+        if contours is None:
+            contours, safe_in = _contours(water_g, spacing), safe.buffer(-0.005)
+            shapely.prepare(safe_in)
+        ins = _insertions(q, tr, _passes(pieces, contours, safe, safe_in, spacing), safe, spacing,
                           at_end=at_end, transits=options.transits)
         if not ins:
             break
@@ -509,19 +626,35 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     return EdgeResult(q, moved, passes, _length(q) - _length(p0))
 
 
-def _new_legs(before: np.ndarray, after: np.ndarray) -> list:
-    """The legs ((a, b) pairs) of ``after`` that are not legs of ``before``."""
-    old = {(tuple(a), tuple(b)) for a, b in zip(before[:-1].tolist(), before[1:].tolist())}
-    return [(a, b) for a, b in zip(after[:-1].tolist(), after[1:].tolist()) if (tuple(a), tuple(b)) not in old]
+def _new_leg_index(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The indices of the legs of ``after`` that are not legs of ``before`` (the same two end
+    points, in the same order)."""
+    if len(after) < 2:
+        return np.zeros(0, np.int64)
+    la = np.hstack([after[:-1], after[1:]])
+    if len(before) < 2:
+        return np.arange(len(la))
+    lb = np.hstack([before[:-1], before[1:]])
+    _, inv = np.unique(np.vstack([lb, la]), axis=0, return_inverse=True)
+    inv = inv.ravel()
+    return np.flatnonzero(~np.isin(inv[len(lb):], inv[:len(lb)]))
+
+
+def _new_legs(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The legs ((M, 2, 2): a, b) of ``after`` that are not legs of ``before``."""
+    k = _new_leg_index(before, after)
+    return np.stack([after[k], after[k + 1]], axis=1)
 
 
 def swath_of_new(before: np.ndarray, after: np.ndarray, spacing: float) -> BaseGeometry:
-    """The swath of the legs of ``after`` that ``before`` does not have."""
-    new = _new_legs(before, after)
-    if not new:
+    """The swath of the legs of ``after`` that ``before`` does not have (each run of consecutive
+    new legs as one line)."""
+    k = _new_leg_index(before, after)
+    if not len(k):
         return shapely.Polygon()
-    legs = shapely.linestrings(np.array(new, float))
-    return shapely.union_all(shapely.buffer(legs, spacing / 2 + ROUNDING_M, quad_segs=8))
+    runs = np.split(k, np.flatnonzero(np.diff(k) > 1) + 1)
+    lines = np.array([shapely.LineString(after[r[0]:r[-1] + 2]) for r in runs], dtype=object)
+    return shapely.union_all(shapely.buffer(lines, spacing / 2 + ROUNDING_M, quad_segs=8))
 
 
 def _all_inside(before: np.ndarray, after: np.ndarray, safe) -> bool:
@@ -529,10 +662,9 @@ def _all_inside(before: np.ndarray, after: np.ndarray, safe) -> bool:
     if len(after) < 2:
         return True
     new = _new_legs(before, after)
-    if not new:
+    if not len(new):
         return True
-    legs = shapely.linestrings(np.array(new, float))
-    return bool(shapely.covers(safe, legs).all())
+    return bool(shapely.covers(safe, shapely.linestrings(new)).all())
 
 
 class SweptWater:

@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Polygon, box
 
-from gbnn_mission.path.swath import (ROUNDING_M, EdgeOptions, SweptWater, complete_edges, sail_area,
-                                     swath, swept_share)
+from gbnn_mission.path.swath import (ROUNDING_M, SWATH_CHUNK, EdgeOptions, SweptWater, complete_edges, sail_area,
+                                     swath, swept_share, unswept)
 
 
 def independent_share(track, water, spacing: float) -> float:
@@ -75,6 +75,51 @@ def test_swept_share_matches_an_independent_computation(case):
     assert 0.0 <= ours <= 1.0
     assert ours == pytest.approx(theirs, abs=slack)
 
+
+
+@st.composite
+def long_tracks(draw):
+    """A survey of :func:`surveys` and a boustrophedon over it, its lanes of many jittered vertices, long
+    enough (over 4 pieces of :data:`SWATH_CHUNK` vertices) that :func:`unswept` buffers it in
+    two halves on two threads."""
+    water, _, spacing = draw(surveys())
+    x0, y0, x1, y1 = water.bounds if not water.is_empty else (0, 0, 1, 1)
+    n = draw(st.integers(4 * SWATH_CHUNK + 1, 5 * SWATH_CHUNK))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    lanes = max(int((x1 - x0) / spacing) + 1, 2)
+    per = -(-n // lanes)   # vertices along each lane, jittered across it
+    u = np.repeat(x0 + (np.arange(lanes) + 0.5) * spacing, per)
+    v = np.tile(np.r_[np.linspace(y0, y1, per), np.linspace(y1, y0, per)], lanes // 2 + 1)[:lanes * per]
+    pts = np.column_stack([u + rng.normal(0, spacing / 20, len(u)), v])
+    return water, pts, spacing, draw(st.booleans())
+
+
+def check_unswept(water, track, spacing, with_swept):
+    """:func:`unswept` (the report's and the edge stage's, in two halves for a long track) against
+    the whole track's swath intersected with the water: the same share to 1e-9 of the water, and
+    the water less what is left is the swept water (the report's swath layer)."""
+    if water.is_empty or water.area < 1.0:
+        return
+    swept = shapely.Point(water.centroid).buffer(3 * spacing) if with_swept else None
+    left = unswept(track, water, spacing, swept=swept)
+    whole = swept_share(track, water, spacing, swept=swept)
+    assert 1.0 - left.area / water.area == pytest.approx(whole, abs=1e-9)
+    done = swath(track, spacing) if swept is None else shapely.union(swath(track, spacing), swept)
+    inside = shapely.intersection(water, done)
+    assert shapely.difference(water, left).area == pytest.approx(inside.area, abs=1e-9 * water.area)
+    assert shapely.intersection(left, done).area <= 1e-9 * water.area
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(surveys(), st.booleans())
+def test_the_water_left_unswept_is_the_water_less_the_whole_swath(case, with_swept):
+    check_unswept(*case, with_swept)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(long_tracks())
+def test_the_water_a_long_track_leaves_is_the_water_less_the_whole_swath(case):
+    check_unswept(*case)
 
 def test_swept_share_of_a_lane_and_of_nothing():
     water = box(0, 0, 100, 10)
