@@ -8,7 +8,7 @@ For each survey, ``--vehicles`` mock ArduSubs (speed-up 10 by default, each on i
 starts them. Once a fifth of the survey is covered one mock is stopped (its link goes silent);
 the service notices (``fleet.silent_s`` without a HEARTBEAT), holds the others, divides every
 cell left among them and hands each its new mission. The figures are the service's own record of
-that division (``FleetService.divisions``), seconds from the detection:
+that division (``Service.divisions``), seconds from the detection:
 
 - held: every remaining vehicle stopped in POSHOLD (simulated braking: ~0.2 s at speed-up 10);
 - planned: the division planned (``fleet.divide``: parts, GBNN in each, balance, separation);
@@ -36,7 +36,7 @@ sys.path.insert(0, str(REPO))
 from gbnn_mission.geo.gridding import grid_survey  # noqa: E402
 from gbnn_mission.geo.survey import Survey  # noqa: E402
 from gbnn_mission.service.config import ServiceConfig  # noqa: E402
-from gbnn_mission.service.fleet import FleetService  # noqa: E402
+from gbnn_mission.service.runner import Service  # noqa: E402
 from sitl.mock_vehicle import MockVehicle  # noqa: E402
 
 EXAMPLES = REPO / "gbnn_mission" / "examples"
@@ -70,7 +70,7 @@ def run_once(survey: Path, obstacles: list[Path], cell: float, n: int, speedup: 
             "vehicle": [{"connect": m.url, "heartbeat_hz": max(2.0, speedup / 2)} for m in mocks],
             "fleet": {"silent_s": SILENT_S},
             "service": {"state_dir": str(folder / "state"), "port": 0, "sonar": False}})
-        svc = FleetService(cfg)
+        svc = Service(cfg)
         t0 = time.monotonic()
         svc.start()
         first = time.monotonic() - t0

@@ -93,13 +93,13 @@ def link_loss_once(transport: str) -> tuple[float, float, float]:
             mock.stop()
             reported = wait(lambda: service.state == "link-lost", 10)
             time.sleep(2.0)
-            version = service.current.version
+            version = service.vehicles[0].current.version
             second = MockVehicle(f"tcp://127.0.0.1:{port}", speedup=10.0, home=(*HOME, 0.0),
                                  gcs_silent_wall_s=0.5).start()
             t_back = time.monotonic()
             wait(lambda: service.state != "link-lost", 20)
             reconnected = time.monotonic() - t_back
-            wait(lambda: service.state == "running" and service.current.version > version, 30)
+            wait(lambda: service.state == "running" and service.vehicles[0].current.version > version, 30)
             resumed = time.monotonic() - t_back
             return reported, reconnected, resumed
         finally:
@@ -119,13 +119,13 @@ def races(n: int) -> list[float]:
         try:
             service.start()
             for k in range(n):
-                wait(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 0.8, 60)
-                st = service.link.status()
+                wait(lambda: service.state == "running" and (service.vehicles[0].link.status().speed_m_s or 0) > 0.8, 60)
+                st = service.vehicles[0].link.status()
                 heading = math.atan2(st.ve, st.vn)
-                lonlat = service.grid.cell_to_lonlat(service.current.path)
+                lonlat = service.grid.cell_to_lonlat(service.vehicles[0].current.path)
                 here = en(st.lat, st.lon)
                 far = max(lonlat, key=lambda p: math.dist(here, en(p[1], p[0])))
-                version = service.current.version
+                version = service.vehicles[0].current.version
                 point = lambda e, n_, oid, buf: json.dumps({  # noqa: E731
                     "type": "Feature", "properties": {"id": oid, "buffer_m": buf},
                     "geometry": {"type": "Point", "coordinates": list(offset(n_, e))}})
@@ -137,7 +137,7 @@ def races(n: int) -> list[float]:
                 b = (e + 6.0 * math.sin(heading), n_ + 6.0 * math.cos(heading))
                 since = len(mock.track())
                 service.add_obstacles(point(*b, f"b{k}", 2.0), source="bench")
-                wait(lambda: service.state == "done" or (service.current.version > version
+                wait(lambda: service.state == "done" or (service.vehicles[0].current.version > version
                                                          and service.state == "running"), 60)
                 time.sleep(3.0)
                 out.append(min((math.dist(b, en(p.lat, p.lon)) for p in mock.track()[since:]), default=6.0))

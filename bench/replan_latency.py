@@ -95,17 +95,17 @@ def run_case(name: str, survey: Path, obstacles: list[Path], cell: float, speedu
             try:
                 for k in range(repeat):
                     time.sleep(20.0 / speedup)  # let it sail a little
-                    st = svc.link.status()
-                    v = svc.version
+                    st = svc.vehicles[0].link.status()
+                    v = svc.vehicles[0].version
                     t = time.monotonic()
                     svc.add_obstacles(obstacle_ahead(st.lat, st.lon, st.heading_deg, 15.0, 10.0), source="bench")
                     accepted = time.monotonic() - t  # an upper bound of post -> accepted
                     end = t + 120
-                    while svc.version == v and time.monotonic() < end:
+                    while svc.vehicles[0].version == v and time.monotonic() < end:
                         time.sleep(0.005)
-                    if svc.version == v:
+                    if svc.vehicles[0].version == v:
                         raise SystemExit(f"{name}: no new mission within 120 s ({svc.last_error})")
-                    rec = svc.store.load_mission(svc.version)
+                    rec = svc.store.load_mission(svc.vehicles[0].version)
                     tm = rec["timing"]
                     row = {label: accepted + tm[key] for key, label in STEPS}
                     row["upload + verify"] = tm["verified_s"] - tm["upload_s"]

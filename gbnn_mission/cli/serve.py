@@ -23,11 +23,7 @@ def run(args: argparse.Namespace) -> int:
     from gbnn_mission.service.runner import Service
 
     cfg = ServiceConfig.from_file(args.config)
-    if cfg.is_fleet:  # [[vehicle]] entries: one survey shared by the fleet
-        from gbnn_mission.service.fleet import FleetService
-        service = FleetService(cfg)
-    else:
-        service = Service(cfg)
+    service = Service(cfg)  # one [vehicle] or [[vehicle]] entries: the same service
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:

@@ -12,7 +12,7 @@
     POST   /api/obstacles          body: a GeoJSON obstacle layer -> 202 {"ids": [...]}
     DELETE /api/obstacles/{id}     -> 202, or 404 for an unknown id
 
-A fleet (``[[vehicle]]`` entries, :class:`gbnn_mission.service.fleet.FleetService`) answers the
+A fleet (``[[vehicle]]`` entries, the same :class:`gbnn_mission.service.runner.Service`) answers the
 same requests: the status adds ``vehicles`` (one entry each: name, colour, state, mission version,
 position, share), ``/api/mission`` adds every vehicle's items, and the mission and track GeoJSON
 carry one feature per vehicle with ``vehicle`` and ``colour``.
@@ -129,7 +129,7 @@ def live_page(page: str, basemap) -> str:
 
 def create_app(service, *, token: str | None, max_body_bytes: int) -> FastAPI:
     """The ASGI app serving ``service`` (a :class:`gbnn_mission.service.runner.Service`, or a
-    :class:`gbnn_mission.service.fleet.FleetService` for a fleet)."""
+    the same :class:`gbnn_mission.service.runner.Service` for a fleet)."""
     from gbnn_mission.report.tiles import Basemap
     app = FastAPI(title="gbnn-mission replanning service", docs_url=None, redoc_url=None)
     static = resources.files("gbnn_mission") / "static"

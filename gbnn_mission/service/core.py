@@ -2,9 +2,9 @@
 and its grid, the obstacle map and its intake (API, watched folder, sonar), the event log and the
 state folder, the HTTP server, the folder watcher and the control loop's lifecycle.
 
-:class:`ServiceCore` is the base of :class:`gbnn_mission.service.runner.Service` (one vehicle)
-and :class:`gbnn_mission.service.fleet.FleetService` (``[[vehicle]]`` entries). A subclass gives
-its coverage map (:meth:`ServiceCore.covered`), its tracks to append (:meth:`ServiceCore._take_tracks`,
+:class:`ServiceCore` is the base of :class:`gbnn_mission.service.runner.Service` (one vehicle
+or a fleet, the same service). It asks the service for its coverage map
+(:meth:`ServiceCore.covered`), its tracks to append (:meth:`ServiceCore._take_tracks`,
 :meth:`ServiceCore._write_tracks`) and its control loop's tick (:meth:`ServiceCore._tick`).
 """
 

@@ -1,448 +1,704 @@
-"""The replanning service: connect, plan, upload, start, then track and replan until done.
+"""The replanning service: connect, plan, upload, start, then track and replan until done, for
+one vehicle (a ``[vehicle]`` table) or a fleet (``[[vehicle]]`` entries). One vehicle is a fleet
+of one: every behaviour below exists once and runs per vehicle (:class:`~.vehicle.Vehicle`).
 
-Threads (all stopped by :meth:`Service.stop`, every wait bounded):
-- the control loop: reads the vehicle's reports, marks covered cells, persists state, notices
-  obstacle changes and the end of a mission part, and replans (see :mod:`gbnn_mission.transport.handoff`);
-- the HTTP server (:mod:`.api`, uvicorn) and the folder watcher (:mod:`.watcher`);
-- the transport's own reader and heartbeat threads; OBSTACLE_DISTANCE arrives by a listener.
+- **Start**: connect every vehicle, divide the survey from where they are (:mod:`.division`: one
+  vehicle takes every cell), hand each its mission, confirm the start.
+- **Coverage**: one map, the union of every vehicle's tracked cells and those restored.
+- **A part done** (its last survey waypoint reached): the vehicle's own cells left are replanned
+  from where it is, or it is done; the service is done when every vehicle is.
+- **Obstacles** (API, watched folder, every vehicle's sonar): a vehicle whose remaining mission
+  crosses a new one is braked and replanned (a horizon ahead, planned while it brakes); one being
+  replanned or handed over is checked once that ends, and a new mission crossing obstacles that
+  came during its upload is not resumed (``resume-withheld``). Cells freed go to the share of the
+  vehicle whose cells are nearest.
+- **The link**: lost and restored as the transport says; once back the vehicle is read back and
+  kept on its mission if it still sails ours, else held and replanned. **A disarm** not commanded
+  is reported; after a GCS failsafe the vehicle is armed again, else it waits for someone to.
+- **Dropping out** (a fleet, while another vehicle can take its share): silent for
+  ``fleet.silent_s``, a failsafe text, or a disarm that waits: its cells are divided among the
+  others. It comes back after ``fleet.rejoin_s`` heard, armed, with no failsafe text.
+
+Threads (all stopped by :meth:`Service.stop`, every wait bounded): the control loop, a pool for
+the vehicles' replans and hand-overs, each transport's reader and heartbeat, the HTTP server
+(:mod:`.api`) and the folder watcher (:mod:`.watcher`).
 """
 
 from __future__ import annotations
 
 import logging
-import re
+import threading
 import time
-from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import wait as wait_futures
 
 import numpy as np
 import shapely
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.errors import GeometryError, MissionError, TransportError
+from gbnn_mission.errors import (
+    GBNNMissionError,
+    GeometryError,
+    InputError,
+    MissionError,
+    TransportError,
+)
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.path.route import route_clear
 from gbnn_mission.service import obstacles as obs
 from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.core import ServiceCore
-from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
-from gbnn_mission.service.obstacle_map import SonarScans
-from gbnn_mission.service.part import (
-    FINISH_MARGIN_M,
-    WPNAV_RADIUS_M,
-    Part,
-    complete_here,
-    last_waypoint,
-    legs_clear,
-    reached_end,
-)
+from gbnn_mission.service.division import SEPARATION_RETRY_S, Division
+from gbnn_mission.service.part import Part, last_waypoint, legs_clear
 from gbnn_mission.service.replan import HORIZON_MOVES, replan, warm_up
+from gbnn_mission.service.state import StateStore
+from gbnn_mission.service.vehicle import (
+    GCS_FAILSAFE,
+    Vehicle,
+    at_surface,
+    covered_union,
+)
 from gbnn_mission.transport import ArduSubMode, connect, differences, handoff
-from gbnn_mission.transport.params import set_acceptance_radius
 from gbnn_mission.transport.rangefinder import check_rangefinder, terrain_altitudes
 from gbnn_mission.transport.start import confirm_start
 
-#: ArduSub's STATUSTEXTs of its GCS failsafe ("MYGCS: 255, heartbeat lost" on the SITL; the mock
-#: says "GCS Failsafe")
-GCS_FAILSAFE = re.compile(r"gcs.*(failsafe|heartbeat lost)|heartbeat lost", re.IGNORECASE)
 log = logging.getLogger("gbnn_mission.service")
 #: a first start refused by the vehicle or its rangefinder: serve stops and says why
 START_REFUSALS = {"DISARMED", "MODE_CHANGED", "NO_PROGRESS", "NO_RANGEFINDER", "NOT_DOWNWARD", "NO_RANGE",
                   "OUT_OF_RANGE", "NOT_REPORTING"}
+#: how long stop() waits for the vehicles' running jobs (hand-overs) to end, wall seconds
+STOP_JOBS_S = 20.0
+#: the service's own states; otherwise it is its only vehicle's, or "running" for a fleet
+PHASES = ("starting", "dividing", "stalled", "done", "failed")
 
 
-class Service(ServiceCore):
-    """One survey on one vehicle. ``start()`` returns once the first mission runs (or failed).
-
-    ``horizon_moves``: how far ahead a replan after an obstacle change plans (replan.py).
-    """
+class Service(ServiceCore, Division):
+    """One survey on the vehicles of ``cfg`` (module doc). ``start()`` returns once every
+    connected vehicle has its first mission (or raises, uploading nothing, if the survey cannot
+    be planned, or no vehicle could start). ``horizon_moves``: how far ahead a replan after an
+    obstacle change plans (replan.py)."""
 
     def __init__(self, cfg: ServiceConfig, *, connect_fn=connect, transport_options: dict | None = None,
                  horizon_moves: int = HORIZON_MOVES):
-        super().__init__(cfg)
+        self._phase: str | None = "starting"
+        entries = cfg.vehicles or (cfg.vehicle,)
+        fleet = bool(cfg.vehicles)
+        super().__init__(cfg, fingerprint_extra=(repr(("fleet", tuple(v.name for v in entries))),) if fleet else ())
         self.horizon_moves = horizon_moves
-        #: the vehicle's acceptance radius (m): its WPNAV_RADIUS as read back once set, else the default
-        self.wp_radius_m = WPNAV_RADIUS_M
-        self.tracker = CoverageTracker(self.base_free.shape, self.store.load_covered(self.base_free.shape))
-        self.track = [tuple(p) for p in self.store.load_track()]
-        self._track_buf: list = []
-        self.current: Part | None = None
-        self.sonar = SonarScans()
-        self._fixes: list = []  # (wall time, lon, lat, z, surveying) of each fix since the last tick
-        #: (monotonic time, seq, state just before) of the latest MISSION_ITEM_REACHEDs: a part
-        #: can be sailed to its end before the service has made it current (see _replan)
-        self._reached_log: deque = deque(maxlen=64)
-        #: (monotonic) when the latest MISSION_CURRENT saying ACTIVE came (on the reader thread)
-        self._active_at: float | None = None
-        self._resuming = False  # a hand-over is under way: in AUTO the vehicle sails the new mission
-        self._armed_seen = False  # armed at the last tick (an uncommanded disarm is reported)
-        self._before_loss = "running"  # the state when the link was lost
-        self._connect_fn, self._topts = connect_fn, dict(transport_options or {})
-        #: True once the service starts missions itself (vehicle.start) or the operator started one
-        self._operate = cfg.vehicle.start
-        self.link = None
+        shape = self.base_free.shape
+        loaded = self.store.load_covered(shape)
+        self._restored = np.zeros(shape, bool) if loaded is None else loaded
+        connect_lock = threading.Lock()  # MAVSDK links are made one at a time (vehicle.py)
+        self.vehicles = [
+            Vehicle(k, vc, cfg.fleet, grid=self.grid, connect_fn=connect_fn, connect_lock=connect_lock,
+                    store=StateStore(cfg.service.state_dir / "vehicles" / (vc.name or f"v{k + 1}"), self.fingerprint)
+                    if fleet else self.store, transport_options=dict(transport_options or {}), event=self.event,
+                    wake=self._wake.set, sonar=cfg.service.sonar, in_fleet=fleet,
+                    acceptance_radius_m=cfg.mission.acceptance_radius_m)
+            for k, vc in enumerate(entries)]
+        #: which vehicle each cell is assigned to (its index; -1: none)
+        self.owner = np.full(shape, -1, np.int16)
+        #: (monotonic time, copy of :attr:`owner`) at every change of the shares
+        self.owner_history: list[tuple[float, np.ndarray]] = []
+        #: every division: reason, vehicles, cells, and seconds from the detection (or start) to
+        #: each vehicle's verified read-back
+        self.divisions: list[dict] = []
+        self._planned_free = self.obstacles.free()
+        self._start_error: Exception | None = None
+        self._done_reason = "every vehicle's share is covered"
+        #: one separation check and start at a time: a vehicle is checked against the others'
+        #: missions as they are once theirs have been checked and set
+        self._sep_lock = threading.Lock()
+        self._pool = ThreadPoolExecutor(max_workers=len(self.vehicles) + 2, thread_name_prefix="service")
 
-    # -- obstacles (API, folder, sonar) -------------------------------------------------------
+    @property
+    def last_error(self) -> str:
+        """The service's own last error, else the first vehicle's."""
+        return self._last_error or next((v.last_error for v in getattr(self, "vehicles", ()) if v.last_error), "")
 
-    def _on_message(self, name: str, fields: dict) -> None:
-        if name == "GLOBAL_POSITION_INT":
-            # every fix is kept (with whether the vehicle was surveying then) and wakes the loop:
-            # the track and coverage miss no fix however late the loop runs, and the loop keeps
-            # pace with the vehicle's clock (a sped-up mock or SITL), not only every 50 ms of ours
-            st = self.link.status() if self.link is not None else None
-            surveying = ((self.state == "running" or self._resuming) and st is not None and bool(st.armed)
-                         and st.mode == ArduSubMode.AUTO)
-            with self._lock:
-                self._fixes.append((time.time(), fields["lon"] / 1e7, fields["lat"] / 1e7,
-                                    fields["relative_alt"] / 1000, surveying, fields["time_boot_ms"] / 1000))
-            self._wake.set()
-        if name == "OBSTACLE_DISTANCE" and self.cfg.service.sonar:
-            self.sonar.take(fields, self.link.status() if self.link is not None else None)
-            self._wake.set()
-        elif name == "MISSION_CURRENT":
-            if fields.get("mission_state") == mavlink.MISSION_STATE_ACTIVE:
-                self._active_at = time.monotonic()
-        elif name == "MISSION_ITEM_REACHED":
-            # judged with the state the vehicle reported just before it (on the reader thread):
-            # a disarmed ArduSub in AUTO reports every remaining item at once, far from them
-            st = self.link.status() if self.link else None
-            self._reached_log.append((time.monotonic(), fields.get("seq"), st))
-            self._reached_at_last_wp(fields.get("seq"), st)
+    @last_error.setter
+    def last_error(self, value: str) -> None:
+        self._last_error = value
+
+    @property
+    def state(self) -> str:
+        if self._phase is not None or not getattr(self, "vehicles", None):
+            return self._phase or "starting"
+        return self.vehicles[0].state if len(self.vehicles) == 1 else "running"
+
+    @state.setter
+    def state(self, value: str | None) -> None:
+        self._phase = value if value in PHASES else None
+
+    def active(self) -> list[Vehicle]:
+        """The vehicles that take part now (connected, not dropped out)."""
+        return [v for v in self.vehicles if v.dropped is None and v.link is not None]
 
     # -- what the core asks of a service ------------------------------------------------------
 
     def covered(self) -> np.ndarray:
-        return self.tracker.covered.copy()
+        return covered_union(self._restored, self.vehicles)
 
     def _coverage_changed(self) -> bool:
-        changed, self.tracker.changed = self.tracker.changed, False
+        changed = any(v.tracker.changed for v in self.vehicles)
+        for v in self.vehicles:
+            v.tracker.changed = False
         return changed
 
     def _take_tracks(self):
-        buf, self._track_buf = self._track_buf, []
-        return buf
+        out = []
+        for v in self.vehicles:
+            out.append((v.store, v.track_buf))
+            v.track_buf = []
+        return out
 
     def _write_tracks(self, tracks) -> None:
-        self.store.append_track(tracks)
+        for store, buf in tracks:
+            store.append_track(buf)
 
-    # -- events and status --------------------------------------------------------------------
+    # -- status and views ---------------------------------------------------------------------
 
     def reachable(self, free: np.ndarray | None = None) -> np.ndarray:
-        """Navigable cells the vehicle can still reach from its cell, plus those already covered."""
+        """Cells some vehicle that takes part can reach from its cell, plus those covered (every
+        navigable cell while one is at its dock or inside a clearance)."""
         free = self.free() if free is None else free
-        st = self.link.status() if self.link is not None else None
-        reach = free.copy()
-        if st is not None and st.lat is not None:
-            x, y = self.grid.lonlat_to_cell(st.lon, st.lat)
-            if 0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]:
-                reach = reachable_mask(free, (x, y))
-        with self._lock:
-            return reach | (self.tracker.covered & free)
+        reach = np.zeros_like(free)
+        found = False
+        for v in self.active():
+            p = v.position()
+            if p is None:
+                continue
+            x, y = self.grid.lonlat_to_cell(p[1], p[0])
+            if not (0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]):
+                found = False
+                break
+            reach |= reachable_mask(free, (x, y))
+            found = True
+        return (reach if found else free.copy()) | (self.covered() & free)
+
+    def shares(self, free: np.ndarray | None = None, covered: np.ndarray | None = None) -> dict[str, int]:
+        """Cells assigned to each vehicle and still to cover."""
+        free = self.free() if free is None else free
+        covered = self.covered() if covered is None else covered
+        left = self.owner[free & ~covered]
+        return {v.name: int(np.count_nonzero(left == v.index)) for v in self.vehicles}
 
     def status(self) -> dict:
+        """The survey and every vehicle (``vehicles``: one for a single vehicle; ``vehicle`` and
+        ``link``: the first's)."""
         with self._lock:
             free = self.free()
+            covered = self.covered()
             reach = self.reachable(free)
-            cov = self.tracker.covered & reach
-            st = self.link.status() if self.link is not None else None
+            cov = covered & reach
             n = int(reach.sum())
+            shares = self.shares(free, covered)
+            total = sum(shares.values())
+            vehicles = [v.entry(shares[v.name], total) for v in self.vehicles]
+            first = self.vehicles[0]
+            st = first.status()
             out = {
-                "state": self.state, "mission_version": self.current.version if self.current else 0,
+                "state": self.state, "mission_version": max((v.version for v in self.vehicles), default=0),
                 "covered_cells": int(cov.sum()), "navigable_cells": int(free.sum()), "reachable_cells": n,
                 # nothing reachable (obstacles take every cell): the survey's share covered, not 100 %
-                "coverage_rate": float(cov.sum() / n) if n else obs.survey_share(self.grid, self.tracker.covered),
-                "obstacles": len(self.obstacles), "last_error": self.last_error,
-                "link": self._link_status(),
+                "coverage_rate": float(cov.sum() / n) if n else obs.survey_share(self.grid, covered),
+                "obstacles": len(self.obstacles),
+                "last_error": self.last_error,
+                "link": first.link_status(),
                 "vehicle": {} if st is None else {
-                    "lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
-                    "mode": st.mode_name if st.mode is not None else None, "armed": st.armed,
-                    "mission_seq": st.mission_seq, "mission_state": st.mission_state,
-                    "last_reached": (self.link.reached() or [None])[-1]},
+                    **{k: vehicles[0].get(k) for k in ("lat", "lon", "z", "heading_deg", "mode", "armed",
+                                                       "mission_seq", "mission_state")},
+                    "last_reached": (first.link.reached() or [None])[-1]},
+                "vehicles": vehicles,
             }
         out["events"] = self.store.events(20)  # outside the lock the reader thread needs
         return out
 
-    def _link_status(self) -> dict:
-        """The link as the operator needs it: lost or not, for how long, since the last HEARTBEAT."""
-        link = self.link
-        if link is None:
-            return {"lost": None, "lost_s": None, "heartbeat_age_s": None, "reconnects": 0}
-        st, now = link.status(), time.monotonic()
-        lost = link.lost_since
-        return {"lost": lost is not None, "lost_s": None if lost is None else round(now - lost, 1),
-                "heartbeat_age_s": None if st.heartbeat_at is None else round(now - st.heartbeat_at, 2),
-                "reconnects": link.reconnects}
-
     def mission_json(self) -> dict:
-        c = self.current
-        return {"version": c.version if c else 0, "items": views.mission_items(c.mission if c else None),
-                "path": c.path.tolist() if c else []}
+        out = [{"name": v.name, "version": v.current.version if v.current else v.version,
+                "items": views.mission_items(v.current.mission if v.current else None),
+                "path": v.current.path.tolist() if v.current else []} for v in self.vehicles]
+        return {**{k: out[0][k] for k in ("version", "items", "path")}, "vehicles": out}
 
     def mission_geojson(self) -> dict:
-        c = self.current
-        seq = self.link.status().mission_seq if self.link is not None else 1
-        return views.mission_line(c.mission if c else None, seq or 1)
+        parts = []
+        for v in self.vehicles:
+            st = v.status()
+            seq = (st.mission_seq if st is not None else 1) or 1
+            parts.append(views.tagged(views.mission_line(v.current.mission if v.current else None, seq),
+                                      vehicle=v.name, colour=views.vehicle_colour(v.index)))
+        return views.merged(parts)
 
     def track_geojson(self) -> dict:
         with self._lock:
-            return views.track_line(list(self.track))
+            return views.merged(views.tagged(views.track_line(list(v.track)), vehicle=v.name,
+                                             colour=views.vehicle_colour(v.index)) for v in self.vehicles)
 
     # -- lifecycle ----------------------------------------------------------------------------
 
-    def start(self) -> "Service":
-        """Connect, serve the API, plan and hand over the first mission, start the loop."""
-        v = self.cfg.vehicle
-        self.link = self._connect_fn(v.connect, v.transport, heartbeat_hz=v.heartbeat_hz, system_id=v.system_id,
-                                     component_id=v.component_id, link_timeout_s=v.link_timeout_s,
-                                     reconnect_max_s=v.reconnect_max_s, **self._topts)
-        self.link.add_listener(self._on_message)
-        self.link.add_event_listener(lambda kind, message, **f: self.event(kind, message, **f))
-        st = self.link.wait_status(lambda s: s.lat is not None, v.timeout_s)
-        home = st.home or self.link.request_home(timeout=min(3.0, v.timeout_s))
-        self.home = (home[0], home[1]) if home else (st.lat, st.lon)
-        if not home:
-            self.event("home-unknown", f"the vehicle reports no home; its position at connect "
-                       f"({st.lat:.7f},{st.lon:.7f}) is taken as home (an rtl end returns there)")
-        if self.cfg.mission.acceptance_radius_m:  # before the first upload: nothing half-done
-            r = set_acceptance_radius(self.link, self.cfg.mission.acceptance_radius_m)
-            self.wp_radius_m = r.metres
-            self.event("wp-radius", r.describe(), param=r.param, read_back=r.read_back)
-        self.version = int(self.store.meta.get("mission_version", 0))
+    def start(self) -> Service:
+        """Connect every vehicle, serve the API, divide the survey and hand over the first
+        missions, start the loop. A fleet's vehicle that cannot be reached joins when it answers;
+        none reachable raises :class:`TransportError`."""
+        futures = {v.name: self._pool.submit(v.connect) for v in self.vehicles}
+        errors = {}
+        for v in self.vehicles:
+            try:
+                futures[v.name].result()
+            except (TransportError, InputError, OSError) as err:
+                errors[v.name] = err
+        if len(errors) == len(self.vehicles):
+            first = next(iter(errors.values()))
+            if len(self.vehicles) == 1:
+                raise first
+            raise TransportError("no vehicle of the fleet answered: " + "; ".join(
+                f"{n}: {e}" for n, e in errors.items()), call="connect",
+                result=getattr(first, "result", "")) from first
+        for v in self.vehicles:
+            if v.name in errors:
+                v.drop(f"not connected at start: {errors[v.name]}")
+                v.say("dropout", f"not connected at start ({errors[v.name]}); it joins when it answers")
         self.event("start", "resumed from the state folder" if self.store.resumed else "new survey",
-                   covered=int(self.tracker.covered.sum()))
+                   covered=int(self.covered().sum()), vehicles=[v.name for v in self.active()])
         self._start_http_and_watcher()
-        self._retry_at = None
-        self._attempt = 0
-        self._replan("resumed" if self.store.resumed else "initial plan")
-        # the loop first: the vehicle sails from here on, and its track must be followed (a fast
-        # vehicle had sailed a whole short part, untracked, during the warm-up below)
+        # at the surface (on their docks) unless a restarted service finds them at depth
+        surface = all(at_surface(v.status()) for v in self.active())
+        try:
+            self._divide("resumed" if self.store.resumed else "initial plan", since=time.monotonic(),
+                         at_surface=surface, first=True)
+        except TransportError as err:
+            if err.result in START_REFUSALS:
+                self.state = "failed"
+            raise
+        if self.state == "starting":
+            self.state = None
+        # the loop first: the vehicles sail from here on, and their tracks must be followed
         self._spawn(self._loop, "control")
-        # the first obstacle check may load compiled code (over a second on a busy machine): pay
-        # that now, not while the vehicle sails towards the first new obstacle
-        self._old_mission_clear(self.free())
-        warm_up(self.grid.navigable.shape, sweep=self.cfg.survey.sweep)  # and the replan's kernels
+        # the first obstacle check and replan load compiled code (over a second on a busy
+        # machine): pay that now, not while a vehicle sails towards the first new obstacle
+        route_clear(np.array([[0, 0], [1, 1]]), np.ones((2, 2), bool))
+        warm_up(self.grid.navigable.shape, sweep=self.cfg.survey.sweep)
         return self
 
     def stop(self) -> None:
-        """Stop every thread (bounded), flush the state, close the link (idempotent)."""
+        """Stop every thread (bounded), flush the state, close the links (idempotent)."""
         self._stop_threads()
-        if self.link is not None:
-            self.link.close()
+        # the vehicles' jobs end within their transports' own timeouts; waited for, bounded
+        wait_futures([v.job for v in self.vehicles if v.job is not None], timeout=STOP_JOBS_S)
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._persist(force=True)
+        for v in self.vehicles:
+            v.close()
+
+    def _submit(self, v: Vehicle, fn, *args, **kw) -> None:
+        v.job = self._pool.submit(self._guarded, fn, *args, **kw)
+
+    def _guarded(self, fn, *args, **kw) -> None:
+        try:
+            fn(*args, **kw)
+        except Exception as err:  # a job's failure is reported; the loop goes on
+            if not isinstance(err, GBNNMissionError):
+                log.exception("service job")
+            self.last_error = f"{type(err).__name__}: {err}"
+            self.event("error", self.last_error)
+        finally:
+            self._wake.set()
 
     # -- the control loop ---------------------------------------------------------------------
 
     def _tick(self) -> None:
-        st = self.link.status()
-        self._follow(st)
-        self._add_sonar_contact(self.sonar)
+        for v in self.vehicles:
+            v.follow()
+        for v in self.active():
+            self._add_sonar_contact(v.sonar, v.name if v.in_fleet else "")
         if not self._dirty:
-            self._persist()  # after the replan when an obstacle changed (see _changed)
-        if self._link_watch(st):
-            return  # lost, or just restored and resynchronised: nothing else this tick
-        if self._disarm_watch(st):
-            return
+            self._persist()  # after the replans are asked for when an obstacle changed
         now = time.monotonic()
-        c = self.current
-        if c is not None and self._active_at is not None and self._active_at >= c.started:
-            # ACTIVE since the part's read-back matched: a holding vehicle keeps the state it had
-            # (ACTIVE after a brake, COMPLETE at a part's end) until it is resumed, so a COMPLETE
-            # after this is this part's end (read on the reader thread: a part can be sailed
-            # between two ticks of this loop on a sped-up vehicle)
-            c.seen_active = True
-        if (self.state == "uploaded" and c is not None and st.armed and st.mode == ArduSubMode.AUTO
-                and st.mission_state == mavlink.MISSION_STATE_ACTIVE):
-            self._operate = True  # the operator started our mission: from now on we manage it
-            self.state = "running"
-            self.event("operator-start", f"mission v{c.version} started by the operator; tracking and replanning it")
-        if self._dirty:
-            self._replan(self._dirty_reason, obstacle_change=True)
+        changed = self._dirty
+        if changed:
+            self._obstacles_changed()
+        out = [(v, cause) for v in self.active() if not v.running_job() and (cause := self._watch(v, now))]
+        if changed:
             self._persist(force=self._obstacles_unsaved)
-        elif self._retry_at is not None and now >= self._retry_at:
-            self._replan("retry after failure")
-        elif self.state == "running" and c is not None and (
-                c.finished or (c.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
-                               and complete_here(c, st, now, self.wp_radius_m + FINISH_MARGIN_M))):
-            # the last survey waypoint reached while sailing (whatever end item follows: a
-            # NAV_LOITER_UNLIM end never completes on ArduSub), or the part COMPLETE
-            self._replan("mission part complete", part_finished=True)
+        if out:
+            return self._dropouts(out, now)
+        back = []
+        for v in self.vehicles:
+            if v.dropped is not None and v.link is not None and not v.running_job():
+                if v.may_rejoin():
+                    back.append(v)
+                else:
+                    self._watch_dropped(v)
+        if back:
+            for v in back:
+                v.rejoin()
+                v.say("rejoin", f"back (heard for {self.cfg.fleet.rejoin_s:g} s, armed): it is given a share")
+            return self._divide(f"{', '.join(v.name for v in back)} back", since=now)
+        if self._retry_at is not None and now >= self._retry_at:
+            self._retry_at = None
+            return self._divide("retry after failure", since=now)
+        active = self.active()
+        if self._phase is None and active and all(v.state == "done" and not v.running_job() for v in active):
+            self.state = "done"
+            st = self.status()
+            lost = sum(v.unreachable for v in active)
+            self.event("done", f"{self._done_reason}: nothing reachable is left to cover; {lost} navigable cells "
+                       f"unreachable, coverage {st['coverage_rate']:.1%} ({st['covered_cells']}/"
+                       f"{st['reachable_cells']} cells)", unreachable=lost)
 
-    def _where_words(self) -> str:
-        return _where_words_of(self.link, self.link.link_lost())
+    def _watch(self, v: Vehicle, now: float) -> str | None:
+        """One vehicle's turn of the loop (no job of its runs): its link, its disarms, what is
+        due. Returns why it drops out of the fleet, or None."""
+        st = v.status()
+        if self._link_watch(v, st):
+            return self._dropout_cause(v, silent=True)
+        cause = self._disarm_watch(v, st)
+        if cause is not None:
+            return cause or None
+        if v.failsafe is not None and v.state in ("running", "waiting", "held", "uploaded"):
+            if self._can_take_over(v):
+                return f"failsafe: {v.failsafe[1]!r}"
+            v.say("vehicle-failsafe", f"the vehicle says {v.failsafe[1]!r}; no other vehicle can take its "
+                  "share: it is left to the vehicle's own failsafe action", text=v.failsafe[1])
+            v.failsafe = None
+        c = v.current
+        if v.recheck is not None:
+            (why, since), v.recheck = v.recheck, None
+            if c is not None and v.state != "done" and not self._mission_clear(v, self.free()):
+                v.pending = v.pending or (why, since)
+            elif c is not None:
+                v.say("kept", f"{why}: mission v{c.version}, handed over meanwhile, is clear of it; kept")
+        if (v.state == "uploaded" and c is not None and st.armed and st.mode == ArduSubMode.AUTO
+                and st.mission_state == mavlink.MISSION_STATE_ACTIVE):
+            v.operate = True  # the operator started our mission: from now on we manage it
+            v.state = "running"
+            v.say("operator-start", f"mission v{c.version} started by the operator; tracking and replanning it")
+        if v.pending is not None:
+            (why, since), v.pending = v.pending, None
+            v.state = "replanning" if v.state != "done" else v.state
+            self._submit(v, self._replan_vehicle, v, why, obstacle_change=True, since=since)
+        elif v.due():
+            self._submit(v, self._start_waiting, v)
+        elif v.retry_at is not None and now >= v.retry_at:
+            self._submit(v, self._replan_vehicle, v, "retry after failure")
+        elif v.part_finished(now):
+            v.state = "replanning"
+            self._submit(v, self._replan_vehicle, v, "mission part complete", part_finished=True)
+        return None
+
+    def _can_take_over(self, v: Vehicle) -> bool:
+        """Another vehicle takes part and can be given ``v``'s share (the link up)."""
+        return any(o is not v and not o.lost() for o in self.active())
+
+    def _dropout_cause(self, v: Vehicle, *, silent: bool) -> str | None:
+        silent_s = v.silent_for()
+        if silent and silent_s >= self.cfg.fleet.silent_s and self._can_take_over(v):
+            return f"link silent: no HEARTBEAT for {silent_s:.1f} s (fleet.silent_s {self.cfg.fleet.silent_s:g})"
+        return None
 
     # -- the link and the vehicle's own decisions ---------------------------------------------
 
-    def _link_watch(self, st) -> bool:
+    def _link_watch(self, v: Vehicle, st) -> bool:
         """Report a lost link (the transport declares it: no HEARTBEAT for vehicle.link_timeout_s,
         and reconnects) and, once the vehicle is heard again, read back its mode, position and
-        mission before anything else: :meth:`_resync`. True while lost or just resynchronised."""
-        if self.link.link_lost():
-            if self.state != "link-lost":
-                self._before_loss = self.state
-                self.state = "link-lost"
-                self.last_error = (f"link lost: no HEARTBEAT for {self.cfg.vehicle.link_timeout_s:g} s; "
-                                   f"reconnecting to {self.cfg.vehicle.connect} (last seen {st.mode_name}, "
-                                   f"{'armed' if st.armed else 'disarmed'} at {st.lat},{st.lon})")
+        mission before anything else (:meth:`_resync`). True while lost or resynchronising."""
+        if v.lost():
+            if v.state != "link-lost":
+                v.before_loss = v.state
+                v.state = "link-lost"
+                v.last_error = (f"link lost: no HEARTBEAT for {v.cfg.link_timeout_s:g} s; reconnecting to "
+                                f"{v.cfg.connect} (last seen {st.mode_name}, {'armed' if st.armed else 'disarmed'} "
+                                f"at {st.lat},{st.lon})")
             return True
-        if self.state == "link-lost":
-            self._resync()
+        if v.state == "link-lost":
+            self._submit(v, self._resync, v)
             return True
         return False
 
-    def _resync(self) -> None:
+    def _resync(self, v: Vehicle) -> None:
         """The link is back: the vehicle's state is read back (a fresh fix, its mode, the mission it
         holds) and compared with ours. A vehicle still armed in AUTO on the mission we gave it
         sails on; anything else (another mission, disarmed, another mode, a restarted vehicle) is
-        held and given a new remainder from where it is (:meth:`_replan`)."""
-        before = self._before_loss
+        held and given a new remainder from where it is (:meth:`_replan_vehicle`)."""
+        before = v.before_loss
         t0 = time.monotonic()
         try:
-            beats = self.link.status().heartbeats
-            st = self.link.wait_status(lambda s: s.heartbeats > beats and s.lat is not None, 5.0)
-            on_vehicle = self.link.download()
+            beats = v.link.status().heartbeats
+            st = v.link.wait_status(lambda s: s.heartbeats > beats and s.lat is not None, 5.0)
+            on_vehicle = v.link.download()
         except TransportError as err:
-            self.last_error = f"after the link came back the vehicle could not be read back: {err}"
-            self.event("link-resync-failed", f"{self.last_error}; trying again", result=err.result)
+            v.last_error = f"after the link came back the vehicle could not be read back: {err}"
+            v.say("link-resync-failed", f"{v.last_error}; trying again", result=err.result)
             return  # still "link-lost": the next tick tries again
-        c = self.current
+        c = v.current
         ours = c is not None and not differences(c.mission, on_vehicle)
         sailing = bool(st.armed) and st.mode == ArduSubMode.AUTO
-        self.event("link-resync", f"the vehicle read back {time.monotonic() - t0:.1f} s after the link came back: "
-                   f"{st.mode_name}, {'armed' if st.armed else 'disarmed'} at {st.lat:.7f},{st.lon:.7f}, "
-                   f"mission item {st.mission_seq}; its mission ({len(on_vehicle)} items) "
-                   f"{'is' if ours else 'is not'} mission v{c.version if c else 0}",
-                   mode=st.mode_name, armed=st.armed, mission_ours=ours)
-        self.last_error = ""
-        self._armed_seen = bool(st.armed)
-        if before == "running" and ours and sailing and not self._dirty:
-            self.state = "running"
-            self.event("kept", f"the vehicle sailed on mission v{c.version} while the link was lost; kept")
+        v.back_at = time.monotonic()
+        v.say("link-resync", f"the vehicle read back {v.back_at - t0:.1f} s after the link came back: "
+              f"{st.mode_name}, {'armed' if st.armed else 'disarmed'} at {st.lat:.7f},{st.lon:.7f}, "
+              f"mission item {st.mission_seq}; its mission ({len(on_vehicle)} items) "
+              f"{'is' if ours else 'is not'} mission v{c.version if c else 0}",
+              mode=st.mode_name, armed=st.armed, mission_ours=ours)
+        v.last_error = ""
+        v.armed_seen = bool(st.armed)
+        if before == "running" and ours and sailing and v.pending is None:
+            v.state = "running"
+            v.say("kept", f"the vehicle sailed on mission v{c.version} while the link was lost; kept")
             return
-        if not self._operate or before in ("done", "starting"):
-            self.state = before
+        if not v.operate or before in ("done", "starting", "idle", "connecting"):
+            v.state = before
             return
-        if not st.armed and (before == "disarmed" or not self.cfg.vehicle.rearm_after_failsafe):
-            self.state = "disarmed"
-            self.event("vehicle-disarmed", "the vehicle is disarmed after the link loss; arm it to resume"
-                       + ("" if before == "disarmed" else " (vehicle.rearm_after_failsafe is false)"))
+        if not st.armed and (before == "disarmed" or not v.cfg.rearm_after_failsafe):
+            v.state = "disarmed"
+            v.say("vehicle-disarmed", "the vehicle is disarmed after the link loss; arm it to resume"
+                  + ("" if before == "disarmed" else " (vehicle.rearm_after_failsafe is false)"))
             return
-        self.state = "held"
-        self._replan("link restored", obstacle_change=self._dirty)
+        v.state = "held"
+        pending, v.pending = v.pending, None
+        self._replan_vehicle(v, "link restored", obstacle_change=pending is not None,
+                             since=pending[1] if pending else None)
 
-    def _disarm_watch(self, st) -> bool:
+    def _disarm_watch(self, v: Vehicle, st) -> str | None:
         """An uncommanded disarm (a failsafe: the vehicle's STATUSTEXT says which) is reported as
         what it is, never taken for a part's end; the survey resumes from where the vehicle is,
-        armed again after a GCS failsafe (vehicle.rearm_after_failsafe), else once someone arms it.
-        True if handled."""
-        was, self._armed_seen = self._armed_seen, bool(st.armed)
-        if self.state == "disarmed":
+        armed again after a GCS failsafe (vehicle.rearm_after_failsafe), else once someone arms it
+        (in a fleet, the others take its share meanwhile). Returns "" if handled, a dropout cause,
+        or None."""
+        was, v.armed_seen = v.armed_seen, bool(st.armed)
+        if v.state == "disarmed":
             if st.armed:
-                self._replan("the vehicle was armed again")
-            return True
-        if not (was and not st.armed and self._operate and self.state in ("running", "held")):
-            return False
-        texts = [t for t in self.link.statustexts()[-5:] if t]
+                self._submit(v, self._replan_vehicle, v, "the vehicle was armed again")
+            return ""
+        if not (was and not st.armed and v.operate and v.state in ("running", "held", "waiting")):
+            return None
+        texts = [t for t in v.link.statustexts()[-5:] if t]
         why = "; ".join(texts[-3:]) or "no reason given by the vehicle"
-        if self.current is not None:
-            self.current.finished = False  # a REACHED burst of the disarm is no end of the part
+        if v.current is not None:
+            v.current.finished = False  # a REACHED burst of the disarm is no end of the part
         gcs = any(GCS_FAILSAFE.search(t) for t in texts)
-        if gcs and self.cfg.vehicle.rearm_after_failsafe:
-            self.state = "held"
-            self._retry_at = time.monotonic() + self.cfg.service.retry_delay_s
-            self.event("vehicle-disarmed", f"the vehicle disarmed on its GCS failsafe ({why}); it will be armed "
-                       f"again and the survey resumed from where it is in {self.cfg.service.retry_delay_s:g} s "
-                       "(vehicle.rearm_after_failsafe)", texts=texts)
-        else:
-            self.state = "disarmed"
-            cause = "on its GCS failsafe" if gcs else "without a command from this service"
-            self.event("vehicle-disarmed", f"the vehicle disarmed {cause} ({why}); the survey waits until "
-                       "someone arms it (never re-armed unasked: the operator, a leak or the battery may "
-                       "have disarmed it)", texts=texts)
-        self.last_error = f"the vehicle disarmed by itself: {why}"
-        return True
+        v.last_error = f"the vehicle disarmed by itself: {why}"
+        if gcs and v.cfg.rearm_after_failsafe:
+            v.state = "held"
+            v.retry_at = time.monotonic() + self.cfg.service.retry_delay_s
+            v.say("vehicle-disarmed", f"the vehicle disarmed on its GCS failsafe ({why}); it will be armed "
+                  f"again and the survey resumed from where it is in {self.cfg.service.retry_delay_s:g} s "
+                  "(vehicle.rearm_after_failsafe)", texts=texts)
+            return ""
+        v.state = "disarmed"
+        cause = "on its GCS failsafe" if gcs else "without a command from this service"
+        others = self._can_take_over(v)
+        v.say("vehicle-disarmed", f"the vehicle disarmed {cause} ({why}); "
+              + ("its share goes to the others and it rejoins once someone arms it" if others else
+                 "the survey waits until someone arms it")
+              + " (never re-armed unasked: the operator, a leak or the battery may have disarmed it)", texts=texts)
+        return f"disarmed, not by the service ({why})" if others else ""
 
-    def _reached_at_last_wp(self, seq, st) -> None:
-        """A MISSION_ITEM_REACHED ``seq`` arrived, ``st`` the state reported just before it: the
-        current part is finished if it is its end (:func:`~gbnn_mission.service.part.reached_end`)
-        and the service is running it."""
-        c = self.current
-        taken, off = reached_end(c, seq, st, self.wp_radius_m + FINISH_MARGIN_M)
-        if off is None:
+    def _watch_dropped(self, v: Vehicle) -> None:
+        """A vehicle out of the fleet, heard: brake it if it still sails (its share was given to
+        the others), arm it again after its GCS failsafe when it may rejoin."""
+        st = v.status()
+        if v.lost():
+            v.back_at = time.monotonic()  # counted from when it is heard again
             return
-        if not (taken and self.state == "running"):
-            log.info("REACHED %s of mission v%s not taken as its end: state %s, armed %s, mode %s, "
-                     "mission state %s, last fix %.1f m from it", seq, c.version, self.state, st.armed,
-                     st.mode, st.mission_state, off)
-            return
-        # the vehicle is at the waypoint (ArduSub reaches within 0.2 m): its track reaches it
-        # too, even when the last fixes sampled came before it (a sped-up mock, a busy machine)
-        e, n = self.grid.lonlat_to_metres(c.last_wp[2], c.last_wp[1])
-        u, v = self.grid.frame.to_grid(e, n)
+        if st.armed and st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED):
+            self._submit(v, handoff.brake, v.link)
+        elif (not st.armed and v.dropped.startswith("link silent") and v.cfg.rearm_after_failsafe
+              and time.monotonic() - max(v.back_at, v.dropped_at) >= self.cfg.fleet.rejoin_s):
+            self._submit(v, self._rearm, v)
+
+    def _rearm(self, v: Vehicle) -> None:
+        """POSHOLD, then arm (an ArduSub in AUTO would sail its old mission the moment it arms);
+        a refusal is reported and tried again after ``fleet.rejoin_s``."""
+        try:
+            if v.link.status().mode != ArduSubMode.POSHOLD:
+                v.link.set_mode(ArduSubMode.POSHOLD)
+            v.link.arm()
+            v.say("rearmed", "armed in POSHOLD after its link loss (vehicle.rearm_after_failsafe)")
+        except TransportError as err:
+            v.back_at = time.monotonic()
+            v.say("rejoin-refused", f"heard again but not armable ({err}); tried again in "
+                  f"{self.cfg.fleet.rejoin_s:g} s", result=err.result, call=err.call)
+
+    def _dropouts(self, out, detected: float) -> None:
+        """Take the vehicles of ``out`` [(vehicle, cause)] out and divide what is left among the rest."""
+        for v, cause in out:
+            left = self.shares().get(v.name, 0)
+            st = v.status()
+            if not v.lost() and st is not None and (st.armed or st.mode == ArduSubMode.AUTO):
+                try:  # still sailing its old share on a live link: it must not sail into the others'
+                    handoff.brake(v.link)
+                except TransportError as err:
+                    v.say("error", f"could not switch to POSHOLD after its dropout ({err})")
+            v.drop(cause)
+            self._set_owner(lambda o, k=v.index: o.__setitem__(o == k, -1))
+            v.say("dropout", f"dropped out ({cause}); its {left} cells left are divided among the others",
+                  cause=cause, cells=left)
+        self._divide(f"{', '.join(v.name for v, _ in out)} dropped out", since=detected)
+
+    # -- obstacles ----------------------------------------------------------------------------
+
+    def _obstacles_changed(self) -> None:
+        """Ask for a replan of every vehicle whose remaining mission crosses a new obstacle (one
+        being replanned or handed over is checked once that ends), and give cells freed by a
+        removed one to the vehicle whose share is nearest."""
         with self._lock:
-            self.tracker.add(float(u) / self.grid.cell_size, float(v) / self.grid.cell_size)
-        c.finished = True
-        self._wake.set()
+            self._dirty = False
+            reason = self._dirty_reason
+            since = self._changed_at if self._changed_at is not None else time.monotonic()
+            self._changed_at = None
+        free = self.free()
+        grown: set[int] = set()
+        freed = free & ~self._planned_free & ~self.covered()
+        active = self.active()
+        if freed.any() and active:
+            grown = self._give_freed(freed, active)
+        self._planned_free = free
+        for v in active:
+            c = v.current
+            if v.running_job() or v.state == "replanning":
+                v.recheck = v.recheck or (reason, since)
+            elif v.index in grown or (c is not None and v.state not in ("done", "disarmed")
+                                      and not self._mission_clear(v, free)):
+                v.pending = v.pending or (reason, since)  # replanned by the loop (link-lost: once back)
+            elif c is not None and v.state != "done":
+                v.say("kept", f"{reason}: the rest of mission v{c.version} is still clear; kept")
 
-    def _follow(self, st) -> None:
-        """Mark the cells the vehicle's track passes over (only while it sails the survey), from
-        every fix received since the last tick, in order."""
+    def _give_freed(self, freed: np.ndarray, active) -> set[int]:
+        """Cells ``freed`` go to the active vehicle whose share is nearest; returns their indices."""
+        from scipy.ndimage import distance_transform_edt
         with self._lock:
-            fixes, self._fixes = self._fixes, []
-            cells = iter(fixes_to_cells(self.grid, [f[1:3] for f in fixes if f[4]]))
-            for t, lon, lat, z, surveying, vt in fixes:
-                if not self.track or tuple(self.track[-1][1:3]) != (lon, lat):
-                    self.track.append((t, lon, lat, z))
-                    self._track_buf.append((t, lon, lat, z))
-                if surveying:
-                    self.tracker.add(*next(cells), vt)  # not joined across a telemetry gap
-                else:
-                    self.tracker.break_track()
+            mask = np.isin(self.owner, [v.index for v in active])
+            if not mask.any():
+                for v in active:
+                    p = v.position()
+                    x, y = self.grid.lonlat_to_cell(p[1], p[0]) if p else (-1, -1)
+                    if 0 <= x < mask.shape[1] and 0 <= y < mask.shape[0]:
+                        self.owner[y, x] = v.index
+                        mask[y, x] = True
+            if not mask.any():
+                return set()
+            _, (iy, ix) = distance_transform_edt(~mask, return_indices=True)
+            ys, xs = np.nonzero(freed)
+            self.owner[ys, xs] = self.owner[iy[ys, xs], ix[ys, xs]]
+            self.owner_history.append((time.monotonic(), self.owner.copy()))
+            return {int(k) for k in np.unique(self.owner[ys, xs]) if k >= 0}
 
-    # -- replanning ---------------------------------------------------------------------------
-
-    def _old_mission_clear(self, free: np.ndarray) -> bool:
-        """True if only obstacles were added and the rest of the current mission avoids them."""
-        c = self.current
-        if c is None or self.state != "running" or getattr(self, "_planned_free", None) is None:
+    def _mission_clear(self, v: Vehicle, free: np.ndarray) -> bool:
+        """``v``'s mission avoids the obstacles: its route's cells, and its own legs from where it
+        is checked exactly in metres (a route finished to the edges sails off the cell centres)."""
+        c = v.current
+        if not route_clear(c.path, free):
             return False
-        if np.any(free & ~self._planned_free):
-            return False  # cells were freed: they need covering, so a replan is due
-        if not route_clear(c.path, free):  # c.path: the route's vertices; every leg in sight
-            return False
-        st = self.link.status()  # and the mission's own legs from where it is, in metres
-        return legs_clear(c.mission, self.grid, self._dynamic_hazards(), here=(st.lat, st.lon),
-                          from_seq=st.mission_seq or 1)
-
-    def _plan_rest(self, free: np.ndarray, lat: float, lon: float, horizon: int | None = None):
+        st = v.status()
         with self._lock:
-            covered = self.tracker.covered.copy()
-        return replan(self.grid, free, covered, lon, lat, options=self.options, home_latlon=self.home,
-                      heading_deg=self.link.status().heading_deg, hazards_m=self._hazards,
-                      sweep=self.cfg.survey.sweep, max_transit_m=self.cfg.survey.max_transit_m,
-                      horizon=horizon)
+            hazards = self.obstacles.dynamic_hazards_m()
+        moving_now = st is not None and st.lat is not None and v.state in ("running", "link-lost")
+        return legs_clear(c.mission, self.grid, hazards, here=(st.lat, st.lon) if moving_now else None,
+                          from_seq=(st.mission_seq or 1) if moving_now else 1)
 
-    def _plan_while_braking(self, free: np.ndarray, horizon: int | None):
+    # -- one vehicle's replan and hand-over ---------------------------------------------------
+
+    def _plan_rest(self, v: Vehicle, free: np.ndarray, lat: float, lon: float, horizon: int | None):
+        with self._lock:
+            mine = self.owner == v.index
+        return replan(self.grid, free, (self.covered() | ~mine) & free, lon, lat, options=self.options,
+                      home_latlon=v.home, heading_deg=v.link.status().heading_deg, hazards_m=self._hazards,
+                      sweep=self.cfg.survey.sweep, max_transit_m=self.cfg.survey.max_transit_m, horizon=horizon)
+
+    def _plan_while_braking(self, v: Vehicle, free: np.ndarray, horizon: int | None):
         """The plan from where the braking vehicle will stop (handoff.stopping_point), or None if
         it cannot be made from there (the plan from the real stop then reports why)."""
-        st = self.link.status()
+        st = v.link.status()
         if st.lat is None:
             return None
         lat, lon = handoff.stopping_point(st)
         try:
-            return self._plan_rest(free, lat, lon, horizon)
+            return self._plan_rest(v, free, lat, lon, horizon)
         except (MissionError, GeometryError):
             return None
 
-    def _still_clear(self, r, planned_on: np.ndarray) -> bool:
-        """True unless cells were blocked since plan ``r`` was made on ``planned_on`` and a leg of
-        its route crosses one of them (then it must not be resumed into)."""
-        now = self.free()
-        if not np.any(planned_on & ~now):
-            return True
-        return route_clear(r.route.cells, now) and legs_clear(r.missions[0], self.grid, self._dynamic_hazards())
+    def _replan_vehicle(self, v: Vehicle, reason: str, *, obstacle_change: bool = False,
+                        part_finished: bool = False, first: bool = False, since: float | None = None):
+        """Plan what is left of ``v``'s share from where it is and hand it over (or ``done``);
+        returns the monotonic time its read-back matched, or None.
 
-    def _dynamic_hazards(self):
-        with self._lock:
-            return self.obstacles.dynamic_hazards_m()
+        ``part_finished``: the part's last survey waypoint was reached; the vehicle may be sailing
+        its end item (surface, RTL, loiter), which is left to run when nothing is left.
+        ``first``: the start's plan; a plan or start failure then propagates (serve says why)."""
+        with v.busy:
+            if v.dropped is not None:
+                return None
+            since = time.monotonic() if since is None else since
+            marks: dict[str, float] = {}  # monotonic times of the hand-over's steps, for the record
+            # an obstacle change (or a retry) finds the vehicle stopping or held: plan a horizon
+            # ahead, in milliseconds; a finished part and a start plan to the end
+            horizon = self.horizon_moves if obstacle_change or v.retry_at is not None else None
+            free = self.free()
+            started = v.operate
+            prior = v.state
+            v.state = "replanning"
+            try:
+                st = v.link.status()
+                # brake whenever the service runs an armed vehicle, whatever mode the cache says: the
+                # mode comes from a 1 Hz HEARTBEAT that still says POSHOLD just after a resume to AUTO
+                brake = started and bool(st.armed) and not (part_finished or prior == "done")
+                r = None
+                if brake:
+                    braked_at = handoff.brake(v.link)  # stop first: nothing old is flown after this
+                    marks["hold"] = time.monotonic()
+                    r = self._plan_while_braking(v, free, horizon)  # it brakes anyway: plan meanwhile
+                    marks["items"] = time.monotonic()
+                    lat, lon = handoff.wait_stopped(v.link, braked_at=braked_at)  # nothing written before
+                    marks["stopped"] = time.monotonic()
+                    if r is not None and not self._starts_at(r, lat, lon):
+                        r = None  # it stopped in another cell: plan from where it is
+                else:
+                    lat, lon = st.lat, st.lon
+                braking_plan = r is not None
+                if r is None:
+                    r = self._plan_rest(v, free, lat, lon, horizon)
+                    marks["items"] = time.monotonic()
+                if started and st.armed and not brake and not r.done:
+                    lat, lon = handoff.hold(v.link)  # cells are left: stop the end item, plan from here
+                    r = self._plan_rest(v, free, lat, lon, horizon)
+                    marks["items"] = time.monotonic()
+                self._where_event(v, r, lat, lon)
+                v.unreachable = r.unreachable_cells
+                if r.done or not r.missions:
+                    v.retry_at, v.attempts = None, 0
+                    v.say("vehicle-done", f"{reason}: nothing reachable of its share is left to cover; "
+                          f"{r.unreachable_cells} navigable cells unreachable", unreachable=r.unreachable_cells)
+                    v.state = "done"
+                    self._done_reason = reason
+                    return None
+                if started and not st.armed and st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED):
+                    handoff.hold(v.link)  # a stationary vehicle in AUTO or GUIDED is held too
+                self._hand_over(v, r.missions, route_cells=r.route.cells, path=np.asarray(r.path), reason=reason,
+                                planned_on=free, marks=marks, delay="check", since=since, record={
+                                    "planning_seconds": r.planning_seconds, "complete": r.complete,
+                                    "remaining_cells": r.remaining_cells}, timing={
+                                    "from": "obstacle accepted" if obstacle_change else "replan start",
+                                    "planned_while_braking": braking_plan})
+                v.retry_at, v.attempts = None, 0
+                return marks.get("verified")
+            except TransportError as err:
+                self._hand_over_failed(v, reason, err, first=first)
+            except (MissionError, GeometryError) as err:  # rtl with home cut off; the vehicle off too far
+                if first:
+                    raise  # the first plan: serve says why and uploads nothing
+                self._plan_failed(v, reason, err)
+            return None
+
+    def _where_event(self, v: Vehicle, r, lat: float, lon: float) -> None:
+        e, n = self.grid.lonlat_to_metres(lon, lat)
+        off = float(self.grid.area_m.distance(shapely.Point(float(e), float(n))))
+        if r.vehicle_blocked and off > 0:
+            v.say("outside-survey", f"the vehicle at {lat:.7f},{lon:.7f} is {off:.0f} m outside the survey (at "
+                  f"its dock?); the plan starts with a clear transit to cell {r.start_cell}")
+        elif r.vehicle_blocked:
+            v.say("inside-obstacle", f"the vehicle at {lat:.7f},{lon:.7f} is not in a navigable cell (inside a "
+                  f"clearance or off the grid); the plan leaves towards cell {r.start_cell}")
 
     def _starts_at(self, r, lat: float, lon: float) -> bool:
         """True if plan ``r`` is the plan from (lat, lon): that is in the free cell ``r`` starts in
@@ -450,163 +706,143 @@ class Service(ServiceCore):
         return (not r.vehicle_blocked and r.start_cell is not None
                 and self.grid.lonlat_to_cell(lon, lat) == tuple(r.start_cell))
 
-    def _replan(self, reason: str, *, obstacle_change: bool = False, part_finished: bool = False) -> None:
-        """Plan what is left from where the vehicle is and hand it over (or report ``done``).
-
-        ``part_finished``: the current part's last survey waypoint was reached; the vehicle may be
-        sailing its end item (surface, RTL, loiter), which is left to run when nothing is left."""
+    def _still_clear(self, route_cells, mission, planned_on: np.ndarray) -> bool:
+        """True unless cells were blocked since a plan was made on ``planned_on`` and a leg of it
+        crosses one of them (then it must not be resumed into)."""
+        now = self.free()
+        if not np.any(planned_on & ~now):
+            return True
         with self._lock:
-            self._dirty = False
-            since = self._changed_at if obstacle_change and self._changed_at is not None else time.monotonic()
-            self._changed_at = None
-        marks: dict[str, float] = {}  # monotonic times of the hand-over's steps, for the record
-        # an obstacle change (or the retry of a failed replan) finds the vehicle stopping or held:
-        # plan a horizon ahead, in milliseconds; a finished part and a start plan to the end
-        horizon = self.horizon_moves if obstacle_change or self._retry_at is not None else None
-        free = self.free()
-        if obstacle_change and self._old_mission_clear(free):
-            self._planned_free = free
-            self.event("kept", f"{reason}: the rest of mission v{self.current.version} is still clear; kept")
-            return
-        started = self._operate
-        self.state = "replanning"
-        self._resuming = False
+            hazards = self.obstacles.dynamic_hazards_m()
+        return route_clear(route_cells, now) and legs_clear(mission, self.grid, hazards)
+
+    def _hand_over(self, v: Vehicle, missions, *, route_cells, path, reason: str, planned_on, marks: dict,
+                   delay, since: float | None, record: dict, timing: dict | None = None) -> None:
+        """Hand ``missions[0]`` over to ``v``: full upload verified by read-back, then, unless
+        obstacles that came meanwhile cross it (``resume-withheld``), start it at item 1 now,
+        after ``delay`` s of its clock (None: held for the separation, checked again), or after
+        the separation check's delay (``"check"``). Raises :class:`TransportError`."""
+        mission = missions[0]
+        if v.current is None and (alts := terrain_altitudes(mission)):
+            # a terrain-frame mission needs a downward rangefinder in range (docs/seabed.md)
+            check_rangefinder(v.link, altitudes_m=alts)
+        version = v.version + 1
+        t0 = marks["upload"] = time.monotonic()
+        v.link.upload(mission)
+        marks["verified"] = time.monotonic()
+        # from here the vehicle holds mission `version`: a failure after this keeps the number
+        end = None
+        if len(missions) == 1:  # the path's end is in this part if it is the last
+            lon_end, lat_end = self.grid.cell_to_lonlat(path[-1:])[0]
+            end = (float(lat_end), float(lon_end))
+        v.current = Part(version, mission, np.asarray(route_cells), marks["verified"], last_waypoint(mission, end))
+        v.version = version
+        words = "uploaded"
+        if not v.operate:
+            v.state = "uploaded"
+        elif not self._still_clear(route_cells, mission, planned_on):
+            # the map changed during the upload and the new mission crosses it: never resume into
+            # it; the vehicle keeps holding and the loop plans again at once
+            v.state = "held"
+            v.pending = (reason, time.monotonic())
+            words = "withheld"
+            v.say("resume-withheld", f"{reason}: obstacles changed while mission v{version} was uploaded and "
+                  "it crosses them; the vehicle keeps holding and is replanned", version=version)
+        else:
+            try:
+                with self._sep_lock:  # checked once uploaded, against the others as they are then
+                    d = self._separation_delay(v, mission, reason) if delay == "check" else delay
+                    if d is None or d > 0:
+                        v.wait_for(d, retry_s=SEPARATION_RETRY_S)
+                        words = f"waiting {d:.0f} s to launch" if d is not None else "holding (separation)"
+                    else:
+                        self._resume(v, reason, marks)
+                        words = "started"
+            except TransportError as err:
+                # the vehicle holds mission `version`: the state folder says so, or a restarted
+                # service would number its next mission `version` again
+                v.store.save_mission(version, {"reason": reason, "resumed": False, "error": str(err),
+                                               "items": views.mission_items(mission)})
+                raise
+        timing = {**(timing or {}), **({f"{k}_s": round(t - since, 4) for k, t in marks.items()}
+                                       if since is not None else {})}
+        v.store.save_mission(version, {"reason": reason, "items": views.mission_items(mission),
+                                       "path": path.tolist(), "route": np.asarray(route_cells).tolist(),
+                                       "handoff_seconds": time.monotonic() - t0, "parts": len(missions),
+                                       "resumed": words == "started", **record, "timing": timing})
+        if self._phase == "done":
+            self.state = None  # a vehicle has a mission again: the service is no longer done
+        v.last_error = ""
+        if words == "started":
+            v.replay_reached(marks["verified"])
+        v.say("mission", f"{reason}: mission v{version} verified and {words} ({len(mission)} items, "
+              f"{len(path)} cells)", version=version)
+
+    def _resume(self, v: Vehicle, reason: str, marks: dict) -> None:
+        """Resume at item 1 (arming a vehicle at its dock first); its first start in this run is
+        confirmed (armed in AUTO and sailing towards its first waypoint), or raises why not."""
+        texts = len(v.link.statustexts())
+        v.resuming = True  # from AUTO on it sails the new mission: its fixes count at once
         try:
-            st = self.link.status()
-            # brake whenever the service runs an armed vehicle, whatever mode the cache says: the
-            # mode comes from a 1 Hz HEARTBEAT that still says POSHOLD just after a resume to AUTO
-            moving = started and bool(st.armed)
-            r = None
-            if moving and not part_finished:
-                braked_at = handoff.brake(self.link)  # stop first: nothing old is flown after this
-                marks["hold"] = time.monotonic()
-                r = self._plan_while_braking(free, horizon)  # it brakes anyway: plan meanwhile
-                marks["items"] = time.monotonic()
-                lat, lon = handoff.wait_stopped(self.link, braked_at=braked_at)  # nothing is written before this
-                marks["stopped"] = time.monotonic()
-                if r is not None and not self._starts_at(r, lat, lon):
-                    r = None  # it stopped in another cell: plan from where it is
-            else:
-                lat, lon = st.lat, st.lon
-            braking_plan = r is not None
-            if r is None:
-                r = self._plan_rest(free, lat, lon, horizon)
-                marks["items"] = time.monotonic()
-            if moving and part_finished and not r.done:
-                lat, lon = handoff.hold(self.link)  # cells are left: stop the end item, plan from here
-                r = self._plan_rest(free, lat, lon, horizon)
-                marks["items"] = time.monotonic()
-            off = _outside_m(self.grid, lat, lon)
-            if r.vehicle_blocked and off > 0:
-                self.event("outside-survey", f"the vehicle at {lat:.7f},{lon:.7f} is {off:.0f} m outside the "
-                           f"survey (at its dock?); the plan starts with a clear transit to cell {r.start_cell}")
-            elif r.vehicle_blocked:
-                self.event("inside-obstacle", f"the vehicle at {lat:.7f},{lon:.7f} is not in a navigable cell "
-                           f"(inside a clearance or off the grid); the plan leaves towards cell {r.start_cell}")
-            if r.done:
-                self._retry_at = None
-                self.event("done", f"{reason}: nothing reachable is left to cover; "
-                           f"{r.unreachable_cells} navigable cells unreachable, "
-                           f"coverage {self.status()['coverage_rate']:.1%}", unreachable=r.unreachable_cells)
-                self.state = "done"
+            handoff.resume(v.link, seq=1)
+            v.state = "running"
+        finally:
+            v.resuming = False
+        v.resume_at = None
+        marks["resumed"] = time.monotonic()
+        if not v.confirmed:
+            ok = confirm_start(v.link, v.current.mission, seq=1, texts_since=texts,
+                               timeout=max(30.0, v.cfg.timeout_s))
+            v.confirmed = True
+            v.say("start-confirmed", f"{reason}: {ok.describe()}")
+
+    def _start_waiting(self, v: Vehicle) -> None:
+        """A waiting vehicle's delay is over: check its separation from the others as they are now
+        and start it, or let it wait longer."""
+        with v.busy, self._sep_lock:
+            if v.state != "waiting" or v.dropped is not None or v.current is None:
                 return
-            if started and not moving and (st.armed or st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED)):
-                handoff.hold(self.link)  # a stationary vehicle in AUTO or GUIDED is held too
-            mission = r.missions[0]
-            version = self.version + 1
-            t0 = marks["upload"] = time.monotonic()
-            first = self.current is None  # the first mission of this run (a start, or a resume)
-            if first and (alts := terrain_altitudes(mission)):
-                # a terrain-frame mission needs a downward rangefinder in range (docs/seabed.md)
-                check_rangefinder(self.link, altitudes_m=alts)
-            if started:
-                self.link.upload(mission)
-                marks["verified"] = time.monotonic()
-                if not self._still_clear(r, free):
-                    # the map changed during the upload and the new mission crosses it: never
-                    # resume into it; the vehicle keeps holding and the loop plans again at once
-                    self.state = "held"
-                    self.event("resume-withheld", f"{reason}: obstacles changed while mission v{version} was "
-                               f"uploaded and it crosses them; the vehicle keeps holding and is replanned",
-                               version=version)
+            try:
+                d = self._separation_delay(v, v.current.mission, "launch")
+                if d is None or d > 0:
+                    v.wait_for(d, retry_s=SEPARATION_RETRY_S)
                     return
-                # from AUTO on the vehicle sails the new mission: its fixes count before the state
-                # says so (the mission file below can take a second to write on a busy disk)
-                self._resuming = True
-                texts = len(self.link.statustexts())
-                handoff.resume(self.link, seq=1)
-                marks["resumed"] = time.monotonic()
-                if first:  # armed in AUTO and sailing towards its first waypoint, or why not
-                    ok = confirm_start(self.link, mission, seq=1, texts_since=texts,
-                                       timeout=max(30.0, self.cfg.vehicle.timeout_s))
-                    self.event("start-confirmed", f"{reason}: {ok.describe()}")
-            else:
-                self.link.upload(mission)
-                marks["verified"] = time.monotonic()
-            timing = {f"{k}_s": round(t - since, 4) for k, t in marks.items()}
-            self.store.save_mission(version, {"reason": reason, "items": views.mission_items(mission),
-                                              "path": r.path.tolist(), "route": r.route.cells.tolist(),
-                                              "planning_seconds": r.planning_seconds,
-                                              "handoff_seconds": time.monotonic() - t0, "parts": len(r.missions),
-                                              "complete": r.complete, "timing": {
-                                                  "from": "obstacle accepted" if obstacle_change else "replan start",
-                                                  "planned_while_braking": braking_plan, **timing}})
-            self.version = version
-            lon_end, lat_end = self.grid.cell_to_lonlat(np.asarray(r.path)[-1:])[0]
-            c = Part(version, mission, r.route.cells, marks["verified"])
-            c.last_wp = last_waypoint(  # the path's end is in this part if it is the last
-                mission, (float(lat_end), float(lon_end)) if len(r.missions) == 1 else None)
-            self.current = c
-            self._planned_free = free
-            self.state = "running" if started else "uploaded"
-            self._resuming = False
-            if started:
-                # a short part may have been sailed to its end meanwhile: the REACHEDs since the
-                # read-back matched (the vehicle held until then) are this mission's
-                for t, seq, st_then in list(self._reached_log):
-                    if t >= marks["verified"]:
-                        self._reached_at_last_wp(seq, st_then)
-            self.last_error, self._retry_at, self._attempt = "", None, 0
-            self.event("mission", f"{reason}: mission v{version} verified and "
-                       f"{'started' if started else 'uploaded'} ({len(mission)} items, {len(r.path)} cells, "
-                       f"{r.remaining_cells} to cover, {r.unreachable_cells} unreachable)", version=version)
-        except TransportError as err:
-            if self.current is None and err.result in START_REFUSALS:
-                self.state = "failed"
-                self.last_error = str(err)
-                self.event("start-failed", f"{reason}: {err}", result=err.result, call=err.call)
-                raise  # serve says why (exit 2), never "started"
-            self._attempt += 1
-            delay = min(self.cfg.service.retry_delay_s * self._attempt, self.cfg.service.retry_max_s)
-            self._retry_at = time.monotonic() + delay
-            self.state = "held"
-            self.last_error = str(err)
-            self.event("handoff-failed", f"{reason}: {err}; {self._where_words()}; retry in {delay:.1f} s",
-                       result=err.result, call=err.call)
-        except (MissionError, GeometryError) as err:  # rtl with home cut off; the vehicle off too far
-            if self.current is None:
-                raise  # the first plan: serve says why and uploads nothing
-            self._attempt += 1
-            delay = min(self.cfg.service.retry_delay_s * self._attempt, self.cfg.service.retry_max_s)
-            self._retry_at = time.monotonic() + delay
-            self.state = "held"
-            self.last_error = str(err)
-            self.event("plan-failed", f"{reason}: {err}; the vehicle is left holding (the old mission is "
-                       f"not resumed); retry in {delay:.1f} s")
+                self._resume(v, "launch", {})
+                v.say("launch", f"launch delay over, mission v{v.version} started")
+            except TransportError as err:
+                self._hand_over_failed(v, "launch", err, first=not v.confirmed)
+
+    def _hand_over_failed(self, v: Vehicle, reason: str, err: TransportError, *, first: bool) -> None:
+        """A hand-over failed: a first start refused is the start's failure (serve exits 2; a
+        fleet's other vehicles take its cells); anything else is retried with a back-off, the
+        vehicle left holding (or as its link last said)."""
+        if first and err.result in START_REFUSALS:
+            v.state = "failed"
+            v.last_error = str(err)
+            v.say("start-failed", f"{reason}: {err}", result=err.result, call=err.call)
+            self._start_error = err
+            if len(self.active()) == 1:
+                raise err  # no other vehicle to take its cells
+            v.drop(f"start failed: {err}")
+            return
+        if v.dropped is not None:
+            return
+        v.attempts += 1
+        delay = min(self.cfg.service.retry_delay_s * v.attempts, self.cfg.service.retry_max_s)
+        v.retry_at = time.monotonic() + delay
+        v.state = "held"
+        v.last_error = str(err)
+        v.say("handoff-failed", f"{reason}: {err}; {v.where_words()}; retry in {delay:.1f} s",
+              result=err.result, call=err.call)
+
+    def _plan_failed(self, v: Vehicle, reason: str, err: Exception) -> None:
+        v.attempts += 1
+        delay = min(self.cfg.service.retry_delay_s * v.attempts, self.cfg.service.retry_max_s)
+        v.retry_at = time.monotonic() + delay
+        v.state = "held"
+        v.last_error = str(err)
+        v.say("plan-failed", f"{reason}: {err}; the vehicle is left holding (the old mission is not resumed); "
+              f"retry in {delay:.1f} s")
 
 
-def _where_words_of(link, lost: bool) -> str:
-    """What is known of the vehicle after a failed hand-over, in words: never "holding" unless the
-    vehicle itself last said so."""
-    st = link.status()
-    if lost:
-        return (f"the link is lost; the vehicle was last reported {st.mode_name}, "
-                f"{'armed' if st.armed else 'disarmed'} (it holds only if POSHOLD took)")
-    state = f"the vehicle reports {st.mode_name}, {'armed' if st.armed else 'disarmed'}"
-    return state + (": it is left holding" if st.mode == ArduSubMode.POSHOLD else "")
-
-
-def _outside_m(grid, lat: float, lon: float) -> float:
-    """How far (lat, lon) is outside the survey area, metres (0 inside)."""
-    e, n = grid.lonlat_to_metres(lon, lat)
-    return float(grid.area_m.distance(shapely.Point(float(e), float(n))))
+__all__ = ["Service"]

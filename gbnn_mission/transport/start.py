@@ -89,7 +89,8 @@ def confirm_start(link, mission: Mission, *, seq: int = 1, timeout: float = 30.0
         a :class:`StartConfirmation`.
     Raises:
         TransportError: call ``confirm_start``, result ``DISARMED`` (the vehicle disarmed),
-            ``MODE_CHANGED`` (it left AUTO) or ``NO_PROGRESS`` (not closer within ``timeout``);
+            ``MODE_CHANGED`` (it left AUTO), ``NO_PROGRESS`` (not closer within ``timeout``) or
+            ``LINK_LOST`` (the transport declared the link lost meanwhile: retried, never "started");
             the message carries the vehicle's STATUSTEXTs since the start ("Terrain failsafe...").
     """
     target = first_target(mission, seq)
@@ -106,6 +107,9 @@ def confirm_start(link, mission: Mission, *, seq: int = 1, timeout: float = 30.0
 
     while True:
         st = link.status()
+        if link.link_lost():
+            raise TransportError(f"the start could not be watched: the link was lost (it said: {said()})",
+                                 call="confirm_start", result="LINK_LOST")
         if not st.armed:
             raise TransportError(f"the mission did not start: the vehicle disarmed (it said: {said()})",
                                  call="confirm_start", result="DISARMED")

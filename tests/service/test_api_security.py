@@ -204,7 +204,7 @@ def test_the_number_of_obstacles_is_capped(tmp_path, survey_file):
 
 
 def test_obstacles_that_wall_off_everything_are_not_a_survey_done_at_100_percent(service):
-    covered = service.tracker.covered
+    covered = service.vehicles[0].tracker.covered
     covered[:3, :] = True  # the vehicle had covered these cells: 30 of 60
     c = client(service)
     r = c.post("/api/obstacles", content=json.dumps(polygon_feature(-10, -10, 60, 100, id="closed", buffer_m=0)),
@@ -218,8 +218,8 @@ def test_obstacles_that_wall_off_everything_are_not_a_survey_done_at_100_percent
 
 
 def test_a_fleet_takes_the_same_limits(tmp_path, survey_file):
-    from gbnn_mission.service.fleet import FleetService
-    service = FleetService(ServiceConfig.from_dict({
+    from gbnn_mission.service.runner import Service
+    service = Service(ServiceConfig.from_dict({
         "survey": {"file": str(survey_file), "cell_size_m": 10.0, "lane_angle": 0.0},
         "vehicle": [{"connect": f"tcpout://127.0.0.1:{9 + k}"} for k in range(2)],
         "service": {"state_dir": str(tmp_path / "state"), "max_obstacles": 2},
@@ -296,7 +296,7 @@ def test_a_running_service_refuses_the_probes_and_keeps_its_mission(tmp_path, su
     try:
         service.start()
         url = f"http://127.0.0.1:{service.api_port}"
-        assert service.state == "running" and service.current.version == 1
+        assert service.state == "running" and service.vehicles[0].current.version == 1
         with httpx.Client(base_url=url, timeout=10) as c:
             evil = {"Host": f"evil.example:{service.api_port}"}
             assert c.get("/api/status", headers=evil).status_code == 421

@@ -31,13 +31,13 @@ def test_a_gcs_failsafe_is_reported_then_the_vehicle_is_armed_again_and_the_surv
     try:
         service.start()
         wait_until(lambda: service.status()["coverage_rate"] > 0.2 and mock.armed, 60, "a fifth covered")
-        beat = service.link._send_heartbeat
-        service.link._send_heartbeat = lambda: None  # our heartbeats stop: the vehicle's failsafe fires
+        beat = service.vehicles[0].link._send_heartbeat
+        service.vehicles[0].link._send_heartbeat = lambda: None  # our heartbeats stop: the vehicle's failsafe fires
         t0 = time.time()
         try:
             wait_until(lambda: not mock.armed, 10, "the GCS failsafe's disarm")
         finally:
-            service.link._send_heartbeat = beat
+            service.vehicles[0].link._send_heartbeat = beat
         ev = wait_until(lambda: _events(service, "vehicle-disarmed"), 5, "the disarm reported")[-1]
         assert "GCS failsafe" in ev["message"] and "armed again" in ev["message"], ev
         assert any("GCS Failsafe" in t for t in ev["texts"]), ev

@@ -40,8 +40,8 @@ def test_done_after_the_last_survey_waypoint_whatever_the_end(tmp_path, small_su
     service = Service(config(tmp_path, small_survey, mock, end))
     try:
         service.start()
-        last_wp = service.current.last_wp[0]
-        items = service.current.mission.items
+        last_wp = service.vehicles[0].current.last_wp[0]
+        items = service.vehicles[0].current.mission.items
         assert items[-1].command == {"loiter": mavlink.MAV_CMD_NAV_LOITER_UNLIM, "surface": mavlink.MAV_CMD_NAV_LAND,
                                      "rtl": mavlink.MAV_CMD_NAV_LAND}[end]
         if end == "rtl":  # the way home is waypoints after the last survey waypoint, then LAND at home
@@ -107,12 +107,12 @@ def test_a_disarmed_burst_of_reached_is_not_done(tmp_path, survey_file, mock):
     service = Service(config(tmp_path, survey_file, mock, "loiter"))
     try:
         service.start()
-        last_wp = service.current.last_wp[0]
+        last_wp = service.vehicles[0].current.last_wp[0]
         wait(lambda: mock.current_seq >= 3, 30, "the vehicle under way")
-        service.link.disarm()
+        service.vehicles[0].link.disarm()
         wait(lambda: last_wp in mock.reached, 10, "the burst of REACHED")
         time.sleep(0.5)  # several control-loop ticks
-        assert not service.current.finished
+        assert not service.vehicles[0].current.finished
         assert service.state != "done"
         assert not events(service, "done")
     finally:
@@ -132,14 +132,14 @@ def test_what_counts_as_reaching_the_last_waypoint(tmp_path, survey_file, mock, 
     service = Service(config(tmp_path, survey_file, mock, "loiter"))
     try:
         service.start()
-        c = service.current
+        c = service.vehicles[0].current
         seq, lat, lon = c.last_wp
         change = dict(change)
         lat += change.pop("lat_offset_m", 0.0) / 111_320.0
         seq += change.pop("seq_offset", 0)
         st = replace(VehicleStatus(armed=True, mode=ArduSubMode.AUTO, lat=lat, lon=lon,
                                    mission_state=mavlink.MISSION_STATE_ACTIVE), **change)
-        service._reached_at_last_wp(seq, st)
+        service.vehicles[0].reached(seq, st)
         assert c.finished is finished
     finally:
         service.stop()

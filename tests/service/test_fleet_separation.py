@@ -2,7 +2,7 @@
 sails its new mission only when that keeps it ``fleet.separation_m`` clear of the other vehicles'
 remaining tracks; else it holds for the shortest delay that does (issue 14).
 
-The check on constructed tracks (:func:`hold_delay`, and :meth:`FleetService._separation_delay`
+The check on constructed tracks (:func:`hold_delay`, and :meth:`Service._separation_delay`
 on vehicles whose status and mission are set by hand, no link), then two mock vehicles where an
 obstacle replan of one would cross the other's path at the same time: the service delays it and
 no two true positions come closer than the separation while both sail. Every wait is bounded.
@@ -20,12 +20,20 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.fleet.separation import TimedTrack, closest_approach
-from gbnn_mission.service.fleet import FleetService, hold_delay
+from gbnn_mission.service.division import hold_delay
 from gbnn_mission.service.part import Part
+from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import ArduSubMode
 from gbnn_mission.transport.base import VehicleStatus
 from tests.service.conftest import HOME, M_LAT, polygon_feature
-from tests.service.test_fleet_serve import Recorded, dock, events, fleet_config, samples_of, wait
+from tests.service.test_fleet_serve import (
+    Recorded,
+    dock,
+    events,
+    fleet_config,
+    samples_of,
+    wait,
+)
 
 SEP = 5.0
 #: The mocks' speed-up here (10 before; the other fleet tests run at 25). The service's latencies
@@ -108,7 +116,7 @@ def two(tmp_path, survey_file):
     """A fleet service for two vehicles (never started: no link, no thread); speed 2 m/s."""
     fake = {"a": SimpleNamespace(url="tcp://127.0.0.1:1", speedup=SPEEDUP),
             "b": SimpleNamespace(url="tcp://127.0.0.1:2", speedup=SPEEDUP)}
-    service = FleetService(fleet_config(tmp_path, survey_file, fake, separation_m=SEP))
+    service = Service(fleet_config(tmp_path, survey_file, fake, separation_m=SEP))
     try:
         yield service
     finally:
@@ -215,7 +223,7 @@ def test_an_obstacle_replan_that_would_cross_the_other_vehicle_is_delayed(tmp_pa
     cfg = fleet_config(tmp_path, survey_file, pair, separation_m=sep)
     # surface: a vehicle done is out of the others' way (loitering at depth it would block them)
     cfg = cfg.model_copy(update={"mission": cfg.mission.model_copy(update={"end": "surface"})})
-    service = FleetService(cfg)
+    service = Service(cfg)
     try:
         service.start()
         r, o = wait(lambda: about_to_pass(service, sep), 60, "one vehicle about to pass where the other is")

@@ -3,7 +3,7 @@ survey; one is killed mid-survey and the others finish its cells; it comes back 
 
 "Swept" is judged from each mock's true state, recorded at every simulation step (at most 0.1 s
 of its clock whatever the speed-up, :class:`Recorded`) with the wall clock, against the service's
-cell assignment at that moment (:attr:`FleetService.owner_history`): a cell is swept by a vehicle
+cell assignment at that moment (:attr:`Service.owner_history`): a cell is swept by a vehicle
 when its true track passes within 0.3 cell of the centre while the cell is in its share. Transits
 over another's share are allowed and not counted as sweeping. Every wait is bounded.
 """
@@ -18,7 +18,7 @@ import pytest
 
 from gbnn_mission.errors import InputError
 from gbnn_mission.service.config import ServiceConfig
-from gbnn_mission.service.fleet import FleetService
+from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import ArduSubMode
 from sitl.mock_vehicle import MockVehicle
 from tests.service.conftest import HOME, M_LAT, polygon_feature, sim_sleep
@@ -265,14 +265,6 @@ def test_bad_vehicle_entries_name_the_entry(vehicles, words):
         ServiceConfig.from_dict({"survey": {"file": "s", "cell_size_m": 4}, "vehicle": vehicles})
 
 
-def test_the_fleet_service_refuses_a_single_vehicle_config(tmp_path, fleet_files):
-    cfg = ServiceConfig.from_dict({"survey": {"file": str(fleet_files), "cell_size_m": 10},
-                                   "vehicle": {"connect": "tcpout://127.0.0.1:9"},
-                                   "service": {"state_dir": str(tmp_path / "st")}})
-    with pytest.raises(InputError, match=r"no \[\[vehicle\]\] entries"):
-        FleetService(cfg)
-
-
 def test_a_division_with_end_rtl_returns_each_vehicle_to_its_dock(tmp_path, fleet_files):
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -284,7 +276,7 @@ def test_a_division_with_end_rtl_returns_each_vehicle_to_its_dock(tmp_path, flee
         "vehicle": [{"connect": f"tcpout://127.0.0.1:{9 + k}", "dock": f"{d[0]:.7f},{d[1]:.7f}"}
                     for k, d in enumerate(docks)],
         "service": {"state_dir": str(tmp_path / "state"), "port": 0}})
-    service = FleetService(cfg)  # not started: nothing connects
+    service = Service(cfg)  # not started: nothing connects
     try:
         starts = [(3, 3), (7, 4)]  # mid-survey: where the vehicles hold, not their docks
         held = [tuple(service.grid.cell_to_lonlat([c])[0][::-1]) for c in starts]
@@ -313,23 +305,41 @@ def test_a_hand_over_that_fails_after_its_read_back_keeps_its_version_in_the_sta
         "survey": {"file": str(fleet_files), "cell_size_m": 10.0, "lane_angle": 0.0},
         "vehicle": [{"connect": f"tcpout://127.0.0.1:{9 + k}"} for k in range(2)],
         "service": {"state_dir": str(tmp_path / "state"), "port": 0}})
-    service = FleetService(cfg)  # not started: nothing connects
+    service = Service(cfg)  # not started: nothing connects
     try:
         starts = [(1, 1), (8, 4)]
         fp = divide(service.grid, starts, launch_latlons=[tuple(service.grid.cell_to_lonlat([c])[0][::-1])
                                                           for c in starts], options=service.options)
         v, vp = service.vehicles[0], fp.vehicles[0]
 
-        def give(mission, *, version, **_):  # the upload verified, then the resume refused
-            v.version = version
+        class Link:  # the upload verified, then the resume refused
+            def upload(self, mission):
+                return mission
+
+            def status(self):
+                from gbnn_mission.transport.base import VehicleStatus
+                return VehicleStatus(lat=vp.launch_latlon[0], lon=vp.launch_latlon[1], armed=True,
+                                     mode=ArduSubMode.POSHOLD)
+
+            def statustexts(self):
+                return []
+
+            def link_lost(self):
+                return False
+
+            def close(self):
+                pass
+
+        def refuse(*_a, **_k):
             raise TransportError("AUTO refused", call="set_mode", result="DENIED")
 
-        v.give = give
-        assert service._give(v, vp, "test") is None and v.state == "held"
-        assert v.version == 1
+        v.link, v.operate = Link(), True
+        service._resume = refuse
+        assert service._give(v, vp, "test", service.free(), False) is None and v.state == "held"
+        assert v.version == 1 and "AUTO refused" in v.last_error
     finally:
         service.stop()
-    assert FleetService(cfg).vehicles[0].version == 1, "the state folder has the version the vehicle holds"
+    assert Service(cfg).vehicles[0].version == 1, "the state folder has the version the vehicle holds"
 
 
 # -- three mock vehicles --------------------------------------------------------------------
@@ -341,7 +351,7 @@ def test_a_hand_over_that_fails_after_its_read_back_keeps_its_version_in_the_sta
     ("mavsdk", MAVSDK_SPEEDUP, "small_files", 30),
 ], indirect=["mocks"], ids=["pymavlink", "mavsdk"])
 def test_three_vehicles_cover_the_survey_each_cell_swept_once(request, tmp_path, mocks, transport, survey, cells):
-    service = FleetService(fleet_config(tmp_path, request.getfixturevalue(survey), mocks, transport=transport))
+    service = Service(fleet_config(tmp_path, request.getfixturevalue(survey), mocks, transport=transport))
     try:
         service.start()
         st = service.status()
@@ -367,7 +377,7 @@ def test_three_vehicles_cover_the_survey_each_cell_swept_once(request, tmp_path,
 
 
 def test_a_vehicle_killed_mid_survey_the_others_finish_its_cells_and_it_comes_back(tmp_path, fleet_files, mocks):
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks, end=REDIVIDE_END))
+    service = Service(fleet_config(tmp_path, fleet_files, mocks, end=REDIVIDE_END))
     port = mocks["v2"].link.address[1]
     try:
         service.start()
@@ -407,7 +417,7 @@ def test_a_vehicle_killed_mid_survey_the_others_finish_its_cells_and_it_comes_ba
 
 
 def test_an_obstacle_replans_only_the_vehicles_whose_mission_it_touches(tmp_path, fleet_files, mocks):
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks))
+    service = Service(fleet_config(tmp_path, fleet_files, mocks))
     try:
         service.start()
         owner = service.owner.copy()
@@ -433,9 +443,11 @@ def test_an_obstacle_replans_only_the_vehicles_whose_mission_it_touches(tmp_path
         service.stop()
 
 
-def test_a_vehicle_that_disarms_drops_out_and_is_rearmed_in_poshold_when_it_may_rejoin(tmp_path, fleet_files,
-                                                                                        mocks):
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks, end=REDIVIDE_END))
+def test_a_vehicle_that_disarms_drops_out_is_never_rearmed_unasked_and_rejoins_once_armed(tmp_path, fleet_files,
+                                                                                         mocks):
+    # the single vehicle's rule (issue 22), now the fleet's too: a leak or the battery may have
+    # disarmed it, so only someone else arms it again (before, the fleet armed it after rejoin_s)
+    service = Service(fleet_config(tmp_path, fleet_files, mocks, end=REDIVIDE_END))
     v3 = mocks["v3"]
     try:
         service.start()
@@ -448,22 +460,23 @@ def test_a_vehicle_that_disarms_drops_out_and_is_rearmed_in_poshold_when_it_may_
         div = wait(lambda: [d for d in service.divisions if "dropped out" in d["reason"]
                             and "all_verified_s" in d], 15, "the re-division")[0]
         assert div["vehicles"] == ["v1", "v2"] and service.shares()["v3"] == 0
-        # still linked: heard for rejoin_s with no new failsafe text, it is re-armed in
-        # POSHOLD (never in AUTO, where it would sail its old mission) and given a share
-        wait(lambda: events(service, "rejoin"), 20, "v3 back")
-        assert v3.mode == 16 or any(e.get("vehicle") == "v3" and e.get("version", 0) >= 2
-                                    for e in events(service, "mission"))
+        time.sleep(3 * REJOIN_S)
+        assert not v3.armed and not events(service, "rejoin"), "armed again unasked"
+        with v3._lock:  # the operator arms it, holding (as from QGroundControl)
+            v3.mode = ArduSubMode.POSHOLD
+            v3.armed = True
+        armed = time.monotonic()
+        wait(lambda: events(service, "rejoin"), 20, "v3 back once armed")
         again = wait(lambda: [d for d in service.divisions if "back" in d["reason"]
                               and "all_verified_s" in d], 15, "the division with v3")[0]
         assert again["vehicles"] == ["v1", "v2", "v3"]
+        assert events(service, "rejoin")[0]["t"] - time.time() + time.monotonic() >= armed + REJOIN_S - 0.1
         assert service.wait_done(150), service.status()
     finally:
         service.stop()
     check_once_each(service, samples_of(mocks))
-    # its true state: disarmed from then on until it may rejoin, then armed in POSHOLD
     first = next(s for s in v3.samples if s[0] > disarmed and s[4])
-    assert first[0] - disarmed >= REJOIN_S, f"re-armed {first[0] - disarmed:.2f} s after it disarmed"
-    assert first[5] == ArduSubMode.POSHOLD, f"re-armed in mode {first[5]}, not POSHOLD"
+    assert first[0] >= armed - 0.1, f"armed {first[0] - disarmed:.2f} s after it disarmed, before the operator"
 
 
 def test_serve_with_vehicle_entries_flies_the_fleet_until_done(tmp_path, small_files, mocks, capsys):
@@ -484,7 +497,7 @@ def test_serve_with_vehicle_entries_flies_the_fleet_until_done(tmp_path, small_f
 
 def test_a_restarted_fleet_service_resumes_the_survey_from_its_state_folder(tmp_path, small_files, mocks):
     cfg = fleet_config(tmp_path, small_files, mocks, end=REDIVIDE_END)
-    first = FleetService(cfg)
+    first = Service(cfg)
     try:
         first.start()
         wait(lambda: first.status()["coverage_rate"] > 0.3, 90, "30% covered")
@@ -492,7 +505,7 @@ def test_a_restarted_fleet_service_resumes_the_survey_from_its_state_folder(tmp_
         first.stop()  # the vehicles go on (then disarm: the GCS failsafe); the state is flushed
     kept = first.covered()
     versions = {v.name: v.version for v in first.vehicles}
-    again = FleetService(cfg)
+    again = Service(cfg)
     try:
         assert again.store.resumed and (again.covered() == kept).all(), "every covered cell reloaded"
         again.start()
@@ -521,7 +534,7 @@ def test_a_restarted_fleet_service_resumes_the_survey_from_its_state_folder(tmp_
 def test_a_failsafe_text_drops_a_sailing_vehicle_out_and_it_holds_instead_of_sailing_on(tmp_path, fleet_files,
                                                                                         mocks):
     # rejoin_s: 60 s of its clock (30 s before), longer than the 12 s it is watched holding
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks, end=REDIVIDE_END, rejoin_s=1.5))
+    service = Service(fleet_config(tmp_path, fleet_files, mocks, end=REDIVIDE_END, rejoin_s=1.5))
     v1 = mocks["v1"]
     try:
         service.start()
@@ -554,7 +567,7 @@ def test_a_fleet_vehicle_whose_sonar_alone_sees_a_rock_on_its_lane_sails_around_
     # before, service.sonar did nothing for [[vehicle]] entries: the vehicle sailed into the rock
     from shapely.geometry import LineString, Polygon
 
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks))
+    service = Service(fleet_config(tmp_path, fleet_files, mocks))
     try:
         service.start()
         v3, mock3 = service.vehicles[2], mocks["v3"]
@@ -583,9 +596,9 @@ def test_an_obstacle_posted_while_a_vehicle_replans_is_checked_against_its_new_m
     # before, the vehicle being replanned was logged "kept ... is clear" unchecked and handed the
     # plan made on the old map: it sailed into the obstacle posted meanwhile
     from gbnn_mission.path.route import route_clear
-    from gbnn_mission.service import fleet as fleet_module
+    from gbnn_mission.service import runner as fleet_module
 
-    service = FleetService(fleet_config(tmp_path, fleet_files, mocks))
+    service = Service(fleet_config(tmp_path, fleet_files, mocks))
     posted = {}
     real = fleet_module.replan
 

@@ -41,9 +41,9 @@ def _point_feature(e: float, n: float, **props) -> dict:
 
 def _far_cell_of_the_remainder(service) -> tuple[float, float]:
     """(east, north) of a cell of the current mission's path far ahead of the vehicle."""
-    c = service.current
+    c = service.vehicles[0].current
     lonlat = service.grid.cell_to_lonlat(c.path)
-    st = service.link.status()
+    st = service.vehicles[0].link.status()
     here = local_en(st.lat, st.lon)
     far = max(range(len(lonlat)), key=lambda k: math.dist(here, local_en(lonlat[k][1], lonlat[k][0])))
     return local_en(lonlat[far][1], lonlat[far][0])
@@ -53,7 +53,7 @@ def _ahead_in_water(service, mock) -> bool:
     """B's point, AHEAD_M ahead of the vehicle, lies in the survey clear of its edge by B's buffer:
     the vehicle is on a lane, not on a lane end or pass running out to the survey's edge
     (docs/swath.md), where the point ahead would be outside it."""
-    st = service.link.status()
+    st = service.vehicles[0].link.status()
     heading = math.atan2(st.ve, st.vn)
     lat, lon, _ = mock.position
     e, n = service.grid.lonlat_to_metres(lon, lat)
@@ -63,7 +63,7 @@ def _ahead_in_water(service, mock) -> bool:
 
 def _planned_with(service, oid: str) -> bool:
     """True if every leg of the mission being sailed avoids the obstacles known now, ``oid`` among them."""
-    return oid in service.obstacles.blocked and route_clear(service.current.path, service.free())
+    return oid in service.obstacles.blocked and route_clear(service.vehicles[0].current.path, service.free())
 
 
 
@@ -77,12 +77,12 @@ def _races(tmp_path, survey_file, mock, transport):
         service.start()
         for race in range(RACES):
             # the vehicle under way in AUTO, on a lane (not turning), as at any moment of a survey
-            wait_until(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 0.8
+            wait_until(lambda: service.state == "running" and (service.vehicles[0].link.status().speed_m_s or 0) > 0.8
                   and _ahead_in_water(service, mock), 30, f"race {race}: the vehicle sailing at speed on a lane")
-            st = service.link.status()
+            st = service.vehicles[0].link.status()
             heading = math.atan2(st.ve, st.vn)
             a_e, a_n = _far_cell_of_the_remainder(service)
-            version = service.current.version
+            version = service.vehicles[0].current.version
             service.add_obstacles(json.dumps(_point_feature(a_e, a_n, id=f"a{race}", buffer_m=1.0)), source="api")
             # B at a moment of A's hand-over: from at once to 2.5 s later (upload and resume included)
             time.sleep(2.5 * race / max(1, RACES - 1))
@@ -94,7 +94,7 @@ def _races(tmp_path, survey_file, mock, transport):
                                   source="api")
             # both changes handled: a mission planned with B is sailed (or the survey is done)
             wait_until(lambda: service.state == "done" or (
-                service.current.version > version and service.state == "running"
+                service.vehicles[0].current.version > version and service.state == "running"
                 and _planned_with(service, f"b{race}")), 30, f"race {race}: a mission planned with B")
             time.sleep(3.0)  # and sailed a while: the old mission would have reached B by now
             closest = min((b.distance(Point(local_en(p.lat, p.lon))) for p in mock.track()[since:]), default=AHEAD_M)

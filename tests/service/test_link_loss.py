@@ -94,9 +94,9 @@ def test_a_short_drop_leaves_a_vehicle_sailing_our_mission(tmp_path, survey_file
         service = Service(cfg)
         try:
             service.start()
-            wait_until(lambda: service.state == "running" and (service.link.status().speed_m_s or 0) > 1.5, 30,
+            wait_until(lambda: service.state == "running" and (service.vehicles[0].link.status().speed_m_s or 0) > 1.5, 30,
                   "under way")
-            version = service.current.version
+            version = service.vehicles[0].current.version
             relay.cut()
             wait_until(lambda: service.status()["state"] == "link-lost", 3.0, "the loss reported")
             relay.mend()
@@ -106,10 +106,10 @@ def test_a_short_drop_leaves_a_vehicle_sailing_our_mission(tmp_path, survey_file
             assert kinds.index("link-lost") < kinds.index("link-restored") < kinds.index("link-resync")
             resync = [e for e in service.store.events(1000) if e["kind"] == "link-resync"][-1]
             assert resync["mission_ours"] is True and resync["armed"] is True, resync
-            assert service.current.version == version, "kept, not replanned"
+            assert service.vehicles[0].current.version == version, "kept, not replanned"
             # and the service still manages it: an obstacle ahead is handled as before
             service.add_obstacles(json.dumps(polygon_feature(0, 40, 50, 45, id="wall", buffer_m=1.0)), source="api")
-            wait_until(lambda: service.current.version > version, 20, "a replan after the drop")
+            wait_until(lambda: service.vehicles[0].current.version > version, 20, "a replan after the drop")
         finally:
             service.stop()
             mock.stop()

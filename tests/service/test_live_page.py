@@ -99,14 +99,14 @@ def test_live_page_with_a_token_sends_it_from_the_address_or_asks_for_it(browser
 
 def test_live_page_shows_each_vehicle_of_a_fleet_in_its_colour(browser, tmp_path, survey_file):  # noqa: F811
     from gbnn_mission.service.config import ServiceConfig
-    from gbnn_mission.service.fleet import FleetService
+    from gbnn_mission.service.runner import Service
     from sitl.mock_vehicle import MockVehicle
     mocks, service, page = {}, None, None
     try:
         for name, east in (("red", 0.0), ("blue", 80.0)):
             lon, lat = offset(0, east)
             mocks[name] = MockVehicle(speedup=10.0, home=(lat, lon, 0.0)).start()
-        service = FleetService(ServiceConfig.from_dict({
+        service = Service(ServiceConfig.from_dict({
             "survey": {"file": str(survey_file), "cell_size_m": 10.0, "lane_angle": 0.0},
             "mission": {"depth_m": 2.0, "speed_m_s": 2.0},
             "vehicle": [{"name": n, "connect": m.url, "timeout_s": 10.0, "heartbeat_hz": 5.0} for n, m in mocks.items()],

@@ -198,8 +198,8 @@ def _post_ahead(service):
     wait(lambda: service.status()["coverage_rate"] > 0.25, 60, "a quarter covered")
     service.add_obstacles(json.dumps({"type": "FeatureCollection", "features": [
         polygon_feature(15, 45, 35, 65, id="boat", buffer_m=2.0)]}), source="api")  # across lanes to come
-    wait(lambda: service.version >= 2, 20, "mission v2")
-    return service.store.load_mission(2)
+    # the version counts from the read-back; its record is written after the resume
+    return wait(lambda: service.store.load_mission(2), 20, "mission v2's record")
 
 
 def test_a_part_sailed_while_its_record_is_written_still_counts_as_finished(tmp_path, survey_file, mock):
@@ -233,9 +233,9 @@ def test_a_part_that_ends_without_a_reached_taken_ends_on_complete(tmp_path, sur
     # COMPLETE after it was ACTIVE (a rule that wanted 0.3 s of ACTIVE first hung here). The rest
     # ends in a loiter, which never completes: its REACHED counts
     service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S), horizon_moves=8)
-    real = service._reached_at_last_wp
-    monkeypatch.setattr(service, "_reached_at_last_wp",
-                        lambda seq, st: None if getattr(service.current, "version", 0) == 2 else real(seq, st))
+    real = service.vehicles[0].reached
+    monkeypatch.setattr(service.vehicles[0], "reached",
+                        lambda seq, st: None if getattr(service.vehicles[0].current, "version", 0) == 2 else real(seq, st))
     try:
         service.start()
         rec = _post_ahead(service)
@@ -262,7 +262,7 @@ def test_the_replan_starts_in_the_cell_the_vehicle_stopped_in(tmp_path, survey_f
         stopped, resumed = s.stop_and_resume()
         stop_cell = service.grid.lonlat_to_cell(stopped[2], stopped[1])
         assert tuple(rec["path"][0]) == stop_cell, "the remainder starts where the vehicle is"
-        assert resumed[3] == [(it.x, it.y) for it in service.current.mission.items[1:]], "only v2 ever runs"
+        assert resumed[3] == [(it.x, it.y) for it in service.vehicles[0].current.mission.items[1:]], "only v2 ever runs"
         plat, plon = predicted[0]
         assert rec["timing"]["planned_while_braking"] == (service.grid.lonlat_to_cell(plon, plat) == stop_cell)
         t = rec["timing"]

@@ -115,10 +115,10 @@ def test_obstacle_that_moves_away_frees_cells_to_cover(service, mock):
     wait(lambda: any(e.get("version", 0) >= 2 for e in events(service, "mission")), 15, "replan around the buoy")
     blocked = service.obstacles.blocked["buoy"].copy()
     wait(lambda: service.status()["coverage_rate"] > 0.6, 90, "the vehicle past the buoy")
-    assert not (service.tracker.covered & blocked).any()
+    assert not (service.vehicles[0].tracker.covered & blocked).any()
     assert service.remove_obstacle("buoy")
     assert service.wait_done(90), service.status()
-    assert (service.tracker.covered & blocked).sum() == blocked.sum(), "freed cells are covered too"
+    assert (service.vehicles[0].tracker.covered & blocked).sum() == blocked.sum(), "freed cells are covered too"
     assert service.status()["coverage_rate"] == 1.0
 
 
@@ -148,7 +148,7 @@ def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
     finally:
         stop.set()
         sampler.join(5)
-    v2 = [(it.x, it.y) for it in service.current.mission.items[1:]]
+    v2 = [(it.x, it.y) for it in service.vehicles[0].current.mission.items[1:]]
     modes = [m for m, _, _, _ in samples[n0:]]
     first_hold = modes.index(16)
     resumed = next(i for i in range(first_hold, len(modes)) if modes[i] == 3)
@@ -163,7 +163,7 @@ def test_failed_upload_leaves_the_vehicle_holding_then_retries(service, mock):
     settled = samples[settled_at][1]
     drift = max(np.hypot(e - settled[0], n - settled[1]) for _, (e, n), _, _ in samples[settled_at:resumed])
     assert drift < 0.5, f"the vehicle moved {drift:.2f} m while held"
-    assert service.current.version == 2
+    assert service.vehicles[0].current.version == 2
     assert service.wait_done(90)
     assert service.status()["coverage_rate"] == 1.0
 
@@ -215,7 +215,7 @@ def test_sonar_contact_becomes_obstacle_cells_where_it_is(service, mock):
     # north 0 to 50): without the sonar the vehicle would sail through it
     rock = [offset(23, 58), offset(23, 62), offset(27, 62), offset(27, 58)]
     rock_en = local_polygon(23, 58, 27, 62)
-    legs = [mock._frame.to_en(it.lat, it.lon) for it in service.current.mission.items[1:] if it.x or it.y]
+    legs = [mock._frame.to_en(it.lat, it.lon) for it in service.vehicles[0].current.mission.items[1:] if it.x or it.y]
     assert any(LineString([a, b]).intersects(rock_en) for a, b in zip(legs, legs[1:])), "v1 crosses the rock"
     mock.add_obstacle(rock)  # the mock's sonar sees it within 30 m
     wait(lambda: [o for o in service.obstacles.items.values() if o.source == "sonar"], 60, "a sonar obstacle")
@@ -249,7 +249,7 @@ def test_upload_only_then_the_operator_starts_it(tmp_path, survey_file, mock):
         assert s.state == "uploaded" and not mock.armed
         sim_sleep(mock, 10.0)  # the vehicle's 10 s: nothing sails before the operator starts it
         assert s.status()["covered_cells"] == 0
-        s.link.start()  # what an operator does from a ground station
+        s.vehicles[0].link.start()  # what an operator does from a ground station
         wait(lambda: events(s, "operator-start"), 10, "the service noticing the start")
         s.add_obstacles(json.dumps(polygon_feature(20, 40, 40, 60, id="late")), source="api")
         wait(lambda: any(e.get("version", 0) >= 2 for e in events(s, "mission")), 20, "the replan")
@@ -299,7 +299,7 @@ def test_a_sonar_scan_is_placed_from_the_fix_the_vehicle_had_when_it_came(tmp_pa
         url, speedup = "tcpout://127.0.0.1:9", 50.0
 
     service = Service(make_config(tmp_path, survey_file, NoVehicle()))
-    service.link = Link()
+    service.vehicles[0].link = Link()
 
     def at(north, east):
         lon, lat = offset(north, east)
@@ -307,10 +307,10 @@ def test_a_sonar_scan_is_placed_from_the_fix_the_vehicle_had_when_it_came(tmp_pa
     # one contact 10 m north (earth frame), the rest nothing within range
     scan = {"frame": mavlink.MAV_FRAME_GLOBAL, "angle_offset": 0.0, "increment": 5, "increment_f": 5.0,
             "min_distance": 10, "max_distance": 3000, "distances": [1000] + [3001] * 71}
-    service.link.st = at(10, 30)
-    service._on_message("OBSTACLE_DISTANCE", scan)
-    service.link.st = at(30, 30)  # 20 m on when the loop reads the scan
-    service._add_sonar_contact(service.sonar)
+    service.vehicles[0].link.st = at(10, 30)
+    service.vehicles[0]._on_message("OBSTACLE_DISTANCE", scan)
+    service.vehicles[0].link.st = at(30, 30)  # 20 m on when the loop reads the scan
+    service._add_sonar_contact(service.vehicles[0].sonar)
     (o,) = [o for o in service.obstacles.items.values() if o.source == "sonar"]
     c = o.geometry.centroid
     e, n = service.grid.lonlat_to_metres(*offset(20, 30))

@@ -8,7 +8,8 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import ParameterError, TransportError
-from gbnn_mission.service.runner import FINISH_MARGIN_M, WPNAV_RADIUS_M, Service
+from gbnn_mission.service.part import FINISH_MARGIN_M, WPNAV_RADIUS_M
+from gbnn_mission.service.runner import Service
 from tests.service.test_runner import events
 
 
@@ -26,9 +27,9 @@ def test_the_radius_is_set_before_the_first_upload_and_used(tmp_path, survey_fil
         assert ev and ev[0]["message"] == "WPNAV_RADIUS set to 350 cm (3.5 m), read back 350", ev
         kinds = [e["kind"] for e in service.store.events(1000)]
         assert kinds.index("wp-radius") < kinds.index("mission")
-        assert mock.params.get("WPNAV_RADIUS") == 350.0 and service.wp_radius_m == 3.5
+        assert mock.params.get("WPNAV_RADIUS") == 350.0 and service.vehicles[0].wp_radius_m == 3.5
         # param2 stays 0: ArduSub would not store it anyway
-        assert all(it.param2 == 0 for it in service.current.mission.items if it.command == mavlink.MAV_CMD_NAV_WAYPOINT)
+        assert all(it.param2 == 0 for it in service.vehicles[0].current.mission.items if it.command == mavlink.MAV_CMD_NAV_WAYPOINT)
     finally:
         service.stop()
 
@@ -38,7 +39,7 @@ def test_without_it_the_vehicles_radius_is_left_alone(tmp_path, survey_file, moc
     try:
         service.start()
         assert not events(service, "wp-radius") and mock.params.log == []
-        assert service.wp_radius_m == WPNAV_RADIUS_M and FINISH_MARGIN_M > 0
+        assert service.vehicles[0].wp_radius_m == WPNAV_RADIUS_M and FINISH_MARGIN_M > 0
     finally:
         service.stop()
 

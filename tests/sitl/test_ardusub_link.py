@@ -14,7 +14,8 @@ import time
 
 import pytest
 
-from gbnn_mission.service.runner import GCS_FAILSAFE, Service
+from gbnn_mission.service.runner import Service
+from gbnn_mission.service.vehicle import GCS_FAILSAFE
 from gbnn_mission.transport import ArduSubMode
 from tests.relay import Relay
 from tests.sitl.conftest import ne, service_config, sim_wait, sitl_tier, box_geojson, wait_for

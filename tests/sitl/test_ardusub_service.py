@@ -52,8 +52,8 @@ def test_end_action_flown_to_the_end(tmp_path, vehicle, open_link, end):
     service = Service(service_config(tmp_path, survey, vehicle.url, end=end))
     try:
         service.start()
-        mission = service.current.mission
-        last_wp = service.current.last_wp[0]
+        mission = service.vehicles[0].current.mission
+        last_wp = service.vehicles[0].current.last_wp[0]
         if end != "rtl":
             assert len(mission) == last_wp + 2, "one end item after the last survey waypoint"
         assert service.wait_done(sim_wait(200)), service.status()

@@ -40,7 +40,7 @@ def test_the_vehicles_own_track_sweeps_the_water_to_the_edges(tmp_path, vehicle,
         service.start()
         grid = service.grid
         water = water_m(grid)
-        planned = [(it.lon, it.lat) for it in service.current.mission.items[1:] if it.has_position]
+        planned = [(it.lon, it.lat) for it in service.vehicles[0].current.mission.items[1:] if it.has_position]
         pe, pn = grid.lonlat_to_metres(*np.asarray(planned).T)
         assert service.wait_done(sim_wait(2000)), service.status()
         wait_for(lambda: rec.now > rec.fixes[-1].t - 1, 5, "the last fixes")

@@ -37,7 +37,7 @@ def two_sitls(compiled_kernels):
 
 
 def test_two_sitls_share_a_survey_each_cell_swept_by_its_owner(tmp_path, two_sitls):
-    from gbnn_mission.service.fleet import FleetService
+    from gbnn_mission.service.runner import Service
 
     for s in two_sitls:
         reset_vehicle(s)
@@ -50,7 +50,7 @@ def test_two_sitls_share_a_survey_each_cell_swept_by_its_owner(tmp_path, two_sit
         "fleet": {"silent_s": 3.0},
         "service": {"state_dir": str(tmp_path / "state"), "port": 0, "retry_delay_s": 0.5, "sonar": False},
     })
-    service = FleetService(cfg, transport_options={k: v for k, v in LINK["pymavlink"].items()
+    service = Service(cfg, transport_options={k: v for k, v in LINK["pymavlink"].items()
                                                    if k != "heartbeat_hz"})
     try:
         service.start()
@@ -80,7 +80,7 @@ def test_two_sitls_share_a_survey_each_cell_swept_by_its_owner(tmp_path, two_sit
 
 def test_one_sitl_killed_mid_survey_the_other_finishes_its_cells(tmp_path, two_sitls):
     """Runs last in this module: it stops the second SITL."""
-    from gbnn_mission.service.fleet import FleetService
+    from gbnn_mission.service.runner import Service
     from tests.sitl.conftest import wait_for
 
     for s in two_sitls:
@@ -94,7 +94,7 @@ def test_one_sitl_killed_mid_survey_the_other_finishes_its_cells(tmp_path, two_s
         "fleet": {"silent_s": 2.0, "reconnect_s": 5.0},
         "service": {"state_dir": str(tmp_path / "state"), "port": 0, "retry_delay_s": 0.5, "sonar": False},
     })
-    service = FleetService(cfg, transport_options={k: v for k, v in LINK["pymavlink"].items()
+    service = Service(cfg, transport_options={k: v for k, v in LINK["pymavlink"].items()
                                                    if k != "heartbeat_hz"})
     try:
         service.start()

@@ -76,3 +76,16 @@ def test_first_target_skips_items_without_a_position():
     assert first_target(m2).seq == 2
     with pytest.raises(TransportError, match="no waypoint"):
         first_target(Mission.from_items([m.items[0], speed], name="none"))
+
+
+def test_a_link_lost_while_the_start_is_watched_is_no_start(vehicle_factory, link_factory):
+    # the vehicle went silent after the start: nothing says it sails, so it is never "started"
+    # (the service retries the hand-over; a fleet's others take its share)
+    v = vehicle_factory()
+    link = link_factory(v, link_timeout_s=0.5)
+    on = link.upload(survey(8, mixed=False))
+    link.start()
+    v.stop()
+    with pytest.raises(TransportError, match="link was lost") as err:
+        confirm_start(link, on, timeout=10)
+    assert err.value.result == "LINK_LOST" and err.value.call == "confirm_start"

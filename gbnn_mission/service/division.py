@@ -1,0 +1,394 @@
+"""Sharing the survey among the vehicles that take part, and keeping them apart.
+
+:class:`Division` is the part of :class:`gbnn_mission.service.runner.Service` that divides: at
+the start, when a vehicle drops out or comes back, and when a division failed. One vehicle takes
+every cell and is replanned as any vehicle is (:meth:`Service._replan_vehicle`); several share
+them by :func:`gbnn_mission.fleet.divide` (each cell in one vehicle's share), each handed its
+mission in parallel by the same hand-over. A vehicle sails a new mission only when that keeps it
+``fleet.separation_m`` clear of the others' remaining tracks, else it holds for the shortest
+launch delay that does (:func:`hold_delay`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from concurrent.futures import wait as wait_futures
+
+import numpy as np
+from shapely.geometry import Point
+
+from gbnn_mission.errors import (
+    GeometryError,
+    MissionError,
+    ParameterError,
+    PlanningError,
+    TransportError,
+)
+from gbnn_mission.fleet import divide
+from gbnn_mission.fleet.assign import DEFAULT_SEPARATION_CELLS
+from gbnn_mission.fleet.separation import TimedTrack, closest_approach, delay_steps
+from gbnn_mission.geo.launch import launch_entry
+from gbnn_mission.grid.moves import reachable_mask
+from gbnn_mission.mission.build import build_mission
+from gbnn_mission.mission.duration import descent_time_s
+from gbnn_mission.pipeline import return_route
+from gbnn_mission.service.replan import NoClearLeg, clear_entry
+from gbnn_mission.service.vehicle import at_surface, moving
+
+#: a vehicle no launch delay keeps clear of the others yet holds and is checked again this much
+#: later (its own clock, simulated seconds on a sped-up vehicle)
+SEPARATION_RETRY_S = 5.0
+
+
+def hold_delay(track: TimedTrack, others, separation_m: float, *, speed_m_s: float = 1.0,
+               max_delay_s: float | None = None, floor_s: float = 0.0):
+    """The shortest delay that keeps ``track`` ``separation_m`` clear of every other track.
+
+    ``track`` is a vehicle's new mission timed from now (``waits``: it holds at its first point
+    until its delay is over, in the water); ``others`` is [(TimedTrack, delay_s)], the other
+    vehicles' remaining tracks from now. The delays tried are
+    :func:`~gbnn_mission.fleet.separation.delay_steps` (those of ``divide``), from ``floor_s``,
+    up to ``max_delay_s`` (default: a quarter of the track's duration, at least 10 minutes).
+
+    Returns ``(delay_s, closest)``: ``delay_s`` None when no delay tried keeps it clear;
+    ``closest`` (index into ``others``, distance m, time s from now) the closest approach with
+    that delay (with no delay at all when None), or None when there are no others.
+
+    >>> import numpy as np
+    >>> a = TimedTrack(np.array([[0.0, -10], [0, 10]]), np.array([0.0, 20]), stays=False, waits=True)
+    >>> b = TimedTrack(np.array([[-10.0, 0], [10, 0]]), np.array([0.0, 20]), stays=False)
+    >>> hold_delay(a, [(b, 0.0)], 5.0)[0] > 0
+    True
+    """
+    if max_delay_s is None:
+        max_delay_s = max(600.0, 0.25 * track.duration_s)
+    steps = delay_steps(separation_m, speed_m_s, max_delay_s)
+    steps = np.r_[floor_s, steps[steps > floor_s]]
+
+    def closest(d):
+        found = [(k, *closest_approach(track, t, delay_a=float(d), delay_b=float(db)))
+                 for k, (t, db) in enumerate(others)]
+        return min(found, key=lambda c: c[1], default=None)
+
+    for d in steps:
+        c = closest(d)
+        if c is None or not c[1] < separation_m:
+            return float(d), c
+    return None, closest(floor_s)
+
+
+class Division:
+    """Dividing and separation (module doc); mixed into the service."""
+
+    # -- dividing -----------------------------------------------------------------------------
+
+    def _divide(self, reason: str, *, since: float, at_surface: bool = False, first: bool = False) -> None:
+        """Hold every vehicle that takes part, divide the cells left among them from where they
+        hold, and hand each its mission. ``first``: the start-up division; a planning error then
+        propagates (``serve`` says why and nothing is uploaded). Later ones are reported and
+        retried, the vehicles holding."""
+        vehicles = self.active()
+        if not vehicles:
+            self.state = "stalled"
+            self.event("stalled", f"{reason}: no vehicle takes part; the cells left wait for one to come back")
+            return
+        if len(vehicles) == 1:
+            return self._divide_one(vehicles[0], reason, since=since, first=first)
+        locks = [v.busy for v in vehicles]
+        for lk in locks:
+            lk.acquire()
+        self.state = "dividing"
+        for v in vehicles:
+            v.pending = v.recheck = None  # every vehicle gets a new plan of the map as it is now
+        record = {"reason": reason, "vehicles": [v.name for v in vehicles], "verified_s": {}}
+        try:
+            held = list(self._pool.map(self._hold_for_division, vehicles))
+            keep = [(v, p) for v, p in zip(vehicles, held) if p is not None]
+            if not keep:
+                raise TransportError(f"{reason}: no vehicle could be held for the division", call="hold",
+                                     result="NOT_STOPPED")
+            vehicles = [v for v, _ in keep]
+            record["vehicles"] = [v.name for v in vehicles]
+            record["held_s"] = time.monotonic() - since
+            for v in vehicles:
+                v.follow()  # the last fixes before the plan
+            free = self.free()
+            covered = self.covered() & free
+            hazards = self._hazards()
+            starts = [self._start_cell(free, hazards, v, lat, lon) for v, (lat, lon) in keep]
+            reach = np.zeros_like(free)
+            for c in starts:
+                reach |= reachable_mask(free, c)
+            total = int(np.count_nonzero(reach & ~covered))
+            record["cells"] = total
+            if total == 0:
+                self._set_owner(lambda o: o.fill(-1))
+                for v in vehicles:
+                    v.state = "done"
+                self.state = None
+                self.event("divided", f"{reason}: nothing reachable is left to cover", **record)
+                self.divisions.append(record)
+                return
+            take = min(len(vehicles), total)  # fewer cells than vehicles: the first take them
+            fp = divide(self.grid, starts[:take], launch_latlons=[p for _, p in keep[:take]], options=self.options,
+                        free=free, covered=covered, method=self.cfg.fleet.method,
+                        separation_m=self.cfg.fleet.separation_m, at_surface=at_surface,
+                        sweep=self.cfg.survey.sweep, rounds=self.cfg.fleet.rounds,
+                        # the shares through the cell centres: with the edges finished (issue 23) two
+                        # vehicles' passes met at a share's border and a launch was held for ever
+                        edges=None)
+            record["planned_s"] = time.monotonic() - since
+            record["unswept"], record["swept_twice"] = fp.unswept, fp.swept_twice
+            if fp.closest is not None and np.isfinite(fp.closest.distance_m):
+                record["min_separation_m"] = fp.closest.distance_m
+            if not at_surface:
+                fp = self._check_holding(fp, [v.name for v in vehicles], record)
+
+            def assign(owner):
+                owner.fill(-1)
+                for v, vp in zip(vehicles, fp.vehicles):
+                    owner[vp.part] = v.index
+            self._set_owner(assign)
+            self._planned_free = free
+            jobs = [self._pool.submit(self._give, v, vp, reason, free, first) for v, vp in zip(vehicles, fp.vehicles)]
+            for v in vehicles[take:]:
+                v.state = "done"
+            pending = set(jobs)
+            while pending:  # a vehicle resumed sails while the others' hand-overs run: follow it
+                _, pending = wait_futures(pending, timeout=0.05)
+                for v in self.vehicles:
+                    v.follow()
+            for v, job in zip(vehicles, jobs):
+                t = job.result()
+                if t is not None:
+                    record["verified_s"][v.name] = round(t - since, 4)
+            if len(record["verified_s"]) == len(jobs):
+                record["all_verified_s"] = max(record["verified_s"].values(), default=0.0)
+            record["makespan_s"] = max(((vp.delay_s or 0.0) + vp.duration_s for vp in fp.vehicles), default=0.0)
+            record["delays_s"] = {v.name: vp.delay_s for v, vp in zip(vehicles, fp.vehicles)}
+            self.divisions.append(record)
+            self.state = None
+            self.event("divided", f"{reason}: {total} cells among {', '.join(record['vehicles'][:take])}; "
+                       f"every new mission verified {record.get('all_verified_s', float('nan')):.2f} s after "
+                       "the detection" if "all_verified_s" in record else f"{reason}: not every hand-over "
+                       "succeeded (retried)", **record)
+        except (MissionError, GeometryError, PlanningError, ParameterError, TransportError) as err:
+            if first:
+                raise
+            self.state = None
+            self.last_error = str(err)
+            self._retry_at = time.monotonic() + self.cfg.service.retry_delay_s
+            for v in vehicles:
+                v.state = "held"
+            self.event("plan-failed", f"{reason}: {err}; the vehicles are left holding; retry in "
+                       f"{self.cfg.service.retry_delay_s:g} s")
+        finally:
+            for lk in locks:
+                lk.release()
+        failed = [v for v in self.vehicles if v.dropped and v.dropped.startswith("start failed")
+                  and v.dropped_at >= since]
+        if first and failed:  # a vehicle that could not start: the others take its cells
+            if not self.active():
+                raise self._start_error
+            self._divide(f"{', '.join(v.name for v in failed)} could not start", since=time.monotonic())
+
+    def _divide_one(self, v, reason: str, *, since: float, first: bool) -> None:
+        """The only vehicle that takes part takes every cell, replanned as any vehicle is."""
+        self._set_owner(lambda o: o.fill(v.index))
+        self._planned_free = self.free()
+        v.pending = v.recheck = None
+
+        def run():
+            t = self._replan_vehicle(v, reason, first=first, since=since)
+            rec = {"reason": reason, "vehicles": [v.name], "verified_s": {} if t is None else
+                   {v.name: round(t - since, 4)}}
+            if t is not None:
+                rec["all_verified_s"] = rec["verified_s"][v.name]
+            self.divisions.append(rec)
+        if first:
+            run()
+        else:
+            self._submit(v, run)
+
+    def _set_owner(self, change) -> None:
+        with self._lock:
+            change(self.owner)
+            self.owner_history.append((time.monotonic(), self.owner.copy()))
+
+    def _check_holding(self, fp, names, record: dict):
+        """``divide`` plans a re-division with each vehicle holding where it is until its launch
+        delay is over; check that again, the waits counted, and where two come within the
+        separation, give the later one the shortest longer delay that keeps it clear
+        (:func:`hold_delay`, the single replans' rule). Returns ``fp`` with those delays; a
+        vehicle no delay keeps clear gets None (it holds and is checked again at its launch,
+        event ``separation-hold``)."""
+        sep = fp.separation_m
+        tracks = [dataclasses.replace(vp.track, waits=True) for vp in fp.vehicles]
+        delays: list[float | None] = [vp.delay_s for vp in fp.vehicles]
+        for k in sorted(range(len(tracks)), key=lambda i: delays[i]):
+            idx = [j for j in range(len(tracks)) if j != k and delays[j] is not None]
+            d, c = hold_delay(tracks[k], [(tracks[j], delays[j]) for j in idx], sep,
+                              speed_m_s=self.options.speed or 1.0, floor_s=delays[k])
+            if d == delays[k]:
+                continue
+            if d is None:
+                record["holding_separation_m"] = c[1]
+                self.event("separation-hold", f"{record['reason']}: {names[k]} would come within {c[1]:.1f} m "
+                           f"of {names[idx[c[0]]]} (separation {sep:g} m) at {c[2]:.0f} s with any launch delay; "
+                           "it holds, checked again at its launch", vehicle=names[k],
+                           pair=[names[k], names[idx[c[0]]]], distance_m=c[1], time_s=c[2])
+            else:
+                self.event("separation-delay", f"{record['reason']}: {names[k]}'s launch delay {delays[k]:.0f} s -> "
+                           f"{d:.0f} s, to stay {sep:g} m clear of the others while it holds", vehicle=names[k],
+                           delay_s=d)
+            delays[k] = d
+        if delays == [vp.delay_s for vp in fp.vehicles]:
+            return fp
+        return dataclasses.replace(fp, vehicles=tuple(dataclasses.replace(vp, delay_s=d)
+                                                      for vp, d in zip(fp.vehicles, delays)))
+
+    def _missions(self, v, vp):
+        """``vp``'s missions, with ``end = "rtl"`` rebuilt to return to ``v``'s dock (``divide``
+        plans from each vehicle's position and takes that as its launch point)."""
+        missions = vp.plan.missions
+        if self.options.end != "rtl" or v.home is None or tuple(v.home) == tuple(vp.launch_latlon):
+            return missions
+        cells = vp.plan.route.cells
+        back = return_route(self.grid, vp.plan.result.free, tuple(int(c) for c in cells[-1]), v.home)
+        # the track the plan sails (its route finished to the water's edges, ending at the route's
+        # last cell with an rtl end), not the route's cells alone
+        track = vp.plan.track if vp.plan.track is not None else cells
+        return tuple(build_mission(track, self.grid, self.options, launch_latlon=v.home, return_cells=back))
+
+    def _hold_for_division(self, v):
+        """Hold ``v``; (lat, lon) where it holds, or None (it could not be stopped: it drops out)."""
+        try:
+            return v.hold()
+        except TransportError as err:
+            v.drop(f"could not be held for a division: {err}")
+            v.say("dropout", f"could not be held ({err}); it is left out")
+            return None
+
+    def _give(self, v, vp, reason: str, planned_on: np.ndarray, first: bool) -> float | None:
+        """Hand vehicle ``v`` its share's plan ``vp`` (a :class:`~gbnn_mission.fleet.VehiclePlan`)
+        by the one hand-over (:meth:`Service._hand_over`); the monotonic time of its read-back."""
+        path = vp.plan.result.path
+        if len(path) <= 1 or not vp.plan.missions:
+            v.state = "done"
+            return time.monotonic()
+        marks: dict[str, float] = {}
+        try:
+            missions = self._missions(v, vp)
+            self._hand_over(v, missions, route_cells=vp.plan.route.cells, path=np.asarray(path), reason=reason,
+                            planned_on=planned_on, marks=marks, delay=vp.delay_s, since=marks.get("upload"),
+                            record={"cells": int(vp.part.sum()), "launch_delay_s": vp.delay_s})
+            return marks.get("verified")
+        except TransportError as err:
+            self._hand_over_failed(v, reason, err, first=first)
+        except MissionError as err:
+            self._plan_failed(v, reason, err)
+        return None
+
+    # -- separation between vehicles, mid-survey ----------------------------------------------
+
+    def separation_m(self) -> float:
+        s = self.cfg.fleet.separation_m
+        return DEFAULT_SEPARATION_CELLS * self.grid.cell_size if s is None else float(s)
+
+    def _track(self, here, items, *, surfaced: bool, waits: bool) -> TimedTrack:
+        """From (lat, lon) ``here`` through the positioned ``items``, timed by the duration model
+        (a vehicle at the surface descends on its first leg), as ``divide`` times its plans."""
+        lat = [here[0]] + [it.lat for it in items if it.has_position]
+        lon = [here[1]] + [it.lon for it in items if it.has_position]
+        e, n = self.grid.lonlat_to_metres(np.array(lon), np.array(lat))
+        pts = np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
+        keep = np.r_[True, np.hypot(*np.diff(pts, axis=0).T) > 0.01] if len(pts) > 1 else np.ones(1, bool)
+        depth = -self.options.z if surfaced and self.options.altitude is None else None
+        tr = TimedTrack.from_points(pts[keep], speed_m_s=self.options.speed, depth_m=depth,
+                                    stays=self.options.end == "loiter", waits=waits)
+        if tr.stays or self.options.altitude is not None:
+            return tr
+        # it leaves the others' depth at its end, but not at once: it is counted there while it
+        # rises (taken as long as the descent; two mocks' ends 14.1 m apart came within 14.3 m
+        # of each other when this was not counted, at a 15 m separation)
+        up = descent_time_s(-self.options.z)
+        return TimedTrack(np.vstack([tr.points, tr.points[-1:]]), np.r_[tr.times, tr.times[-1] + up],
+                          stays=False, waits=waits)
+
+    def remaining_track(self, v):
+        """(TimedTrack from now, delay s) of what ``v`` still sails, or None when it is out of
+        the others' way (at rest at the surface, or not heard). Sailing: from where it is through
+        its mission's items from the one it heads for; waiting: holding where it is (counted
+        when in the water) until its launch, then its mission from item 1; otherwise at rest
+        where it is, for ever. A vehicle gone silent: where it was last heard, sailing what it
+        sailed then."""
+        st, c = v.lost_share if v.dropped is not None and v.lost_share else (v.status(), v.current)
+        if st is None or st.lat is None:
+            return None
+        here = (st.lat, st.lon)
+        surfaced = at_surface(st)
+        if v.state == "waiting" and c is not None:
+            delay = max(0.0, (v.resume_at or 0.0) - (st.fix_time_s or 0.0))
+            return self._track(here, c.mission.items[1:], surfaced=surfaced, waits=not surfaced), delay
+        if moving(st) and c is not None:
+            seq = st.mission_seq or 1
+            return self._track(here, [it for it in c.mission.items[1:] if it.seq >= seq], surfaced=False,
+                               waits=True), 0.0
+        if surfaced:
+            return None
+        e, n = self.grid.lonlat_to_metres(here[1], here[0])
+        return TimedTrack(np.array([[float(e), float(n)]]), np.zeros(1), stays=True, waits=True), 0.0
+
+    def _others(self, v) -> list:
+        """The vehicles ``v`` must keep clear of: those taking part, and those dropped out on a
+        silent link (they may still be sailing their old share where they were last heard)."""
+        return [o for o in self.vehicles if o is not v and ((o.dropped is None and o.link is not None)
+                or (o.dropped is not None and o.dropped.startswith("link silent") and o.lost_share))]
+
+    def _separation_delay(self, v, mission, reason: str) -> float | None:
+        """The shortest delay (s of ``v``'s clock from now) for which ``v``, holding where it is
+        until then and then sailing ``mission`` from item 1, stays ``fleet.separation_m`` (plus
+        both vehicles' waypoint radii) clear of every other vehicle's remaining track
+        (:func:`hold_delay`); None when no delay up to the bound does (event ``separation-hold``;
+        it keeps holding and is checked again). 0 with no other vehicle."""
+        others = [(o, tr) for o in self._others(v) if (tr := self.remaining_track(o)) is not None]
+        if not others:
+            return 0.0
+        st = v.status()
+        surfaced = at_surface(st)
+        mine = self._track((st.lat, st.lon), mission.items[1:], surfaced=surfaced, waits=not surfaced)
+        # the tracks are the waypoint polylines: each vehicle may be off its polyline by its
+        # waypoint radius (at 15 m without them two mocks came within 14.3-14.9 m, 4 runs in 5;
+        # docs/fleet.md: the duration model's own error needs more, which held fleets for good)
+        sep = self.separation_m() + v.wp_radius_m + max(o.wp_radius_m for o, _ in others)
+        d, c = hold_delay(mine, [tr for _, tr in others], sep, speed_m_s=self.options.speed or 1.0)
+        if d is None:
+            o = others[c[0]][0]
+            v.say("separation-hold", f"{reason}: its new mission would come within {c[1]:.1f} m of {o.name} "
+                  f"(separation {self.separation_m():g} m and both waypoint radii: {sep:g} m) {c[2]:.0f} s from "
+                  f"now, and no delay keeps it clear yet: it holds, checked again in {SEPARATION_RETRY_S:g} s",
+                  pair=[v.name, o.name], distance_m=c[1], time_s=c[2])
+        elif d > 0:
+            o = others[hold_delay(mine, [tr for _, tr in others], sep, speed_m_s=self.options.speed or 1.0,
+                                  max_delay_s=0.0)[1][0]][0]
+            v.say("separation-delay", f"{reason}: it holds {d:.0f} s before it sails its new mission "
+                  f"(else within {sep:g} m of {o.name})", delay_s=d, pair=[v.name, o.name])
+        return d
+
+    def _start_cell(self, free: np.ndarray, hazards, v, lat: float, lon: float):
+        """Where vehicle ``v`` at (lat, lon) enters the grid: its cell when free, else a clear
+        transit from its dock (outside the survey) or out of a clearance (replan's rules)."""
+        x, y = self.grid.lonlat_to_cell(lon, lat)
+        if 0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]:
+            return (int(x), int(y))
+        e, n = (float(c) for c in self.grid.lonlat_to_metres(lon, lat))
+        if not self.grid.area_m.covers(Point(e, n)):
+            return launch_entry(self.grid, lat, lon, free=free, keepout_m=hazards,
+                                max_transit_m=self.cfg.survey.max_transit_m, what=f"vehicle {v.name} at",
+                                limit="survey.max_transit_m").cell
+        cell = clear_entry(self.grid, free, e, n, hazards)
+        if cell is None and free.any():  # never the nearest cell across a hazard: it holds (replan.py)
+            raise NoClearLeg(f"no clear first leg from vehicle {v.name} at {lat:.7f},{lon:.7f}: every straight leg "
+                             "to the nearest navigable cells crosses a grown obstacle; it keeps holding")
+        return cell

@@ -1,0 +1,379 @@
+"""One vehicle of the service: its link, what it reports, the part it sails and its hand-over
+primitives. A single ``[vehicle]`` is a fleet of one: the service (:mod:`.runner`) holds a list
+of these and drives each the same way; a vehicle never plans.
+
+What it follows, from its transport's reader thread:
+- every GLOBAL_POSITION_INT, with whether it sailed the survey then (armed, AUTO, a mission of
+  ours running): the track and the cells its own fixes pass over (a :class:`CoverageTracker` of
+  its own, so two vehicles' fixes are never joined, nor two fixes across a telemetry gap);
+- MISSION_CURRENT and MISSION_ITEM_REACHED: the end of its part (:mod:`.part`), the REACHEDs
+  kept a while, since a short part can be sailed before it is made current;
+- OBSTACLE_DISTANCE: its sonar scans (``service.sonar``);
+- STATUSTEXT: a failsafe text (``fleet.failsafe_texts``, not the GCS failsafe, which the disarm
+  rules handle) drops it out of a fleet.
+
+The link itself is watched by the transport (``vehicle.link_timeout_s``, reconnects with a
+back-off up to ``vehicle.reconnect_max_s``: :mod:`gbnn_mission.transport.base`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import threading
+import time
+from collections import deque
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gbnn_mission.errors import TransportError
+from gbnn_mission.service import views
+from gbnn_mission.service.config import FleetSection, VehicleSection
+from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
+from gbnn_mission.service.obstacle_map import SonarScans
+from gbnn_mission.service.part import (
+    FINISH_MARGIN_M,
+    WPNAV_RADIUS_M,
+    Part,
+    complete_here,
+    reached_end,
+)
+from gbnn_mission.transport import ArduSubMode, handoff
+from gbnn_mission.transport.params import set_acceptance_radius
+
+#: ArduSub's STATUSTEXTs of its GCS failsafe ("MYGCS: 255, heartbeat lost" on the SITL; the mock
+#: says "GCS Failsafe")
+GCS_FAILSAFE = re.compile(r"gcs.*(failsafe|heartbeat lost)|heartbeat lost", re.IGNORECASE)
+#: above this z (m relative to home) a vehicle is at the surface: out of the others' way at rest
+SURFACE_Z_M = -0.5
+
+
+def moving(st) -> bool:
+    """Armed in AUTO with the mission active: sailing it."""
+    return bool(st.armed) and st.mode == ArduSubMode.AUTO and st.mission_state == mavlink.MISSION_STATE_ACTIVE
+
+
+def at_surface(st) -> bool:
+    return st is None or st.z is None or st.z > SURFACE_Z_M
+
+
+class Vehicle:
+    """One vehicle (``index`` from 0 in the config's order). ``event(kind, message, **fields)``
+    records an event; ``wake()`` wakes the service's loop; ``store`` keeps its missions and track;
+    ``in_fleet``: its events name it."""
+
+    def __init__(self, index: int, cfg: VehicleSection, fleet: FleetSection, *, grid, store, connect_fn,
+                 transport_options: dict, event, wake, sonar: bool, in_fleet: bool,
+                 acceptance_radius_m: float = 0.0, connect_lock=None):
+        self.index, self.cfg, self.fleet, self.grid, self.store = index, cfg, fleet, grid, store
+        self.name = cfg.name or f"v{index + 1}"
+        self.in_fleet = in_fleet
+        self._connect_fn, self._topts, self._event, self._wake = connect_fn, dict(transport_options), event, wake
+        self._use_sonar = sonar
+        self.acceptance_radius_m = acceptance_radius_m
+        #: held while a MAVSDK link is made: its native ``Mavsdk()`` crashed the process
+        #: (segmentation fault) when three were made at once on three threads
+        self._connect_lock = connect_lock if connect_lock is not None else threading.Lock()
+        self.link = None
+        self.home: tuple[float, float] | None = cfg.dock_latlon
+        self.wp_radius_m = WPNAV_RADIUS_M
+        self.tracker = CoverageTracker(grid.navigable.shape)
+        self.track: list[tuple] = [tuple(p) for p in store.load_track()]
+        self.track_buf: list[tuple] = []
+        self.sonar = SonarScans()
+        self.current: Part | None = None
+        self.version = int(store.meta.get("mission_version", 0))
+        self.state = "connecting"
+        self.last_error = ""
+        #: a failed hand-over's next try (monotonic) and how many failed in a row (the back-off)
+        self.retry_at: float | None = None
+        self.attempts = 0
+        #: True once the service starts missions itself (vehicle.start) or the operator started one
+        self.operate = cfg.start
+        #: the state when the link was lost, and whether it was seen armed at the last tick
+        self.before_loss = "running"
+        self.armed_seen = False
+        #: why it dropped out of the fleet (None while it takes part), when, and what it was last
+        #: seen doing (status, part): a vehicle gone silent may still sail it
+        self.dropped: str | None = None
+        self.dropped_at = 0.0
+        self.lost_share: tuple | None = None
+        #: (monotonic) when the link was last restored and read back
+        self.back_at = 0.0
+        #: the vehicle clock (s) at which a waiting vehicle starts its mission (a launch delay)
+        self.resume_at: float | None = None
+        #: obstacle changes to act on once no job of its runs: (reason, since) to replan for, and
+        #: to check its new mission against (the change came while it was planned or handed over)
+        self.pending: tuple[str, float] | None = None
+        self.recheck: tuple[str, float] | None = None
+        self.job = None
+        #: held by whoever hands it a mission or re-divides (one at a time per vehicle)
+        self.busy = threading.Lock()
+        self.resuming = False  # a hand-over is under way: in AUTO it sails the new mission
+        self._tlock = threading.Lock()  # the tracker and its fixes: the loop's and the reader's
+        #: every fix since the loop last followed, in order: (wall time, lon, lat, z, surveying,
+        #: vehicle time); wall time None for a reached last waypoint (it covers; no fix of the track)
+        self._fixes: list[tuple] = []
+        #: (monotonic, seq, state just before) of the latest MISSION_ITEM_REACHEDs
+        self.reached_log: deque = deque(maxlen=64)
+        #: (monotonic) when the latest MISSION_CURRENT saying ACTIVE came
+        self.active_at: float | None = None
+        #: (monotonic, text) of the latest failsafe STATUSTEXT (fleet.failsafe_texts)
+        self.failsafe: tuple[float, str] | None = None
+        self._armed_at: float | None = None  # armed since (monotonic), while it is out
+        #: its first start in this run was confirmed (transport/start.py confirm_start)
+        self.confirmed = False
+        #: navigable cells its last replan found it could not reach
+        self.unreachable = 0
+
+    def say(self, kind: str, message: str, **fields) -> None:
+        """An event of this vehicle (named in the message in a fleet; ``vehicle`` always)."""
+        self._event(kind, f"{self.name}: {message}" if self.in_fleet else message, vehicle=self.name, **fields)
+
+    # -- the link -----------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Connect (bounded by the transport's own timeouts), wait for a fix, set the acceptance
+        radius, learn home. Raises :class:`TransportError` / :class:`InputError`."""
+        v = self.cfg
+        with self._connect_lock if v.transport == "mavsdk" else contextlib.nullcontext():
+            link = self._connect_fn(v.connect, v.transport, heartbeat_hz=v.heartbeat_hz, system_id=v.system_id,
+                                    component_id=v.component_id, link_timeout_s=v.link_timeout_s,
+                                    reconnect_max_s=self._reconnect_max_s(), **self._topts)
+        try:
+            st = link.wait_status(lambda s: s.lat is not None, v.timeout_s)
+            if self.acceptance_radius_m:  # before the first upload: nothing half-done
+                r = set_acceptance_radius(link, self.acceptance_radius_m)
+                self.wp_radius_m = r.metres
+                self.say("wp-radius", r.describe(), param=r.param, read_back=r.read_back)
+            home = st.home or (None if self.home else link.request_home(timeout=min(3.0, v.timeout_s)))
+        except TransportError:
+            link.close()
+            raise
+        link.add_listener(self._on_message)
+        link.add_event_listener(lambda kind, message, **f: self.say(kind, message, **f))
+        self.link = link
+        self.state = "idle"
+        if self.home is None:
+            self.home = (home[0], home[1]) if home else (st.lat, st.lon)
+            if not home:
+                self.say("home-unknown", f"the vehicle reports no home; its position at connect "
+                         f"({st.lat:.7f},{st.lon:.7f}) is taken as home (an rtl end returns there)")
+
+    def _reconnect_max_s(self) -> float:
+        # a fleet's fleet.reconnect_s caps every vehicle's back-off (its key from before the
+        # transport reconnected by itself)
+        v = self.cfg
+        return min(v.reconnect_max_s, self.fleet.reconnect_s) if self.in_fleet else v.reconnect_max_s
+
+    def status(self):
+        return self.link.status() if self.link is not None else None
+
+    def position(self) -> tuple[float, float] | None:
+        st = self.status()
+        return None if st is None or st.lat is None else (st.lat, st.lon)
+
+    def lost(self) -> bool:
+        return self.link is not None and self.link.link_lost()
+
+    def silent_for(self) -> float:
+        """Wall seconds since its last HEARTBEAT (0 while the link is up)."""
+        st = self.status()
+        if not self.lost() or st is None or st.heartbeat_at is None:
+            return 0.0
+        return time.monotonic() - st.heartbeat_at
+
+    def close(self) -> None:
+        if self.link is not None:
+            self.link.close()
+
+    def _on_message(self, name: str, f: dict) -> None:
+        """The transport's reader thread."""
+        now = time.monotonic()
+        if name == "GLOBAL_POSITION_INT":
+            # every fix is kept, with whether the vehicle sailed its part then (the state reported
+            # just before it): the coverage misses none however late the loop runs (a sped-up
+            # vehicle sails metres between two ticks; a lane's end cut short is a cell left out)
+            st = self.status()
+            surveying = (self.dropped is None and (self.state == "running" or self.resuming)
+                         and st is not None and bool(st.armed) and st.mode == ArduSubMode.AUTO)
+            with self._tlock:
+                self._fixes.append((time.time(), f["lon"] / 1e7, f["lat"] / 1e7, f["relative_alt"] / 1000,
+                                    surveying, f["time_boot_ms"] / 1000))
+            self._wake()
+        elif name == "OBSTACLE_DISTANCE":
+            if self._use_sonar and self.dropped is None:
+                self.sonar.take(f, self.status())
+                self._wake()
+        elif name == "MISSION_CURRENT":
+            if f.get("mission_state") == mavlink.MISSION_STATE_ACTIVE:
+                self.active_at = now
+        elif name == "MISSION_ITEM_REACHED":
+            # judged with the state reported just before it: a disarmed ArduSub in AUTO reports
+            # every remaining item at once, far from them
+            st = self.status()
+            self.reached_log.append((now, f.get("seq"), st))
+            self.reached(f.get("seq"), st)
+        elif name == "STATUSTEXT":
+            text = f.get("text", "")
+            text = text.decode(errors="replace") if isinstance(text, (bytes, bytearray)) else str(text)
+            text = text.rstrip("\x00")
+            if any(p.lower() in text.lower() for p in self.fleet.failsafe_texts) and not GCS_FAILSAFE.search(text):
+                self.failsafe = (now, text)
+
+    def reached(self, seq, st) -> None:
+        """A MISSION_ITEM_REACHED ``seq`` (``st``: the state just before it): the part is finished
+        if it is its end (:func:`~gbnn_mission.service.part.reached_end`) while it runs."""
+        c = self.current
+        taken, _ = reached_end(c, seq, st, self.wp_radius_m + FINISH_MARGIN_M)
+        if not taken or not (self.state == "running" or self.resuming):
+            return
+        # it is at the waypoint (ArduSub reaches within 0.2 m): its track reaches it too, even
+        # when the last fix sampled came before it (a sped-up vehicle, a busy machine)
+        with self._tlock:
+            self._fixes.append((None, c.last_wp[2], c.last_wp[1], None, True, None))
+        c.finished = True
+        self._wake()
+
+    def replay_reached(self, since: float) -> None:
+        """A short part may have been sailed to its end before it was made current: the REACHEDs
+        since its read-back matched (the vehicle held until then) are its own."""
+        for t, seq, st in list(self.reached_log):
+            if t >= since:
+                self.reached(seq, st)
+
+    # -- coverage -----------------------------------------------------------------------------
+
+    def follow(self) -> None:
+        """Mark the cells its fixes pass over while it sails its part, from every fix received
+        since the last call, in order; the track gets every fix."""
+        st = self.status()
+        with self._tlock:
+            fixes, self._fixes = self._fixes, []
+            if st is None or st.lat is None or self.dropped:
+                self.tracker.break_track()
+            cells = iter(fixes_to_cells(self.grid, [f[1:3] for f in fixes if f[4]]))
+            for t, lon, lat, z, surveying, vt in fixes:
+                if t is not None and (not self.track or tuple(self.track[-1][1:3]) != (lon, lat)):
+                    self.track.append((t, lon, lat, z))
+                    self.track_buf.append((t, lon, lat, z))
+                if surveying and not self.dropped:
+                    self.tracker.add(*next(cells), vt)  # not joined across a telemetry gap
+                else:
+                    if surveying:
+                        next(cells)
+                    self.tracker.break_track()
+
+    def part_finished(self, now: float) -> bool:
+        """Its part's last survey waypoint reached while sailing, or the part COMPLETE here."""
+        st, c = self.status(), self.current
+        if c is not None and self.active_at is not None and self.active_at >= c.started:
+            # ACTIVE since the read-back matched: a holding vehicle keeps the state it had until
+            # it is resumed, so a COMPLETE after this is this part's end
+            c.seen_active = True
+        return (self.state == "running" and c is not None and st is not None
+                and (c.finished or (c.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
+                                    and complete_here(c, st, now, self.wp_radius_m + FINISH_MARGIN_M))))
+
+    # -- hand-over primitives -----------------------------------------------------------------
+
+    def hold(self) -> tuple[float, float]:
+        """Stop an armed vehicle (or one in AUTO/GUIDED: disarmed in AUTO ArduSub still steps
+        through its items) and return where it holds; one disarmed at its dock is left as it is.
+        Never decided from the cached mode alone: just after a resume to AUTO the 1 Hz HEARTBEAT
+        still says POSHOLD (issue 22), so an armed vehicle is always braked."""
+        st = self.link.status()
+        if st.armed or st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED):
+            return handoff.hold(self.link)
+        return st.lat, st.lon
+
+    def wait_for(self, delay_s: float | None, *, retry_s: float) -> None:
+        """Hold (state ``waiting``) and start after ``delay_s`` of its own clock; None: ``retry_s``
+        later the service checks again whether it may start."""
+        st = self.link.status()
+        self.resume_at = (st.fix_time_s or 0.0) + (retry_s if delay_s is None else delay_s)
+        self.state = "waiting"
+
+    def due(self) -> bool:
+        """A waiting vehicle whose launch delay is over (by its own clock)."""
+        st = self.status()
+        return (self.state == "waiting" and self.resume_at is not None and st is not None
+                and st.fix_time_s is not None and st.fix_time_s >= self.resume_at)
+
+    def running_job(self) -> bool:
+        return self.job is not None and not self.job.done()
+
+    # -- dropping out of a fleet and coming back ----------------------------------------------
+
+    def drop(self, cause: str) -> None:
+        """Take it out of the fleet: it keeps no share (the service re-divides)."""
+        self.lost_share = (self.status(), self.current)
+        self.dropped, self.dropped_at = cause, time.monotonic()
+        self.state = "dropped"
+        self.current = None
+        self.resume_at = None
+        self.pending = self.recheck = None
+        self.failsafe = None
+        self._armed_at = None
+        with self._tlock:
+            self.tracker.break_track()
+
+    def may_rejoin(self) -> bool:
+        """A vehicle that dropped out may take a share again: heard without a break for
+        ``fleet.rejoin_s`` since it dropped out (or its link came back), no failsafe text in that
+        time, and armed (by the service after a GCS failsafe, else by someone else: a vehicle a
+        leak or the battery disarmed is never armed unasked)."""
+        if self.dropped is None or self.link is None or self.lost() or self.running_job():
+            return False
+        now = time.monotonic()
+        if not self.status().armed:
+            self._armed_at = None
+            return False
+        if self._armed_at is None:
+            self._armed_at = now  # armed (or still armed) from here: counted for rejoin_s too
+        since = max(self.dropped_at, self.back_at, self._armed_at, self.failsafe[0] if self.failsafe else 0.0)
+        return now - since >= self.fleet.rejoin_s
+
+    def rejoin(self) -> None:
+        self.dropped = None
+        self.lost_share = None
+        self.state = "idle"
+
+    def entry(self, share_cells: int, share_of: int) -> dict:
+        """This vehicle in the status JSON: :func:`views.vehicle_entry` and its link."""
+        return {**views.vehicle_entry(self.name, self.index, self.status(), state=self.state,
+                                      version=self.current.version if self.current else self.version,
+                                      share_cells=share_cells, share_of=share_of,
+                                      swept_cells=int(self.tracker.covered.sum()), dropped=self.dropped,
+                                      last_error=self.last_error),
+                "link": self.link_status()}
+
+    def link_status(self) -> dict:
+        """The link as the operator needs it: lost or not, for how long, since the last HEARTBEAT."""
+        link = self.link
+        if link is None:
+            return {"lost": None, "lost_s": None, "heartbeat_age_s": None, "reconnects": 0}
+        st, now = link.status(), time.monotonic()
+        lost = link.lost_since
+        return {"lost": lost is not None, "lost_s": None if lost is None else round(now - lost, 1),
+                "heartbeat_age_s": None if st.heartbeat_at is None else round(now - st.heartbeat_at, 2),
+                "reconnects": link.reconnects}
+
+    def where_words(self) -> str:
+        """What is known of it after a failed hand-over, in words: never "holding" unless the
+        vehicle itself last said so."""
+        st = self.link.status()
+        if self.lost():
+            return (f"the link is lost; the vehicle was last reported {st.mode_name}, "
+                    f"{'armed' if st.armed else 'disarmed'} (it holds only if POSHOLD took)")
+        state = f"the vehicle reports {st.mode_name}, {'armed' if st.armed else 'disarmed'}"
+        return state + (": it is left holding" if st.mode == ArduSubMode.POSHOLD else "")
+
+
+def covered_union(restored: np.ndarray, vehicles) -> np.ndarray:
+    """The coverage map: the cells restored from the state folder and every vehicle's."""
+    out = restored.copy()
+    for v in vehicles:
+        out |= v.tracker.covered
+    return out
