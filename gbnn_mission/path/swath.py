@@ -359,9 +359,10 @@ def _reach_inside(pts: np.ndarray, sgn: np.ndarray, reach: float, safe: BaseGeom
     return out
 
 
-def _pieces(left: BaseGeometry, spacing: float) -> list[BaseGeometry]:
-    least = MIN_PIECE_CELLS * spacing * spacing
-    return [g for g in shapely.get_parts(left) if g.geom_type == "Polygon" and g.area >= least]
+def _pieces(left: BaseGeometry, spacing: float) -> np.ndarray:
+    """The polygons of ``left`` of at least :data:`MIN_PIECE_CELLS` of a cell."""
+    parts = shapely.get_parts(left)
+    return parts[(shapely.get_type_id(parts) == 3) & (shapely.area(parts) >= MIN_PIECE_CELLS * spacing * spacing)]
 
 
 def _contours(water_g, spacing: float):
@@ -603,7 +604,7 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     # passes, then passes for what those left (a pass beside a piece may leave a corner of it)
     for _ in range(ROUNDS if options.passes else 0):
         pieces = _pieces(left, spacing)
-        if not pieces:
+        if not len(pieces):
             break
         if contours is None:
             contours, safe_in = _contours(water_g, spacing), safe.buffer(-0.005)
@@ -616,8 +617,9 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
         if not _all_inside(q, q2, safe):
             break
         # the water left less the swath of the new legs (a pass's, its connections'); the
-        # legs a pass replaces were transits, over water the lanes sweep
-        left = shapely.difference(left, swath_of_new(q, q2, spacing))
+        # legs a pass replaces were transits, over water the lanes sweep. Only the pieces big
+        # enough for a pass are kept: a piece of a difference lies in a piece before it
+        left = shapely.difference(shapely.multipolygons(pieces), swath_of_new(q, q2, spacing))
         q, tr, passes = q2, tr2, passes + len(ins)
     # a vertex within 2 cm of the one before would be the same waypoint once rounded to 1e-7
     # degree: dropped (the legs then move by under 2 cm, within the sail area's 5 cm inset)
@@ -631,13 +633,13 @@ def _new_leg_index(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     points, in the same order)."""
     if len(after) < 2:
         return np.zeros(0, np.int64)
-    la = np.hstack([after[:-1], after[1:]])
     if len(before) < 2:
-        return np.arange(len(la))
-    lb = np.hstack([before[:-1], before[1:]])
-    _, inv = np.unique(np.vstack([lb, la]), axis=0, return_inverse=True)
-    inv = inv.ravel()
-    return np.flatnonzero(~np.isin(inv[len(lb):], inv[:len(lb)]))
+        return np.arange(len(after) - 1)
+
+    def rows(p):   # each leg's four coordinates as 32 bytes (+ 0.0: -0.0 is 0.0)
+        return np.ascontiguousarray(np.hstack([p[:-1], p[1:]]) + 0.0).view(np.dtype((np.void, 32))).ravel().tolist()
+    old = set(rows(before))
+    return np.flatnonzero([leg not in old for leg in rows(after)])
 
 
 def _new_legs(before: np.ndarray, after: np.ndarray) -> np.ndarray:
