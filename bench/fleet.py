@@ -5,7 +5,7 @@ way of dividing the survey, in one run.
 
 Surveys: ../shared/scenarios/geo/lake-bay (``--clearance 2``; skipped with a note when ../shared
 is absent) and the bundled harbour (``--clearance 1``), 4 m cells, depth 3 m, each launched from
-a dock 25 m outside the survey on the shore nearest the README's launch point (the same dock for
+a dock 25 m outside the survey on the shore nearest docs/survey.md's launch point (the same dock for
 every vehicle and for the single vehicle).
 
 One vehicle: ``gbnn_mission.fleet.divide`` with one start (= ``plan_on_grid`` from the dock);
@@ -44,7 +44,7 @@ import _common as C  # noqa: E402
 MAKESPAN_TARGET = 1.15
 
 #: (name, survey, obstacles, clearance, dock lat/lon): the dock is 25 m outside the survey on the
-#: shore nearest the README's launch point (lake-bay 47.3030,8.5530; harbour -42.87953,147.33073)
+#: shore nearest docs/survey.md's launch point (lake-bay 47.3030,8.5530; harbour -42.87953,147.33073)
 CASES = [
     ("lake-bay", C.SHARED / "geo" / "lake-bay.survey.geojson", [C.SHARED / "geo" / "lake-bay.obstacles.geojson"],
      2.0, (47.30396, 8.55305)),

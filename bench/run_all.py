@@ -3,11 +3,10 @@
     python bench/run_all.py [--quick]
 
 A row script prints, with ``--json``, a JSON list of ``[figure, value, target]`` rows as its last
-line; :data:`ROWS` lists them (bench/scale.py: the README, section Scale; bench/startup.py: section
-Start-up; bench/plan_survey.py --bathymetry: docs/charts.md; bench/link_loss.py: docs/service.md),
-and their rows are printed as one table, each
-figure beside its target, so that a
-regression shows. bench/plan_grid.py (fast mode), bench/grid_paths.py, bench/survey_paths.py,
+line; :data:`ROWS` lists them (bench/scale.py: docs/fast-mode.md; bench/startup.py: docs/cli.md;
+bench/plan_survey.py --bathymetry: docs/charts.md; bench/link_loss.py: docs/service.md), and
+their rows are printed as one table, each figure beside its target, so that a regression shows.
+bench/plan_grid.py (fast mode), bench/grid_paths.py, bench/survey_paths.py,
 bench/compare_bnn.py, bench/upload.py, bench/replan_latency.py and bench/swath.py (docs/swath.md) are
 run when present and their
 output is appended under their names; a missing or failing script is reported and skipped.

@@ -1,4 +1,4 @@
-"""Benchmark: the fast GBNN mode at scale (the README, section Scale). Every big input is generated, seeded.
+"""Benchmark: the fast GBNN mode at scale (docs/fast-mode.md, Figures). Every big input is generated, seeded.
 
     python bench/scale.py [--quick] [--json] [--baseline REV]
 
@@ -168,7 +168,7 @@ def figures(quick: bool, baseline: str | None = BASELINE) -> list[tuple[str, str
         rows.append(("paper-like-30: fast planning, C (auto's; warm)", f"{1000 * p['c']:.1f} ms", "<= 10 ms"))
     rows.append(("paper-like-30: fast planning, numba (warm)", f"{1000 * p['numba']:.1f} ms", "<= 10 ms"))
     rows.append(("paper-like-30: fast planning, numpy (auto's without C)", f"{1000 * p['numpy']:.1f} ms",
-                 "no kernels to load (README, Start-up)"))
+                 "no kernels to load (docs/cli.md, Start-up)"))
     rows.append(("paper-like-30: faithful planning", f"{1000 * p['faithful']:.1f} ms",
                  f"numba is {p['faithful'] / p['numba']:.0f}x faster"))
     for n, obs, target in ((n1, 300 * n1 * n1 // 10**6 or 12, "<= 2 s (issue 13), <= 1 GB"),

@@ -1,4 +1,4 @@
-"""Benchmark: whole-process start-up of the commands a user runs (the README, section Start-up).
+"""Benchmark: whole-process start-up of the commands a user runs (docs/cli.md, Start-up figures).
 
     python bench/startup.py [--repeat N] [--json] [--baseline REV]
 

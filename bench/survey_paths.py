@@ -69,13 +69,13 @@ def cases(quick: bool) -> tuple[list[Case], list[str]]:
     geo = C.SHARED / "geo"
     if (geo / "lake-bay.survey.geojson").exists():
         out.append(Case("lake-bay", geo / "lake-bay.survey.geojson", [geo / "lake-bay.obstacles.geojson"],
-                        clearance=2.0, start=(47.3030, 8.5530), note="--clearance 2 (README, Verified)"))
+                        clearance=2.0, start=(47.3030, 8.5530), note="--clearance 2 (docs/survey.md, Verified)"))
     else:
         notes.append(f"lake-bay skipped: {geo} is absent")
     ex = C.EXAMPLES
-    start = (-42.87953, 147.33073)   # the README's harbour launch point: lane 41 of 45, far from the first
+    start = (-42.87953, 147.33073)   # docs/survey.md's harbour launch point: lane 41 of 45, far from the first
     out.append(Case("harbour", ex / "harbour.survey.geojson", [ex / "harbour.obstacles.geojson"],
-                    clearance=1.0, start=start, note="--clearance 1 (README example)"))
+                    clearance=1.0, start=start, note="--clearance 1 (docs/survey.md example)"))
     out.append(Case("harbour.kml", ex / "harbour.kml", [], clearance=1.0, start=start,
                     note="KML: island and buoy only"))
     out.append(Case("harbour-fence.plan", ex / "harbour-fence.plan", [], clearance=1.0, start=start,

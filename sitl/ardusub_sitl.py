@@ -16,7 +16,7 @@ Parameters come from ``defaults``: the constructor's, else ARDUSUB_SITL_DEFAULTS
 ...     sitl.wait_ready(link)                          # the EKF uses GPS: AUTO is accepted now
 
 Speed-up: :data:`FAITHFUL_SPEEDUP` (10) is the fastest measured to fly like real time on a 2-core
-machine shared with other work (README, "ArduSub SITL in the loop").
+machine shared with other work (docs/testing.md, "ArduSub SITL in the loop").
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Each sub-command lives in its own module of this package with a ``register(subpa
 that adds its parser and sets ``func`` (taking the parsed args, returning an exit code). Errors of
 the package's tree become one line on stderr and exit code 2; nothing else is caught.
 
-Start-up is part of what a user feels (README, section Start-up): only the module of the command
+Start-up is part of what a user feels (docs/cli.md, Start-up): only the module of the command
 being run is imported, so ``gbnn-mission --help`` imports no sub-command at all and each command
 pays only for its own imports. The other commands are listed from :data:`COMMANDS` (name and
 one-line help; tests/cli/test_startup.py checks the lines against each module's own).
@@ -65,7 +65,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     # numpy's OpenBLAS starts a thread per CPU when it is imported: 0.07 s of plan-grid's 0.25 s
-    # start here (README, Start-up). No command does linear algebra big enough to use them, so
+    # start here (docs/cli.md, Start-up). No command does linear algebra big enough to use them, so
     # one, unless the user has set their own.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from gbnn_mission.cli.common import protect_negative_coordinates  # --start -33.85,151.25

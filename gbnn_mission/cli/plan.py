@@ -82,10 +82,10 @@ def register(sub) -> None:
                    help="outputs; parts of a split mission get .partK before the extension")
     p.add_argument("--report", metavar="FILE.json", help="write the JSON report")
     p.add_argument("--algorithm", choices=("gbnn", "bnn"), default="gbnn",
-                   help="planner: gbnn (default) or bnn, the paper's Sec. 3.3 baseline (the README, section The BNN baseline)")
+                   help="planner: gbnn (default) or bnn, the paper's Sec. 3.3 baseline (docs/bnn.md)")
     p.add_argument("--sweep", choices=SWEEPS, default=DEFAULT_SWEEP,
                    help="lanes (default): survey-grade lanes with straight transits; paper: the "
-                        "paper's 8-neighbour rule (the README, section Survey-grade paths)")
+                        "paper's 8-neighbour rule (docs/planner.md, Survey-grade paths)")
     p.add_argument("--png", metavar="FILE.png", help="draw the plan in metres")
     p.add_argument("--html", metavar="FILE.html", help="interactive map, works offline")
     p.add_argument("--html-tiles", metavar="URL_TEMPLATE", default=None,

@@ -40,7 +40,7 @@ def register(sub) -> None:
                    help="paper (default here): the paper's 8-neighbour rule; lanes: survey-grade "
                         "lanes, transits pulled taut (the default of plan and serve)")
     p.add_argument("--mode", choices=MODES, default="fast",
-                   help="GBNN mode: fast (default; the same moves, see the README, section Scale) or faithful "
+                   help="GBNN mode: fast (default; the same moves, see docs/fast-mode.md) or faithful "
                         "(one full network update per move, as in the paper)")
     p.add_argument("--engine", choices=ENGINES, default="auto",
                    help=f"how the fast mode runs: c (compiled kernels, built at install), numba (the "

@@ -30,8 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         f"{DEFAULT_SEPARATION_CELLS:g} cell sizes)")
     p.add_argument("--fleet-method", choices=METHODS, default="strips",
                    help="how the survey is divided: strips (default; bands of lanes), tour (one "
-                        "vehicle's tour cut in N) or darp (weighted Voronoi); the README, section A "
-                        "fleet, compares them")
+                        "vehicle's tour cut in N) or darp (weighted Voronoi); docs/fleet.md "
+                        "compares them")
 
 
 def is_fleet(args: argparse.Namespace) -> bool:

@@ -1,6 +1,6 @@
 """Dividing the cells left to sweep among N vehicles: an order of the cells, cut into N runs.
 
-Two orders, and one partition that is no order (the README, section A fleet, compares them):
+Two orders, and one partition that is no order (docs/fleet.md, Three ways to divide, compares them):
 
 - **strips** (:func:`lane_order`): lane by lane across the survey (grid x, the lane-perpendicular
   axis, then along the lane). A run of it is a band of whole lanes, with at most one lane shared

@@ -107,7 +107,7 @@ def _vehicle_report(fp: FleetPlan, v: VehiclePlan, options: MissionOptions) -> d
 
 def fleet_report(fp: FleetPlan, options: MissionOptions) -> dict:
     """The JSON report of ``plan --vehicles N``: the grid, ``fleet`` (makespan, balance, cells
-    swept twice, separation) and ``vehicles`` (one entry per vehicle; see the README, section A
+    swept twice, separation) and ``vehicles`` (one entry per vehicle; see docs/fleet.md, Planning a
     fleet, for every field)."""
     grid = fp.grid
     durations = [v.duration_s for v in fp.vehicles]

@@ -57,7 +57,7 @@ def reachable_mask(passable: np.ndarray, start: Cell) -> np.ndarray:
     orthogonal ones: the reachable set is the 4-connected component of ``start``, which
     the C library floods (gbnn_mission/native/grid.c; a million cells in milliseconds). Without it,
     scipy.ndimage.label finds it in one linear pass, and maps of at most :data:`SMALL_FILL` cells
-    are flooded in Python: importing scipy costs more than their whole plan (README, section
+    are flooded in Python: importing scipy costs more than their whole plan (docs/cli.md,
     Start-up).
     """
     h, w = passable.shape

@@ -2,7 +2,7 @@
 dialect gives them, without importing the dialect.
 
 The dialect is a megabyte of generated Python: importing it took ~60 ms of a ``plan`` process
-(README, section Start-up), which writes a dozen of its numbers and reads none of its messages.
+(docs/cli.md, Start-up), which writes a dozen of its numbers and reads none of its messages.
 They are here under the dialect's own names, so code reads ``mavcodes.MAV_CMD_NAV_WAYPOINT`` where
 it read ``mavlink.MAV_CMD_NAV_WAYPOINT``, never a bare 16; tests/mission/test_mavcodes.py checks
 every number and every name against the dialect. The code that talks to a vehicle (transport/,

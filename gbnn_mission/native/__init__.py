@@ -2,7 +2,7 @@
 library ``gbnn_mission.native._gbnn`` (setup.py) and called through ctypes.
 
 Why C beside numba: a process that plans pays numba's import and the loading of its cached
-kernels, about 1.3 s, before the first move (README, section Start-up); this library loads in
+kernels, about 1.3 s, before the first move (docs/cli.md, Start-up); this library loads in
 about a millisecond and runs the same arithmetic in the same order (no fused multiply-add, no
 fast-math: the same bits, tested against the numba kernels on every map). The library carries the
 digest of its sources (native/digest.py); one built from other sources than those beside it is

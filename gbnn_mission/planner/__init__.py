@@ -16,7 +16,7 @@ MODES = ("fast", "faithful")
 #: and numba above. The faithful mode always runs on numpy.
 ENGINES = ("auto", "c", "numba", "numpy")
 #: Without the C library, "auto" plans maps of at most this many cells (width x height) on numpy
-#: (README, section Start-up).
+#: (docs/cli.md, Start-up).
 NUMPY_CELLS = 1_600
 
 

@@ -36,7 +36,7 @@ LANE_MOVES = (1, 3, 5, 7)
 #: The "lanes" sweep's extension template: at a lane end, when the next lane reaches at most this
 #: many cells beyond it, sail that extension first and back down over it (to the cell below the
 #: lane change: at most this many cells + 1) instead of leaving it as a pocket to escape to later
-#: (README, section Survey-grade paths).
+#: (docs/planner.md, Survey-grade paths).
 EXTENSION_CELLS = 5
 
 

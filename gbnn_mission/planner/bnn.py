@@ -26,7 +26,7 @@ step recomputes only the cells whose value can change (bnn.c's header says why t
 
 The vehicle makes one move per ``move_time`` of network time, default 0.05 = 1/A, the passive
 decay's time constant (ten steps of h). Neither paper gives a figure, and the number of stays
-scales with 1/move_time: the README, section The BNN baseline measures the sensitivity.
+scales with 1/move_time: docs/bnn.md measures the sensitivity.
 Next cell: the base class's Fig. 3 templates and Eq. 5 rule while an uncovered neighbour exists.
 At a deadlock (none uncovered), Yang & Luo's behaviour as the seed paper describes it (Sec. 3.3,
 Table 2): the vehicle STAYS in its cell while the cell's own activity is at least that of every

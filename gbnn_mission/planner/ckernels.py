@@ -58,7 +58,7 @@ def _bind():
 
 def threads_wanted() -> int:
     """GBNN_MISSION_THREADS if set, else 1 (no helper threads). Helpers pay on an idle machine
-    (README, section Scale) and cost time on a busy one, where a helper that is not running holds
+    (docs/fast-mode.md, Engines) and cost time on a busy one, where a helper that is not running holds
     up the update it has started; so they are asked for, not assumed."""
     raw = os.environ.get("GBNN_MISSION_THREADS", "").strip()
     if raw:

@@ -5,7 +5,7 @@ is OpenStreetMap's standard tiles; ``plan --html-tiles`` and ``service.tiles_url
 at the user's own tile server or a provider that allows their use.
 
 OpenStreetMap's tile policy requires a Referer from browsers, and a page opened from a file
-(``file://``) sends none: OSM refuses such pages (README, section Planning a survey, ``--html``).
+(``file://``) sends none: OSM refuses such pages (docs/export.md, ``--html``).
 Served over ``http://127.0.0.1`` (``gbnn-mission view FILE.html``, or ``serve``'s live page) the
 page sends its origin as the Referer (:data:`REFERRER_POLICY`).
 

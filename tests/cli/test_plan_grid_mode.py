@@ -1,4 +1,4 @@
-"""plan-grid --mode fast|faithful and --quiet (the README, section Scale)."""
+"""plan-grid --mode fast|faithful and --quiet (docs/fast-mode.md)."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""Start-up: a command imports what it needs when it needs it (README, section Start-up).
+"""Start-up: a command imports what it needs when it needs it (docs/cli.md, Start-up).
 
 Each case runs the command in a fresh interpreter and looks at what it imported (sys.modules):
 a behaviour test, not a timing one (bench/startup.py times them).

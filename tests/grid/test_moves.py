@@ -63,7 +63,7 @@ def test_geodesic_and_dag_agree_on_length():
 
 
 def test_small_maps_flood_to_the_same_component_as_scipy_labels():
-    # maps up to SMALL_FILL cells are flooded in Python (no scipy import, README Start-up)
+    # maps up to SMALL_FILL cells are flooded in Python (no scipy import, docs/cli.md, Start-up)
     from scipy import ndimage
 
     from gbnn_mission.grid.moves import SMALL_FILL, _flood4
