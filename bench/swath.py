@@ -32,7 +32,9 @@ peer-with-laps' share; length <= the peer-with-laps' and, on lake-bay at 4 m, <=
 without laps; no leg outside or into a keepout. Then the planning time of the 2 km square at 2 m
 (40 obstacles, bench/_common.py): ``plan_survey`` of the code before the edge stage (the parent
 of the commit that added path/swath.py, or ``--base REV``, checked out in a worktree) and of this tree, in alternate child processes,
-each warmed by one plan first, median of 3: the ratio (target <= 1.2). ``--quick`` skips it.
+each warmed by one plan first, median of 3: the ratio (target <= 1.2); and where this tree's time
+goes (the same plan once more in each of its child processes, its steps timed: not in the ratio).
+``--quick`` skips it.
 """
 
 from __future__ import annotations
@@ -110,7 +112,7 @@ def judge(plan, margin: float = 0.0) -> dict:
     st = C.polyline_stats(track)
     chk = C.leg_checks(track, g)
     out = {"share": swept_share(track, water_m(g), g.cell_size), "length_m": st["length_m"],
-           "waypoints": plan.report["waypoint_count"], "legs_outside": chk["legs_outside"],
+           "waypoints": plan.report["waypoint_count"], "collinear": collinear(track), "legs_outside": chk["legs_outside"],
            "legs_in_keepout": chk["legs_in_keepout"], "report_share": plan.report["swept_share"]}
     if margin > 0:
         import shapely
@@ -118,6 +120,18 @@ def judge(plan, margin: float = 0.0) -> dict:
         legs = shapely.linestrings(np.stack([track[:-1], track[1:]], axis=1))
         out["legs_in_margin"] = int(np.count_nonzero(~shapely.covers(inner, legs[1:])))  # the launch leg aside
     return out
+
+
+def collinear(track, tol_m: float = 0.01) -> int:
+    """The vertices of a track within ``tol_m`` of the straight leg between their neighbours,
+    going on forward: a waypoint that could be dropped without moving the track by more."""
+    t = np.asarray(track, float)
+    if len(t) < 3:
+        return 0
+    ab, ac = t[1:-1] - t[:-2], t[2:] - t[:-2]
+    off = np.abs(ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]) / np.maximum(np.hypot(*ac.T), 1e-12)
+    on = np.einsum("ij,ij->i", ab, t[2:] - t[1:-1]) > 0
+    return int(np.count_nonzero(on & (off < tol_m)))
 
 
 def peer(plan, laps: bool) -> dict:
@@ -193,7 +207,8 @@ def fmt(res: dict) -> str:
         bad = [k for k, v in ch.items() if not v]
         lines.append(f"| {r['survey']} | " + " | ".join(cells) + f" | {'PASS' if not bad else 'FAIL: ' + ', '.join(bad)} |")
     lines.append("\nPath against the peer, waypoints, and what --edge-margin costs (kept design):\n")
-    head = "| survey | kept / peer | kept / peer + laps | waypoints centres / kept | margin 1 m: share (legs in margin) | margin 2 m |"
+    head = ("| survey | kept / peer | kept / peer + laps | waypoints centres / kept (within 1 cm of their neighbours' "
+            "line) | margin 1 m: share (legs in margin) | margin 2 m |")
     lines += [head, "|" + "---|" * (head.count("|") - 1)]
     for r in res["rows"]:
         k, c = r["designs"]["kept"], r["designs"]["centres"]
@@ -201,7 +216,7 @@ def fmt(res: dict) -> str:
         rp = f"{k['length_m'] / p['length_m']:.3f}" if p and "error" not in p else "-"
         rl = f"{k['length_m'] / pl['length_m']:.3f}" if pl and "error" not in pl else "-"
         m = [f"{r['margins'][x]['share']:.4f} ({r['margins'][x]['legs_in_margin']})" for x in (1.0, 2.0)]
-        lines.append(f"| {r['survey']} | {rp} | {rl} | {c['waypoints']} / {k['waypoints']} | {m[0]} | {m[1]} |")
+        lines.append(f"| {r['survey']} | {rp} | {rl} | {c['waypoints']} / {k['waypoints']} ({k['collinear']}) | {m[0]} | {m[1]} |")
     npass = sum(all(checks(r).values()) for r in res["rows"])
     lines.append(f"\nTargets: {npass}/{len(res['rows'])} surveys PASS" + ("" if npass == len(res["rows"]) else " -> FAIL"))
     if "timing" in res:
@@ -210,6 +225,9 @@ def fmt(res: dict) -> str:
                      f"processes): before ({t['base']}) {t['before_s']:.2f} s, now {t['now_s']:.2f} s, ratio "
                      f"{t['ratio']:.2f} (target <= {TIME_RATIO}) {'PASS' if t['ratio'] <= TIME_RATIO else 'FAIL'}; "
                      f"swept share before {t['before_share']}, now {t['now_share']:.4f}")
+        if t.get("parts"):
+            lines.append("Where the time goes (this tree, the same plan again with its steps timed, median): "
+                         + ", ".join(f"{k} {v:.2f} s" for k, v in t["parts"].items()))
     return "\n".join(lines)
 
 
@@ -219,6 +237,7 @@ from pathlib import Path
 sys.path.insert(0, sys.argv[2])
 import _common as C
 from gbnn_mission.geo.survey import Survey
+import gbnn_mission.pipeline as P
 from gbnn_mission.pipeline import plan_survey
 with tempfile.TemporaryDirectory() as d:
     s, o = C.survey_files(Path(d), 2000.0, 40)
@@ -228,7 +247,28 @@ with tempfile.TemporaryDirectory() as d:
     t0 = time.perf_counter()
     plan = plan_survey(survey, cell_size=2.0)
     dt = time.perf_counter() - t0
-print(json.dumps({"seconds": dt, "share": plan.report.get("swept_share")}))
+    parts = {}
+    if len(sys.argv) > 3:   # where the time goes: the same plan again, its steps timed
+        import gbnn_mission.path.swath as S
+        def timed(mod, name, label):
+            f = getattr(mod, name)
+            def g(*a, **k):
+                t = time.perf_counter()
+                try:
+                    return f(*a, **k)
+                finally:
+                    parts[label] = parts.get(label, 0.0) + time.perf_counter() - t
+            setattr(mod, name, g)
+        steps = ((P, "run_planner", "planner"), (P, "complete_edges", "edge stage"),
+                 (S, "unswept", "its water left unswept (2 swaths of the track)"),
+                 (S, "_extend", "its lane ends"), (S, "_passes", "its passes"),
+                 (S, "_insertions", "their insertion"), (P, "measure_swept", "report swept share"))
+        for mod, name, label in steps:
+            timed(mod, name, label)
+        t0 = time.perf_counter()
+        plan_survey(survey, cell_size=2.0)
+        parts = {"plan": time.perf_counter() - t0, **{lb: parts[lb] for _, _, lb in steps if lb in parts}}
+print(json.dumps({"seconds": dt, "share": plan.report.get("swept_share"), "parts": parts}))
 """
 
 
@@ -256,7 +296,8 @@ def timing(base: str, repeat: int) -> dict:
             got = {k: [] for k in sides}
             for _ in range(repeat):
                 for k, root in sides.items():
-                    out = subprocess.run([C.PY, "-c", CHILD, str(root), str(root / "bench")], cwd=root,
+                    out = subprocess.run([C.PY, "-c", CHILD, str(root), str(root / "bench"),
+                                          *(["parts"] if k == "now" else [])], cwd=root,
                                          capture_output=True, text=True, timeout=900,
                                          env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin"})
                     if out.returncode:
@@ -265,9 +306,10 @@ def timing(base: str, repeat: int) -> dict:
         finally:
             subprocess.run(["git", "-C", str(repo), "worktree", "remove", "--force", str(wt)], capture_output=True)
     med = {k: float(np.median([g["seconds"] for g in v])) for k, v in got.items()}
+    parts = {k: float(np.median([g["parts"][k] for g in got["now"]])) for k in got["now"][0].get("parts", {})}
     return {"base": base, "repeat": repeat, "before_s": med["before"], "now_s": med["now"],
             "ratio": med["now"] / med["before"], "before_share": got["before"][0]["share"],
-            "now_share": got["now"][0]["share"], "runs": got}
+            "now_share": got["now"][0]["share"], "parts": parts, "runs": got}
 
 
 def main(argv=None) -> int:

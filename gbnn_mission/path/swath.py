@@ -552,30 +552,31 @@ def _apply(track: np.ndarray, transit: np.ndarray, ins) -> tuple[np.ndarray, np.
     by_leg: dict[int, list] = {}
     for k, t, q, repl in ins:
         by_leg.setdefault(k, []).append((t, q, repl))
-    pts, tr = [track[0]], []
     n = len(track)
-    for k in range(n):
-        for t, q, repl in sorted(by_leg.get(k, []), key=lambda x: x[0]):
-            if k == n - 1:   # after the last vertex
-                for c in q:
-                    pts.append(c)
-                    tr.append(False)
-                continue
-            if not repl:
-                x = track[k] + (track[k + 1] - track[k]) * t
-                if math.dist(x, pts[-1]) > 1e-9:
-                    pts.append(x)
-                    tr.append(bool(transit[k]))
-            for c in q:
-                pts.append(c)
-                tr.append(False)
+    pts, tr = [track[:1]], []   # runs of points; the flag of the leg into each
+    done = 0                     # the last vertex of the track emitted
+    for k in sorted(by_leg):
+        pts.append(track[done + 1:k + 1])
+        tr.append(transit[done:k])
+        here = sorted(by_leg[k], key=lambda x: x[0])
+        for t, q, repl in here:
+            if k < n - 1 and not repl:   # out from the point x of the leg (its end returns to x)
+                pts.append((track[k] + (track[k + 1] - track[k]) * t)[None])
+                tr.append(transit[k:k + 1])
+            pts.append(np.asarray(q, float).reshape(-1, 2))
+            tr.append(np.zeros(len(pts[-1]), bool))
         if k + 1 < n:
-            replaced = any(r for _, _, r in by_leg.get(k, []))
-            pts.append(track[k + 1])
-            tr.append(False if replaced else bool(transit[k]))
-    p = np.asarray(pts, float)
+            replaced = any(r for _, _, r in here)
+            pts.append(track[k + 1:k + 2])
+            tr.append(np.array([False if replaced else bool(transit[k])]))
+            done = k + 1
+        else:
+            done = n - 1
+    pts.append(track[done + 1:])
+    tr.append(transit[done:])
+    p = np.vstack(pts)
+    t_arr = np.concatenate(tr).astype(bool)
     keep = np.r_[True, np.hypot(*np.diff(p, axis=0).T) > 1e-9]
-    t_arr = np.asarray(tr, bool)
     return p[keep], t_arr[keep[1:]]
 
 
