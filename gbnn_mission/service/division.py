@@ -195,8 +195,14 @@ class Division:
 
     def _divide_one(self, v, reason: str, *, since: float, first: bool) -> None:
         """The only vehicle that takes part takes every cell, replanned as any vehicle is."""
-        self._set_owner(lambda o: o.fill(v.index))
-        self._planned_free = self.free()
+        free = self.free()
+        left = free & ~self.covered()
+
+        def assign(owner):  # as a division does: the cells left, none covered
+            owner.fill(-1)
+            owner[left] = v.index
+        self._set_owner(assign)
+        self._planned_free = free
         v.pending = v.recheck = None
 
         def run():
