@@ -144,13 +144,16 @@ class FleetSection(_Strict):
     method: Literal["strips", "tour", "darp"] = "strips"
     #: least distance between two vehicles at the same estimated time (default 2 cell sizes)
     separation_m: float | None = Field(default=None, ge=0)
-    #: no HEARTBEAT from a vehicle for this long (wall seconds): it has dropped out
+    #: no HEARTBEAT from a vehicle for this long (wall seconds): it drops out, while another
+    #: vehicle can take its share (alone, a lost link waits: vehicle.link_timeout_s)
     silent_s: float = Field(default=3.0, gt=0)
-    #: a vehicle that dropped out is given a share again once heard this long again and armable
+    #: a vehicle that dropped out is given a share again once heard this long again, with no
+    #: failsafe text, and armed this long (disarmed: only one out for its link; docs/fleet.md)
     rejoin_s: float = Field(default=5.0, ge=0)
-    #: a STATUSTEXT containing one of these (any case) drops the vehicle out
+    #: a STATUSTEXT containing one of these (any case; not the GCS failsafe's) drops the vehicle out
     failsafe_texts: list[str] = ["failsafe"]
-    #: seconds between attempts to reconnect a silent vehicle
+    #: the longest wait between reconnect attempts of every vehicle (caps vehicle.reconnect_max_s),
+    #: and between attempts to connect one that did not answer at start
     reconnect_s: float = Field(default=1.0, gt=0)
     #: balancing rounds of a division (each plans every vehicle's part once; 2 keeps a
     #: re-division within its 2 s: bench/fleet_serve.py)
@@ -308,7 +311,7 @@ class ServiceConfig(_Strict):
 
     @property
     def is_fleet(self) -> bool:
-        """True when the config has [[vehicle]] entries (served by the fleet service)."""
+        """True when the config has [[vehicle]] entries (a fleet; the same service)."""
         return bool(self.vehicles)
 
     @classmethod

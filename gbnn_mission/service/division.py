@@ -207,8 +207,10 @@ class Division:
 
         def run():
             t = self._replan_vehicle(v, reason, first=first, since=since)
-            rec = {"reason": reason, "vehicles": [v.name], "verified_s": {} if t is None else
-                   {v.name: round(t - since, 4)}}
+            rec = {"reason": reason, "vehicles": [v.name], "cells": int(left.sum()),
+                   # a whole plan (no horizon) sweeps every cell it can reach: none left unswept
+                   "unswept": 0 if t is not None and v.plan_complete else None,
+                   "verified_s": {} if t is None else {v.name: round(t - since, 4)}}
             if t is not None:
                 rec["all_verified_s"] = rec["verified_s"][v.name]
             self.divisions.append(rec)
@@ -280,7 +282,8 @@ class Division:
         """Hand vehicle ``v`` its share's plan ``vp`` (a :class:`~gbnn_mission.fleet.VehiclePlan`)
         by the one hand-over (:meth:`Service._hand_over`); the monotonic time of its read-back."""
         path = vp.plan.result.path
-        if len(path) <= 1 or not vp.plan.missions:
+        if not vp.plan.missions or not len(path):
+            # nothing to sail (a share of one cell is sailed: holding off its centre covers nothing)
             v.state = "done"
             return time.monotonic()
         marks: dict[str, float] = {}

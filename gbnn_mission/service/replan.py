@@ -9,8 +9,8 @@ planner moves are planned: the same planner, stopped early (GBNN is steppable an
 so those moves are exactly the first moves of the whole plan), and the same route and mission
 building, the part ending at its last waypoint without an end item, as a split mission's parts
 do. The rest is planned when that part is done. Planning a remainder of 250,000 cells takes
-about a second; a horizon of :data:`HORIZON_MOVES` a few tens of milliseconds (README, section
-Replan latency).
+about a second; a horizon of :data:`HORIZON_MOVES` a few tens of milliseconds (docs/service.md,
+section Replan latency).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from gbnn_mission.planner import make_planner
 from gbnn_mission.planner.base import CoveragePlanner, sweep_moves
 
 #: Planner moves a horizon replan plans (one cell each): 40 km of survey at 4 m cells, 10 km at
-#: 1 m; planned in about 40 ms on a 250,000-cell map (README, section Replan latency).
+#: 1 m; planned in about 40 ms on a 250,000-cell map (docs/service.md, Replan latency).
 HORIZON_MOVES = 10_000
 
 #: the 8 headings, for snapping the vehicle's heading into the grid

@@ -325,7 +325,9 @@ class Service(ServiceCore, Division):
             return self._dropouts(out, now)
         back = []
         for v in self.vehicles:
-            if v.dropped is not None and v.link is not None and not v.running_job():
+            if v.dropped is not None and v.link is None and not v.running_job() and now >= v.next_connect:
+                self._submit(v, self._connect_again, v)  # not connected at start: tried again
+            elif v.dropped is not None and v.link is not None and not v.running_job():
                 if v.may_rejoin():
                     back.append(v)
                 else:
@@ -333,7 +335,7 @@ class Service(ServiceCore, Division):
         if back:
             for v in back:
                 v.rejoin()
-                v.say("rejoin", f"back (heard for {self.cfg.fleet.rejoin_s:g} s, armed): it is given a share")
+                v.say("rejoin", f"back (heard for {self.cfg.fleet.rejoin_s:g} s): it is given a share")
             return self._divide(f"{', '.join(v.name for v in back)} back", since=now)
         if self._retry_at is not None and now >= self._retry_at:
             self._retry_at = None
@@ -351,8 +353,11 @@ class Service(ServiceCore, Division):
         """One vehicle's turn of the loop (no job of its runs): its link, its disarms, what is
         due. Returns why it drops out of the fleet, or None."""
         st = v.status()
+        silent = v.silent_for()
+        if silent >= self.cfg.fleet.silent_s and self._can_take_over(v):
+            return f"link silent: no HEARTBEAT for {silent:.1f} s (fleet.silent_s {self.cfg.fleet.silent_s:g})"
         if self._link_watch(v, st):
-            return self._dropout_cause(v, silent=True)
+            return None
         cause = self._disarm_watch(v, st)
         if cause is not None:
             return cause or None
@@ -390,12 +395,6 @@ class Service(ServiceCore, Division):
     def _can_take_over(self, v: Vehicle) -> bool:
         """Another vehicle takes part and can be given ``v``'s share (the link up)."""
         return any(o is not v and not o.lost() for o in self.active())
-
-    def _dropout_cause(self, v: Vehicle, *, silent: bool) -> str | None:
-        silent_s = v.silent_for()
-        if silent and silent_s >= self.cfg.fleet.silent_s and self._can_take_over(v):
-            return f"link silent: no HEARTBEAT for {silent_s:.1f} s (fleet.silent_s {self.cfg.fleet.silent_s:g})"
-        return None
 
     # -- the link and the vehicle's own decisions ---------------------------------------------
 
@@ -495,30 +494,25 @@ class Service(ServiceCore, Division):
         return f"disarmed, not by the service ({why})" if others else ""
 
     def _watch_dropped(self, v: Vehicle) -> None:
-        """A vehicle out of the fleet, heard: brake it if it still sails (its share was given to
-        the others), arm it again after its GCS failsafe when it may rejoin."""
+        """A vehicle out of the fleet, heard: braked if it still sails (its share was given to the
+        others). It rejoins by :meth:`Vehicle.may_rejoin` (a disarmed one is armed by the
+        division's hand-over, as at the start, only where that rule allows)."""
         st = v.status()
         if v.lost():
             v.back_at = time.monotonic()  # counted from when it is heard again
-            return
-        if st.armed and st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED):
+        elif st.armed and st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED):
             self._submit(v, handoff.brake, v.link)
-        elif (not st.armed and v.dropped.startswith("link silent") and v.cfg.rearm_after_failsafe
-              and time.monotonic() - max(v.back_at, v.dropped_at) >= self.cfg.fleet.rejoin_s):
-            self._submit(v, self._rearm, v)
 
-    def _rearm(self, v: Vehicle) -> None:
-        """POSHOLD, then arm (an ArduSub in AUTO would sail its old mission the moment it arms);
-        a refusal is reported and tried again after ``fleet.rejoin_s``."""
+    def _connect_again(self, v: Vehicle) -> None:
+        """A vehicle not connected at start is tried again every ``fleet.reconnect_s``."""
         try:
-            if v.link.status().mode != ArduSubMode.POSHOLD:
-                v.link.set_mode(ArduSubMode.POSHOLD)
-            v.link.arm()
-            v.say("rearmed", "armed in POSHOLD after its link loss (vehicle.rearm_after_failsafe)")
-        except TransportError as err:
+            v.connect()
             v.back_at = time.monotonic()
-            v.say("rejoin-refused", f"heard again but not armable ({err}); tried again in "
-                  f"{self.cfg.fleet.rejoin_s:g} s", result=err.result, call=err.call)
+            v.state = "dropped"
+            v.say("reconnected", f"heard on {v.cfg.connect}; it rejoins after fleet.rejoin_s")
+        except (TransportError, InputError, OSError) as err:
+            v.last_error = f"connect: {err}"
+            v.next_connect = time.monotonic() + self.cfg.fleet.reconnect_s
 
     def _dropouts(self, out, detected: float) -> None:
         """Take the vehicles of ``out`` [(vehicle, cause)] out and divide what is left among the rest."""
@@ -664,7 +658,7 @@ class Service(ServiceCore, Division):
                     r = self._plan_rest(v, free, lat, lon, horizon)
                     marks["items"] = time.monotonic()
                 self._where_event(v, r, lat, lon)
-                v.unreachable = r.unreachable_cells
+                v.unreachable, v.plan_complete = r.unreachable_cells, r.complete
                 if r.done or not r.missions:
                     v.retry_at, v.attempts = None, 0
                     v.say("vehicle-done", f"{reason}: nothing reachable of its share is left to cover; "

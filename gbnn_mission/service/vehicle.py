@@ -122,10 +122,14 @@ class Vehicle:
         #: (monotonic, text) of the latest failsafe STATUSTEXT (fleet.failsafe_texts)
         self.failsafe: tuple[float, str] | None = None
         self._armed_at: float | None = None  # armed since (monotonic), while it is out
+        #: (monotonic) the next try of a vehicle not connected at start
+        self.next_connect = 0.0
         #: its first start in this run was confirmed (transport/start.py confirm_start)
         self.confirmed = False
         #: navigable cells its last replan found it could not reach
         self.unreachable = 0
+        #: its last replan planned every cell left (no horizon)
+        self.plan_complete = False
 
     def say(self, kind: str, message: str, **fields) -> None:
         """An event of this vehicle (named in the message in a fleet; ``vehicle`` always)."""
@@ -178,9 +182,9 @@ class Vehicle:
         return self.link is not None and self.link.link_lost()
 
     def silent_for(self) -> float:
-        """Wall seconds since its last HEARTBEAT (0 while the link is up)."""
+        """Wall seconds since its last HEARTBEAT (0 before the first)."""
         st = self.status()
-        if not self.lost() or st is None or st.heartbeat_at is None:
+        if st is None or st.heartbeat_at is None:
             return 0.0
         return time.monotonic() - st.heartbeat_at
 
@@ -322,17 +326,22 @@ class Vehicle:
     def may_rejoin(self) -> bool:
         """A vehicle that dropped out may take a share again: heard without a break for
         ``fleet.rejoin_s`` since it dropped out (or its link came back), no failsafe text in that
-        time, and armed (by the service after a GCS failsafe, else by someone else: a vehicle a
-        leak or the battery disarmed is never armed unasked)."""
+        time, and armed for ``rejoin_s`` (by someone else: a vehicle a leak or the battery disarmed
+        is never armed unasked). Disarmed, only one that was out for its link: not connected at
+        the start, or silent (then found disarmed, as its GCS failsafe does, with
+        ``vehicle.rearm_after_failsafe``); the division's hand-over arms it, as at the start."""
         if self.dropped is None or self.link is None or self.lost() or self.running_job():
             return False
         now = time.monotonic()
         if not self.status().armed:
             self._armed_at = None
-            return False
-        if self._armed_at is None:
+            if not (self.dropped.startswith("not connected")
+                    or (self.dropped.startswith("link silent") and self.cfg.rearm_after_failsafe)):
+                return False
+        elif self._armed_at is None:
             self._armed_at = now  # armed (or still armed) from here: counted for rejoin_s too
-        since = max(self.dropped_at, self.back_at, self._armed_at, self.failsafe[0] if self.failsafe else 0.0)
+        since = max(self.dropped_at, self.back_at, self._armed_at or 0.0,
+                    self.failsafe[0] if self.failsafe else 0.0)
         return now - since >= self.fleet.rejoin_s
 
     def rejoin(self) -> None:

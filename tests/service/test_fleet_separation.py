@@ -113,7 +113,7 @@ def status_at(n, e, *, sailing=False, seq=1, z=-2.0):
 
 @pytest.fixture
 def two(tmp_path, survey_file):
-    """A fleet service for two vehicles (never started: no link, no thread); speed 2 m/s."""
+    """The service with two vehicles (never started: no link, no thread); speed 2 m/s."""
     fake = {"a": SimpleNamespace(url="tcp://127.0.0.1:1", speedup=SPEEDUP),
             "b": SimpleNamespace(url="tcp://127.0.0.1:2", speedup=SPEEDUP)}
     service = Service(fleet_config(tmp_path, survey_file, fake, separation_m=SEP))
