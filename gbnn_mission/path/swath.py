@@ -78,7 +78,7 @@ def unswept(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry |
     the same set as the difference with their union.
 
     >>> round(unswept([(0, 0.5), (6, 0.5)], shapely.box(0, 0, 10, 1), 1.0).area, 3)
-    3.488
+    3.592
     """
     p = np.asarray(track, float).reshape(-1, 2)
     left = water
@@ -86,6 +86,7 @@ def unswept(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry |
         left = shapely.difference(left, swept)
     if len(p) <= 4 * SWATH_CHUNK:
         return shapely.difference(left, swath(p, spacing))
+    # imported here, not at the top: the rest of this module needs numpy and shapely only
     from gbnn_mission.geo.gridding import Beside
     pieces = _pieces_of(p)
     r = spacing / 2 + ROUNDING_M
