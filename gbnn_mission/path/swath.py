@@ -406,7 +406,8 @@ def _candidates(pieces: np.ndarray, contours, safe, spacing: float, safe_in):
     rect = shapely.minimum_rotated_rectangle(pieces)
     poly = np.flatnonzero(shapely.get_type_id(rect) == 3)
     if len(poly):
-        c = shapely.get_coordinates(shapely.get_exterior_ring(rect[poly])).reshape(len(poly), 5, 2)[:, :4]
+        cc, ci = shapely.get_coordinates(shapely.get_exterior_ring(rect[poly]), return_index=True)
+        c = cc[np.searchsorted(ci, np.arange(len(poly)))[:, None] + np.arange(4)]   # each one's 4 corners
         sides = np.hypot(*np.diff(np.concatenate([c, c[:, :1]], axis=1), axis=1).transpose(2, 0, 1))
         k = np.argmax(sides[:, :2], axis=1)   # the long sides are k and k + 2
         row = np.arange(len(poly))
