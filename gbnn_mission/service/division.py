@@ -36,6 +36,10 @@ from gbnn_mission.pipeline import return_route
 from gbnn_mission.service.replan import NoClearLeg, clear_entry
 from gbnn_mission.service.vehicle import at_surface, moving
 
+#: a vehicle gone silent is kept clear of for this long after its last HEARTBEAT, plus its rise
+#: from its depth: its GCS failsafe (FS_GCS_TIMEOUT, 5 s by default; spec/ardusub.md) stops it
+#: once it hears no HEARTBEAT of ours, and we send none to it (vehicle.py drop)
+LOST_FAILSAFE_S = 5.0
 #: a vehicle no launch delay keeps clear of the others yet holds and is checked again this much
 #: later (its own clock, simulated seconds on a sped-up vehicle)
 SEPARATION_RETRY_S = 5.0
@@ -76,6 +80,27 @@ def hold_delay(track: TimedTrack, others, separation_m: float, *, speed_m_s: flo
         if c is None or not c[1] < separation_m:
             return float(d), c
     return None, closest(floor_s)
+
+
+def until(track: TimedTrack, t_end: float) -> TimedTrack:
+    """``track`` up to ``t_end`` s (staying at its end until then if it stays), gone after it.
+
+    >>> tr = until(TimedTrack(np.array([[0.0, 0.0]]), np.zeros(1), stays=True), 7.0)
+    >>> tr.duration_s, tr.stays
+    (7.0, False)
+    """
+    times, pts = track.times, track.points
+    k = int(np.searchsorted(times, t_end))
+    if k >= len(times):
+        if not track.stays:
+            return track
+        return TimedTrack(np.vstack([pts, pts[-1:]]), np.r_[times, max(t_end, times[-1])], stays=False,
+                          waits=track.waits)
+    if k == 0:
+        return TimedTrack(pts[:1], np.zeros(1), stays=False, waits=track.waits)
+    f = (t_end - times[k - 1]) / max(times[k] - times[k - 1], 1e-9)
+    end = pts[k - 1] + (pts[k] - pts[k - 1]) * f
+    return TimedTrack(np.vstack([pts[:k], end]), np.r_[times[:k], t_end], stays=False, waits=track.waits)
 
 
 class Division:
@@ -331,10 +356,20 @@ class Division:
         its mission's items from the one it heads for; waiting: holding where it is (counted
         when in the water) until its launch, then its mission from item 1; otherwise at rest
         where it is, for ever. A vehicle gone silent: where it was last heard, sailing what it
-        sailed then."""
-        st, c = v.lost_share if v.dropped is not None and v.lost_share else (v.status(), v.current)
+        sailed then, for :data:`LOST_FAILSAFE_S` and its rise after its last HEARTBEAT (then its
+        GCS failsafe has stopped it: docs/fleet.md)."""
+        lost = v.dropped is not None and v.lost_share
+        st, c = v.lost_share if lost else (v.status(), v.current)
         if st is None or st.lat is None:
             return None
+        if lost:  # as far as its failsafe lets it sail, from its last fix
+            left = LOST_FAILSAFE_S + descent_time_s(max(0.0, -(st.z or 0.0)))
+            left -= time.monotonic() - (st.heartbeat_at or v.dropped_at)
+            got = self._remaining(v, st, c)
+            return None if got is None or left <= 0 else (until(got[0], left + got[1]), got[1])
+        return self._remaining(v, st, c)
+
+    def _remaining(self, v, st, c):
         here = (st.lat, st.lon)
         surfaced = at_surface(st)
         if v.state == "waiting" and c is not None:

@@ -500,7 +500,9 @@ class Service(ServiceCore, Division):
         st = v.status()
         if v.lost():
             v.back_at = time.monotonic()  # counted from when it is heard again
-        elif st.armed and st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED):
+            return
+        v.link.heartbeats_paused = False  # heard again: our HEARTBEATs keep its GCS failsafe off
+        if st.armed and st.mode in (ArduSubMode.AUTO, ArduSubMode.GUIDED):
             self._submit(v, handoff.brake, v.link)
 
     def _connect_again(self, v: Vehicle) -> None:

@@ -320,6 +320,14 @@ class Vehicle:
         self.pending = self.recheck = None
         self.failsafe = None
         self._armed_at = None
+        if cause.startswith("link silent") and self.link is not None:
+            # it may hear us while we do not hear it: without our HEARTBEATs its GCS failsafe
+            # (FS_GCS_ENABLE) stops it, and the others may take its cells (division.py)
+            self.link.heartbeats_paused = True
+            if not self.link.pauses_heartbeats:
+                self.say("heartbeats-not-paused", f"its {self.link.name} link still sends HEARTBEATs: if it "
+                         "hears us while we do not hear it, its GCS failsafe stays off and it may sail on "
+                         "(use pymavlink for a fleet: docs/fleet.md)")
         with self._tlock:
             self.tracker.break_track()
 
@@ -345,6 +353,8 @@ class Vehicle:
         return now - since >= self.fleet.rejoin_s
 
     def rejoin(self) -> None:
+        if self.link is not None:
+            self.link.heartbeats_paused = False
         self.dropped = None
         self.lost_share = None
         self.state = "idle"

@@ -214,6 +214,8 @@ class MissionTransport(ABC):
     """
 
     name = "base"
+    #: :attr:`heartbeats_paused` stops every HEARTBEAT the vehicle gets from this link
+    pauses_heartbeats = True
 
     def __init__(self, *, attempts: int = 4, command_timeout: float = 1.0, command_retries: int = 5,
                  readback_timeout: float = 12.0, heartbeat_hz: float = 2.0, target_system: int = 1,
@@ -223,6 +225,9 @@ class MissionTransport(ABC):
         self.link_timeout_s, self.reconnect_max_s, self.reconnect = link_timeout_s, reconnect_max_s, reconnect
         #: (monotonic) since when the link is lost (no HEARTBEAT for link_timeout_s), None while up
         self.lost_since: float | None = None
+        #: True: no HEARTBEAT is sent (a fleet vehicle out for its silence: its own GCS failsafe
+        #: then fires even when only its downlink is lost); the link is still read
+        self.heartbeats_paused = False
         #: times the link was lost and heard again
         self.reconnects = 0
         self._link_thread: threading.Thread | None = None
@@ -402,6 +407,8 @@ class MissionTransport(ABC):
         def beat() -> None:
             period = 1.0 / self.heartbeat_hz
             while not self._closed.wait(period):
+                if self.heartbeats_paused:
+                    continue
                 try:
                     self._send_heartbeat()
                 except (OSError, TransportError):

@@ -148,6 +148,9 @@ class MavsdkTransport(MissionTransport):
     """
 
     name = "mavsdk"
+    #: MAVSDK sends HEARTBEATs of its own as a ground station (Configuration): pausing ours
+    #: leaves those, so a vehicle that still hears us keeps its GCS failsafe off
+    pauses_heartbeats = False
 
     def __init__(self, url: str, *, connect_timeout: float = 10.0, mavsdk_timeout: float = 1.0,
                  transfer_timeout: float | None = None, **options):

@@ -30,6 +30,8 @@ from gbnn_mission.transport.base import ArduSubMode, VehicleStatus
 #: seconds of the vehicle's clock the start is watched at least: past ArduSub's 2 s terrain
 #: failsafe recovery (and the 1 s it takes to start the item)
 SETTLE_S = 4.0
+#: a link lost this long (wall seconds) while a start is watched fails it (LINK_LOST)
+LOST_GRACE_S = 3.0
 #: metres closer to the first waypoint that count as sailing towards it
 PROGRESS_M = 1.0
 _M_PER_DEG = 111_320.0
@@ -75,7 +77,8 @@ def _clock(st: VehicleStatus, wall0: float) -> float:
 
 
 def confirm_start(link, mission: Mission, *, seq: int = 1, timeout: float = 30.0, settle_s: float = SETTLE_S,
-                  progress_m: float = PROGRESS_M, texts_since: int | None = None) -> StartConfirmation:
+                  progress_m: float = PROGRESS_M, texts_since: int | None = None,
+                  lost_grace_s: float = LOST_GRACE_S) -> StartConfirmation:
     """Watch a mission just started (``link.start()``) until it is sailing, bounded by ``timeout``
     wall seconds.
 
@@ -90,7 +93,8 @@ def confirm_start(link, mission: Mission, *, seq: int = 1, timeout: float = 30.0
     Raises:
         TransportError: call ``confirm_start``, result ``DISARMED`` (the vehicle disarmed),
             ``MODE_CHANGED`` (it left AUTO), ``NO_PROGRESS`` (not closer within ``timeout``) or
-            ``LINK_LOST`` (the transport declared the link lost meanwhile: retried, never "started");
+            ``LINK_LOST`` (the transport has declared the link lost for ``lost_grace_s``: a lost
+            link is never "started"; a moment's loss is waited out);
             the message carries the vehicle's STATUSTEXTs since the start ("Terrain failsafe...").
     """
     target = first_target(mission, seq)
@@ -107,9 +111,16 @@ def confirm_start(link, mission: Mission, *, seq: int = 1, timeout: float = 30.0
 
     while True:
         st = link.status()
-        if link.link_lost():
-            raise TransportError(f"the start could not be watched: the link was lost (it said: {said()})",
-                                 call="confirm_start", result="LINK_LOST")
+        lost = link.lost_since if link.link_lost() else None
+        if lost is not None and time.monotonic() - lost >= lost_grace_s:
+            raise TransportError(f"the start could not be watched: the link was lost {time.monotonic() - lost:.1f} s "
+                                 f"ago (it said: {said()})", call="confirm_start", result="LINK_LOST")
+        if lost is not None:  # a moment's loss: what the status says is old, wait for the next word
+            try:
+                link.wait_status(lambda s, u=st.updated: s.updated != u, 0.2)
+            except TransportError:
+                pass
+            continue
         if not st.armed:
             raise TransportError(f"the mission did not start: the vehicle disarmed (it said: {said()})",
                                  call="confirm_start", result="DISARMED")

@@ -247,3 +247,17 @@ def test_an_obstacle_replan_that_would_cross_the_other_vehicle_is_delayed(tmp_pa
     when = [(round(e["t"] - time.time() + time.monotonic() - t, 2), e["kind"], e.get("vehicle"))
             for e in service.store.events(5000)]  # seconds from the closest approach
     assert d >= sep, f"{when}: the mocks came within {d:.1f} m of each other while both sailed (separation {sep:g} m)"
+
+
+def test_a_silent_vehicle_is_kept_clear_of_only_until_its_failsafe_has_stopped_it():
+    # its track as far as it can sail before its GCS failsafe (no HEARTBEAT of ours reaches it)
+    # and its rise: after that a share crossing where it was is not held for it for ever
+    from gbnn_mission.service.division import until
+    still = TimedTrack(np.array([[0.0, 0.0]]), np.zeros(1), stays=True, waits=True)
+    lane = TimedTrack(np.array([[-10.0, 0.0], [90.0, 0.0]]), np.array([0.0, 100.0]), stays=False)
+    assert hold_delay(lane, [(still, 0.0)], 5.0)[0] is None, "at rest for ever: no delay clears it"
+    d, _ = hold_delay(lane, [(until(still, 20.0), 0.0)], 5.0)
+    assert d is not None and 15.0 <= d <= 60.0, d  # it reaches the point 10 s in: after the 20 s
+    assert hold_delay(lane, [(until(still, 4.0), 0.0)], 5.0)[0] == 0.0, "gone before it gets there"
+    cut = until(TimedTrack(np.array([[0.0, 0.0], [100.0, 0.0]]), np.array([0.0, 100.0]), stays=True), 30.0)
+    assert cut.duration_s == 30.0 and not cut.stays and np.allclose(cut.points[-1], [30.0, 0.0])

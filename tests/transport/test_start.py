@@ -87,5 +87,5 @@ def test_a_link_lost_while_the_start_is_watched_is_no_start(vehicle_factory, lin
     link.start()
     v.stop()
     with pytest.raises(TransportError, match="link was lost") as err:
-        confirm_start(link, on, timeout=10)
+        confirm_start(link, on, timeout=10, lost_grace_s=1.0)
     assert err.value.result == "LINK_LOST" and err.value.call == "confirm_start"

@@ -239,3 +239,27 @@ def test_pymavlink_reader_stops_when_the_vehicle_closes_the_link(capfd):
     finally:
         link.close()
         v.stop()
+
+
+def test_paused_heartbeats_are_not_sent_and_the_link_is_still_read(vehicle, link_factory):
+    # a fleet vehicle out for its silence gets none of our HEARTBEATs (its GCS failsafe then stops
+    # it even when only its downlink is lost); we still hear it
+    link = link_factory(vehicle)
+    if not link.pauses_heartbeats:  # MAVSDK's own ground-station HEARTBEATs go on
+        assert link.name == "mavsdk"
+        return
+    end = time.monotonic() + 5
+    while vehicle._last_gcs_hb_wall == 0.0 and time.monotonic() < end:
+        time.sleep(0.02)
+    assert vehicle._last_gcs_hb_wall > 0.0, "no HEARTBEAT of ours arrived"
+    link.heartbeats_paused = True
+    time.sleep(0.3)  # one in flight may still land
+    paused_at, beats = vehicle._last_gcs_hb_wall, link.status().heartbeats
+    time.sleep(1.5)
+    assert vehicle._last_gcs_hb_wall == paused_at, "a HEARTBEAT was sent while paused"
+    assert link.status().heartbeats > beats, "the vehicle's HEARTBEATs are still read"
+    link.heartbeats_paused = False
+    end = time.monotonic() + 5
+    while vehicle._last_gcs_hb_wall == paused_at and time.monotonic() < end:
+        time.sleep(0.02)
+    assert vehicle._last_gcs_hb_wall > paused_at, "sent again once resumed"
