@@ -105,7 +105,11 @@ def run_case(name: str, survey: Path, obstacles: list[Path], cell: float, speedu
                         time.sleep(0.005)
                     if svc.vehicles[0].version == v:
                         raise SystemExit(f"{name}: no new mission within 120 s ({svc.last_error})")
-                    rec = svc.store.load_mission(svc.vehicles[0].version)
+                    # the version counts from the read-back; its record is written after the resume
+                    while (rec := svc.store.load_mission(svc.vehicles[0].version)) is None and time.monotonic() < end:
+                        time.sleep(0.005)
+                    if rec is None:
+                        raise SystemExit(f"{name}: no record of mission v{svc.vehicles[0].version} within 120 s")
                     tm = rec["timing"]
                     row = {label: accepted + tm[key] for key, label in STEPS}
                     row["upload + verify"] = tm["verified_s"] - tm["upload_s"]

@@ -173,7 +173,7 @@ class Division:
             def assign(owner):
                 owner.fill(-1)
                 for v, vp in zip(vehicles, fp.vehicles):
-                    owner[vp.part] = v.index
+                    owner[vp.part & ~covered] = v.index  # a share is the cells left
             self._set_owner(assign)
             self._planned_free = free
             jobs = [self._pool.submit(self._give, v, vp, reason, free, first) for v, vp in zip(vehicles, fp.vehicles)]
