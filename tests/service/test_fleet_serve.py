@@ -596,7 +596,7 @@ def test_an_obstacle_posted_while_a_vehicle_replans_is_checked_against_its_new_m
     # before, the vehicle being replanned was logged "kept ... is clear" unchecked and handed the
     # plan made on the old map: it sailed into the obstacle posted meanwhile
     from gbnn_mission.path.route import route_clear
-    from gbnn_mission.service import runner as fleet_module
+    from gbnn_mission.service import handover as fleet_module
 
     service = Service(fleet_config(tmp_path, fleet_files, mocks))
     posted = {}

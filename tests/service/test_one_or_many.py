@@ -107,7 +107,7 @@ def test_the_sonar_alone_sees_a_rock_on_a_lane_and_it_is_sailed_around(tmp_path,
 
 def test_an_obstacle_posted_while_a_vehicle_replans_is_checked_against_its_new_mission(
         tmp_path, fleet_files, crew, monkeypatch):  # noqa: F811
-    from gbnn_mission.service import runner
+    from gbnn_mission.service import handover as runner
 
     service = Service(config(tmp_path, fleet_files, crew))
     trap, posted = {}, {}

@@ -262,7 +262,7 @@ def test_upload_only_then_the_operator_starts_it(tmp_path, survey_file, mock):
 def test_a_replan_that_cannot_be_planned_leaves_the_vehicle_holding(service, mock, monkeypatch):
     """A planning error mid-mission (e.g. --end rtl with home cut off by a new obstacle) is
     reported and retried; the vehicle holds and the old mission is not resumed."""
-    import gbnn_mission.service.runner as runner
+    import gbnn_mission.service.handover as runner
     from gbnn_mission.errors import MissionError
     service.start()
     wait(lambda: service.status()["coverage_rate"] > 0.2, 60, "a fifth covered")
