@@ -144,8 +144,10 @@ def run(args: argparse.Namespace) -> int:
                              end=args.end, descent_depth=descent,
                              max_items=args.max_items, split=not args.no_split,
                              name=Path(args.survey).stem)
-    if args.bathymetry is not None and args.vehicles not in (None, 1):
-        raise ParameterError("--bathymetry plans one vehicle for now; drop --vehicles or the raster")
+    if args.bathymetry is not None and fleet.is_fleet(args) and args.altitude is not None \
+            and args.descent_depth is None:
+        raise ParameterError(f"--bathymetry with --vehicles and --altitude {args.altitude:g}: give --descent-depth "
+                             "M (the descent is taken from the seabed under one vehicle's first waypoint only)")
     if fleet.is_fleet(args):
         return fleet.run_fleet(args, options)
     args.start = args.start[-1] if args.start else None  # one vehicle: the last --start

@@ -66,6 +66,14 @@ def run_fleet(args: argparse.Namespace, options: MissionOptions) -> int:
     keel = keel_safe_depth(depth=-options.z, altitude=options.altitude, under_keel=getattr(args, "under_keel", 0.0))
     survey = Survey.from_file(args.survey, obstacles=args.obstacles, clearance=args.clearance,
                               keel_safe_depth=keel)  # a chart's depth areas shallower than this are obstacles
+    bathy, no_go = None, []
+    if getattr(args, "bathymetry", None) is not None:  # its no-go water is every vehicle's obstacle
+        from gbnn_mission import seabed  # rasterio (GDAL): only with a raster
+        from gbnn_mission.geo.bathymetry import Bathymetry
+        bathy = Bathymetry.from_file(args.bathymetry, area_lonlat=survey.area,
+                                     positive_down=args.bathymetry_positive_down)
+        survey, no_go = seabed.no_go_obstacles(survey, bathy, options, under_keel=args.under_keel,
+                                               max_depth=args.max_depth)
     grid = grid_survey(survey, cell_size=args.cell_size, lane_angle=args.lane_angle, crs=args.crs,
                        max_cells=args.max_cells)
     launches = _launches(args, grid)
@@ -75,6 +83,13 @@ def run_fleet(args: argparse.Namespace, options: MissionOptions) -> int:
     fp = divide(grid, starts, launch_latlons=launches, options=options, method=args.fleet_method,
                 separation_m=args.separation, sweep=args.sweep)
     report = fleet_report(fp, options)
+    if bathy is not None:
+        from types import SimpleNamespace
+
+        from gbnn_mission import seabed
+        every = SimpleNamespace(grid=grid, missions=[m for vp in fp.vehicles for m in vp.plan.missions])
+        report["seabed"] = seabed.seabed_report(every, bathy, no_go, options, under_keel=args.under_keel,
+                                                max_depth=args.max_depth)
     files: dict[Path, str | bytes] = dict(fleet_outputs(fp, args.out, cruise_speed=report["speed_m_s"]))
     if args.report:
         files[Path(args.report)] = json.dumps(report, indent=1, allow_nan=False) + "\n"
@@ -100,6 +115,11 @@ def run_fleet(args: argparse.Namespace, options: MissionOptions) -> int:
         print(f"  vehicle {v['vehicle']}: {v['swept_cells']} cells ({100 * v['share_of_cells']:.1f}%), "
               f"launch +{v['launch_delay_s']:.0f} s, {v['waypoint_count']} waypoints in "
               f"{v['mission_parts']} part(s), about {v['estimated_duration_s'] / 60:.0f} min")
+    if "seabed" in report:
+        sb = report["seabed"]
+        gone = ", ".join(f"{c} {a:.0f} m2" for c, a in sb["no_go_m2"].items()) or "none"
+        print(f"  bathymetry {sb['bathymetry']}: {sb['sign']}; {sb['depth_range_m'][0]:.1f}-"
+              f"{sb['depth_range_m'][1]:.1f} m under the survey; no-go for every vehicle: {gone}")
     for p in written:
         print(f"  wrote {p}")
     return 0

@@ -119,3 +119,30 @@ def test_bad_seabed_options(tmp_path, capsys, extra, match):
                         *extra, "--out", str(tmp_path / "m.waypoints")], capsys)
     assert rc == 2 and err.count("\n") == 1 and match in err, err
     assert not (tmp_path / "m.waypoints").exists()
+
+
+def test_a_fleet_keeps_every_vehicle_out_of_the_no_go_water(tmp_path, capsys):
+    # --bathymetry with --vehicles: the shoal is every vehicle's obstacle (before: refused)
+    tif = depth_raster(tmp_path / "depths.tif")
+    rep = tmp_path / "r.json"
+    rc, out, err = run(["plan", SURVEY, "--bathymetry", str(tif), "--depth", "3", "--under-keel", "1",
+                        "--cell-size", "5", "--vehicles", "2", "--quiet", "--out", str(tmp_path / "m.waypoints"),
+                        "--report", str(rep)], capsys)
+    assert rc == 0, err
+    assert "no-go for every vehicle: shallow water" in out, out
+    r = json.loads(rep.read_text())
+    assert 1600 <= r["seabed"]["no_go_m2"]["shallow water"] < 1940
+    to_ll = Transformer.from_crs(32755, 4326, always_xy=True)
+    shoal = shapely.box(*to_ll.transform(SHOAL[0], SHOAL[1]), *to_ll.transform(SHOAL[2], SHOAL[3]))
+    for k in (1, 2):
+        items = [it for it in read_mission(tmp_path / f"m.v{k}.waypoints").items[1:] if it.has_position]
+        assert items, f"vehicle {k} has no waypoint"
+        legs = shapely.LineString([(it.lon, it.lat) for it in items])
+        assert not legs.intersects(shoal), f"vehicle {k} sails over the shoal"
+
+
+def test_a_fleet_at_an_altitude_over_a_raster_needs_a_descent_depth(tmp_path, capsys):
+    tif = depth_raster(tmp_path / "depths.tif", deep=30.0, shoal=3.0)
+    rc, out, err = run(["plan", SURVEY, "--bathymetry", str(tif), "--altitude", "10", "--vehicles", "2",
+                        "--cell-size", "5", "--quiet", "--out", str(tmp_path / "a.waypoints")], capsys)
+    assert rc == 2 and "--descent-depth" in err and not list(tmp_path.glob("a*.waypoints"))
