@@ -146,3 +146,17 @@ def test_a_fleet_at_an_altitude_over_a_raster_needs_a_descent_depth(tmp_path, ca
     rc, out, err = run(["plan", SURVEY, "--bathymetry", str(tif), "--altitude", "10", "--vehicles", "2",
                         "--cell-size", "5", "--quiet", "--out", str(tmp_path / "a.waypoints")], capsys)
     assert rc == 2 and "--descent-depth" in err and not list(tmp_path.glob("a*.waypoints"))
+
+
+def test_a_bag_file_is_read_as_a_bathymetry(tmp_path, capsys):
+    # a Bathymetry Attributed Grid (GDAL's BAG driver, as rasterio writes it): elevations, negative
+    # down; the shoal is no-go as from a GeoTIFF
+    bag = depth_raster(tmp_path / "depths.bag", negative_up=True, driver="BAG")
+    rep = tmp_path / "r.json"
+    rc, out, err = run(["plan", SURVEY, "--bathymetry", str(bag), "--depth", "3", "--under-keel", "1",
+                        "--cell-size", "5", "--quiet", "--out", str(tmp_path / "m.waypoints"), "--report", str(rep)],
+                       capsys)
+    assert rc == 0, err
+    assert "bathymetry depths.bag: negative up" in out, out
+    sb = json.loads(rep.read_text())["seabed"]
+    assert sb["depth_range_m"] == [3.0, 20.0] and 1600 <= sb["no_go_m2"]["shallow water"] < 1940, sb

@@ -17,9 +17,10 @@ SHOAL = (527100.0, 5252550.0, 527140.0, 5252590.0)
 
 def depth_raster(path: Path, *, deep: float = 20.0, shoal: float = 3.0, cell: float = 2.0,
                  bounds=RASTER_BOUNDS, negative_up: bool = False, crs: str | None = "EPSG:32755",
-                 nodata_box=None, shoal_box=SHOAL) -> Path:
+                 nodata_box=None, shoal_box=SHOAL, driver: str = "GTiff") -> Path:
     """A GeoTIFF of depths ``deep`` m with ``shoal_box`` (UTM; the SHOAL) at ``shoal`` m (as elevations with
-    ``negative_up``); ``nodata_box`` (UTM) is left without data."""
+    ``negative_up``); ``nodata_box`` (UTM) is left without data. ``driver``: GDAL's raster driver
+    (``"BAG"``: a Bathymetry Attributed Grid, elevations as BAG stores them)."""
     import rasterio
     from rasterio.transform import from_origin
 
@@ -36,7 +37,7 @@ def depth_raster(path: Path, *, deep: float = 20.0, shoal: float = 3.0, cell: fl
         d[(xs >= nx0) & (xs <= nx1) & (ys >= ny0) & (ys <= ny1)] = -9999.0
     if negative_up:
         d = np.where(d == -9999.0, d, -d)
-    with rasterio.open(path, "w", driver="GTiff", width=w, height=h, count=1, dtype="float32", crs=crs,
+    with rasterio.open(path, "w", driver=driver, width=w, height=h, count=1, dtype="float32", crs=crs,
                        transform=t, nodata=-9999.0) as ds:
         ds.write(d, 1)
     return path
