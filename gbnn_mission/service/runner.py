@@ -520,7 +520,8 @@ class Service(ServiceCore, Division, HandOver):
                 except TransportError as err:
                     v.say("error", f"could not switch to POSHOLD after its dropout ({err})")
             v.drop(cause)
-            self._set_owner(lambda o, k=v.index: o.__setitem__(o == k, -1))
+            with self._lock:  # no share of its own (the division below records the new shares)
+                self.owner[self.owner == v.index] = -1
             v.say("dropout", f"dropped out ({cause}); its {left} cells left are divided among the others",
                   cause=cause, cells=left)
         self._divide(f"{', '.join(v.name for v, _ in out)} dropped out", since=detected)
