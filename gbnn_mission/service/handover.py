@@ -166,7 +166,11 @@ class HandOver:
             check_rangefinder(v.link, altitudes_m=alts)
         version = v.version + 1
         t0 = marks["upload"] = time.monotonic()
-        v.link.upload(mission)
+        v.uploading = True  # the loop saves no state file meanwhile (runner.py _tick)
+        try:
+            v.link.upload(mission)
+        finally:
+            v.uploading = False
         marks["verified"] = time.monotonic()
         # from here the vehicle holds mission `version`: a failure after this keeps the number
         end = None

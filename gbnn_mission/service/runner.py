@@ -305,8 +305,10 @@ class Service(ServiceCore, Division, HandOver):
             v.follow()
         for v in self.active():
             self._add_sonar_contact(v.sonar, v.name if v.in_fleet else "")
-        if not self._dirty:
-            self._persist()  # after the replans are asked for when an obstacle changed
+        if not self._dirty and not any(v.uploading for v in self.vehicles):
+            # after the replans are asked for when an obstacle changed; not while a vehicle's
+            # upload runs (its item round trips share the interpreter with the files' writing)
+            self._persist()
         now = time.monotonic()
         changed = self._dirty
         if changed:

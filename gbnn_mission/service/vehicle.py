@@ -111,6 +111,7 @@ class Vehicle:
         #: held by whoever hands it a mission or re-divides (one at a time per vehicle)
         self.busy = threading.Lock()
         self.resuming = False  # a hand-over is under way: in AUTO it sails the new mission
+        self.uploading = False  # its mission upload and read-back run
         self._tlock = threading.Lock()  # the tracker and its fixes: the loop's and the reader's
         #: every fix since the loop last followed, in order: (wall time, lon, lat, z, surveying,
         #: vehicle time); wall time None for a reached last waypoint (it covers; no fix of the track)
