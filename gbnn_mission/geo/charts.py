@@ -80,7 +80,8 @@ def read_vector(path: str | Path, *, keel_safe_depth: float) -> ChartRead:
                          f"layers are GeoJSON, KML, Shapefile, GeoPackage, S-57 (.000) or another OGR format") from err
     if not layers:
         raise InputError(f"{path}: no layers in it")
-    chart = [n for n in layers if n.upper() in HAZARD_CLASSES]
+    # in HAZARD_CLASSES' order, as the message lists them (an S-57 cell's layers come by class code)
+    chart = sorted((n for n in layers if n.upper() in HAZARD_CLASSES), key=lambda n: list(HAZARD_CLASSES).index(n.upper()))
     is_chart = bool(opts) or bool(chart)
     if is_chart and not chart:
         raise InputError(f"{path}: a chart with none of the hazard classes {', '.join(HAZARD_CLASSES)} "
@@ -110,7 +111,7 @@ def read_vector(path: str | Path, *, keel_safe_depth: float) -> ChartRead:
 
 def _read_layer(path: Path, layer: str, *, where: str | None, options: dict) -> list[tuple]:
     """(lon/lat geometry, properties) of every feature of ``layer`` with a geometry."""
-    import pyogrio.raw as raw
+    from pyogrio import raw
     from pyogrio.errors import DataLayerError, DataSourceError, FieldError
 
     try:
