@@ -24,7 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from gbnn_mission.errors import PlanningError
-from gbnn_mission.mission.duration import descent_time_s, leg_times_s
+from gbnn_mission.mission.duration import (
+    PAIR_TRACK_ERROR_M,
+    descent_time_s,
+    leg_times_s,
+)
 
 
 @dataclass(frozen=True)
@@ -45,7 +49,7 @@ class TimedTrack:
 
     @classmethod
     def from_points(cls, points_m, *, speed_m_s: float | None = None, depth_m: float | None = None,
-                    stays: bool = True, waits: bool = False) -> "TimedTrack":
+                    stays: bool = True, waits: bool = False) -> TimedTrack:
         """Time ``points_m`` (launch point first) with :func:`leg_times_s`; the first leg takes
         at least the descent to ``depth_m`` (None: the vehicle starts at depth), as in
         :func:`~gbnn_mission.mission.duration.estimate_duration_s`, whose total it equals."""
@@ -102,6 +106,51 @@ def closest_approach(a: TimedTrack, b: TimedTrack, *, delay_a: float = 0.0,
     d = np.hypot(q[:, 0], q[:, 1])
     i = int(np.argmin(d))
     return float(d[i]), float(t[i] + s[i] * (t[i + 1] - t[i]))
+
+
+#: ArduSub keeps to the waypoint polyline within this (m): the most the SITL's flown tracks strayed
+#: sideways off it (0.66 m; bench/duration_fit.py, "sideways off the waypoint polyline")
+CROSS_TRACK_M = 0.7
+
+
+def model_clearance(a: TimedTrack, b: TimedTrack, separation_m: float, *, delay_a: float = 0.0,
+                    delay_b: float = 0.0, speed_m_s: float = 1.0) -> tuple[float, float, float, float]:
+    """How far ``a`` and ``b`` stay clear of ``separation_m`` when the duration model times them
+    no better than it was measured to: ``(slack m, distance m, fleet time s, needed m)`` at the
+    approach that comes the most short (``slack`` = distance - needed, negative when too close);
+    ``(inf, inf, nan, needed)`` when they are never in the water together.
+
+    The model's error is along the track (ArduSub keeps to the waypoint polyline, within
+    :data:`CROSS_TRACK_M`, but not to the model's pace along it): each vehicle is where the model
+    puts it a little earlier or later. So the pair is checked for every shift of one's timing
+    against the other's up to the time their measured error takes to sail
+    (:data:`~gbnn_mission.mission.duration.PAIR_TRACK_ERROR_M` / ``speed_m_s``), in steps of at
+    most a second (what a step may miss is added to what is needed, as are both sideways errors).
+    A vehicle at rest is where it is whatever the timing: a lane that passes a vehicle holding
+    for good needs only the separation, one that crosses another's lane the model's error too.
+
+    >>> still = TimedTrack(np.array([[0.0, 8.0]]), np.zeros(1), stays=True)
+    >>> lane = TimedTrack(np.array([[-20.0, 0], [20, 0]]), np.array([0.0, 40]), stays=True)
+    >>> round(model_clearance(lane, still, 5.0)[0], 1)  # passes 8 m off one at rest for good
+    1.1
+    >>> cross = TimedTrack(np.array([[0.0, -40], [0, 40]]), np.array([0.0, 80]), stays=False)
+    >>> round(closest_approach(lane, cross, delay_b=-10.0)[0], 1)  # crosses 10 s after the lane
+    7.1
+    >>> model_clearance(lane, cross, 5.0, delay_b=-10.0)[0] < 0  # within the model's error
+    True
+    >>> model_clearance(lane, cross, 5.0)[0] > 0  # 20 s after: clear of it
+    True
+    """
+    shift = PAIR_TRACK_ERROR_M / max(speed_m_s, 1e-9)
+    n = math.ceil(2 * shift) + 1
+    step = 2 * shift / (n - 1)
+    need = separation_m + 2 * CROSS_TRACK_M + 0.5 * step * speed_m_s
+    best = (math.inf, math.nan)
+    for r in np.linspace(-shift, shift, n):
+        d, t = closest_approach(a, b, delay_a=delay_a, delay_b=delay_b + float(r))
+        if d < best[0]:
+            best = (d, t)
+    return best[0] - need, best[0], best[1], need
 
 
 def fleet_closest(tracks, delays) -> Closest | None:
@@ -181,4 +230,4 @@ def separate(tracks, separation_m: float, *, speed_m_s: float = 1.0,
     return delays, fleet_closest(tracks, delays)
 
 
-__all__ = ["TimedTrack", "Closest", "closest_approach", "fleet_closest", "separate", "delay_steps"]
+__all__ = ["CROSS_TRACK_M", "Closest", "TimedTrack", "closest_approach", "delay_steps", "fleet_closest", "model_clearance", "separate"]

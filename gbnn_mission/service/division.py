@@ -12,6 +12,7 @@ launch delay that does (:func:`hold_delay`).
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from concurrent.futures import wait as wait_futures
 
@@ -27,7 +28,12 @@ from gbnn_mission.errors import (
 )
 from gbnn_mission.fleet import divide
 from gbnn_mission.fleet.assign import DEFAULT_SEPARATION_CELLS
-from gbnn_mission.fleet.separation import TimedTrack, closest_approach, delay_steps
+from gbnn_mission.fleet.separation import (
+    TimedTrack,
+    closest_approach,
+    delay_steps,
+    model_clearance,
+)
 from gbnn_mission.geo.launch import launch_entry
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import build_mission
@@ -46,8 +52,10 @@ SEPARATION_RETRY_S = 5.0
 
 
 def hold_delay(track: TimedTrack, others, separation_m: float, *, speed_m_s: float = 1.0,
-               max_delay_s: float | None = None, floor_s: float = 0.0):
-    """The shortest delay that keeps ``track`` ``separation_m`` clear of every other track.
+               max_delay_s: float | None = None, floor_s: float = 0.0, model_error: bool = False):
+    """The shortest delay that keeps ``track`` ``separation_m`` clear of every other track (plus
+    the duration model's error while they move, with ``model_error``:
+    :func:`~gbnn_mission.fleet.separation.model_clearance`).
 
     ``track`` is a vehicle's new mission timed from now (``waits``: it holds at its first point
     until its delay is over, in the water); ``others`` is [(TimedTrack, delay_s)], the other
@@ -56,8 +64,9 @@ def hold_delay(track: TimedTrack, others, separation_m: float, *, speed_m_s: flo
     up to ``max_delay_s`` (default: a quarter of the track's duration, at least 10 minutes).
 
     Returns ``(delay_s, closest)``: ``delay_s`` None when no delay tried keeps it clear;
-    ``closest`` (index into ``others``, distance m, time s from now) the closest approach with
-    that delay (with no delay at all when None), or None when there are no others.
+    ``closest`` (index into ``others``, distance m, time s from now, the distance needed there)
+    the approach with that delay (with no delay at all when None) that comes the most short of
+    what it needs, or None when there are no others.
 
     >>> import numpy as np
     >>> a = TimedTrack(np.array([[0.0, -10], [0, 10]]), np.array([0.0, 20]), stays=False, waits=True)
@@ -71,15 +80,22 @@ def hold_delay(track: TimedTrack, others, separation_m: float, *, speed_m_s: flo
     steps = np.r_[floor_s, steps[steps > floor_s]]
 
     def closest(d):
-        found = [(k, *closest_approach(track, t, delay_a=float(d), delay_b=float(db)))
-                 for k, (t, db) in enumerate(others)]
-        return min(found, key=lambda c: c[1], default=None)
+        found = []
+        for k, (t, db) in enumerate(others):
+            if model_error:
+                slack, dist, at, need = model_clearance(track, t, separation_m, delay_a=float(d),
+                                                        delay_b=float(db), speed_m_s=speed_m_s)
+            else:
+                dist, at = closest_approach(track, t, delay_a=float(d), delay_b=float(db))
+                slack, need = dist - separation_m, separation_m
+            found.append((slack, (k, dist, at, need)))
+        return min(found, key=lambda f: f[0], default=(math.inf, None))
 
     for d in steps:
-        c = closest(d)
-        if c is None or not c[1] < separation_m:
+        slack, c = closest(d)
+        if c is None or slack >= 0:
             return float(d), c
-    return None, closest(floor_s)
+    return None, closest(floor_s)[1]
 
 
 def until(track: TimedTrack, t_end: float) -> TimedTrack:
@@ -393,31 +409,33 @@ class Division:
     def _separation_delay(self, v, mission, reason: str) -> float | None:
         """The shortest delay (s of ``v``'s clock from now) for which ``v``, holding where it is
         until then and then sailing ``mission`` from item 1, stays ``fleet.separation_m`` (plus
-        both vehicles' waypoint radii) clear of every other vehicle's remaining track
-        (:func:`hold_delay`); None when no delay up to the bound does (event ``separation-hold``;
-        it keeps holding and is checked again). 0 with no other vehicle."""
+        the duration model's measured error, :func:`model_margin_m`) clear of every other
+        vehicle's remaining track (:func:`hold_delay`); None when no delay up to the bound does
+        (event ``separation-hold``; it keeps holding and is checked again). 0 with no other
+        vehicle."""
         others = [(o, tr) for o in self._others(v) if (tr := self.remaining_track(o)) is not None]
         if not others:
             return 0.0
         st = v.status()
         surfaced = at_surface(st)
         mine = self._track((st.lat, st.lon), mission.items[1:], surfaced=surfaced, waits=not surfaced)
-        # the tracks are the waypoint polylines: each vehicle may be off its polyline by its
-        # waypoint radius (at 15 m without them two mocks came within 14.3-14.9 m, 4 runs in 5;
-        # docs/fleet.md: the duration model's own error needs more, which held fleets for good)
-        sep = self.separation_m() + v.wp_radius_m + max(o.wp_radius_m for o, _ in others)
-        d, c = hold_delay(mine, [tr for _, tr in others], sep, speed_m_s=self.options.speed or 1.0)
+        # the tracks are the model's timing of the waypoint polylines; ArduSub keeps to the
+        # polyline (0.7 m at most on the SITL) but not to the model's pace along it: the margin is
+        # the model's error along a track while they move, measured on the SITL (docs/fleet.md)
+        sep, tracks = self.separation_m(), [tr for _, tr in others]
+        d, c = hold_delay(mine, tracks, sep, speed_m_s=self.options.speed or 1.0, model_error=True)
         if d is None:
             o = others[c[0]][0]
             v.say("separation-hold", f"{reason}: its new mission would come within {c[1]:.1f} m of {o.name} "
-                  f"(separation {self.separation_m():g} m and both waypoint radii: {sep:g} m) {c[2]:.0f} s from "
+                  f"(separation {sep:g} m and the duration model's error: {c[3]:.1f} m) {c[2]:.0f} s from "
                   f"now, and no delay keeps it clear yet: it holds, checked again in {SEPARATION_RETRY_S:g} s",
                   pair=[v.name, o.name], distance_m=c[1], time_s=c[2])
         elif d > 0:
-            o = others[hold_delay(mine, [tr for _, tr in others], sep, speed_m_s=self.options.speed or 1.0,
-                                  max_delay_s=0.0)[1][0]][0]
+            c = hold_delay(mine, tracks, sep, speed_m_s=self.options.speed or 1.0, max_delay_s=0.0,
+                           model_error=True)[1]
             v.say("separation-delay", f"{reason}: it holds {d:.0f} s before it sails its new mission "
-                  f"(else within {sep:g} m of {o.name})", delay_s=d, pair=[v.name, o.name])
+                  f"(else within {c[3]:.1f} m of {others[c[0]][0].name})", delay_s=d,
+                  pair=[v.name, others[c[0]][0].name])
         return d
 
     def _start_cell(self, free: np.ndarray, hazards, v, lat: float, lon: float):

@@ -8,8 +8,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gbnn_mission.errors import PlanningError
-from gbnn_mission.fleet.separation import TimedTrack, closest_approach, delay_steps, fleet_closest, separate
-from gbnn_mission.mission.duration import estimate_duration_s
+from gbnn_mission.fleet.separation import (
+    CROSS_TRACK_M,
+    TimedTrack,
+    closest_approach,
+    delay_steps,
+    fleet_closest,
+    model_clearance,
+    separate,
+)
+from gbnn_mission.mission.duration import PAIR_TRACK_ERROR_M, estimate_duration_s
 
 
 def track(points, times, stays=True):
@@ -83,6 +91,36 @@ def test_closest_approach_is_the_sampled_minimum(pa, pb, delay, stays):
     s = sampled_min(a, b, 0.0, delay, dt=0.02)
     assert d <= s + 1e-6            # exact: never above a sampled distance
     assert d >= s - 0.03            # and the sampled minimum is within a step of it (speed <= ~1 m/s)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-30, 30), st.floats(-30, 30)), min_size=2, max_size=5),
+       st.lists(st.tuples(st.floats(-30, 30), st.floats(-30, 30)), min_size=1, max_size=5),
+       st.floats(-10, 20))
+def test_model_clearance_is_the_closest_approach_over_every_timing_within_the_models_error(pa, pb, delay):
+    # the pair's timing error as a shift of one's clock against the other's, up to the time the
+    # measured error takes to sail: brute force over finely sampled shifts and times
+    a, b = TimedTrack.from_points(pa), TimedTrack.from_points(pb)
+    slack, d, _, need = model_clearance(a, b, 5.0, delay_b=delay)
+    shift = PAIR_TRACK_ERROR_M
+    worst = min(sampled_min(a, b, 0.0, delay + r, dt=0.05) for r in np.linspace(-shift, shift, 165))
+    step = 2 * shift / math.ceil(2 * shift)
+    assert worst - 0.06 <= d <= worst + 0.06 + 0.5 * step      # a step of the shifts misses at most that
+    assert need == pytest.approx(5.0 + 2 * CROSS_TRACK_M + 0.5 * step)
+    assert slack == pytest.approx(d - need)
+
+
+def test_a_lane_past_a_vehicle_at_rest_for_good_needs_no_timing_margin_but_a_crossing_does():
+    lane = TimedTrack.from_points([(-30, 0), (30, 0)])
+    still = TimedTrack.from_points([(0, 8)])
+    assert model_clearance(lane, still, 5.0)[0] > 0            # 8 m off its polyline, whenever it passes
+    assert model_clearance(lane, still, 7.0)[0] < 0            # not with 7 m and the sideways errors
+    cross = TimedTrack.from_points([(0, -30), (0, 30)], stays=False)
+    t_lane, t_cross = (float(np.interp(0.0, tr.points[:, k], tr.times)) for tr, k in ((lane, 0), (cross, 1)))
+    behind = t_lane - t_cross + 8.0                            # the crossing comes 8 s after the lane
+    assert closest_approach(lane, cross, delay_b=behind)[0] > 5.0
+    assert model_clearance(lane, cross, 5.0, delay_b=behind)[0] < 0   # within the model's error
+    assert model_clearance(lane, cross, 5.0, delay_b=behind + 20.0)[0] > 0
 
 
 def test_separate_delays_the_second_launch_until_the_first_is_clear():

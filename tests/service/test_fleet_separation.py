@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.fleet.separation import TimedTrack, closest_approach
+from gbnn_mission.fleet.separation import TimedTrack, closest_approach, model_clearance
 from gbnn_mission.service.division import hold_delay
 from gbnn_mission.service.part import Part
 from gbnn_mission.service.runner import Service
@@ -38,8 +38,8 @@ from tests.service.test_fleet_serve import (
 SEP = 5.0
 #: The mocks' speed-up here (10 before; the other fleet tests run at 25). The service's latencies
 #: (a hand-over's, a launch's, the replan's own) are wall time, SPEEDUP times longer on the mocks'
-#: clock, and the separation is planned without them (its margin, both waypoint radii, covers
-#: about a second of timing): with a 15 m separation the mocks came within 14.3 m in 1 run of 3
+#: clock, and the separation is planned without them (the service's check adds the duration
+#: model's error, a few seconds of timing either way; before, both waypoint radii: about a second): with a 15 m separation the mocks came within 14.3 m in 1 run of 3
 #: at 50 and within 13.2 m in 1 of 9 at 25 (closest 17.9-18.5 m in the others); 18.1 and 21.1 m
 #: at 15, 21.5 m at 10.
 SPEEDUP = 15.0
@@ -138,6 +138,10 @@ def test_the_service_delays_a_replan_that_crosses_a_sailing_vehicle_at_the_same_
     d = two._separation_delay(a, crossing, "test")
     assert d is not None and d > 0
     assert closest_approach(mine, theirs, delay_a=d)[0] >= SEP
+    # longer than the separation alone needs: the duration model's measured error on top, as a
+    # shift of either's timing along its track (fleet/separation.py model_clearance)
+    assert d > hold_delay(mine, [(theirs, 0.0)], SEP, speed_m_s=2.0)[0]
+    assert model_clearance(mine, theirs, SEP, delay_a=d, speed_m_s=2.0)[0] >= 0
     ev = events(two, "separation-delay")
     assert ev and ev[-1]["pair"] == ["a", "b"] and ev[-1]["delay_s"] == d
     # the same new mission once b has passed the crossing (it heads for its last waypoint from e = 70)

@@ -200,8 +200,8 @@ def mocks(request):
 
 #: The end of the missions in the tests that divide the survey again mid-way (a dropout, a rejoin,
 #: a restart). With the default loiter a vehicle done stays at depth at its last waypoint for ever,
-#: and a share given late in the survey whose track passes it within the separation and both
-#: waypoint radii (5 + 4 m: under a 10 m cell) waits for it for ever (separation-hold every 5 s
+#: and a share given late in the survey whose track passes it within the separation and the
+#: sideways margins (5 + 1.4 m: under a 10 m cell) waits for it for ever (separation-hold every 5 s
 #: of its clock; seen at speed-up 40 in 1 run of 10 of the failsafe test): a limit of the service
 #: the tests are not about. The three-vehicle and obstacle tests keep the default.
 REDIVIDE_END = "surface"
