@@ -3,7 +3,7 @@
 
 :func:`plan_on_grid` is the planning path itself (planner, route, mission parts) from a start cell,
 with the covered cells and the heading as inputs: :func:`plan_survey` calls it for a new survey and
-the service's replans (service/replan.py) call it for the rest of one. The planner is called in one
+the service's replans (replan/remainder.py) call it for the rest of one. The planner is called in one
 place, :func:`run_planner`, so the planning mode and the sweep can be switched.
 """
 

@@ -7,7 +7,7 @@ from shapely.geometry import Polygon
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.pipeline import plan_survey
-from gbnn_mission.service.replan import replan
+from gbnn_mission.replan.remainder import replan
 from tests.checkers import check_legs_clear, check_track_covers
 
 LAT0, LON0 = -33.85, 151.25  # southern and eastern hemisphere, UTM 56S

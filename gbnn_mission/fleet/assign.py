@@ -277,7 +277,7 @@ def redivide(grid: SurveyGrid, positions_latlon, *, covered: np.ndarray, free: n
     when a vehicle comes back): :func:`divide` from each vehicle's position (lat, lon; at depth,
     so no descent), its start the nearest free cell, with the cells ``covered`` so far kept out
     of every part. A service that knows the obstacles in metres can pick the start cells itself
-    (service/replan.py ``start_cell``) and call :func:`divide` with them."""
+    (replan/remainder.py ``start_cell``) and call :func:`divide` with them."""
     free = grid.navigable if free is None else free
     starts = [nearest_free_cell(grid, free, lat, lon) for lat, lon in positions_latlon]
     return divide(grid, starts, launch_latlons=[tuple(p) for p in positions_latlon], options=options,

@@ -45,10 +45,9 @@ from fastapi import FastAPI, Request
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 
 from gbnn_mission.errors import InputError
+from gbnn_mission.replan.obstacles import check_id
 from gbnn_mission.service.config import ServiceSection, normal_origin
-from gbnn_mission.service.obstacles import check_id
 from gbnn_mission.textio import check_json_depth
-
 
 #: what /static/ serves (gbnn_mission/static/...): a fixed list, so a request never names a file
 STATIC = {

@@ -184,7 +184,7 @@ class ServiceSection(_Strict):
     #: the service's own origin always may, and a request without an Origin header (curl) too
     allowed_origins: list[str] = []
     #: the largest obstacle clearance (buffer_m) taken, metres; default a quarter of the survey's
-    #: smaller extent (gbnn_mission.service.obstacles.default_max_buffer_m)
+    #: smaller extent (gbnn_mission.replan.obstacles.default_max_buffer_m)
     max_buffer_m: float | None = Field(default=None, gt=0)
     #: obstacles from the API and the watched folder stored at once (sonar contacts not counted)
     max_obstacles: int = Field(default=1000, ge=1)

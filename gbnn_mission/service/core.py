@@ -20,10 +20,10 @@ from gbnn_mission.errors import GBNNMissionError, InputError
 from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.mission.build import MissionOptions
-from gbnn_mission.service import obstacles as obs
+from gbnn_mission.replan import obstacles as obs
+from gbnn_mission.replan.obstacle_map import ObstacleMap
 from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
-from gbnn_mission.service.obstacle_map import ObstacleMap
 from gbnn_mission.service.state import StateStore, fingerprint
 from gbnn_mission.transport.params import check_acceptance_radius
 
@@ -138,7 +138,7 @@ class ServiceCore:
             self._obstacles_edited(f"{source}: {len(layer)} obstacle(s)", old + list(layer))
 
     def _add_sonar_contact(self, scans, who: str = "") -> None:
-        """A vehicle's sonar scans (:class:`~gbnn_mission.service.obstacle_map.SonarScans`) ->
+        """A vehicle's sonar scans (:class:`~gbnn_mission.replan.obstacle_map.SonarScans`) ->
         an obstacle of the contacts on cells still free, and a replan (service.sonar)."""
         with self._lock:
             o = scans.contact(self.obstacles, self.cfg.service.sonar_clearance_m)

@@ -39,7 +39,7 @@ from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import build_mission
 from gbnn_mission.mission.duration import descent_time_s
 from gbnn_mission.pipeline import return_route
-from gbnn_mission.service.replan import NoClearLeg, clear_entry
+from gbnn_mission.replan.remainder import NoClearLeg, clear_entry
 from gbnn_mission.service.vehicle import at_surface, moving
 
 #: a vehicle gone silent is kept clear of for this long after its last HEARTBEAT, plus its rise

@@ -1,7 +1,7 @@
 """One vehicle's replan and hand-over, the same for a vehicle alone and for each of a fleet.
 
 :class:`HandOver` is the part of :class:`gbnn_mission.service.runner.Service` that plans what is
-left of a vehicle's share from where it is (:func:`~gbnn_mission.service.replan.replan`, a horizon
+left of a vehicle's share from where it is (:func:`~gbnn_mission.replan.remainder.replan`, a horizon
 ahead after an obstacle, planned while the vehicle brakes) and hands it over safely: brake first
 (an armed vehicle is always braked: the cached mode lags), the full upload verified by read-back
 (:mod:`gbnn_mission.transport.handoff`), never resumed into obstacles that came meanwhile
@@ -19,10 +19,10 @@ import shapely
 
 from gbnn_mission.errors import GeometryError, MissionError, TransportError
 from gbnn_mission.path.route import route_clear
+from gbnn_mission.replan.remainder import replan
 from gbnn_mission.service import views
 from gbnn_mission.service.division import SEPARATION_RETRY_S
 from gbnn_mission.service.part import Part, last_waypoint, legs_clear
-from gbnn_mission.service.replan import replan
 from gbnn_mission.service.vehicle import Vehicle
 from gbnn_mission.transport import ArduSubMode, handoff
 from gbnn_mission.transport.rangefinder import check_rangefinder, terrain_altitudes

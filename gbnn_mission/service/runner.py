@@ -42,14 +42,14 @@ from gbnn_mission.errors import (
 )
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.path.route import route_clear
-from gbnn_mission.service import obstacles as obs
+from gbnn_mission.replan import obstacles as obs
+from gbnn_mission.replan.remainder import HORIZON_MOVES, warm_up
 from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.core import ServiceCore
 from gbnn_mission.service.division import Division
 from gbnn_mission.service.handover import START_REFUSALS, HandOver
 from gbnn_mission.service.part import legs_clear
-from gbnn_mission.service.replan import HORIZON_MOVES, warm_up
 from gbnn_mission.service.state import StateStore
 from gbnn_mission.service.vehicle import (
     GCS_FAILSAFE,

@@ -28,10 +28,10 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
+from gbnn_mission.replan.coverage import CoverageTracker, fixes_to_cells
+from gbnn_mission.replan.obstacle_map import SonarScans
 from gbnn_mission.service import views
 from gbnn_mission.service.config import FleetSection, VehicleSection
-from gbnn_mission.service.coverage import CoverageTracker, fixes_to_cells
-from gbnn_mission.service.obstacle_map import SonarScans
 from gbnn_mission.service.part import (
     FINISH_MARGIN_M,
     WPNAV_RADIUS_M,

@@ -18,7 +18,7 @@ import logging
 from pathlib import Path
 
 from gbnn_mission.errors import GBNNMissionError
-from gbnn_mission.service.obstacles import buffer_limit, parse_layer
+from gbnn_mission.replan.obstacles import buffer_limit, parse_layer
 
 log = logging.getLogger("gbnn_mission.service.watcher")
 

@@ -17,7 +17,7 @@ import time
 import pytest
 
 from gbnn_mission.errors import InputError
-from gbnn_mission.service import obstacles as obs
+from gbnn_mission.replan import obstacles as obs
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.runner import Service
 from gbnn_mission.service.watcher import FolderWatcher

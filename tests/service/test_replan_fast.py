@@ -21,13 +21,20 @@ from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.path.route import route_clear
-from gbnn_mission.service.replan import replan
+from gbnn_mission.replan.remainder import replan
 from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import ArduSubMode, handoff
 from gbnn_mission.transport.base import VehicleStatus
 from tests.checkers import check_mission_seq, check_moves
 from tests.service.conftest import make_config, offset, polygon_feature
-from tests.service.test_runner import FAST_M_S, events, local_polygon, track_en, vehicle_en, wait
+from tests.service.test_runner import (
+    FAST_M_S,
+    events,
+    local_polygon,
+    track_en,
+    vehicle_en,
+    wait,
+)
 
 LAT0, LON0 = -33.85, 151.25
 END_ITEMS = (mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_LOITER_UNLIM)
@@ -140,7 +147,7 @@ def test_warm_up_loads_the_kernels_a_replan_needs(native):
         require_native()
     code = """
 import json, sys
-from gbnn_mission.service.replan import warm_up
+from gbnn_mission.replan.remainder import warm_up
 if "%s" == "c":
     warm_up((100, 100))
     print(json.dumps(["numba" in sys.modules]))

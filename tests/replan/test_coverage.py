@@ -1,6 +1,6 @@
 import numpy as np
 
-from gbnn_mission.service.coverage import CoverageTracker
+from gbnn_mission.replan.coverage import CoverageTracker
 
 
 def test_lane_through_centres_covers_its_cells_only():

@@ -8,7 +8,7 @@ from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.path.swath import SweptWater, swept_share, track_clear, water_m
 from gbnn_mission.pipeline import plan_survey, track_metres
-from gbnn_mission.service.replan import replan
+from gbnn_mission.replan.remainder import replan
 from tests.test_survey_grade import _rect
 
 

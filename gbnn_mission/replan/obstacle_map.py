@@ -10,13 +10,12 @@ Not thread-safe by itself: the service calls it under its lock.
 from __future__ import annotations
 
 import threading
-
 from collections.abc import Mapping
 
 import numpy as np
 import shapely
 
-from gbnn_mission.service import obstacles as obs
+from gbnn_mission.replan import obstacles as obs
 
 
 class _Window:

@@ -16,8 +16,8 @@ from shapely.geometry import Point, Polygon
 from gbnn_mission.errors import ParameterError
 from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.survey import Obstacle, Survey
-from gbnn_mission.service.obstacle_map import ObstacleMap
-from gbnn_mission.service.obstacles import DynamicObstacle
+from gbnn_mission.replan.obstacle_map import ObstacleMap
+from gbnn_mission.replan.obstacles import DynamicObstacle
 
 LAT0, LON0 = 47.3977, 8.5456
 M_LAT = 111_320.0

@@ -4,7 +4,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import InputError
-from gbnn_mission.service.obstacles import check_id, parse_layer, sonar_points
+from gbnn_mission.replan.obstacles import check_id, parse_layer, sonar_points
 
 
 def scan(distances, frame=mavlink.MAV_FRAME_GLOBAL, inc=5, offset=0.0):

@@ -30,8 +30,14 @@ from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import MissionOptions, build_mission
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.route import Route, build_route
-from gbnn_mission.pipeline import (DEFAULT_SWEEP, finished_track, make_route, plan_on_grid, return_route,
-                                   run_planner)
+from gbnn_mission.pipeline import (
+    DEFAULT_SWEEP,
+    finished_track,
+    make_route,
+    plan_on_grid,
+    return_route,
+    run_planner,
+)
 from gbnn_mission.planner import make_planner
 from gbnn_mission.planner.base import CoveragePlanner, sweep_moves
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Point, box
 
-from gbnn_mission.service.replan import (
+from gbnn_mission.replan.remainder import (
     NoClearLeg,
     _start,
     clear_entry,
