@@ -6,13 +6,12 @@ every cell and is replanned as any vehicle is (:meth:`Service._replan_vehicle`);
 them by :func:`gbnn_mission.fleet.divide` (each cell in one vehicle's share), each handed its
 mission in parallel by the same hand-over. A vehicle sails a new mission only when that keeps it
 ``fleet.separation_m`` clear of the others' remaining tracks, else it holds for the shortest
-launch delay that does (:func:`hold_delay`).
+launch delay that does (:func:`~gbnn_mission.fleet.separation.hold_delay`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from concurrent.futures import wait as wait_futures
 
@@ -28,12 +27,7 @@ from gbnn_mission.errors import (
 )
 from gbnn_mission.fleet import divide
 from gbnn_mission.fleet.assign import DEFAULT_SEPARATION_CELLS
-from gbnn_mission.fleet.separation import (
-    TimedTrack,
-    closest_approach,
-    delay_steps,
-    model_clearance,
-)
+from gbnn_mission.fleet.separation import TimedTrack, hold_delay, until
 from gbnn_mission.geo.launch import launch_entry
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import build_mission
@@ -49,74 +43,6 @@ LOST_FAILSAFE_S = 5.0
 #: a vehicle no launch delay keeps clear of the others yet holds and is checked again this much
 #: later (its own clock, simulated seconds on a sped-up vehicle)
 SEPARATION_RETRY_S = 5.0
-
-
-def hold_delay(track: TimedTrack, others, separation_m: float, *, speed_m_s: float = 1.0,
-               max_delay_s: float | None = None, floor_s: float = 0.0, model_error: bool = False):
-    """The shortest delay that keeps ``track`` ``separation_m`` clear of every other track (plus
-    the duration model's error while they move, with ``model_error``:
-    :func:`~gbnn_mission.fleet.separation.model_clearance`).
-
-    ``track`` is a vehicle's new mission timed from now (``waits``: it holds at its first point
-    until its delay is over, in the water); ``others`` is [(TimedTrack, delay_s)], the other
-    vehicles' remaining tracks from now. The delays tried are
-    :func:`~gbnn_mission.fleet.separation.delay_steps` (those of ``divide``), from ``floor_s``,
-    up to ``max_delay_s`` (default: a quarter of the track's duration, at least 10 minutes).
-
-    Returns ``(delay_s, closest)``: ``delay_s`` None when no delay tried keeps it clear;
-    ``closest`` (index into ``others``, distance m, time s from now, the distance needed there)
-    the approach with that delay (with no delay at all when None) that comes the most short of
-    what it needs, or None when there are no others.
-
-    >>> import numpy as np
-    >>> a = TimedTrack(np.array([[0.0, -10], [0, 10]]), np.array([0.0, 20]), stays=False, waits=True)
-    >>> b = TimedTrack(np.array([[-10.0, 0], [10, 0]]), np.array([0.0, 20]), stays=False)
-    >>> hold_delay(a, [(b, 0.0)], 5.0)[0] > 0
-    True
-    """
-    if max_delay_s is None:
-        max_delay_s = max(600.0, 0.25 * track.duration_s)
-    steps = delay_steps(separation_m, speed_m_s, max_delay_s)
-    steps = np.r_[floor_s, steps[steps > floor_s]]
-
-    def closest(d):
-        found = []
-        for k, (t, db) in enumerate(others):
-            if model_error:
-                slack, dist, at, need = model_clearance(track, t, separation_m, delay_a=float(d),
-                                                        delay_b=float(db), speed_m_s=speed_m_s)
-            else:
-                dist, at = closest_approach(track, t, delay_a=float(d), delay_b=float(db))
-                slack, need = dist - separation_m, separation_m
-            found.append((slack, (k, dist, at, need)))
-        return min(found, key=lambda f: f[0], default=(math.inf, None))
-
-    for d in steps:
-        slack, c = closest(d)
-        if c is None or slack >= 0:
-            return float(d), c
-    return None, closest(floor_s)[1]
-
-
-def until(track: TimedTrack, t_end: float) -> TimedTrack:
-    """``track`` up to ``t_end`` s (staying at its end until then if it stays), gone after it.
-
-    >>> tr = until(TimedTrack(np.array([[0.0, 0.0]]), np.zeros(1), stays=True), 7.0)
-    >>> tr.duration_s, tr.stays
-    (7.0, False)
-    """
-    times, pts = track.times, track.points
-    k = int(np.searchsorted(times, t_end))
-    if k >= len(times):
-        if not track.stays:
-            return track
-        return TimedTrack(np.vstack([pts, pts[-1:]]), np.r_[times, max(t_end, times[-1])], stays=False,
-                          waits=track.waits)
-    if k == 0:
-        return TimedTrack(pts[:1], np.zeros(1), stays=False, waits=track.waits)
-    f = (t_end - times[k - 1]) / max(times[k] - times[k - 1], 1e-9)
-    end = pts[k - 1] + (pts[k] - pts[k - 1]) * f
-    return TimedTrack(np.vstack([pts[:k], end]), np.r_[times[:k], t_end], stays=False, waits=track.waits)
 
 
 class Division:

@@ -1,4 +1,5 @@
-"""Timed tracks and the separation check: exact closest approach, presence, launch delays."""
+"""Timed tracks and the separation check: exact closest approach, presence, launch delays, the
+duration model's error (model_clearance) and the service's launch delays (hold_delay, until)."""
 
 import math
 
@@ -14,10 +15,19 @@ from gbnn_mission.fleet.separation import (
     closest_approach,
     delay_steps,
     fleet_closest,
+    hold_delay,
     model_clearance,
     separate,
+    until,
 )
 from gbnn_mission.mission.duration import PAIR_TRACK_ERROR_M, estimate_duration_s
+
+#: the separation of the launch-delay tests (m)
+SEP = 5.0
+
+
+def line(a, b, t1, *, waits=True, stays=False):
+    return TimedTrack(np.array([a, b], float), np.array([0.0, t1]), stays=stays, waits=waits)
 
 
 def track(points, times, stays=True):
@@ -149,3 +159,50 @@ def test_fleet_closest_names_the_pair():
     near2 = TimedTrack.from_points([(103, 0), (103, 10)])
     c = fleet_closest([far, near1, near2], [0, 0, 0])
     assert c.pair == (1, 2) and c.distance_m == pytest.approx(3)
+
+
+# -- hold_delay (the service's launch delays) on constructed tracks -------------------------------------------------------
+
+def test_a_track_that_crosses_another_at_the_same_time_gets_the_shortest_delay_that_clears_it():
+    mine = line((0, -20), (0, 20), 20.0)        # north through (0, 0) at t = 10 s
+    other = line((-20, 0), (20, 0), 20.0)       # east through (0, 0) at t = 10 s
+    assert closest_approach(mine, other)[0] < 1.0
+    d, c = hold_delay(mine, [(other, 0.0)], SEP)
+    assert d is not None and d > 0
+    assert closest_approach(mine, other, delay_a=d)[0] >= SEP
+    assert c[1] >= SEP
+    # the shortest: one delay step (1 s here) less is not enough
+    assert closest_approach(mine, other, delay_a=d - 1.0)[0] < SEP
+
+
+def test_a_track_that_crosses_another_at_another_time_or_far_away_gets_no_delay():
+    mine = line((0, -20), (0, 20), 20.0)
+    later = line((-20, 0), (20, 0), 20.0)
+    assert hold_delay(mine, [(later, 30.0)], SEP)[0] == 0.0          # the other passes 30 s later
+    far = line((-20, 50), (20, 50), 20.0)
+    assert hold_delay(mine, [(far, 0.0)], SEP)[0] == 0.0
+    assert hold_delay(mine, [], SEP) == (0.0, None)
+
+
+def test_a_vehicle_at_rest_on_the_track_blocks_it_for_any_delay():
+    mine = line((0, -20), (0, 20), 20.0)
+    parked = TimedTrack(np.array([[0.0, 5.0]]), np.zeros(1), stays=True, waits=True)
+    d, c = hold_delay(mine, [(parked, 0.0)], SEP, max_delay_s=120.0)
+    assert d is None
+    assert c[0] == 0 and c[1] < SEP
+
+
+# -- the service's check, on vehicles set by hand --------------------------------------------
+
+
+def test_a_silent_vehicle_is_kept_clear_of_only_until_its_failsafe_has_stopped_it():
+    # its track as far as it can sail before its GCS failsafe (no HEARTBEAT of ours reaches it)
+    # and its rise: after that a share crossing where it was is not held for it for ever
+    still = TimedTrack(np.array([[0.0, 0.0]]), np.zeros(1), stays=True, waits=True)
+    lane = TimedTrack(np.array([[-10.0, 0.0], [90.0, 0.0]]), np.array([0.0, 100.0]), stays=False)
+    assert hold_delay(lane, [(still, 0.0)], 5.0)[0] is None, "at rest for ever: no delay clears it"
+    d, _ = hold_delay(lane, [(until(still, 20.0), 0.0)], 5.0)
+    assert d is not None and 15.0 <= d <= 60.0, d  # it reaches the point 10 s in: after the 20 s
+    assert hold_delay(lane, [(until(still, 4.0), 0.0)], 5.0)[0] == 0.0, "gone before it gets there"
+    cut = until(TimedTrack(np.array([[0.0, 0.0], [100.0, 0.0]]), np.array([0.0, 100.0]), stays=True), 30.0)
+    assert cut.duration_s == 30.0 and not cut.stays and np.allclose(cut.points[-1], [30.0, 0.0])

@@ -19,8 +19,12 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.fleet.separation import TimedTrack, closest_approach, model_clearance
-from gbnn_mission.service.division import hold_delay
+from gbnn_mission.fleet.separation import (
+    TimedTrack,
+    closest_approach,
+    hold_delay,
+    model_clearance,
+)
 from gbnn_mission.service.part import Part
 from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import ArduSubMode
@@ -48,39 +52,6 @@ SPEEDUP = 15.0
 def line(a, b, t1, *, waits=True, stays=False):
     return TimedTrack(np.array([a, b], float), np.array([0.0, t1]), stays=stays, waits=waits)
 
-
-# -- hold_delay on constructed tracks -------------------------------------------------------
-
-def test_a_track_that_crosses_another_at_the_same_time_gets_the_shortest_delay_that_clears_it():
-    mine = line((0, -20), (0, 20), 20.0)        # north through (0, 0) at t = 10 s
-    other = line((-20, 0), (20, 0), 20.0)       # east through (0, 0) at t = 10 s
-    assert closest_approach(mine, other)[0] < 1.0
-    d, c = hold_delay(mine, [(other, 0.0)], SEP)
-    assert d is not None and d > 0
-    assert closest_approach(mine, other, delay_a=d)[0] >= SEP
-    assert c[1] >= SEP
-    # the shortest: one delay step (1 s here) less is not enough
-    assert closest_approach(mine, other, delay_a=d - 1.0)[0] < SEP
-
-
-def test_a_track_that_crosses_another_at_another_time_or_far_away_gets_no_delay():
-    mine = line((0, -20), (0, 20), 20.0)
-    later = line((-20, 0), (20, 0), 20.0)
-    assert hold_delay(mine, [(later, 30.0)], SEP)[0] == 0.0          # the other passes 30 s later
-    far = line((-20, 50), (20, 50), 20.0)
-    assert hold_delay(mine, [(far, 0.0)], SEP)[0] == 0.0
-    assert hold_delay(mine, [], SEP) == (0.0, None)
-
-
-def test_a_vehicle_at_rest_on_the_track_blocks_it_for_any_delay():
-    mine = line((0, -20), (0, 20), 20.0)
-    parked = TimedTrack(np.array([[0.0, 5.0]]), np.zeros(1), stays=True, waits=True)
-    d, c = hold_delay(mine, [(parked, 0.0)], SEP, max_delay_s=120.0)
-    assert d is None
-    assert c[0] == 0 and c[1] < SEP
-
-
-# -- the service's check, on vehicles set by hand --------------------------------------------
 
 def item(seq, lat, lon, command=mavlink.MAV_CMD_NAV_WAYPOINT):
     return SimpleNamespace(seq=seq, lat=lat, lon=lon, command=command, has_position=True)
@@ -251,17 +222,3 @@ def test_an_obstacle_replan_that_would_cross_the_other_vehicle_is_delayed(tmp_pa
     when = [(round(e["t"] - time.time() + time.monotonic() - t, 2), e["kind"], e.get("vehicle"))
             for e in service.store.events(5000)]  # seconds from the closest approach
     assert d >= sep, f"{when}: the mocks came within {d:.1f} m of each other while both sailed (separation {sep:g} m)"
-
-
-def test_a_silent_vehicle_is_kept_clear_of_only_until_its_failsafe_has_stopped_it():
-    # its track as far as it can sail before its GCS failsafe (no HEARTBEAT of ours reaches it)
-    # and its rise: after that a share crossing where it was is not held for it for ever
-    from gbnn_mission.service.division import until
-    still = TimedTrack(np.array([[0.0, 0.0]]), np.zeros(1), stays=True, waits=True)
-    lane = TimedTrack(np.array([[-10.0, 0.0], [90.0, 0.0]]), np.array([0.0, 100.0]), stays=False)
-    assert hold_delay(lane, [(still, 0.0)], 5.0)[0] is None, "at rest for ever: no delay clears it"
-    d, _ = hold_delay(lane, [(until(still, 20.0), 0.0)], 5.0)
-    assert d is not None and 15.0 <= d <= 60.0, d  # it reaches the point 10 s in: after the 20 s
-    assert hold_delay(lane, [(until(still, 4.0), 0.0)], 5.0)[0] == 0.0, "gone before it gets there"
-    cut = until(TimedTrack(np.array([[0.0, 0.0], [100.0, 0.0]]), np.array([0.0, 100.0]), stays=True), 30.0)
-    assert cut.duration_s == 30.0 and not cut.stays and np.allclose(cut.points[-1], [30.0, 0.0])
