@@ -31,6 +31,8 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
+from gbnn_mission.path.swath_long import unswept_long
+
 #: The swath's radius is half the spacing plus this (m): the exported waypoints are rounded to
 #: 1e-7 degree (at most 1.1 cm), so two lanes exactly one spacing apart may sweep a 1 cm sliver
 #: between them that no sensor would miss.
@@ -71,11 +73,14 @@ def _pieces_of(p: np.ndarray) -> np.ndarray:
                     dtype=object)
 
 
-def unswept(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry | None = None) -> BaseGeometry:
+def unswept(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry | None = None,
+            union_first: bool = False) -> BaseGeometry:
     """``water`` less the swath of ``track`` (:func:`swath`) and less ``swept`` (water swept
-    already): the water left unswept. A long track's pieces are buffered in two halves, one on a
-    thread of its own (GEOS runs without the GIL), and taken off the water one after the other:
-    the same set as the difference with their union.
+    already): the water left unswept. A long track (over 4 pieces of :data:`SWATH_CHUNK`
+    vertices) is buffered in pieces on two threads (GEOS runs without the GIL) and each piece's
+    buffer is taken off what the pieces before it left, near it (path/swath_long.py); with
+    ``union_first`` (quicker where much water is left: a route before its lane ends run on) their
+    union is. Either is the same set as the water less the whole swath.
 
     >>> round(unswept([(0, 0.5), (6, 0.5)], shapely.box(0, 0, 10, 1), 1.0).area, 3)
     3.592
@@ -86,17 +91,7 @@ def unswept(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry |
         left = shapely.difference(left, swept)
     if len(p) <= 4 * SWATH_CHUNK:
         return shapely.difference(left, swath(p, spacing))
-    # imported here, not at the top: the rest of this module needs numpy and shapely only
-    from gbnn_mission.geo.gridding import Beside
-    pieces = _pieces_of(p)
-    r = spacing / 2 + ROUNDING_M
-    half = len(pieces) // 2
-
-    def union(ps):
-        return shapely.union_all(shapely.buffer(ps, r, quad_segs=8))
-    other = Beside(union, pieces[half:])
-    left = shapely.difference(left, union(pieces[:half]))
-    return shapely.difference(left, other.result())
+    return unswept_long(p, left, spacing / 2 + ROUNDING_M, SWATH_CHUNK, union_first=union_first)
 
 
 def swept_share(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry | None = None) -> float:
@@ -596,7 +591,7 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     p0 = np.asarray(track, float).reshape(-1, 2)
     transit = np.asarray(transit, bool)
     shapely.prepare(safe)
-    left = unswept(p0, water_g, spacing, swept=swept_g)
+    left = unswept(p0, water_g, spacing, swept=swept_g, union_first=True)
     p, tr, moved = _extend(p0, transit, safe, spacing, options, left if options.lane_ends == "needed" else None)
     if not _all_inside(p0, p, safe):
         p, tr, moved = p0, transit, 0

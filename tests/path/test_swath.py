@@ -94,14 +94,16 @@ def long_tracks(draw):
     return water, pts, spacing, draw(st.booleans())
 
 
-def check_unswept(water, track, spacing, with_swept):
-    """:func:`unswept` (the report's and the edge stage's, in two halves for a long track) against
-    the whole track's swath intersected with the water: the same share to 1e-9 of the water, and
-    the water less what is left is the swept water (the report's swath layer)."""
+def check_unswept(water, track, spacing, with_swept, union_first=False):
+    """:func:`unswept` (the report's and the edge stage's, in pieces on two threads for a long
+    track, taken off one after the other or, ``union_first``, as their union) against the whole
+    track's swath intersected with the water: the same share to 1e-9 of the water, and the water
+    less what is left is the swept water (the report's swath layer)."""
     if water.is_empty or water.area < 1.0:
         return
     swept = shapely.Point(water.centroid).buffer(3 * spacing) if with_swept else None
-    left = unswept(track, water, spacing, swept=swept)
+    left = unswept(track, water, spacing, swept=swept, union_first=union_first)
+    assert left.is_valid
     whole = swept_share(track, water, spacing, swept=swept)
     assert 1.0 - left.area / water.area == pytest.approx(whole, abs=1e-9)
     done = swath(track, spacing) if swept is None else shapely.union(swath(track, spacing), swept)
@@ -117,9 +119,48 @@ def test_the_water_left_unswept_is_the_water_less_the_whole_swath(case, with_swe
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(long_tracks())
-def test_the_water_a_long_track_leaves_is_the_water_less_the_whole_swath(case):
-    check_unswept(*case)
+@given(long_tracks(), st.booleans())
+def test_the_water_a_long_track_leaves_is_the_water_less_the_whole_swath(case, union_first):
+    check_unswept(*case, union_first=union_first)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(long_tracks(), st.integers(0, 2**32 - 1))
+def test_a_long_track_that_sails_its_legs_again_leaves_the_same_water(case, seed):
+    """Out-and-backs and legs sailed again (either way) are buffered once (path/swath_long.py
+    ``distinct_runs``): the water left is the whole swath's, to the polygons of round ends."""
+    water, track, spacing, _ = case
+    rng = np.random.default_rng(seed)
+    parts, i = [], 0
+    while i < len(track) - 1:   # now and then the last few legs back and out again
+        j = min(i + int(rng.integers(5, 60)), len(track) - 1)
+        parts.append(track[i:j])
+        k = int(rng.integers(1, 4))
+        back = track[max(j - k, i):j + 1]
+        parts += [back[::-1], back[1:]]
+        i = j
+    parts.append(track[-1:])
+    track = np.vstack(parts)
+    if water.is_empty or water.area < 1.0:
+        return
+    from gbnn_mission.path.swath_long import distinct_runs
+    left = unswept(track, water, spacing)
+    assert left.is_valid
+    # a line's round end where the track turned back with a round join: the two polygonal
+    # circles differ, at most by the area between a 32-gon and its circle at each
+    r = spacing / 2 + ROUNDING_M
+    slack = 2 * len(distinct_runs(track, SWATH_CHUNK)) * 0.0065 * math.pi * r * r
+    assert left.area == pytest.approx(shapely.difference(water, swath(track, spacing)).area, abs=slack)
+    assert shapely.intersection(left, swath(track, spacing)).area <= slack
+
+
+def test_distinct_runs_buffer_each_leg_once():
+    from gbnn_mission.path.swath_long import distinct_runs
+    p = np.array([(0, 0), (0, 10), (1, 10), (0, 10), (0, 0), (0, 0), (2, 0), (2, 5)], float)
+    lines = distinct_runs(p, 2)
+    # (0,0)-(0,10), (0,10)-(1,10) once; back along them nothing; (0,0)-(0,0) no length; then on
+    assert [shapely.get_coordinates(g).tolist() for g in lines] == [
+        [[0, 0], [0, 10], [1, 10]], [[0, 0], [2, 0], [2, 5]]]
 
 def test_swept_share_of_a_lane_and_of_nothing():
     water = box(0, 0, 100, 10)

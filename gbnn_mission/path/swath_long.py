@@ -1,0 +1,94 @@
+"""The water a long track leaves unswept (path/swath.py :func:`~gbnn_mission.path.swath.unswept`).
+
+A track of thousands of vertices is buffered in pieces (one buffer of a track that crosses or
+doubles back on itself costs many times the buffers of its pieces). Two ways to take them off
+the water, both the same set as the water less the whole swath:
+
+- :func:`take_off` (the default): each piece's buffer off the water its predecessors left, only
+  off the pieces of that water within its bounds. Where little is left (a finished track: the
+  exported one, or the route after its lane ends) most of the water is gone after the first
+  pieces and the rest is cheap; no union of the pieces' buffers (GEOS merging their long shared
+  edges) is made. Each leg is buffered once: a leg sailed before, either way (the way back of an
+  out-and-back), adds no water, and buffering a line that doubles back on itself is slow.
+- ``union_first``: the union of the pieces' buffers (in two halves) off the water. Quicker where
+  much is left that every piece touches (the route before its lane ends: the band of water
+  along each edge past the lanes' ends is one long piece each buffer would cut again).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+
+def distinct_runs(p: np.ndarray, chunk: int) -> np.ndarray:
+    """The lines of track ``p`` ((N, 2)) with each leg once: a leg whose two ends (either way
+    round) a leg before it had is left out, as are legs of no length; what is left in runs of
+    consecutive legs, at most ``chunk`` legs a line."""
+    a, b = p[:-1], p[1:]
+    swap = ((a[:, 0] > b[:, 0]) | ((a[:, 0] == b[:, 0]) & (a[:, 1] > b[:, 1])))[:, None]
+    # each leg's ends in one order as 32 bytes (+ 0.0: -0.0 is 0.0)
+    key = np.ascontiguousarray(np.hstack([np.where(swap, b, a), np.where(swap, a, b)]) + 0.0)
+    _, first = np.unique(key.view(np.dtype((np.void, 32))).ravel(), return_index=True)
+    keep = np.zeros(len(a), bool)
+    keep[first] = True
+    keep &= np.any(a != b, axis=1)
+    idx = np.flatnonzero(keep)
+    if not len(idx):
+        return np.zeros(0, dtype=object)
+    brk = np.r_[True, np.diff(idx) != 1]
+    run = np.cumsum(brk) - 1
+    brk |= (np.arange(len(idx)) - np.flatnonzero(brk)[run]) % chunk == 0
+    starts = np.flatnonzero(brk)
+    ends = np.r_[starts[1:], len(idx)]
+    return np.array([shapely.LineString(p[idx[s]:idx[e - 1] + 2]) for s, e in zip(starts.tolist(), ends.tolist())],
+                    dtype=object)
+
+
+def _polygons(g) -> np.ndarray:
+    parts = shapely.get_parts(g)
+    return parts[(shapely.get_type_id(parts) == 3) & ~shapely.is_empty(parts)]
+
+
+def take_off(parts: np.ndarray, bufs) -> np.ndarray:
+    """The polygons ``parts`` less each of ``bufs`` in turn: each buffer off only the parts whose
+    bounds meet its own (as one MultiPolygon). Returns the polygons left."""
+    bnd = shapely.bounds(parts).reshape(-1, 4)
+    for b in bufs:
+        if not len(parts):
+            break
+        x0, y0, x1, y1 = shapely.bounds(b)
+        near = (bnd[:, 0] <= x1) & (bnd[:, 2] >= x0) & (bnd[:, 1] <= y1) & (bnd[:, 3] >= y0)
+        if not near.any():
+            continue
+        new = _polygons(shapely.difference(shapely.multipolygons(parts[near]), b))
+        parts = np.r_[parts[~near], new]
+        bnd = np.r_[bnd[~near], shapely.bounds(new).reshape(-1, 4)]
+    return parts
+
+
+def unswept_long(p: np.ndarray, water: BaseGeometry, r: float, chunk: int, *,
+                 union_first: bool = False) -> BaseGeometry:
+    """``water`` less track ``p`` grown by ``r`` (round joins and ends), for a long track (module
+    doc): the pieces' buffers made in two halves, one on a thread of its own (GEOS runs without
+    the GIL). A MultiPolygon, or an empty Polygon when nothing is left."""
+    # imported here, not at the top: this module needs numpy and shapely only
+    from gbnn_mission.geo.gridding import Beside
+    if union_first:
+        pieces = np.array([shapely.LineString(p[i:i + chunk + 1]) for i in range(0, len(p) - 1, chunk)],
+                          dtype=object)
+        half = len(pieces) // 2
+
+        def union(ps):
+            return shapely.union_all(shapely.buffer(ps, r, quad_segs=8))
+        other = Beside(union, pieces[half:])
+        left = shapely.difference(water, union(pieces[:half]))
+        left = _polygons(shapely.difference(left, other.result()))
+    else:
+        lines = distinct_runs(p, chunk)
+        half = len(lines) // 2
+        other = Beside(shapely.buffer, lines[half:], r, quad_segs=8)
+        left = take_off(_polygons(water), shapely.buffer(lines[:half], r, quad_segs=8))
+        left = take_off(left, other.result())
+    return shapely.multipolygons(left) if len(left) else shapely.Polygon()
