@@ -31,7 +31,9 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
-from gbnn_mission.path.swath_long import unswept_long
+from gbnn_mission.path.insertion import apply as _apply
+from gbnn_mission.path.insertion import insertions as _insertions
+from gbnn_mission.path.swath_long import distinct_runs, take_off_each, unswept_long
 
 #: The swath's radius is half the spacing plus this (m): the exported waypoints are rounded to
 #: 1e-7 degree (at most 1.1 cm), so two lanes exactly one spacing apart may sweep a 1 cm sliver
@@ -463,120 +465,6 @@ def _passes(pieces, contours, safe, safe_in, spacing: float) -> list[np.ndarray]
     return out
 
 
-def _insertions(track: np.ndarray, transit: np.ndarray, passes, safe, spacing: float, *,
-                at_end: bool, transits: bool):
-    """Step 3: for each pass, where it costs least: (leg index, position along the leg 0..1,
-    points to sail from there, replace-the-leg flag). Candidates: in place of a transit leg
-    (either way round), after the last vertex (``at_end``), or out and back from the point of a
-    leg nearest either end of the pass, among the legs whose box comes within 4 spacings of the
-    pass's box. Their costs are computed for every pass at once; then, pass by pass in order, the
-    cheapest whose legs stay inside ``safe`` (checked exactly) is taken (a leg takes one pass in
-    its place, or detours)."""
-    n = len(track)
-    if not passes or not n:
-        return []
-    a_all, b_all = track[:-1], track[1:]
-    lens = [_length(ps) for ps in passes]
-    pairs = (np.zeros(0, np.int64), np.zeros(0, np.int64))
-    if n > 1:
-        tree = shapely.STRtree(shapely.linestrings(np.stack([a_all, b_all], axis=1)))
-        bb = np.array([[*ps.min(axis=0), *ps.max(axis=0)] for ps in passes]) + np.array([-1, -1, 1, 1]) * 4 * spacing
-        pairs = tree.query(shapely.box(bb[:, 0], bb[:, 1], bb[:, 2], bb[:, 3]))
-    by_pass = np.split(pairs[1], np.searchsorted(pairs[0], np.arange(1, len(passes))))
-    used, detours = set(), set()   # legs a pass replaces / legs with a detour: one or the other
-    out = []
-    for j, ps in enumerate(passes):
-        plen = lens[j]
-        ends = [ps, ps[::-1]] if len(ps) > 1 else [ps]
-        ks = by_pass[j]
-        # candidates as arrays (cost, order, kind, k, t, end): kind 0 in place of the leg, 1 a
-        # detour from it, 2 out and back along the pass, 3 after the end; ``end`` 0 sails the
-        # pass as it is, 1 reversed; ``order`` breaks ties as the candidates were listed (leg by
-        # leg in the tree's order: in place either way round, then detours either way)
-        cols = []
-        if len(ks):
-            a, b = a_all[ks], b_all[ks]
-            ab = b - a
-            ll = np.einsum("ij,ij->i", ab, ab)
-            lab = np.sqrt(ll)
-            pos = np.arange(len(ks)) * 6.0
-            for e, q in enumerate(ends):
-                q0, q1 = q[0], q[-1]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    t = np.where(ll > 0, np.clip(np.einsum("ij,ij->i", ab, q0 - a) / ll, 0.0, 1.0), 0.0)
-                x = a + ab * t[:, None]
-                dxq = np.hypot(*(x - q0).T)
-                if transits:
-                    tk = transit[ks]
-                    cost = np.hypot(*(a - q0).T) + plen + np.hypot(*(q1 - b).T) - lab
-                    cols.append(np.column_stack([cost, pos + e, np.zeros(len(ks)), ks, np.zeros(len(ks)),
-                                                 np.full(len(ks), e)])[tk])
-                cost = dxq + plen + np.hypot(*(x - q1).T)
-                cols.append(np.column_stack([cost, pos + 2 + 2 * e, np.ones(len(ks)), ks, t, np.full(len(ks), e)]))
-                if len(q) > 2:   # out along the pass and back along it (its far end may not see x)
-                    cols.append(np.column_stack([2 * (dxq + plen), pos + 3 + 2 * e, np.full(len(ks), 2.0), ks, t,
-                                                 np.full(len(ks), e)]))
-        if at_end and n - 1 not in used:   # one pass after the end
-            cols += [np.array([[math.dist(track[-1], q[0]) + plen, 6 * len(ks) + e, 3, n - 1, 1.0, e]])
-                     for e, q in enumerate(ends)]
-        best = None
-        c = np.vstack(cols) if cols else np.zeros((0, 6))
-        for i in np.lexsort((c[:, 1], c[:, 0])).tolist():
-            kind, k, t, q = int(c[i, 2]), int(c[i, 3]), float(c[i, 4]), ends[int(c[i, 5])]
-            if k in used or (kind == 0 and k in detours):
-                continue
-            repl = kind == 0 or k == n - 1   # after the end: nothing may follow on that "leg"
-            if kind == 0:
-                pts = np.vstack([track[k][None], q, track[k + 1][None]])
-            elif k == n - 1:
-                pts = np.vstack([track[k][None], q])
-            else:
-                x = track[k] + (track[k + 1] - track[k]) * t
-                q = np.vstack([q, x[None]]) if kind == 1 else np.vstack([q, q[-2::-1], x[None]])
-                pts = np.vstack([x[None], q])
-            if len(pts) > 1 and not safe.covers(shapely.LineString(pts)):
-                continue
-            best = (k, t if kind else 0.0, q, repl)
-            break
-        if best is not None:
-            (used if best[3] else detours).add(best[0])
-            out.append(best)
-    return out
-
-
-def _apply(track: np.ndarray, transit: np.ndarray, ins) -> tuple[np.ndarray, np.ndarray]:
-    """The track with the insertions made (in track order), and each new leg's transit flag."""
-    by_leg: dict[int, list] = {}
-    for k, t, q, repl in ins:
-        by_leg.setdefault(k, []).append((t, q, repl))
-    n = len(track)
-    pts, tr = [track[:1]], []   # runs of points; the flag of the leg into each
-    done = 0                     # the last vertex of the track emitted
-    for k in sorted(by_leg):
-        pts.append(track[done + 1:k + 1])
-        tr.append(transit[done:k])
-        here = sorted(by_leg[k], key=lambda x: x[0])
-        for t, q, repl in here:
-            if k < n - 1 and not repl:   # out from the point x of the leg (its end returns to x)
-                pts.append((track[k] + (track[k + 1] - track[k]) * t)[None])
-                tr.append(transit[k:k + 1])
-            pts.append(np.asarray(q, float).reshape(-1, 2))
-            tr.append(np.zeros(len(pts[-1]), bool))
-        if k + 1 < n:
-            replaced = any(r for _, _, r in here)
-            pts.append(track[k + 1:k + 2])
-            tr.append(np.array([False if replaced else bool(transit[k])]))
-            done = k + 1
-        else:
-            done = n - 1
-    pts.append(track[done + 1:])
-    tr.append(transit[done:])
-    p = np.vstack(pts)
-    t_arr = np.concatenate(tr).astype(bool)
-    keep = np.r_[True, np.hypot(*np.diff(p, axis=0).T) > 1e-9]
-    return p[keep], t_arr[keep[1:]]
-
-
 def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry, safe: BaseGeometry,
                    spacing: float, *, at_end: bool = True, swept_g: BaseGeometry | None = None,
                    options: EdgeOptions = EdgeOptions()) -> EdgeResult:
@@ -614,10 +502,11 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
         q2, tr2 = _apply(q, tr, ins)
         if not _all_inside(q, q2, safe):
             break
-        # the water left less the swath of the new legs (a pass's, its connections'); the
-        # legs a pass replaces were transits, over water the lanes sweep. Only the pieces big
-        # enough for a pass are kept: a piece of a difference lies in a piece before it
-        left = shapely.difference(shapely.multipolygons(pieces), swath_of_new(q, q2, spacing))
+        # the water left less the swath of the new legs (a pass's, its connections'), each
+        # piece less those near it (path/swath_long.py take_off_each); the legs a pass replaces
+        # were transits, over water the lanes sweep. Only the pieces big enough for a pass are
+        # kept: a piece of a difference lies in a piece before it
+        left = shapely.multipolygons(take_off_each(pieces, swaths_of_new(q, q2, spacing)))
         q, tr, passes = q2, tr2, passes + len(ins)
     # a vertex within 2 cm of the one before would be the same waypoint once rounded to 1e-7
     # degree: dropped (the legs then move by under 2 cm, within the sail area's 5 cm inset)
@@ -646,15 +535,18 @@ def _new_legs(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     return np.stack([after[k], after[k + 1]], axis=1)
 
 
+def swaths_of_new(before: np.ndarray, after: np.ndarray, spacing: float) -> np.ndarray:
+    """The swaths (not unioned) of the legs of ``after`` that ``before`` does not have, either
+    way round, each once (a pass's way back along itself adds no water), each run of consecutive
+    ones as one line (path/swath_long.py ``distinct_runs``)."""
+    lines = distinct_runs(np.asarray(after, float), SWATH_CHUNK, before=before)
+    return shapely.buffer(lines, spacing / 2 + ROUNDING_M, quad_segs=8)
+
+
 def swath_of_new(before: np.ndarray, after: np.ndarray, spacing: float) -> BaseGeometry:
-    """The swath of the legs of ``after`` that ``before`` does not have (each run of consecutive
-    new legs as one line)."""
-    k = _new_leg_index(before, after)
-    if not len(k):
-        return shapely.Polygon()
-    runs = np.split(k, np.flatnonzero(np.diff(k) > 1) + 1)
-    lines = np.array([shapely.LineString(after[r[0]:r[-1] + 2]) for r in runs], dtype=object)
-    return shapely.union_all(shapely.buffer(lines, spacing / 2 + ROUNDING_M, quad_segs=8))
+    """The swath of the legs of ``after`` that ``before`` does not have (:func:`swaths_of_new`
+    unioned)."""
+    return shapely.union_all(swaths_of_new(before, after, spacing))
 
 
 def _all_inside(before: np.ndarray, after: np.ndarray, safe) -> bool:

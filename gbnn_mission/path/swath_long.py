@@ -22,18 +22,30 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 
-def distinct_runs(p: np.ndarray, chunk: int) -> np.ndarray:
-    """The lines of track ``p`` ((N, 2)) with each leg once: a leg whose two ends (either way
-    round) a leg before it had is left out, as are legs of no length; what is left in runs of
-    consecutive legs, at most ``chunk`` legs a line."""
+def _leg_keys(p: np.ndarray) -> np.ndarray:
+    """Each leg of ``p`` as 32 bytes: its two ends in one order (either way round the same;
+    + 0.0: -0.0 is 0.0)."""
     a, b = p[:-1], p[1:]
     swap = ((a[:, 0] > b[:, 0]) | ((a[:, 0] == b[:, 0]) & (a[:, 1] > b[:, 1])))[:, None]
-    # each leg's ends in one order as 32 bytes (+ 0.0: -0.0 is 0.0)
     key = np.ascontiguousarray(np.hstack([np.where(swap, b, a), np.where(swap, a, b)]) + 0.0)
-    _, first = np.unique(key.view(np.dtype((np.void, 32))).ravel(), return_index=True)
+    return key.view(np.dtype((np.void, 32))).ravel()
+
+
+def distinct_runs(p: np.ndarray, chunk: int, *, before: np.ndarray | None = None) -> np.ndarray:
+    """The lines of track ``p`` ((N, 2)) with each leg once: a leg whose two ends (either way
+    round) a leg before it had is left out, as are legs of no length and, with ``before`` (a
+    track), the legs it has; what is left in runs of consecutive legs, at most ``chunk`` legs a
+    line."""
+    if len(p) < 2:
+        return np.zeros(0, dtype=object)
+    a, b = p[:-1], p[1:]
+    key = _leg_keys(p)
+    _, first = np.unique(key, return_index=True)
     keep = np.zeros(len(a), bool)
     keep[first] = True
     keep &= np.any(a != b, axis=1)
+    if before is not None and len(before) > 1:
+        keep &= ~np.isin(key, _leg_keys(np.asarray(before, float)))
     idx = np.flatnonzero(keep)
     if not len(idx):
         return np.zeros(0, dtype=object)
@@ -66,6 +78,27 @@ def take_off(parts: np.ndarray, bufs) -> np.ndarray:
         parts = np.r_[parts[~near], new]
         bnd = np.r_[bnd[~near], shapely.bounds(new).reshape(-1, 4)]
     return parts
+
+
+def take_off_each(parts: np.ndarray, bufs: np.ndarray) -> np.ndarray:
+    """The polygons ``parts`` less the union of ``bufs``: each part less, one after the other, the
+    buffers that meet it, for all parts at once (for many small parts and buffers: the pieces of
+    water a round of passes was for, less the swaths of its new legs). Returns the polygons left,
+    each part's in its place."""
+    if not len(parts) or not len(bufs):
+        return parts
+    pi, bi = shapely.STRtree(bufs).query(parts, predicate="intersects")
+    if not len(pi):
+        return parts
+    o = np.argsort(pi, kind="stable")
+    pi, bi = pi[o], bi[o]
+    per = np.bincount(pi, minlength=len(parts))
+    nth = np.arange(len(pi)) - np.r_[0, np.cumsum(per)[:-1]][pi]   # pairs come by part
+    out = parts.astype(object)
+    for j in range(int(per.max())):
+        k = nth == j
+        out[pi[k]] = shapely.difference(out[pi[k]], bufs[bi[k]])
+    return _polygons(out)
 
 
 def unswept_long(p: np.ndarray, water: BaseGeometry, r: float, chunk: int, *,
