@@ -33,6 +33,7 @@ from shapely.geometry.base import BaseGeometry
 
 from gbnn_mission.path.insertion import apply as _apply
 from gbnn_mission.path.insertion import insertions as _insertions
+from gbnn_mission.path.local import Local
 from gbnn_mission.path.swath_long import distinct_runs, take_off_each, unswept_long
 
 #: The swath's radius is half the spacing plus this (m): the exported waypoints are rounded to
@@ -233,16 +234,19 @@ def _needs(left: BaseGeometry | None, pts: np.ndarray, sgn: np.ndarray, spacing:
                 flat = d == 0
                 lo = np.where(flat, np.where((p0 < m0) | (p0 > m1), np.inf, lo), np.maximum(lo, np.minimum(t0, t1)))
                 hi = np.where(flat, hi, np.minimum(hi, np.maximum(t0, t1)))
-        ok = lo <= hi
-        for t in (lo, hi):
-            x, y = ax[ok] + t[ok] * dx[ok], ay[ok] + t[ok] * dy[ok]
-            np.maximum.at(need, k[ok], score(k[ok], x, y))
+        ok = np.flatnonzero(lo <= hi)
+        ko = k[ok]
+        got = np.maximum(*(score(ko, ax[ok] + t[ok] * dx[ok], ay[ok] + t[ok] * dy[ok]) for t in (lo, hi)))
+        if len(ko):   # each lane end's largest (grouped by lane end: a max, in any order)
+            o = np.argsort(ko, kind="stable")
+            ko, got = ko[o], got[o]
+            at = np.flatnonzero(np.r_[True, ko[1:] != ko[:-1]])
+            need[ko[at]] = np.maximum(need[ko[at]], np.maximum.reduceat(got, at))
     shapely.prepare(left)
     for cu, cv in ((u0, v0), (u0, v1), (u1, v0), (u1, v1)):
-        inside = shapely.contains_xy(left, cu, cv)
-        if inside.any():
-            kk = np.flatnonzero(inside)
-            np.maximum.at(need, kk, score(kk, cu[kk], cv[kk]))
+        kk = np.flatnonzero(shapely.contains_xy(left, cu, cv))
+        if len(kk):
+            need[kk] = np.maximum(need[kk], score(kk, cu[kk], cv[kk]))
     return np.maximum(need, 0.0)
 
 
@@ -308,16 +312,11 @@ def _extend(track: np.ndarray, transit: np.ndarray, safe, spacing: float, opts: 
         p[bad] = track[bad]
         p[bad + 1] = track[bad + 1]
     moved += int(np.count_nonzero(np.any(p != track, axis=1)))
-    if out_back:
-        pts, tr = [], []
-        for i in range(n):
-            pts.append(p[i])
-            if i in out_back:
-                pts += [out_back[i], p[i]]
-                tr += [False, False]
-            if i < n - 1:
-                tr.append(bool(transit[i]))
-        return np.asarray(pts, float), np.asarray(tr, bool), moved
+    if out_back:   # after each such vertex, out to its point and back (two legs, not transits)
+        at = np.array(sorted(out_back))
+        there = np.stack([np.array([out_back[i] for i in at.tolist()], float), p[at]], axis=1).reshape(-1, 2)
+        pts = np.insert(p, np.repeat(at + 1, 2), there, axis=0)
+        return pts, np.insert(np.asarray(transit, bool), np.repeat(at, 2), False), moved
     return p, transit, moved
 
 
@@ -364,17 +363,15 @@ def _pieces(left: BaseGeometry, spacing: float) -> np.ndarray:
 
 
 def _contours(water_g, spacing: float):
-    """The water's edges moved :data:`PASS_OFFSETS` spacings inside it, as lines (None where a
-    channel is too narrow for one)."""
+    """The water's edges moved :data:`PASS_OFFSETS` spacings inside it, as lines (none where a
+    channel is too narrow for one), each cut into boxes (path/local.py :class:`Local`)."""
     out = []
     for f in PASS_OFFSETS:
         inner = water_g.buffer(-f * spacing, quad_segs=8)
         rings = [shapely.LinearRing(r.coords) for g in shapely.get_parts(inner) if g.geom_type == "Polygon"
                  for r in [g.exterior, *g.interiors]]
         if rings:
-            lines = shapely.union_all(rings)
-            shapely.prepare(lines)
-            out.append(lines)
+            out.append(Local(shapely.union_all(rings)))
     return out
 
 
@@ -386,7 +383,7 @@ def _candidates(pieces: np.ndarray, contours, safe, spacing: float, safe_in):
     cands: list[list] = [[] for _ in range(m)]
     near_box = shapely.buffer(pieces, spacing / 2 + 2 * ROUNDING_M, quad_segs=4)
     for lines in contours:
-        near = shapely.intersection(lines, near_box)
+        near = shapely.intersection(lines.around(shapely.bounds(near_box)), near_box)
         multi = shapely.get_type_id(near) == 5
         near[multi] = shapely.line_merge(near[multi])
         line, which = shapely.get_parts(near, return_index=True)
@@ -412,8 +409,8 @@ def _candidates(pieces: np.ndarray, contours, safe, spacing: float, safe_in):
         b = (c[row, (k + 1) % 4] + c[row, (k + 2) % 4]) / 2
         mid = shapely.linestrings(np.stack([a, b], axis=1))
         # cut by a sail area a hair smaller: an end cut exactly on the edge may test outside it
-        cut = ~shapely.covers(safe_in, mid)
-        mid[cut] = shapely.intersection(mid[cut], safe_in)
+        cut = ~shapely.covers(safe_in.geom, mid)
+        mid[cut] = shapely.intersection(mid[cut], safe_in.around(shapely.bounds(mid[cut])))
         part, which = shapely.get_parts(mid, return_index=True)
         ok = (shapely.get_type_id(part) == 1) & (shapely.length(part) > 1e-3)
         got = {}
@@ -422,8 +419,8 @@ def _candidates(pieces: np.ndarray, contours, safe, spacing: float, safe_in):
         for w, parts in got.items():
             cands[w].append(parts)
     inner = pieces.copy()
-    cut = ~shapely.covers(safe_in, pieces)
-    inner[cut] = shapely.intersection(pieces[cut], safe_in)
+    cut = ~shapely.covers(safe_in.geom, pieces)
+    inner[cut] = shapely.intersection(pieces[cut], safe_in.around(shapely.bounds(pieces[cut])))
     inner = np.where(shapely.is_empty(inner), pieces, inner)
     at = shapely.point_on_surface(inner)
     for w in np.flatnonzero(shapely.covers(safe, at)).tolist():
@@ -434,7 +431,8 @@ def _candidates(pieces: np.ndarray, contours, safe, spacing: float, safe_in):
 def _passes(pieces, contours, safe, safe_in, spacing: float) -> list[np.ndarray]:
     """Step 2: for each unswept piece, the candidate (:func:`_candidates`) that sweeps most of
     it, the shortest of those within 0.1 % of the best. ``contours``: :func:`_contours` of the
-    water; ``safe_in``: ``safe`` a hair smaller (5 mm). The candidates' swaths and the water of
+    water; ``safe_in``: ``safe`` a hair smaller (5 mm), cut into boxes (path/local.py
+    :class:`Local`, as each contour is). The candidates' swaths and the water of
     the piece they sweep are computed for all of them at once."""
     pieces = np.asarray(pieces, dtype=object)
     if not len(pieces):
@@ -493,8 +491,9 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
         if not len(pieces):
             break
         if contours is None:
-            contours, safe_in = _contours(water_g, spacing), safe.buffer(-0.005)
+            safe_in = safe.buffer(-0.005)
             shapely.prepare(safe_in)
+            contours, safe_in = _contours(water_g, spacing), Local(safe_in)
         ins = _insertions(q, tr, _passes(pieces, contours, safe, safe_in, spacing), safe, spacing,
                           at_end=at_end, transits=options.transits)
         if not ins:
