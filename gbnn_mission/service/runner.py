@@ -493,7 +493,7 @@ class Service(ServiceCore, Division, HandOver):
         others). It rejoins by :meth:`Vehicle.may_rejoin` (a disarmed one is armed by the
         division's hand-over, as at the start, only where that rule allows)."""
         st = v.status()
-        if v.lost():
+        if v.unheard():  # lost, or silent before the transport says so: nothing to brake
             v.back_at = time.monotonic()  # counted from when it is heard again
             return
         v.link.heartbeats_paused = False  # heard again: our HEARTBEATs keep its GCS failsafe off

@@ -182,6 +182,12 @@ class Vehicle:
     def lost(self) -> bool:
         return self.link is not None and self.link.link_lost()
 
+    def unheard(self) -> bool:
+        """Lost (the transport says so, after ``vehicle.link_timeout_s``) or silent for
+        ``fleet.silent_s``, which may be the shorter: a vehicle that dropped out silent is not
+        heard again until a HEARTBEAT comes."""
+        return self.lost() or self.silent_for() >= self.fleet.silent_s
+
     def silent_for(self) -> float:
         """Wall seconds since its last HEARTBEAT (0 before the first)."""
         st = self.status()
@@ -339,7 +345,7 @@ class Vehicle:
         is never armed unasked). Disarmed, only one that was out for its link: not connected at
         the start, or silent (then found disarmed, as its GCS failsafe does, with
         ``vehicle.rearm_after_failsafe``); the division's hand-over arms it, as at the start."""
-        if self.dropped is None or self.link is None or self.lost() or self.running_job():
+        if self.dropped is None or self.link is None or self.running_job() or self.unheard():
             return False
         now = time.monotonic()
         if not self.status().armed:

@@ -389,6 +389,7 @@ def test_a_vehicle_killed_mid_survey_the_others_finish_its_cells_and_it_comes_ba
         killed = time.monotonic()
         out = wait(lambda: events(service, "dropout"), 10, "the dropout")[0]
         assert out["vehicle"] == "v2" and "link silent" in out["cause"] and out["cells"] > 0
+        heard = service.vehicles[1].status()  # the last fix the service had of it
         div = wait(lambda: [d for d in service.divisions if "dropped out" in d["reason"]
                             and "all_verified_s" in d], 15, "the re-division")[0]
         assert div["vehicles"] == ["v1", "v3"] and div["cells"] > 0
@@ -405,13 +406,25 @@ def test_a_vehicle_killed_mid_survey_the_others_finish_its_cells_and_it_comes_ba
         wait(lambda: events(service, "rejoin"), 30, "v2 back")
         again = wait(lambda: [d for d in service.divisions if "back" in d["reason"]
                               and "all_verified_s" in d], 15, "the division with v2")[0]
-        assert "v2" in again["vehicles"]
+        # before, it "rejoined" while still silent (between fleet.silent_s and the transport's
+        # link_timeout_s: not yet declared lost), could not be held and was left out, again and again
+        assert "v2" in again["vehicles"], [e["message"] for e in events(service, "dropout")]
         assert (service.owner_history[-1][1] == 1).any(), "v2 has a share again"
         assert service.wait_done(150), service.status()
     finally:
         service.stop()
-    swept = check_once_each(service, samples_of(mocks))
-    assert swept["v2"].sum() > 0
+    # what it swept between the last fix the service heard and its death the service cannot know
+    # of: those cells are rightly swept again by the vehicle given them (a few, more on a loaded
+    # machine, where the fixes in flight are more)
+    samples = samples_of(mocks)
+    rows = samples["v2"]
+    before = [k for k, r in enumerate(rows) if r[0] <= killed]
+    if before and heard.lat is not None:
+        k = min(before, key=lambda k: (rows[k][1] - heard.lat) ** 2 + (rows[k][2] - heard.lon) ** 2)
+        samples["v2"] = rows[:k + 1] + [r for r in rows[k + 1:] if r[0] > killed]
+    swept = check_once_each(service, samples)
+    assert swept["v2"].sum() > 0, ([int((o == 1).sum()) for _, o in service.owner_history],
+                                   [e["message"] for e in service.store.events(5000) if e.get("vehicle") == "v2"][-15:])
     v2_after = [s for s in sailing(mocks["v2"].samples) if s[0] > killed]
     assert v2_after, "the vehicle that came back sailed a share"
 
