@@ -476,6 +476,11 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     checks above do not let happen) the route is returned unchanged."""
     p0 = np.asarray(track, float).reshape(-1, 2)
     transit = np.asarray(transit, bool)
+    # the passes' contours and sail area, made beside the swaths and lane ends below (GEOS runs
+    # without the GIL), from geometries of the thread's own
+    from gbnn_mission.geo.gridding import Beside
+    made = Beside(_pass_geometry, *shapely.from_wkb(shapely.to_wkb([water_g, safe])), spacing) \
+        if options.passes else None
     shapely.prepare(safe)
     left = unswept(p0, water_g, spacing, swept=swept_g, union_first=True)
     p, tr, moved = _extend(p0, transit, safe, spacing, options, left if options.lane_ends == "needed" else None)
@@ -484,16 +489,14 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     if p is not p0:
         left = unswept(p, water_g, spacing, swept=swept_g)
     q, passes = p, 0
-    contours = safe_in = None   # made when a pass is needed
+    contours = safe_in = None
     # passes, then passes for what those left (a pass beside a piece may leave a corner of it)
     for _ in range(ROUNDS if options.passes else 0):
         pieces = _pieces(left, spacing)
         if not len(pieces):
             break
         if contours is None:
-            safe_in = safe.buffer(-0.005)
-            shapely.prepare(safe_in)
-            contours, safe_in = _contours(water_g, spacing), Local(safe_in)
+            contours, safe_in = made.result()
         ins = _insertions(q, tr, _passes(pieces, contours, safe, safe_in, spacing), safe, spacing,
                           at_end=at_end, transits=options.transits)
         if not ins:
@@ -511,7 +514,18 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     # degree: dropped (the legs then move by under 2 cm, within the sail area's 5 cm inset)
     keep = np.r_[True, np.hypot(*np.diff(q, axis=0).T) > 0.02] if len(q) > 1 else np.ones(len(q), bool)
     q = q[keep]
+    if made is not None:
+        made.join()
     return EdgeResult(q, moved, passes, _length(q) - _length(p0))
+
+
+def _pass_geometry(water_g: BaseGeometry, safe: BaseGeometry, spacing: float):
+    """What the passes are made with: :func:`_contours` of ``water_g`` and the sail area ``safe``
+    a hair smaller (5 mm: an end cut exactly on the edge may test outside ``safe``), prepared and
+    cut into boxes (path/local.py :class:`Local`)."""
+    safe_in = safe.buffer(-0.005)
+    shapely.prepare(safe_in)
+    return _contours(water_g, spacing), Local(safe_in)
 
 
 def _new_leg_index(before: np.ndarray, after: np.ndarray) -> np.ndarray:
