@@ -55,6 +55,17 @@ class Local:
         self.parts = np.array(parts, dtype=object)
         self.children = np.array(children, np.int64)
 
+    def copy(self) -> Local:
+        """The same tree with geometries of its own (the whole one prepared if it was): for
+        another thread."""
+        out = Local.__new__(Local)
+        out.geom = shapely.from_wkb(shapely.to_wkb(self.geom))
+        if shapely.is_prepared(self.geom):
+            shapely.prepare(out.geom)
+        out.boxes, out.children = self.boxes, self.children
+        out.parts = shapely.from_wkb(shapely.to_wkb(self.parts))
+        return out
+
     def around(self, bounds: np.ndarray) -> np.ndarray:
         """For each (minx, miny, maxx, maxy) of ``bounds``, the geometry cut to the smallest box
         of the tree that holds that box (the whole geometry when none does but the root)."""

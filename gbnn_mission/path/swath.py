@@ -52,6 +52,8 @@ ROUNDS = 3
 #: A pass runs along the water's edge one of these many spacings inside it (the one that sweeps
 #: most of the piece beside it; under a half, the swath reaches the edge with a little to spare).
 PASS_OFFSETS = (0.45, 0.25, 0.7)
+#: From this many unswept pieces on, their passes are found in two halves on two threads.
+PASS_THREAD_PIECES = 64
 
 
 def swath(track, spacing: float) -> BaseGeometry:
@@ -435,6 +437,19 @@ def _passes(pieces, contours, safe, safe_in, spacing: float) -> list[np.ndarray]
     :class:`Local`, as each contour is). The candidates' swaths and the water of
     the piece they sweep are computed for all of them at once."""
     pieces = np.asarray(pieces, dtype=object)
+    if len(pieces) >= PASS_THREAD_PIECES:
+        # each piece's pass is its own: the second half on a thread of its own (GEOS runs
+        # without the GIL), with copies of the geometries (a prepared one is not shared)
+        from gbnn_mission.geo.gridding import Beside
+        half = len(pieces) // 2
+        other = Beside(_passes_of, pieces[half:], [c.copy() for c in contours], _copy(safe), safe_in.copy(),
+                       spacing)
+        return _passes_of(pieces[:half], contours, safe, safe_in, spacing) + other.result()
+    return _passes_of(pieces, contours, safe, safe_in, spacing)
+
+
+def _passes_of(pieces: np.ndarray, contours, safe, safe_in, spacing: float) -> list[np.ndarray]:
+    """:func:`_passes` of ``pieces``, on this thread."""
     if not len(pieces):
         return []
     cands = _candidates(pieces, contours, safe, spacing, safe_in)
@@ -461,6 +476,14 @@ def _passes(pieces, contours, safe, safe_in, spacing: float) -> list[np.ndarray]
         good = k[score[k] >= 0.999 * top]
         out.extend(cands[int(good[np.argmin(length[good])])][1])
     return out
+
+
+def _copy(g: BaseGeometry) -> BaseGeometry:
+    """A copy of ``g``, prepared if it was."""
+    c = shapely.from_wkb(shapely.to_wkb(g))
+    if shapely.is_prepared(g):
+        shapely.prepare(c)
+    return c
 
 
 def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry, safe: BaseGeometry,

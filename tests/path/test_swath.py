@@ -276,3 +276,30 @@ def test_a_replan_passes_only_where_water_is_left():
     assert res.added_m < fresh.added_m
     assert swept_share(res.track, area, s, swept=done) >= 0.999
     assert len(swath(res.track, s).exterior.coords) > 4
+
+
+def test_the_passes_of_many_pieces_on_two_threads_are_those_of_one():
+    """From PASS_THREAD_PIECES pieces on, path/swath.py finds the passes in two halves on two
+    threads, with copies of the geometries: the same passes, in the same order."""
+    from gbnn_mission.path import swath as S
+    from gbnn_mission.path.local import Local
+    spacing = 2.0
+    water = shapely.difference(box(0, 0, 200, 120), shapely.Point(100, 60).buffer(15, quad_segs=16))
+    safe = sail_area(water, water)
+    shapely.prepare(safe)
+    rng = np.random.default_rng(3)
+    # small pieces along the edges and round the island, as a route's lane ends leave them
+    xs = rng.uniform(0.2, 199, 40)
+    edge = [box(x, 0, x + 0.8, 0.5) for x in xs] + [box(x, 119.5, x + 0.8, 120) for x in xs]
+    ang = rng.uniform(0, 2 * math.pi, 30)
+    ring = [shapely.Point(100 + 15.6 * math.cos(a), 60 + 15.6 * math.sin(a)).buffer(0.5) for a in ang]
+    pieces = S._pieces(shapely.intersection(water, shapely.union_all(edge + ring)), spacing)
+    assert len(pieces) >= S.PASS_THREAD_PIECES
+    contours = S._contours(water, spacing)
+    safe_in = safe.buffer(-0.005)
+    shapely.prepare(safe_in)
+    safe_in = Local(safe_in)
+    two = S._passes(pieces, contours, safe, safe_in, spacing)
+    one = S._passes_of(pieces, contours, safe, safe_in, spacing)
+    assert len(two) == len(one) > 0
+    assert all(np.array_equal(a, b) for a, b in zip(two, one))
