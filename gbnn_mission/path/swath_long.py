@@ -120,7 +120,9 @@ def unswept_long(p: np.ndarray, water: BaseGeometry, r: float, chunk: int, *,
         left = _polygons(shapely.difference(left, other.result()))
     else:
         lines = distinct_runs(p, chunk)
-        half = len(lines) // 2
+        # the two halves of about as many vertices each
+        nv = np.cumsum(shapely.get_num_coordinates(lines))
+        half = int(np.searchsorted(nv, nv[-1] / 2)) if len(nv) else 0
         other = Beside(shapely.buffer, lines[half:], r, quad_segs=8)
         left = take_off(_polygons(water), shapely.buffer(lines[:half], r, quad_segs=8))
         left = take_off(left, other.result())
