@@ -35,7 +35,7 @@ def distinct_runs(p: np.ndarray, chunk: int, *, before: np.ndarray | None = None
     """The lines of track ``p`` ((N, 2)) with each leg once: a leg whose two ends (either way
     round) a leg before it had is left out, as are legs of no length and, with ``before`` (a
     track), the legs it has; what is left in runs of consecutive legs, at most ``chunk`` legs a
-    line."""
+    line (without ``before``, a track of one point over and over is that point)."""
     if len(p) < 2:
         return np.zeros(0, dtype=object)
     a, b = p[:-1], p[1:]
@@ -47,8 +47,8 @@ def distinct_runs(p: np.ndarray, chunk: int, *, before: np.ndarray | None = None
     if before is not None and len(before) > 1:
         keep &= ~np.isin(key, _leg_keys(np.asarray(before, float)))
     idx = np.flatnonzero(keep)
-    if not len(idx):
-        return np.zeros(0, dtype=object)
+    if not len(idx):   # no leg of any length: the track is one point, over and over
+        return np.array([shapely.Point(p[0])], dtype=object) if before is None else np.zeros(0, dtype=object)
     brk = np.r_[True, np.diff(idx) != 1]
     run = np.cumsum(brk) - 1
     brk |= (np.arange(len(idx)) - np.flatnonzero(brk)[run]) % chunk == 0

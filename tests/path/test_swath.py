@@ -161,6 +161,10 @@ def test_distinct_runs_buffer_each_leg_once():
     # (0,0)-(0,10), (0,10)-(1,10) once; back along them nothing; (0,0)-(0,0) no length; then on
     assert [shapely.get_coordinates(g).tolist() for g in lines] == [
         [[0, 0], [0, 10], [1, 10]], [[0, 0], [2, 0], [2, 5]]]
+    # a long track of one point over and over sweeps its disc
+    still = np.full((4 * SWATH_CHUNK + 5, 2), 5.0)
+    water = box(0, 0, 10, 10)
+    assert unswept(still, water, 2.0).area == pytest.approx(water.area - swath(still[:2], 2.0).area)
 
 def test_swept_share_of_a_lane_and_of_nothing():
     water = box(0, 0, 100, 10)
