@@ -113,6 +113,20 @@ class ObstacleMap:
         return shapely.union_all([k.geometry for k in self.grid.keepouts]
                                  + [w.grown_m for w in self._windows.values()])
 
+    def grown_m(self, oid: str):
+        """Obstacle ``oid`` grown by its clearance (projected metres): what no leg may touch."""
+        return self._windows[oid].grown_m
+
+    def sensed(self) -> np.ndarray:
+        """[y, x] cells blocked by sonar contacts: what the sonar saw is a face of the hazard, not
+        its extent, so the edge stage keeps a cell away from them rather than sailing up to the
+        contacts' grown points (an obstacle of known shape, from the API or a file, it may)."""
+        out = np.zeros(self._free.shape, bool)
+        for oid, w in self._windows.items():
+            if self.items[oid].source == "sonar":
+                out[w.box] |= w.mask
+        return out
+
     def dynamic_hazards_m(self):
         """The dynamic obstacles only, grown by their clearances (projected metres; empty if none)."""
         return shapely.union_all([w.grown_m for w in self._windows.values()])

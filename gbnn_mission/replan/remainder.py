@@ -178,7 +178,7 @@ def _one(cell, shape) -> np.ndarray:
 def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: float, *,
            options: MissionOptions, home_latlon: tuple[float, float], heading_deg: float | None = None,
            hazards_m=None, sweep: str = DEFAULT_SWEEP, max_transit_m: float = DEFAULT_MAX_TRANSIT_M,
-           horizon: int | None = None, swept_m=None) -> Replan:
+           horizon: int | None = None, swept_m=None, edge_water: np.ndarray | None = None) -> Replan:
     """Replan from the vehicle at (lon, lat) with compass heading ``heading_deg``: the pipeline's
     :func:`~gbnn_mission.pipeline.plan_on_grid` with the covered cells, the start cell and the
     heading as inputs (the same sweep, transits and mission building as ``plan``).
@@ -196,7 +196,10 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
     ``swept_m``: the water the vehicle's own track has swept so far (projected metres:
     :class:`gbnn_mission.path.swath.SweptWater`); the remainder is judged by the water not yet
     swept (path/swath.py); without it, the covered cells' water counts as swept (only the edges of
-    the cells not yet covered are finished).
+    the cells not yet covered are finished). ``edge_water`` ([y, x] bool): the cells whose water
+    the edge stage may sail (default: every free cell with ``swept_m``, else those not covered);
+    a fleet's vehicle leaves out the others' shares, kept a cell away as obstacles are. Cells a
+    new obstacle blocks may be in it: ``hazards_m`` keeps the stage off the obstacles exactly.
     """
     e, n = survey_grid.lonlat_to_metres(lon, lat)
     gu, gv = survey_grid.frame.to_grid(e, n)
@@ -228,14 +231,16 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
             return Replan(np.zeros((0, 2), np.int64), [], None, True, 0, todo, 0.0)
         return plan_ahead(survey_grid, free, covered, cell, blocked, heading=heading, moves=horizon,
                           options=options, home_latlon=home_latlon, sweep=sweep,
-                          hazards_m=hazards() if hazards_m is not None else None, swept_m=swept_m)
+                          hazards_m=hazards() if hazards_m is not None else None, swept_m=swept_m,
+                          edge_water=edge_water)
     cell, blocked, remaining, unreachable = start_cell(free, covered, u, v, entry=entry)
     if cell is None or remaining == 0:
         return Replan(np.zeros((0, 2), np.int64), [], cell, blocked, remaining, unreachable, 0.0)
     t0 = time.perf_counter()
     gp = plan_on_grid(survey_grid, cell, launch_latlon=home_latlon, options=options, free=free,
                       covered=covered & free, heading=heading, sweep=sweep,
-                      hazards_m=hazards() if hazards_m is not None else None, swept_m=swept_m)
+                      hazards_m=hazards() if hazards_m is not None else None, swept_m=swept_m,
+                      edge_water=edge_water)
     secs = time.perf_counter() - t0
     path = gp.result.path
     missions = list(gp.missions) if len(path) > 1 else []
@@ -245,7 +250,7 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
 def plan_ahead(survey_grid, free: np.ndarray, covered: np.ndarray, cell: tuple[int, int],
                blocked: bool = False, *, heading, moves: int, options: MissionOptions,
                home_latlon: tuple[float, float], sweep: str = DEFAULT_SWEEP, hazards_m=None,
-               swept_m=None) -> Replan:
+               swept_m=None, edge_water: np.ndarray | None = None) -> Replan:
     """The next ``moves`` planner moves from ``cell`` (module doc), as a :class:`Replan`.
 
     The planner is :func:`~gbnn_mission.pipeline.run_planner`'s (GBNN, fast mode, ``sweep``),
@@ -274,7 +279,7 @@ def plan_ahead(survey_grid, free: np.ndarray, covered: np.ndarray, cell: tuple[i
     # at its last cell, where the next horizon starts
     # (without swept_m, the covered cells' water counts as swept when they were sailed: only the
     # water of the cells this plan covers is finished, as plan_on_grid does)
-    mine = free if swept_m is not None else free & ~cov
+    mine = edge_water if edge_water is not None else free if swept_m is not None else free & ~cov
     track, _ = finished_track(survey_grid, route, sweep=sweep, free=free, covered=cov, hazards_m=hazards_m,
                               swept_m=swept_m, edge_water=mine if complete else result.covered & mine,
                               at_end=complete and options.end != "rtl",

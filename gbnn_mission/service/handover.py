@@ -40,9 +40,15 @@ class HandOver:
     def _plan_rest(self, v: Vehicle, free: np.ndarray, lat: float, lon: float, horizon: int | None):
         with self._lock:
             mine = self.owner == v.index
+            others = (self.owner >= 0) & ~mine
+            sensed = self.obstacles.sensed()
+        # the remainder is the water not yet swept (the fleet's tracks, and the cells a restarted
+        # service restored), within the water of every cell not another vehicle's nor a sonar
+        # contact's (issue 23)
         return replan(self.grid, free, (self.covered() | ~mine) & free, lon, lat, options=self.options,
                       home_latlon=v.home, heading_deg=v.link.status().heading_deg, hazards_m=self._hazards,
-                      sweep=self.cfg.survey.sweep, max_transit_m=self.cfg.survey.max_transit_m, horizon=horizon)
+                      sweep=self.cfg.survey.sweep, max_transit_m=self.cfg.survey.max_transit_m, horizon=horizon,
+                      swept_m=self.swept_water(), edge_water=self.grid.navigable & ~others & ~sensed)
 
     def _plan_while_braking(self, v: Vehicle, free: np.ndarray, horizon: int | None):
         """The plan from where the braking vehicle will stop (handoff.stopping_point), or None if

@@ -33,6 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 from concurrent.futures import wait as wait_futures
 
 import numpy as np
+import shapely
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import (
@@ -42,6 +43,7 @@ from gbnn_mission.errors import (
 )
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.path.route import route_clear
+from gbnn_mission.path.swath import cell_squares
 from gbnn_mission.replan import obstacles as obs
 from gbnn_mission.replan.remainder import HORIZON_MOVES, warm_up
 from gbnn_mission.service import views
@@ -82,6 +84,7 @@ class Service(ServiceCore, Division, HandOver):
         shape = self.base_free.shape
         loaded = self.store.load_covered(shape)
         self._restored = np.zeros(shape, bool) if loaded is None else loaded
+        self._restored_m = None  # their squares, projected metres (swept_water)
         connect_lock = threading.Lock()  # MAVSDK links are made one at a time (vehicle.py)
         self.vehicles = [
             Vehicle(k, vc, cfg.fleet, grid=self.grid, connect_fn=connect_fn, connect_lock=connect_lock,
@@ -132,6 +135,13 @@ class Service(ServiceCore, Division, HandOver):
 
     def covered(self) -> np.ndarray:
         return covered_union(self._restored, self.vehicles)
+
+    def swept_water(self):
+        """The water the vehicles' tracks have swept, and the squares of the cells restored from
+        the state folder (their tracks are not kept), in projected metres."""
+        if self._restored_m is None:
+            self._restored_m = self.grid.frame.geometry_from_grid(cell_squares(self._restored, self.grid.cell_size))
+        return shapely.union_all([self._restored_m, *(v.swept_water() for v in self.vehicles)])
 
     def _coverage_changed(self) -> bool:
         changed = any(v.tracker.changed for v in self.vehicles)

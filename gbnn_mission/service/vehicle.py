@@ -28,7 +28,8 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
-from gbnn_mission.replan.coverage import CoverageTracker, fixes_to_cells
+from gbnn_mission.path.swath import SweptWater
+from gbnn_mission.replan.coverage import MAX_GAP_S, CoverageTracker, fixes_to_cells
 from gbnn_mission.replan.obstacle_map import SonarScans
 from gbnn_mission.service import views
 from gbnn_mission.service.config import FleetSection, VehicleSection
@@ -79,6 +80,10 @@ class Vehicle:
         self.home: tuple[float, float] | None = cfg.dock_latlon
         self.wp_radius_m = WPNAV_RADIUS_M
         self.tracker = CoverageTracker(grid.navigable.shape)
+        #: the water its track swept while it sailed its parts (projected metres, a swath a cell
+        #: wide), beside the cells: a replan's remainder is the water not yet swept (issue 23)
+        self.swept = SweptWater(grid.area_m, grid.cell_size)
+        self._swept_t: float | None = None  # the vehicle time of its last fix
         self.track: list[tuple] = [tuple(p) for p in store.load_track()]
         self.track_buf: list[tuple] = []
         self.sonar = SonarScans()
@@ -264,17 +269,27 @@ class Vehicle:
             fixes, self._fixes = self._fixes, []
             if st is None or st.lat is None or self.dropped:
                 self.tracker.break_track()
-            cells = iter(fixes_to_cells(self.grid, [f[1:3] for f in fixes if f[4]]))
+                self.swept.break_track()
+            sailed = [f[1:3] for f in fixes if f[4]]
+            cells = iter(fixes_to_cells(self.grid, sailed))
+            if sailed:
+                e, n = self.grid.lonlat_to_metres(*np.asarray(sailed, float).T)
+                metres = iter(zip(np.atleast_1d(e).tolist(), np.atleast_1d(n).tolist()))
             for t, lon, lat, z, surveying, vt in fixes:
                 if t is not None and (not self.track or tuple(self.track[-1][1:3]) != (lon, lat)):
                     self.track.append((t, lon, lat, z))
                     self.track_buf.append((t, lon, lat, z))
                 if surveying and not self.dropped:
                     self.tracker.add(*next(cells), vt)  # not joined across a telemetry gap
+                    if vt is not None and self._swept_t is not None and not 0.0 <= vt - self._swept_t <= MAX_GAP_S:
+                        self.swept.break_track()  # nor is the swept water
+                    self._swept_t = vt if vt is not None else self._swept_t
+                    self.swept.add(*next(metres))
                 else:
                     if surveying:
-                        next(cells)
+                        next(cells), next(metres)
                     self.tracker.break_track()
+                    self.swept.break_track()
 
     def part_finished(self, now: float) -> bool:
         """Its part's last survey waypoint reached while sailing, or the part COMPLETE here."""
@@ -337,6 +352,12 @@ class Vehicle:
                          "(use pymavlink for a fleet: docs/fleet.md)")
         with self._tlock:
             self.tracker.break_track()
+            self.swept.break_track()
+
+    def swept_water(self):
+        """The water its track has swept (projected metres)."""
+        with self._tlock:
+            return self.swept.swept
 
     def may_rejoin(self) -> bool:
         """A vehicle that dropped out may take a share again: heard without a break for

@@ -7,7 +7,9 @@ import json
 import math
 import time
 
+import numpy as np
 import pytest
+import shapely
 
 from gbnn_mission.service.config import ServiceConfig
 
@@ -108,3 +110,18 @@ def make_config(tmp_path, survey_file, mock, *, transport: str = "pymavlink", ma
                     "heartbeat_hz": heartbeat_hz(mock)},
         "service": {"state_dir": str(tmp_path / "state"), "port": 0, "retry_delay_s": 0.2, **service},
     })
+
+
+def inside_clearance(service, mocks, oid: str, *, tolerance_m: float = 0.05) -> dict[str, int]:
+    """Per mock, how many points of its true track lie inside obstacle ``oid`` grown by its
+    clearance (deeper than ``tolerance_m``): the legs are checked exactly against it, so none may.
+    (The cells the obstacle blocks may be sailed where they are water: the edge stage finishes the
+    water around it, issue 23.)"""
+    grown = service.obstacles.grown_m(oid).buffer(-tolerance_m)
+    out = {}
+    for name, m in mocks.items():
+        pts = m.track()
+        if pts:
+            e, n = service.grid.lonlat_to_metres(np.array([p.lon for p in pts]), np.array([p.lat for p in pts]))
+            out[name] = int(shapely.contains_xy(grown, e, n).sum())
+    return {k: v for k, v in out.items() if v}

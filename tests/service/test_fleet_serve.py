@@ -21,7 +21,7 @@ from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import ArduSubMode
 from sitl.mock_vehicle import MockVehicle
-from tests.service.conftest import HOME, M_LAT, polygon_feature, sim_sleep
+from tests.service.conftest import HOME, M_LAT, inside_clearance, polygon_feature, sim_sleep
 
 pytestmark = pytest.mark.slow
 
@@ -450,8 +450,7 @@ def test_an_obstacle_replans_only_the_vehicles_whose_mission_it_touches(tmp_path
         assert all(e.get("version") == 1 for e in events(service, "mission") if e.get("vehicle") in ("v1", "v2"))
         assert service.wait_done(90), service.status()
         assert service.status()["coverage_rate"] == 1.0
-        blocked = service.obstacles.blocked["buoy"]
-        assert not (service.covered() & blocked).any()
+        assert not inside_clearance(service, mocks, "buoy"), "a vehicle sailed inside the buoy's clearance"
     finally:
         service.stop()
 
@@ -642,7 +641,6 @@ def test_an_obstacle_posted_while_a_vehicle_replans_is_checked_against_its_new_m
         wait(lambda: v3.current is not None and v3.state in ("running", "done")
              and route_clear(v3.current.path, service.free()), 30, "v3's mission clear of the late obstacle")
         assert service.wait_done(120), service.status()
-        late = service.obstacles.blocked["late"]
-        assert not (service.covered() & late).any(), "a vehicle's track swept the late obstacle's cells"
+        assert not inside_clearance(service, mocks, "late"), "a vehicle sailed inside the late obstacle's clearance"
     finally:
         service.stop()

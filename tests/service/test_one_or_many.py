@@ -18,7 +18,7 @@ from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.runner import Service
 from sitl.faults import Faults
 from tests.relay import Relay
-from tests.service.conftest import HOME, M_LAT, polygon_feature
+from tests.service.conftest import HOME, M_LAT, inside_clearance, polygon_feature
 from tests.service.test_fleet_serve import (
     check_once_each,
     events,
@@ -131,8 +131,7 @@ def test_an_obstacle_posted_while_a_vehicle_replans_is_checked_against_its_new_m
         wait(lambda: v.current is not None and v.state in ("running", "done")
              and route_clear(v.current.path, service.free()), 30, "its mission clear of the late obstacle")
         assert service.wait_done(120), service.status()
-        late = service.obstacles.blocked["late"]
-        assert not (service.covered() & late).any(), "a vehicle's track swept the late obstacle's cells"
+        assert not inside_clearance(service, crew, "late"), "a vehicle sailed inside the late obstacle's clearance"
         for mock in crew.values():
             assert not mock.entered_obstacle()
     finally:
@@ -211,7 +210,7 @@ def test_a_failed_upload_leaves_the_vehicle_holding_and_is_retried(tmp_path, fle
              "the retry")
         assert service.wait_done(120), service.status()
         assert service.status()["coverage_rate"] == 1.0
-        assert not (service.covered() & service.obstacles.blocked["contact"]).any()
+        assert not inside_clearance(service, crew, "contact"), "a vehicle sailed inside the contact's clearance"
     finally:
         service.stop()
 

@@ -13,7 +13,7 @@ from shapely.geometry import Point, Polygon
 from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import ArduSubMode
 from sitl.faults import Faults
-from tests.service.conftest import make_config, offset, polygon_feature, sim_sleep
+from tests.service.conftest import inside_clearance, make_config, offset, polygon_feature, sim_sleep
 
 pytestmark = pytest.mark.slow
 
@@ -115,7 +115,7 @@ def test_obstacle_that_moves_away_frees_cells_to_cover(service, mock):
     wait(lambda: any(e.get("version", 0) >= 2 for e in events(service, "mission")), 15, "replan around the buoy")
     blocked = service.obstacles.blocked["buoy"].copy()
     wait(lambda: service.status()["coverage_rate"] > 0.6, 90, "the vehicle past the buoy")
-    assert not (service.vehicles[0].tracker.covered & blocked).any()
+    assert not inside_clearance(service, {"v1": mock}, "buoy"), "it sailed inside the buoy's clearance"
     assert service.remove_obstacle("buoy")
     assert service.wait_done(90), service.status()
     assert (service.vehicles[0].tracker.covered & blocked).sum() == blocked.sum(), "freed cells are covered too"
