@@ -275,13 +275,14 @@ def plan_ahead(survey_grid, free: np.ndarray, covered: np.ndarray, cell: tuple[i
     complete = bool(planner.done)
     route = make_route(survey_grid, result, sweep)
     # finished to the water's edges as plan_on_grid finishes a plan; a horizon short of the end
-    # only within the water of the cells it covers (the rest is the next horizon's) and ending
-    # at its last cell, where the next horizon starts
+    # only within the water of the cells it newly covers (what the track left in the cells
+    # covered before is the last part's: an obstacle's replan must be quick) and ending at its
+    # last cell, where the next horizon starts
     # (without swept_m, the covered cells' water counts as swept when they were sailed: only the
     # water of the cells this plan covers is finished, as plan_on_grid does)
     mine = edge_water if edge_water is not None else free if swept_m is not None else free & ~cov
     track, _ = finished_track(survey_grid, route, sweep=sweep, free=free, covered=cov, hazards_m=hazards_m,
-                              swept_m=swept_m, edge_water=mine if complete else result.covered & mine,
+                              swept_m=swept_m, edge_water=mine if complete else result.covered & ~cov & mine,
                               at_end=complete and options.end != "rtl",
                               end_at_route=not complete or options.end == "rtl")
     if complete:
