@@ -36,7 +36,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from gbnn_mission.fleet.separation import CROSS_TRACK_M, TimedTrack
+from gbnn_mission.fleet.separation import TimedTrack
 from gbnn_mission.mission import duration
 
 DATA = REPO / "bench" / "data" / "sitl_legs.json"
@@ -243,8 +243,8 @@ def main(argv=None) -> int:
     print(f"PAIR_TRACK_ERROR_M (mission/duration.py, the margin the fleet's separation check needs) is the p95 of a pair's: "
           f"{pair:.1f} m from these legs, {duration.PAIR_TRACK_ERROR_M:g} m in the code (fleet/separation.py "
           f"model_clearance shifts the pair's timing by up to that distance's time at their speed)")
-    print(f"CROSS_TRACK_M (fleet/separation.py, each vehicle's sideways margin) is at least the most off the polyline: "
-          f"{off[2]:.2f} m from these legs, {CROSS_TRACK_M:g} m in the code")
+    print(f"CROSS_TRACK_M (mission/duration.py, each vehicle's sideways margin) is at least the most off the polyline: "
+          f"{off[2]:.2f} m from these legs, {duration.CROSS_TRACK_M:g} m in the code")
     if args.refit:
         c1 = refit(missions, c0)
         print("\nconstant              today     refit")

@@ -11,8 +11,8 @@ two ways:
   counts as swept, and the edge stage finishes the water of the free cells only;
 - water: as ``serve`` replans now (service/handover.py ``_plan_rest``): ``swept_m`` the water the
   tracks swept (none here) and ``edge_water`` every cell not another vehicle's nor a sonar
-  contact's, the cells the obstacle blocks included (the stage keeps off the grown obstacle
-  exactly).
+  contact's, the cells the obstacle blocks included (the stage keeps its legs ArduSub's sideways
+  error, ``CROSS_TRACK_M``, off the grown obstacles).
 
 For each: the planning time (median of N after a warm-up, alternating), the track's points and
 length, the mission items, and the swept share of the navigable water (the track grown by half the
@@ -36,6 +36,7 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
+from gbnn_mission.mission.duration import CROSS_TRACK_M  # noqa: E402
 from gbnn_mission.path.swath import swept_share, water_m  # noqa: E402
 from gbnn_mission.replan.remainder import replan  # noqa: E402
 from gbnn_mission.service.config import ServiceConfig  # noqa: E402
@@ -78,7 +79,8 @@ def main(argv=None) -> int:
             return replan(g, free, none, lon0, lat0, options=s.options, home_latlon=(lat0, lon0),
                           hazards_m=hazards, **kw)
 
-        ways = {"cells": {}, "water": {"swept_m": shapely.Polygon(), "edge_water": g.navigable.copy()}}
+        ways = {"cells": {}, "water": {"swept_m": shapely.Polygon(), "edge_water": g.navigable.copy(),
+                                       "keep_off_m": CROSS_TRACK_M}}
         clear = run(s.free(), s._hazards())
         s.add_obstacles(obstacle(s), source="api")
         free, hazards = s.free(), s._hazards()

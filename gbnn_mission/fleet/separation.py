@@ -25,6 +25,7 @@ import numpy as np
 
 from gbnn_mission.errors import PlanningError
 from gbnn_mission.mission.duration import (
+    CROSS_TRACK_M,
     PAIR_TRACK_ERROR_M,
     descent_time_s,
     leg_times_s,
@@ -108,9 +109,6 @@ def closest_approach(a: TimedTrack, b: TimedTrack, *, delay_a: float = 0.0,
     return float(d[i]), float(t[i] + s[i] * (t[i + 1] - t[i]))
 
 
-#: ArduSub keeps to the waypoint polyline within this (m): the most the SITL's flown tracks strayed
-#: sideways off it (0.66 m; bench/duration_fit.py, "sideways off the waypoint polyline")
-CROSS_TRACK_M = 0.7
 
 
 def model_clearance(a: TimedTrack, b: TimedTrack, separation_m: float, *, delay_a: float = 0.0,

@@ -63,6 +63,11 @@ TRACK_ERROR_M = 5.9
 #: percentile of the difference of their errors (error vectors of two different SITL missions), as
 #: printed by bench/duration_fit.py: the margin the fleet's separation check needs (docs/fleet.md)
 PAIR_TRACK_ERROR_M = 8.2
+#: ArduSub keeps to the waypoint polyline within this (m): the most the SITL's flown tracks strayed
+#: sideways off it (0.66 m; bench/duration_fit.py, "sideways off the waypoint polyline"). The
+#: fleet's separation adds it for each vehicle; serve's replans keep their legs this much farther
+#: off every grown obstacle (service/handover.py)
+CROSS_TRACK_M = 0.7
 
 
 def leg_times_s(points_m: np.ndarray, *, speed_m_s: float = DEFAULT_SPEED_M_S) -> np.ndarray:
@@ -123,4 +128,4 @@ def estimate_duration_s(points_m: np.ndarray, *, speed_m_s: float | None = None,
     return first + float(legs[1:].sum())
 
 
-__all__ = ["PAIR_TRACK_ERROR_M", "TRACK_ERROR_M", "descent_time_s", "estimate_duration_s", "leg_times_s"]
+__all__ = ["CROSS_TRACK_M", "PAIR_TRACK_ERROR_M", "TRACK_ERROR_M", "descent_time_s", "estimate_duration_s", "leg_times_s"]

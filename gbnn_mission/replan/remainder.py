@@ -178,7 +178,8 @@ def _one(cell, shape) -> np.ndarray:
 def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: float, *,
            options: MissionOptions, home_latlon: tuple[float, float], heading_deg: float | None = None,
            hazards_m=None, sweep: str = DEFAULT_SWEEP, max_transit_m: float = DEFAULT_MAX_TRANSIT_M,
-           horizon: int | None = None, swept_m=None, edge_water: np.ndarray | None = None) -> Replan:
+           horizon: int | None = None, swept_m=None, edge_water: np.ndarray | None = None,
+           keep_off_m: float = 0.0) -> Replan:
     """Replan from the vehicle at (lon, lat) with compass heading ``heading_deg``: the pipeline's
     :func:`~gbnn_mission.pipeline.plan_on_grid` with the covered cells, the start cell and the
     heading as inputs (the same sweep, transits and mission building as ``plan``).
@@ -215,6 +216,10 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
 
     def hazards():
         return hazards_m() if callable(hazards_m) else hazards_m
+
+    def kept_off():
+        h = hazards()
+        return h if h is None or h.is_empty or keep_off_m <= 0 else h.buffer(keep_off_m, quad_segs=8)
     if not survey_grid.area_m.covers(Point(float(e), float(n))):
         def entry(f):
             return launch_entry(survey_grid, lat, lon, free=f, keepout_m=hazards(),
@@ -231,7 +236,7 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
             return Replan(np.zeros((0, 2), np.int64), [], None, True, 0, todo, 0.0)
         return plan_ahead(survey_grid, free, covered, cell, blocked, heading=heading, moves=horizon,
                           options=options, home_latlon=home_latlon, sweep=sweep,
-                          hazards_m=hazards() if hazards_m is not None else None, swept_m=swept_m,
+                          hazards_m=kept_off() if hazards_m is not None else None, swept_m=swept_m,
                           edge_water=edge_water)
     cell, blocked, remaining, unreachable = start_cell(free, covered, u, v, entry=entry)
     if cell is None or remaining == 0:
@@ -239,7 +244,7 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
     t0 = time.perf_counter()
     gp = plan_on_grid(survey_grid, cell, launch_latlon=home_latlon, options=options, free=free,
                       covered=covered & free, heading=heading, sweep=sweep,
-                      hazards_m=hazards() if hazards_m is not None else None, swept_m=swept_m,
+                      hazards_m=kept_off() if hazards_m is not None else None, swept_m=swept_m,
                       edge_water=edge_water)
     secs = time.perf_counter() - t0
     path = gp.result.path

@@ -18,6 +18,7 @@ import numpy as np
 import shapely
 
 from gbnn_mission.errors import GeometryError, MissionError, TransportError
+from gbnn_mission.mission.duration import CROSS_TRACK_M
 from gbnn_mission.path.route import route_clear
 from gbnn_mission.replan.remainder import replan
 from gbnn_mission.service import views
@@ -45,8 +46,11 @@ class HandOver:
         # the remainder is the water not yet swept (the fleet's tracks, and the cells a restarted
         # service restored), within the water of every cell not another vehicle's nor a sonar
         # contact's (issue 23)
+        # ArduSub strays up to CROSS_TRACK_M off its legs: the edge stage keeps that much farther
+        # off the grown obstacles, whose cells it may now sail
         return replan(self.grid, free, (self.covered() | ~mine) & free, lon, lat, options=self.options,
                       home_latlon=v.home, heading_deg=v.link.status().heading_deg, hazards_m=self._hazards,
+                      keep_off_m=CROSS_TRACK_M,
                       sweep=self.cfg.survey.sweep, max_transit_m=self.cfg.survey.max_transit_m, horizon=horizon,
                       swept_m=self.swept_water(), edge_water=self.grid.navigable & ~others & ~sensed)
 

@@ -73,6 +73,7 @@ def test_bad_speed_refused(speed):
        st.floats(0.2, 3.0))
 def test_never_faster_than_the_speed_allows(points, speed):
     p = np.array(points)
-    length = float(np.hypot(*np.diff(p, axis=0).T).sum())
+    legs = np.hypot(*np.diff(p, axis=0).T)
+    length = float(legs[legs > 1e-9].sum())  # a leg of 1e-9 m or less is none (it takes no time)
     t = estimate_duration_s(p, speed_m_s=speed)
     assert math.isfinite(t) and t >= length / speed - 1e-9
