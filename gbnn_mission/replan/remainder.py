@@ -169,6 +169,24 @@ def plan_remaining(free, covered, u, v, *, heading=None, entry=None, sweep: str 
     return result.path, cell, blocked, remaining, unreachable, time.perf_counter() - t0
 
 
+def _within_reach(edge_water, free: np.ndarray, cell) -> np.ndarray | None:
+    """``edge_water`` less what lies beyond the cells reachable from ``cell`` and the cells next to
+    them (the partial water of the cells an obstacle blocks at the edge of that reach): the
+    edge stage must not sail through a gap the cells do not have into water the planner cannot
+    reach, where the coverage of cells would then count cells left as reachable."""
+    if edge_water is None:
+        return None
+    wide = reachable_mask(free, cell)
+    for _ in range(2):  # two cells: the cells left out are taken off grown by one (water_m)
+        near = wide.copy()
+        near[1:] |= wide[:-1]
+        near[:-1] |= wide[1:]
+        wide = near.copy()
+        wide[:, 1:] |= near[:, :-1]
+        wide[:, :-1] |= near[:, 1:]
+    return edge_water & wide
+
+
 def _one(cell, shape) -> np.ndarray:
     m = np.zeros(shape, dtype=bool)
     m[cell[1], cell[0]] = True
@@ -237,7 +255,7 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
         return plan_ahead(survey_grid, free, covered, cell, blocked, heading=heading, moves=horizon,
                           options=options, home_latlon=home_latlon, sweep=sweep,
                           hazards_m=kept_off() if hazards_m is not None else None, swept_m=swept_m,
-                          edge_water=edge_water)
+                          edge_water=_within_reach(edge_water, free, cell))
     cell, blocked, remaining, unreachable = start_cell(free, covered, u, v, entry=entry)
     if cell is None or remaining == 0:
         return Replan(np.zeros((0, 2), np.int64), [], cell, blocked, remaining, unreachable, 0.0)
@@ -245,7 +263,7 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
     gp = plan_on_grid(survey_grid, cell, launch_latlon=home_latlon, options=options, free=free,
                       covered=covered & free, heading=heading, sweep=sweep,
                       hazards_m=kept_off() if hazards_m is not None else None, swept_m=swept_m,
-                      edge_water=edge_water)
+                      edge_water=_within_reach(edge_water, free, cell))
     secs = time.perf_counter() - t0
     path = gp.result.path
     missions = list(gp.missions) if len(path) > 1 else []

@@ -63,3 +63,27 @@ def test_a_horizon_replan_ends_on_its_last_cell_and_its_track_is_checked_exactly
     ob = g.frame.geometry_from_grid(shapely.box(float(u) - 1, float(v) - 4.9, float(u) + 1, float(v) - 4.5))
     assert not track_clear(g, r.track, ob)
     assert track_clear(g, r.track, g.frame.geometry_from_grid(shapely.box(-500, -500, -400, -400)))
+
+
+def test_the_edge_stage_does_not_sail_past_an_obstacle_into_water_the_cells_cannot_reach():
+    # a survey three cells wide cut across by an obstacle whose clearance blocks a row of cells
+    # and leaves a strip of water at each side: the planner's cells cannot pass it, so nor may
+    # the edge stage's passes (else the far side's cells count as reachable and left; seen on the
+    # SITL: done at 0.45 of the cells)
+    s = _rect(30, 80)
+    p = plan_survey(s, cell_size=10, lane_angle=0, options=MissionOptions(depth=3))
+    g = p.grid
+    (e0, n0), (e1, n1) = g.cell_to_metres([[0, 0], [g.width - 1, g.height - 1]])
+    mid = 0.5 * (n0 + n1)
+    hazard = shapely.box(e0 - 5 + 4, mid - 4, e1 + 5 - 4, mid + 4)  # 4 m of water at each side
+    free = g.navigable.copy()
+    ys = [y for y in range(g.height) if abs(g.cell_to_metres([[0, y]])[0][1] - mid) < 10]
+    free[ys, :] = False
+    lon, lat = g.cell_to_lonlat([[0, 0]])[0]
+    r = replan(g, free, np.zeros_like(free), float(lon), float(lat), options=MissionOptions(depth=3),
+               home_latlon=p.launch_latlon, hazards_m=hazard, swept_m=shapely.Polygon(),
+               edge_water=g.navigable.copy())
+    far = max(ys) + 1  # the first row beyond the blocked band
+    pts = g.cell_to_metres(np.asarray(r.track, float))
+    assert pts[:, 1].max() < g.cell_to_metres([[0, far]])[0][1] - 0.5 * g.cell_size, "sailed past the obstacle"
+    assert track_clear(g, r.track, hazard)
