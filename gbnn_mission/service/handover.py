@@ -48,11 +48,13 @@ class HandOver:
         # contact's (issue 23)
         # ArduSub strays up to CROSS_TRACK_M off its legs: the edge stage keeps that much farther
         # off the grown obstacles, whose cells it may now sail
+        water = {} if not self.cfg.service.replan_by_water else {
+            "keep_off_m": CROSS_TRACK_M, "swept_m": self.swept_water(),
+            "edge_water": self.grid.navigable & ~others & ~sensed}
         return replan(self.grid, free, (self.covered() | ~mine) & free, lon, lat, options=self.options,
                       home_latlon=v.home, heading_deg=v.link.status().heading_deg, hazards_m=self._hazards,
-                      keep_off_m=CROSS_TRACK_M,
                       sweep=self.cfg.survey.sweep, max_transit_m=self.cfg.survey.max_transit_m, horizon=horizon,
-                      swept_m=self.swept_water(), edge_water=self.grid.navigable & ~others & ~sensed)
+                      **water)
 
     def _plan_while_braking(self, v: Vehicle, free: np.ndarray, horizon: int | None):
         """The plan from where the braking vehicle will stop (handoff.stopping_point), or None if
