@@ -428,8 +428,10 @@ def test_a_vehicle_killed_mid_survey_the_others_finish_its_cells_and_it_comes_ba
     back_share = max((int((o == 1).sum()) for t, o in service.owner_history if t >= t_back), default=0)
     assert back_share < 3 or swept["v2"].sum() > 0, ([int((o == 1).sum()) for _, o in service.owner_history],
                                    [e["message"] for e in service.store.events(5000) if e.get("vehicle") == "v2"][-15:])
+    # a share of a cell or two may be swept by the others' legs past it before it sails (then its
+    # replan finds nothing left): it must sail only a share that is more
     v2_after = [s for s in sailing(mocks["v2"].samples) if s[0] > killed]
-    assert v2_after, "the vehicle that came back sailed a share"
+    assert back_share < 3 or v2_after, "the vehicle that came back sailed its share"
 
 
 def test_an_obstacle_replans_only_the_vehicles_whose_mission_it_touches(tmp_path, fleet_files, mocks):

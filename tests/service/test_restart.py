@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gbnn_mission.geo.survey import Survey
+from gbnn_mission.geo.gridding import grid_survey
 from tests.service.conftest import heartbeat_hz
 
 #: The mission's speed here (m/s): nothing is in the vehicle's way, and each metre sailed costs
@@ -82,7 +84,10 @@ def test_killed_and_restarted_mid_mission(tmp_path, survey_file, mock):
         assert p2.returncode == 0, out
         after = covered(state)
         assert (after | before).sum() == after.sum(), "coverage from before the kill was lost"
-        assert after.sum() == 60, out
+        # the saved map keeps every cell a track crossed, a partly-water edge cell off the
+        # navigable ones included (the way in from the dock may cross one): count the navigable
+        navigable = grid_survey(Survey.from_file(survey_file), cell_size=10.0, lane_angle=0.0).navigable
+        assert navigable.sum() == 60 and (after & navigable).sum() == 60, out
         events = [json.loads(line) for line in (state / "events.jsonl").read_text().splitlines()]
         starts = [e for e in events if e["kind"] == "start"]
         assert starts[-1]["message"] == "resumed from the state folder" and starts[-1]["covered"] >= before.sum()
