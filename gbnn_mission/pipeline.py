@@ -203,7 +203,7 @@ def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tup
                  covered: np.ndarray | None = None, heading=None, sweep: str = DEFAULT_SWEEP,
                  algorithm: str = "gbnn", progress=None, edges: EdgeOptions | None = EdgeOptions(),
                  edge_margin: float = 0.0, hazards_m=None, swept_m=None,
-                 edge_water: np.ndarray | None = None) -> GridPlan:
+                 edge_water: np.ndarray | None = None, end_at_route: bool = False) -> GridPlan:
     """Plan coverage on ``grid`` from cell ``start`` and build the mission parts (home =
     ``launch_latlon``). ``free`` ([y, x] bool, default the navigable cells) is the map as it is now
     (a replan's dynamic obstacles); ``covered`` and ``heading`` carry what the vehicle has done.
@@ -212,7 +212,9 @@ def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tup
     cell centres), with ``edge_margin``, ``hazards_m`` (obstacles added since gridding, grown,
     projected metres), ``swept_m`` (the water the vehicle has swept already) and ``edge_water``
     ([y, x] bool, default ``free``: the cells whose water the edge stage may sail; a fleet's
-    vehicle gets its own part, the others' kept a cell away as obstacles are)."""
+    vehicle gets its own part, the others' kept a cell away as obstacles are). ``end_at_route``:
+    the track ends at the route's last cell (always with a way home), not at an edge pass after
+    it: a replan's vehicle then holds in a cell the planner reached, where the next plan starts."""
     grid_map = GridMap(grid.navigable if free is None else free, name=grid.survey.name)
     result = run_planner(grid_map, start, algorithm=algorithm, sweep=sweep, covered=covered,
                          heading=heading, progress=progress)
@@ -228,7 +230,7 @@ def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tup
     track, done = finished_track(grid, route, sweep=sweep, free=free, covered=covered, hazards_m=hazards_m,
                                  swept_m=swept_m, edge_margin=edge_margin, edges=edges,
                                  edge_water=edge_water, at_end=options.end != "rtl",
-                                 end_at_route=back is not None)
+                                 end_at_route=end_at_route or back is not None)
     missions = tuple(build_mission(track, grid, options, launch_latlon=launch_latlon,
                                    return_cells=back))
     return GridPlan(result, route, missions, np.asarray(track, float), done)

@@ -219,6 +219,9 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
     the edge stage may sail (default: every free cell with ``swept_m``, else those not covered);
     a fleet's vehicle leaves out the others' shares, kept a cell away as obstacles are. Cells a
     new obstacle blocks may be in it: ``hazards_m`` keeps the stage off the obstacles exactly.
+    Every replan's track ends at its route's last cell, not at an edge pass after it: the vehicle
+    holds in a cell the planner reached, where the next replan starts and which the service's
+    coverage rate counts from (one held in a partly-water cell counted every navigable cell).
     """
     e, n = survey_grid.lonlat_to_metres(lon, lat)
     gu, gv = survey_grid.frame.to_grid(e, n)
@@ -263,7 +266,7 @@ def replan(survey_grid, free: np.ndarray, covered: np.ndarray, lon: float, lat: 
     gp = plan_on_grid(survey_grid, cell, launch_latlon=home_latlon, options=options, free=free,
                       covered=covered & free, heading=heading, sweep=sweep,
                       hazards_m=kept_off() if hazards_m is not None else None, swept_m=swept_m,
-                      edge_water=_within_reach(edge_water, free, cell))
+                      edge_water=_within_reach(edge_water, free, cell), end_at_route=True)
     secs = time.perf_counter() - t0
     path = gp.result.path
     missions = list(gp.missions) if len(path) > 1 else []
@@ -306,8 +309,7 @@ def plan_ahead(survey_grid, free: np.ndarray, covered: np.ndarray, cell: tuple[i
     mine = edge_water if edge_water is not None else free if swept_m is not None else free & ~cov
     track, _ = finished_track(survey_grid, route, sweep=sweep, free=free, covered=cov, hazards_m=hazards_m,
                               swept_m=swept_m, edge_water=mine if complete else result.covered & ~cov & mine,
-                              at_end=complete and options.end != "rtl",
-                              end_at_route=not complete or options.end == "rtl")
+                              at_end=False, end_at_route=True)
     if complete:
         back = None
         if options.end == "rtl":

@@ -184,7 +184,8 @@ def test_obstacle_ahead_handover_keeps_the_clearance(tmp_path, vehicle, open_lin
         assert closest >= 3.0, (f"the track came {closest:.2f} m from the obstacle (clearance 3 m) "
                                 f"{[(e['kind'], e['message'][:150]) for e in service.store.events(1000)]}; at {at}, box {box}")
         st = service.status()
-        assert st["coverage_rate"] == 1.0 and st["navigable_cells"] < int(service.base_free.sum()), st
+        assert st["coverage_rate"] == 1.0 and st["navigable_cells"] < int(service.base_free.sum()), (
+            st, [(e["kind"], e["message"][:300]) for e in service.store.events(1000)])
         v2 = service.store.load_mission(2)
         print(f"hand-over: POSHOLD {held - t_post:.1f} s after the post, AUTO again {resumed - t_post:.1f} s "
               f"(vehicle time, speed-up {vehicle.speedup:g}); v2 verified and started {wall_v2:.2f} s (wall) after "
