@@ -1,4 +1,5 @@
-"""GeoJSON views of the service's state for the API and the page."""
+"""GeoJSON and JSON views of a grid's covered cells, a survey, missions and tracks, as the
+service's API and live page serve them (gbnn_mission/service/runner.py)."""
 
 from __future__ import annotations
 
@@ -56,6 +57,7 @@ def track_line(track, max_points: int = 5000) -> dict:
 
 
 def survey_layer(survey_grid) -> dict:
+    """The survey area and its grown obstacles (keep-outs), in lon/lat."""
     feats = [{"type": "Feature", "properties": {"kind": "survey"}, "geometry": mapping(survey_grid.survey.area)}]
     for k in survey_grid.keepouts:
         feats.append({"type": "Feature", "properties": {"kind": "keepout", "name": k.label, "clearance_m": k.clearance_m},
@@ -64,31 +66,12 @@ def survey_layer(survey_grid) -> dict:
 
 
 def mission_items(mission: Mission | None) -> list[dict]:
+    """Every item of ``mission`` as a dict of its MISSION_ITEM_INT fields."""
     if mission is None:
         return []
     return [{"seq": it.seq, "frame": it.frame, "command": it.command, "param1": it.param1, "param2": it.param2,
              "param3": it.param3, "param4": it.param4, "lat": it.lat, "lon": it.lon, "z": it.z}
             for it in mission.items]
-
-
-def vehicle_colour(index: int) -> str:
-    """A fleet vehicle's colour on the live page: the plan's colours (fleet/report.py), in turn."""
-    from gbnn_mission.fleet.report import VEHICLE_COLOURS
-    return VEHICLE_COLOURS[index % len(VEHICLE_COLOURS)]
-
-
-def vehicle_entry(name: str, index: int, st, *, state: str, version: int, share_cells: int, share_of: int,
-                  swept_cells: int = 0, dropped: str | None = None, last_error: str = "") -> dict:
-    """One vehicle of ``status()["vehicles"]``: name, colour, position (``st``, a VehicleStatus or
-    None), state, mission version and share (cells assigned and still to cover, and that as a
-    fraction of every vehicle's)."""
-    pos = {} if st is None else {
-        "lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
-        "mode": st.mode_name if st.mode is not None else None, "armed": st.armed,
-        "mission_seq": st.mission_seq, "mission_state": st.mission_state}
-    return {"name": name, "colour": vehicle_colour(index), "state": state, "mission_version": version,
-            "share_cells": share_cells, "share": share_cells / share_of if share_of else 0.0,
-            "swept_cells": swept_cells, "dropped": dropped, "last_error": last_error, **pos}
 
 
 def tagged(collection: dict, **props) -> dict:

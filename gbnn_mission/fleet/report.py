@@ -21,11 +21,22 @@ from gbnn_mission.fleet.assign import FleetPlan, VehiclePlan
 from gbnn_mission.mission import mavcodes
 from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.path.route import turn_angles
-from gbnn_mission.pipeline import DEFAULT_SPEED_M_S, map_layers, plan_fence, sailed_cells, track_metres
+from gbnn_mission.pipeline import (
+    DEFAULT_SPEED_M_S,
+    map_layers,
+    plan_fence,
+    sailed_cells,
+    track_metres,
+)
 
 #: One colour per vehicle (matplotlib's tab10 without its grey and the obstacles' red), reused
 #: in turn beyond eight vehicles.
 VEHICLE_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf")
+
+
+def vehicle_colour(index: int) -> str:
+    """Vehicle ``index``'s colour (from 0): :data:`VEHICLE_COLOURS` in turn."""
+    return VEHICLE_COLOURS[index % len(VEHICLE_COLOURS)]
 
 
 @dataclass(frozen=True)
@@ -61,7 +72,7 @@ def part_area_lonlat(grid, mask: np.ndarray) -> BaseGeometry:
 
 def vehicle_layers(fp: FleetPlan) -> tuple[VehicleLayer, ...]:
     """Every vehicle's :class:`VehicleLayer`, vehicle 1 first."""
-    return tuple(VehicleLayer(v.index + 1, VEHICLE_COLOURS[v.index % len(VEHICLE_COLOURS)],
+    return tuple(VehicleLayer(v.index + 1, vehicle_colour(v.index),
                               part_area_lonlat(fp.grid, v.swept),
                               map_layers(fp.grid, v.plan.missions, v.launch_latlon), v.delay_s,
                               v.duration_s)

@@ -219,6 +219,36 @@ def until(track: TimedTrack, t_end: float) -> TimedTrack:
     return TimedTrack(np.vstack([pts[:k], end]), np.r_[times[:k], t_end], stays=False, waits=track.waits)
 
 
+def items_track(grid, options, here, items, *, surfaced: bool, waits: bool) -> TimedTrack:
+    """A vehicle's track from (lat, lon) ``here`` through the positioned mission ``items``,
+    timed by the duration model as :func:`~gbnn_mission.fleet.divide` times its plans (a vehicle
+    at the surface descends on its first leg): what the service keeps the vehicles apart by.
+    ``grid`` projects lon/lat to metres; ``options`` a
+    :class:`~gbnn_mission.mission.build.MissionOptions`."""
+    lat = [here[0]] + [it.lat for it in items if it.has_position]
+    lon = [here[1]] + [it.lon for it in items if it.has_position]
+    e, n = grid.lonlat_to_metres(np.array(lon), np.array(lat))
+    pts = np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
+    keep = np.r_[True, np.hypot(*np.diff(pts, axis=0).T) > 0.01] if len(pts) > 1 else np.ones(1, bool)
+    depth = -options.z if surfaced and options.altitude is None else None
+    tr = TimedTrack.from_points(pts[keep], speed_m_s=options.speed, depth_m=depth,
+                                stays=options.end == "loiter", waits=waits)
+    if tr.stays or options.altitude is not None:
+        return tr
+    # it leaves the others' depth at its end, but not at once: it is counted there while it
+    # rises (taken as long as the descent; two mocks' ends 14.1 m apart came within 14.3 m
+    # of each other when this was not counted, at a 15 m separation)
+    up = descent_time_s(-options.z)
+    return TimedTrack(np.vstack([tr.points, tr.points[-1:]]), np.r_[tr.times, tr.times[-1] + up],
+                      stays=False, waits=waits)
+
+
+def resting_track(grid, here) -> TimedTrack:
+    """A vehicle at rest in the water at (lat, lon) ``here``, for ever."""
+    e, n = grid.lonlat_to_metres(here[1], here[0])
+    return TimedTrack(np.array([[float(e), float(n)]]), np.zeros(1), stays=True, waits=True)
+
+
 def fleet_closest(tracks, delays) -> Closest | None:
     """The closest approach over every pair of vehicles; None for fewer than two."""
     best = None

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from gbnn_mission.grid.moves import reachable_mask
+
 #: A track point within this many cells of a centre covers that cell.
 REACH = 0.45
 #: Segments whose box holds more cells than this are tested as arrays (see _segment).
@@ -28,6 +30,18 @@ def fixes_to_cells(grid, lonlat) -> list[tuple[float, float]]:
     lon, lat = np.array(lonlat, float).T
     u, v = grid.frame.to_grid(*grid.lonlat_to_metres(lon, lat))
     return list(zip((u / grid.cell_size).tolist(), (v / grid.cell_size).tolist()))
+
+
+def reachable_cells(free: np.ndarray, cells, covered: np.ndarray) -> np.ndarray:
+    """The cells of ``free`` some vehicle can reach from its cell of ``cells`` [(x, y)], plus
+    those ``covered``: what a coverage rate counts. Every free cell while one of ``cells`` is
+    not free (a vehicle at its dock or inside a clearance) or there is none."""
+    reach = np.zeros_like(free)
+    for x, y in cells:
+        if not (0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]):
+            return free | (covered & free)
+        reach |= reachable_mask(free, (x, y))
+    return (reach if len(cells) else free.copy()) | (covered & free)
 
 
 class CoverageTracker:

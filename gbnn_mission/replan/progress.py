@@ -1,5 +1,7 @@
 """The mission part a vehicle sails, and when it has reached its end: one record and one set of
-rules for a single vehicle and for each vehicle of a fleet.
+rules for a single vehicle and for each vehicle of a fleet (the service's, service/vehicle.py).
+Pure: a vehicle's reported status (:class:`~gbnn_mission.transport.VehicleStatus`) and its
+mission in, a verdict out.
 
 A part ends at its last survey waypoint (whatever end item follows: a NAV_LOITER_UNLIM end never
 completes on ArduSub, spec/ardusub.md). The vehicle's word for that is taken only when it sails:
@@ -25,6 +27,8 @@ FINISH_MARGIN_M = 2.0
 #: a COMPLETE away from the last survey waypoint counts as the part's end after this long armed
 #: (wall seconds: a failsafe's disarm shows in the next HEARTBEAT, within a second)
 COMPLETE_AWAY_S = 2.0
+#: above this z (m relative to home) a vehicle is at the surface: out of the others' way at rest
+SURFACE_Z_M = -0.5
 
 
 @dataclass
@@ -69,6 +73,15 @@ def sailing(st) -> bool:
     """Armed in AUTO with the mission active or complete: what a REACHED must come from."""
     return (bool(st.armed) and st.mode == ArduSubMode.AUTO
             and st.mission_state in (mavlink.MISSION_STATE_ACTIVE, mavlink.MISSION_STATE_COMPLETE))
+
+
+def moving(st) -> bool:
+    """Armed in AUTO with the mission active: sailing it."""
+    return bool(st.armed) and st.mode == ArduSubMode.AUTO and st.mission_state == mavlink.MISSION_STATE_ACTIVE
+
+
+def at_surface(st) -> bool:
+    return st is None or st.z is None or st.z > SURFACE_Z_M
 
 
 def reached_end(part: Part | None, seq, st, radius_m: float) -> tuple[bool, float | None]:

@@ -4,8 +4,8 @@ state folder, the HTTP server, the folder watcher and the control loop's lifecyc
 
 :class:`ServiceCore` is the base of :class:`gbnn_mission.service.runner.Service` (one vehicle
 or a fleet, the same service). It asks the service for its coverage map
-(:meth:`ServiceCore.covered`), its tracks to append (:meth:`ServiceCore._take_tracks`,
-:meth:`ServiceCore._write_tracks`) and its control loop's tick (:meth:`ServiceCore._tick`).
+(``covered``, ``_coverage_changed``), its tracks to append (``_take_tracks``, ``_write_tracks``)
+and its control loop's tick (``_tick``).
 """
 
 from __future__ import annotations
@@ -17,12 +17,12 @@ import time
 import numpy as np
 
 from gbnn_mission.errors import GBNNMissionError, InputError
+from gbnn_mission.export import views
 from gbnn_mission.geo.gridding import grid_survey
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.replan import obstacles as obs
 from gbnn_mission.replan.obstacle_map import ObstacleMap
-from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.state import StateStore, fingerprint
 from gbnn_mission.transport.params import check_acceptance_radius
@@ -70,28 +70,6 @@ class ServiceCore:
         self._threads: list[threading.Thread] = []
         self._http = None
         self.api_port: int | None = None
-
-    # -- what a subclass gives ----------------------------------------------------------------
-
-    def covered(self) -> np.ndarray:
-        """The coverage map: cells some vehicle's track has passed over (a copy)."""
-        raise NotImplementedError
-
-    def _coverage_changed(self) -> bool:
-        """True if cells were covered since the last call (and forget it); under the lock."""
-        raise NotImplementedError
-
-    def _take_tracks(self):
-        """The fixes received since the last call, to append to the track files; under the lock."""
-        raise NotImplementedError
-
-    def _write_tracks(self, tracks) -> None:
-        """Append what :meth:`_take_tracks` gave to the state folder's track files."""
-        raise NotImplementedError
-
-    def _tick(self) -> None:
-        """One pass of the control loop."""
-        raise NotImplementedError
 
     # -- the map and its obstacles (the API, the folder watcher, the sonar) -------------------
 

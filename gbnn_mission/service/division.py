@@ -16,7 +16,6 @@ import time
 from concurrent.futures import wait as wait_futures
 
 import numpy as np
-from shapely.geometry import Point
 
 from gbnn_mission.errors import (
     GeometryError,
@@ -27,14 +26,13 @@ from gbnn_mission.errors import (
 )
 from gbnn_mission.fleet import divide
 from gbnn_mission.fleet.assign import DEFAULT_SEPARATION_CELLS
-from gbnn_mission.fleet.separation import TimedTrack, hold_delay, until
-from gbnn_mission.geo.launch import launch_entry
+from gbnn_mission.fleet.separation import hold_delay, items_track, resting_track, until
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.build import build_mission
 from gbnn_mission.mission.duration import descent_time_s
 from gbnn_mission.pipeline import return_route
-from gbnn_mission.replan.remainder import NoClearLeg, clear_entry
-from gbnn_mission.service.vehicle import at_surface, moving
+from gbnn_mission.replan.entry import start_cell
+from gbnn_mission.replan.progress import at_surface, moving
 
 #: a vehicle gone silent is kept clear of for this long after its last HEARTBEAT, plus its rise
 #: from its depth: its GCS failsafe (FS_GCS_TIMEOUT, 5 s by default; spec/ardusub.md) stops it
@@ -83,7 +81,8 @@ class Division:
             free = self.free()
             covered = self.covered() & free
             hazards = self._hazards()
-            starts = [self._start_cell(free, hazards, v, lat, lon) for v, (lat, lon) in keep]
+            starts = [start_cell(self.grid, free, hazards, lat, lon, max_transit_m=self.cfg.survey.max_transit_m,
+                                 name=v.name) for v, (lat, lon) in keep]
             reach = np.zeros_like(free)
             for c in starts:
                 reach |= reachable_mask(free, c)
@@ -272,26 +271,6 @@ class Division:
         s = self.cfg.fleet.separation_m
         return DEFAULT_SEPARATION_CELLS * self.grid.cell_size if s is None else float(s)
 
-    def _track(self, here, items, *, surfaced: bool, waits: bool) -> TimedTrack:
-        """From (lat, lon) ``here`` through the positioned ``items``, timed by the duration model
-        (a vehicle at the surface descends on its first leg), as ``divide`` times its plans."""
-        lat = [here[0]] + [it.lat for it in items if it.has_position]
-        lon = [here[1]] + [it.lon for it in items if it.has_position]
-        e, n = self.grid.lonlat_to_metres(np.array(lon), np.array(lat))
-        pts = np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
-        keep = np.r_[True, np.hypot(*np.diff(pts, axis=0).T) > 0.01] if len(pts) > 1 else np.ones(1, bool)
-        depth = -self.options.z if surfaced and self.options.altitude is None else None
-        tr = TimedTrack.from_points(pts[keep], speed_m_s=self.options.speed, depth_m=depth,
-                                    stays=self.options.end == "loiter", waits=waits)
-        if tr.stays or self.options.altitude is not None:
-            return tr
-        # it leaves the others' depth at its end, but not at once: it is counted there while it
-        # rises (taken as long as the descent; two mocks' ends 14.1 m apart came within 14.3 m
-        # of each other when this was not counted, at a 15 m separation)
-        up = descent_time_s(-self.options.z)
-        return TimedTrack(np.vstack([tr.points, tr.points[-1:]]), np.r_[tr.times, tr.times[-1] + up],
-                          stays=False, waits=waits)
-
     def remaining_track(self, v):
         """(TimedTrack from now, delay s) of what ``v`` still sails, or None when it is out of
         the others' way (at rest at the surface, or not heard). Sailing: from where it is through
@@ -316,15 +295,13 @@ class Division:
         surfaced = at_surface(st)
         if v.state == "waiting" and c is not None:
             delay = max(0.0, (v.resume_at or 0.0) - (st.fix_time_s or 0.0))
-            return self._track(here, c.mission.items[1:], surfaced=surfaced, waits=not surfaced), delay
+            return items_track(self.grid, self.options, here, c.mission.items[1:], surfaced=surfaced,
+                               waits=not surfaced), delay
         if moving(st) and c is not None:
             seq = st.mission_seq or 1
-            return self._track(here, [it for it in c.mission.items[1:] if it.seq >= seq], surfaced=False,
-                               waits=True), 0.0
-        if surfaced:
-            return None
-        e, n = self.grid.lonlat_to_metres(here[1], here[0])
-        return TimedTrack(np.array([[float(e), float(n)]]), np.zeros(1), stays=True, waits=True), 0.0
+            return items_track(self.grid, self.options, here, [it for it in c.mission.items[1:] if it.seq >= seq],
+                               surfaced=False, waits=True), 0.0
+        return None if surfaced else (resting_track(self.grid, here), 0.0)
 
     def _others(self, v) -> list:
         """The vehicles ``v`` must keep clear of: those taking part, and those dropped out on a
@@ -344,7 +321,8 @@ class Division:
             return 0.0
         st = v.status()
         surfaced = at_surface(st)
-        mine = self._track((st.lat, st.lon), mission.items[1:], surfaced=surfaced, waits=not surfaced)
+        mine = items_track(self.grid, self.options, (st.lat, st.lon), mission.items[1:], surfaced=surfaced,
+                           waits=not surfaced)
         # the tracks are the model's timing of the waypoint polylines; ArduSub keeps to the
         # polyline (0.7 m at most on the SITL) but not to the model's pace along it: the margin is
         # the model's error along a track while they move, measured on the SITL (docs/fleet.md)
@@ -363,20 +341,3 @@ class Division:
                   f"(else within {c[3]:.1f} m of {others[c[0]][0].name})", delay_s=d,
                   pair=[v.name, others[c[0]][0].name])
         return d
-
-    def _start_cell(self, free: np.ndarray, hazards, v, lat: float, lon: float):
-        """Where vehicle ``v`` at (lat, lon) enters the grid: its cell when free, else a clear
-        transit from its dock (outside the survey) or out of a clearance (replan's rules)."""
-        x, y = self.grid.lonlat_to_cell(lon, lat)
-        if 0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]:
-            return (int(x), int(y))
-        e, n = (float(c) for c in self.grid.lonlat_to_metres(lon, lat))
-        if not self.grid.area_m.covers(Point(e, n)):
-            return launch_entry(self.grid, lat, lon, free=free, keepout_m=hazards,
-                                max_transit_m=self.cfg.survey.max_transit_m, what=f"vehicle {v.name} at",
-                                limit="survey.max_transit_m").cell
-        cell = clear_entry(self.grid, free, e, n, hazards)
-        if cell is None and free.any():  # never the nearest cell across a hazard: it holds (replan.py)
-            raise NoClearLeg(f"no clear first leg from vehicle {v.name} at {lat:.7f},{lon:.7f}: every straight leg "
-                             "to the nearest navigable cells crosses a grown obstacle; it keeps holding")
-        return cell

@@ -41,24 +41,20 @@ from gbnn_mission.errors import (
     InputError,
     TransportError,
 )
-from gbnn_mission.grid.moves import reachable_mask
+from gbnn_mission.export import views
+from gbnn_mission.fleet.report import vehicle_colour
 from gbnn_mission.path.route import route_clear
 from gbnn_mission.path.swath import cell_squares
 from gbnn_mission.replan import obstacles as obs
+from gbnn_mission.replan.coverage import reachable_cells
+from gbnn_mission.replan.progress import at_surface, legs_clear
 from gbnn_mission.replan.remainder import HORIZON_MOVES, warm_up
-from gbnn_mission.service import views
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.core import ServiceCore
 from gbnn_mission.service.division import Division
 from gbnn_mission.service.handover import START_REFUSALS, HandOver
-from gbnn_mission.service.part import legs_clear
 from gbnn_mission.service.state import StateStore
-from gbnn_mission.service.vehicle import (
-    GCS_FAILSAFE,
-    Vehicle,
-    at_surface,
-    covered_union,
-)
+from gbnn_mission.service.vehicle import GCS_FAILSAFE, Vehicle
 from gbnn_mission.transport import ArduSubMode, connect, differences, handoff
 
 log = logging.getLogger("gbnn_mission.service")
@@ -134,7 +130,11 @@ class Service(ServiceCore, Division, HandOver):
     # -- what the core asks of a service ------------------------------------------------------
 
     def covered(self) -> np.ndarray:
-        return covered_union(self._restored, self.vehicles)
+        """The cells restored from the state folder and every vehicle's."""
+        out = self._restored.copy()
+        for v in self.vehicles:
+            out |= v.tracker.covered
+        return out
 
     def swept_water(self):
         """The water the vehicles' tracks have swept, and the squares of the cells restored from
@@ -144,12 +144,14 @@ class Service(ServiceCore, Division, HandOver):
         return shapely.union_all([self._restored_m, *(v.swept_water() for v in self.vehicles)])
 
     def _coverage_changed(self) -> bool:
+        """True if cells were covered since the last call (and forget it); under the lock."""
         changed = any(v.tracker.changed for v in self.vehicles)
         for v in self.vehicles:
             v.tracker.changed = False
         return changed
 
     def _take_tracks(self):
+        """The fixes received since the last call, to append to the track files; under the lock."""
         out = []
         for v in self.vehicles:
             out.append((v.store, v.track_buf))
@@ -166,19 +168,8 @@ class Service(ServiceCore, Division, HandOver):
         """Cells some vehicle that takes part can reach from its cell, plus those covered (every
         navigable cell while one is at its dock or inside a clearance)."""
         free = self.free() if free is None else free
-        reach = np.zeros_like(free)
-        found = False
-        for v in self.active():
-            p = v.position()
-            if p is None:
-                continue
-            x, y = self.grid.lonlat_to_cell(p[1], p[0])
-            if not (0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]):
-                found = False
-                break
-            reach |= reachable_mask(free, (x, y))
-            found = True
-        return (reach if found else free.copy()) | (self.covered() & free)
+        cells = [self.grid.lonlat_to_cell(p[1], p[0]) for v in self.active() if (p := v.position()) is not None]
+        return reachable_cells(free, cells, self.covered())
 
     def shares(self, free: np.ndarray | None = None, covered: np.ndarray | None = None) -> dict[str, int]:
         """Cells assigned to each vehicle and still to cover."""
@@ -230,13 +221,13 @@ class Service(ServiceCore, Division, HandOver):
             st = v.status()
             seq = (st.mission_seq if st is not None else 1) or 1
             parts.append(views.tagged(views.mission_line(v.current.mission if v.current else None, seq),
-                                      vehicle=v.name, colour=views.vehicle_colour(v.index)))
+                                      vehicle=v.name, colour=vehicle_colour(v.index)))
         return views.merged(parts)
 
     def track_geojson(self) -> dict:
         with self._lock:
             return views.merged(views.tagged(views.track_line(list(v.track)), vehicle=v.name,
-                                             colour=views.vehicle_colour(v.index)) for v in self.vehicles)
+                                             colour=vehicle_colour(v.index)) for v in self.vehicles)
 
     # -- lifecycle ----------------------------------------------------------------------------
 

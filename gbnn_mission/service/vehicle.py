@@ -6,7 +6,7 @@ What it follows, from its transport's reader thread:
 - every GLOBAL_POSITION_INT, with whether it sailed the survey then (armed, AUTO, a mission of
   ours running): the track and the cells its own fixes pass over (a :class:`CoverageTracker` of
   its own, so two vehicles' fixes are never joined, nor two fixes across a telemetry gap);
-- MISSION_CURRENT and MISSION_ITEM_REACHED: the end of its part (:mod:`.part`), the REACHEDs
+- MISSION_CURRENT and MISSION_ITEM_REACHED: the end of its part (:mod:`gbnn_mission.replan.progress`), the REACHEDs
   kept a while, since a short part can be sailed before it is made current;
 - OBSTACLE_DISTANCE: its sonar scans (``service.sonar``);
 - STATUSTEXT: a failsafe text (``fleet.failsafe_texts``, not the GCS failsafe, which the disarm
@@ -28,35 +28,24 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
+from gbnn_mission.fleet.report import vehicle_colour
 from gbnn_mission.path.swath import SweptWater
 from gbnn_mission.replan.coverage import MAX_GAP_S, CoverageTracker, fixes_to_cells
 from gbnn_mission.replan.obstacle_map import SonarScans
-from gbnn_mission.service import views
-from gbnn_mission.service.config import FleetSection, VehicleSection
-from gbnn_mission.service.part import (
+from gbnn_mission.replan.progress import (
     FINISH_MARGIN_M,
     WPNAV_RADIUS_M,
     Part,
     complete_here,
     reached_end,
 )
+from gbnn_mission.service.config import FleetSection, VehicleSection
 from gbnn_mission.transport import ArduSubMode, handoff
 from gbnn_mission.transport.params import set_acceptance_radius
 
 #: ArduSub's STATUSTEXTs of its GCS failsafe ("MYGCS: 255, heartbeat lost" on the SITL; the mock
 #: says "GCS Failsafe")
 GCS_FAILSAFE = re.compile(r"gcs.*(failsafe|heartbeat lost)|heartbeat lost", re.IGNORECASE)
-#: above this z (m relative to home) a vehicle is at the surface: out of the others' way at rest
-SURFACE_Z_M = -0.5
-
-
-def moving(st) -> bool:
-    """Armed in AUTO with the mission active: sailing it."""
-    return bool(st.armed) and st.mode == ArduSubMode.AUTO and st.mission_state == mavlink.MISSION_STATE_ACTIVE
-
-
-def at_surface(st) -> bool:
-    return st is None or st.z is None or st.z > SURFACE_Z_M
 
 
 class Vehicle:
@@ -240,7 +229,7 @@ class Vehicle:
 
     def reached(self, seq, st) -> None:
         """A MISSION_ITEM_REACHED ``seq`` (``st``: the state just before it): the part is finished
-        if it is its end (:func:`~gbnn_mission.service.part.reached_end`) while it runs."""
+        if it is its end (:func:`~gbnn_mission.replan.progress.reached_end`) while it runs."""
         c = self.current
         taken, _ = reached_end(c, seq, st, self.wp_radius_m + FINISH_MARGIN_M)
         if not taken or not (self.state == "running" or self.resuming):
@@ -388,13 +377,19 @@ class Vehicle:
         self.state = "idle"
 
     def entry(self, share_cells: int, share_of: int) -> dict:
-        """This vehicle in the status JSON: :func:`views.vehicle_entry` and its link."""
-        return {**views.vehicle_entry(self.name, self.index, self.status(), state=self.state,
-                                      version=self.current.version if self.current else self.version,
-                                      share_cells=share_cells, share_of=share_of,
-                                      swept_cells=int(self.tracker.covered.sum()), dropped=self.dropped,
-                                      last_error=self.last_error),
-                "link": self.link_status()}
+        """This vehicle in ``status()["vehicles"]``: name, colour, position, state, mission
+        version, share (cells assigned and still to cover, and that as a fraction of every
+        vehicle's) and its link."""
+        st = self.status()
+        pos = {} if st is None else {
+            "lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
+            "mode": st.mode_name if st.mode is not None else None, "armed": st.armed,
+            "mission_seq": st.mission_seq, "mission_state": st.mission_state}
+        return {"name": self.name, "colour": vehicle_colour(self.index), "state": self.state,
+                "mission_version": self.current.version if self.current else self.version,
+                "share_cells": share_cells, "share": share_cells / share_of if share_of else 0.0,
+                "swept_cells": int(self.tracker.covered.sum()), "dropped": self.dropped,
+                "last_error": self.last_error, **pos, "link": self.link_status()}
 
     def link_status(self) -> dict:
         """The link as the operator needs it: lost or not, for how long, since the last HEARTBEAT."""
@@ -416,11 +411,3 @@ class Vehicle:
                     f"{'armed' if st.armed else 'disarmed'} (it holds only if POSHOLD took)")
         state = f"the vehicle reports {st.mode_name}, {'armed' if st.armed else 'disarmed'}"
         return state + (": it is left holding" if st.mode == ArduSubMode.POSHOLD else "")
-
-
-def covered_union(restored: np.ndarray, vehicles) -> np.ndarray:
-    """The coverage map: the cells restored from the state folder and every vehicle's."""
-    out = restored.copy()
-    for v in vehicles:
-        out |= v.tracker.covered
-    return out

@@ -16,11 +16,19 @@ from gbnn_mission.fleet.separation import (
     delay_steps,
     fleet_closest,
     hold_delay,
+    items_track,
     model_clearance,
+    resting_track,
     separate,
     until,
 )
-from gbnn_mission.mission.duration import PAIR_TRACK_ERROR_M, estimate_duration_s
+from gbnn_mission.mission.build import MissionOptions
+from gbnn_mission.mission.duration import (
+    PAIR_TRACK_ERROR_M,
+    descent_time_s,
+    estimate_duration_s,
+)
+from gbnn_mission.mission.items import MissionItem
 
 #: the separation of the launch-delay tests (m)
 SEP = 5.0
@@ -206,3 +214,27 @@ def test_a_silent_vehicle_is_kept_clear_of_only_until_its_failsafe_has_stopped_i
     assert hold_delay(lane, [(until(still, 4.0), 0.0)], 5.0)[0] == 0.0, "gone before it gets there"
     cut = until(TimedTrack(np.array([[0.0, 0.0], [100.0, 0.0]]), np.array([0.0, 100.0]), stays=True), 30.0)
     assert cut.duration_s == 30.0 and not cut.stays and np.allclose(cut.points[-1], [30.0, 0.0])
+
+
+class _Metres:
+    """lonlat_to_metres of a plane where a degree is a metre (lon east, lat north)."""
+
+    def lonlat_to_metres(self, lon, lat):
+        return np.asarray(lon, float), np.asarray(lat, float)
+
+
+def test_items_track_times_a_mission_as_divide_times_its_plans():
+    items = [MissionItem.waypoint(k + 1, lat, lon, -3.0) for k, (lat, lon) in enumerate([(0, 10), (0, 10), (20, 10)])]
+    opts = MissionOptions(depth=3.0, speed=1.0, end="loiter")
+    tr = items_track(_Metres(), opts, (0.0, 0.0), items, surfaced=True, waits=False)
+    # the repeated waypoint is dropped; the first leg takes the descent at least
+    assert tr.points.tolist() == [[0.0, 0.0], [10.0, 0.0], [10.0, 20.0]] and tr.stays and not tr.waits
+    assert tr.times.tolist() == TimedTrack.from_points(tr.points, speed_m_s=1.0, depth_m=3.0).times.tolist()
+    # at depth no descent; with a surface end it rises at its last point, gone after that
+    deep = items_track(_Metres(), MissionOptions(depth=3.0, speed=1.0, end="surface"), (0.0, 0.0), items,
+                       surfaced=False, waits=True)
+    assert not deep.stays and deep.waits and deep.points[-1].tolist() == deep.points[-2].tolist()
+    assert math.isclose(deep.times[-1] - deep.times[-2], descent_time_s(3.0))
+    assert math.isclose(deep.times[-2], TimedTrack.from_points(tr.points, speed_m_s=1.0).duration_s)
+    rest = resting_track(_Metres(), (2.0, 5.0))
+    assert rest.points.tolist() == [[5.0, 2.0]] and rest.stays and rest.waits and rest.duration_s == 0.0

@@ -58,3 +58,18 @@ def test_fixes_across_a_telemetry_gap_are_not_joined():
     assert t.covered[1, 12:14].all()
     t.add(15.5, 1.5, 3.0)  # the vehicle's clock went back (it restarted): not joined either
     assert not t.covered[1, 14]
+
+
+def test_reachable_cells_from_the_vehicles_cells_and_the_covered():
+    from gbnn_mission.replan.coverage import reachable_cells
+    free = np.ones((4, 7), bool)
+    free[:, 3] = False  # a wall: the right side is out of reach from the left
+    covered = np.zeros_like(free)
+    covered[0, 5] = True
+    got = reachable_cells(free, [(0, 0)], covered)
+    assert got[:, :3].all() and not got[:, 3].any() and got[0, 5] and got[:, 4:].sum() == 1
+    assert (reachable_cells(free, [(0, 0), (6, 3)], covered) == free).all()
+    # a vehicle off the free cells (at its dock, inside a clearance), or none: every free cell
+    assert (reachable_cells(free, [(0, 0), (3, 1)], covered) == free).all()
+    assert (reachable_cells(free, [(0, 0), (-1, 2)], covered) == free).all()
+    assert (reachable_cells(free, [], covered) == free).all()

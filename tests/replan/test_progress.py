@@ -1,4 +1,4 @@
-"""service/part.py: a mission part's end, and its legs checked in metres against new obstacles."""
+"""replan/progress.py: a mission part's end, and its legs checked in metres against new obstacles."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 from shapely.geometry import Point
 
 from gbnn_mission.mission.items import Mission, MissionItem
-from gbnn_mission.service.part import Part, complete_here, legs_clear, reached_end
+from gbnn_mission.replan.progress import Part, complete_here, legs_clear, reached_end
 from gbnn_mission.transport import ArduSubMode
 from gbnn_mission.transport.base import VehicleStatus
 

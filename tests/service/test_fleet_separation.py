@@ -23,9 +23,10 @@ from gbnn_mission.fleet.separation import (
     TimedTrack,
     closest_approach,
     hold_delay,
+    items_track,
     model_clearance,
 )
-from gbnn_mission.service.part import Part
+from gbnn_mission.replan.progress import Part
 from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import ArduSubMode
 from gbnn_mission.transport.base import VehicleStatus
@@ -103,7 +104,8 @@ def test_the_service_delays_a_replan_that_crosses_a_sailing_vehicle_at_the_same_
     b.state = "running"
     a.link = Still(status_at(0, 40))
     crossing = mission_through([(0, 40), (40, 40)])
-    mine = two._track((a.link.st.lat, a.link.st.lon), crossing.items[1:], surfaced=False, waits=True)
+    mine = items_track(two.grid, two.options, (a.link.st.lat, a.link.st.lon), crossing.items[1:], surfaced=False,
+                       waits=True)
     theirs, _ = two.remaining_track(b)
     assert closest_approach(mine, theirs)[0] < 1.0
     d = two._separation_delay(a, crossing, "test")

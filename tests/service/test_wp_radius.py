@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import ParameterError, TransportError
-from gbnn_mission.service.part import FINISH_MARGIN_M, WPNAV_RADIUS_M
+from gbnn_mission.replan.progress import FINISH_MARGIN_M, WPNAV_RADIUS_M
 from gbnn_mission.service.runner import Service
 from tests.service.test_runner import events
 
