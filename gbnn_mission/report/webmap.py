@@ -144,6 +144,16 @@ def _script_json(value) -> str:
     return json.dumps(value, allow_nan=False, separators=(",", ":")).replace("<", "\\u003c")
 
 
+def live_page(page: str, basemap: Basemap) -> str:
+    """The service's live page ``page`` (static/service.html, served by
+    gbnn_mission/service/api.py) over ``basemap``'s tiles: its tile JSON and attribution filled in."""
+    tiles = _script_json(basemap.page_json())
+    return (page.replace('<script type="application/json" id="gbnn-tiles">{}</script>',
+                         f'<script type="application/json" id="gbnn-tiles">{tiles}</script>', 1)
+                .replace('<span id="basemap">&copy; OpenStreetMap contributors</span>',
+                         f'<span id="basemap">{html.escape(basemap.attribution)}</span>', 1))
+
+
 _PAGE = """<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">

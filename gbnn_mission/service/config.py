@@ -10,7 +10,6 @@ import ipaddress
 import tomllib
 from pathlib import Path
 from typing import Literal
-from urllib.parse import urlsplit
 
 from pydantic import (
     BaseModel,
@@ -22,35 +21,8 @@ from pydantic import (
 )
 
 from gbnn_mission.errors import InputError
+from gbnn_mission.httpguard import is_ip, normal_host, normal_origin
 from gbnn_mission.report.tiles import OSM_TILES, Basemap, check_tile_url
-
-
-def _is_ip(text: str) -> bool:
-    try:
-        ipaddress.ip_address(text)
-    except ValueError:
-        return False
-    return True
-
-
-def normal_origin(text: str) -> str | None:
-    """``scheme://host[:port]`` as a browser's Origin header writes it (lower case, the default
-    port left out), or None if ``text`` is not an http(s) origin (a path, "null", ...).
-
-    >>> normal_origin("HTTPS://Ops.Example:443/")
-    'https://ops.example'
-    """
-    try:
-        u = urlsplit(text.strip())
-        port = u.port
-    except ValueError:
-        return None
-    if u.scheme not in ("http", "https") or not u.hostname or u.path not in ("", "/") or u.query or u.fragment \
-            or u.username is not None:
-        return None
-    host = f"[{u.hostname}]" if ":" in u.hostname else u.hostname
-    default = 443 if u.scheme == "https" else 80
-    return f"{u.scheme}://{host}" + (f":{port}" if port not in (None, default) else "")
 
 
 class _Strict(BaseModel):
@@ -202,8 +174,8 @@ class ServiceSection(_Strict):
     def _allowed_hosts(cls, v: list[str]) -> list[str]:
         out = []
         for name in v:
-            bare = name.strip().lower().removeprefix("[").removesuffix("]").rstrip(".")
-            if not bare or any(ch in bare for ch in "/@ *") or (":" in bare and not _is_ip(bare)):
+            bare = normal_host(name)
+            if bare is None:
                 raise ValueError(f"{name!r} is not a host name or address (give it without scheme or "
                                  "port, e.g. \"survey-pc.local\")")
             out.append(bare)
@@ -257,11 +229,8 @@ class ServiceSection(_Strict):
     @field_validator("host")
     @classmethod
     def _host(cls, v: str) -> str:
-        if v != "localhost":
-            try:
-                ipaddress.ip_address(v)
-            except ValueError:
-                raise ValueError(f"{v!r} is not an IP address (use 127.0.0.1 for loopback)") from None
+        if v != "localhost" and not is_ip(v):
+            raise ValueError(f"{v!r} is not an IP address (use 127.0.0.1 for loopback)")
         return v
 
     @property
