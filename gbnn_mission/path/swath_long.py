@@ -10,9 +10,10 @@ the water, both the same set as the water less the whole swath:
   pieces and the rest is cheap; no union of the pieces' buffers (GEOS merging their long shared
   edges) is made. Each leg is buffered once: a leg sailed before, either way (the way back of an
   out-and-back), adds no water, and buffering a line that doubles back on itself is slow.
-- ``union_first``: the union of the pieces' buffers (in two halves) off the water. Quicker where
-  much is left that every piece touches (the route before its lane ends: the band of water
-  along each edge past the lanes' ends is one long piece each buffer would cut again).
+- ``union_first``: the union of the pieces' buffers (in two halves; each leg once, as above) off
+  the water. Quicker where much is left that every piece touches (the route before its lane
+  ends: the band of water along each edge past the lanes' ends is one long piece each buffer
+  would cut again).
 """
 
 from __future__ import annotations
@@ -108,21 +109,17 @@ def unswept_long(p: np.ndarray, water: BaseGeometry, r: float, chunk: int, *,
     the GIL). A MultiPolygon, or an empty Polygon when nothing is left."""
     # imported here, not at the top: this module needs numpy and shapely only
     from gbnn_mission.geo.gridding import Beside
+    lines = distinct_runs(p, chunk)
+    # the two halves of about as many vertices each
+    nv = np.cumsum(shapely.get_num_coordinates(lines))
+    half = int(np.searchsorted(nv, nv[-1] / 2)) if len(nv) else 0
     if union_first:
-        pieces = np.array([shapely.LineString(p[i:i + chunk + 1]) for i in range(0, len(p) - 1, chunk)],
-                          dtype=object)
-        half = len(pieces) // 2
-
         def union(ps):
             return shapely.union_all(shapely.buffer(ps, r, quad_segs=8))
-        other = Beside(union, pieces[half:])
-        left = shapely.difference(water, union(pieces[:half]))
+        other = Beside(union, lines[half:])
+        left = shapely.difference(water, union(lines[:half]))
         left = _polygons(shapely.difference(left, other.result()))
     else:
-        lines = distinct_runs(p, chunk)
-        # the two halves of about as many vertices each
-        nv = np.cumsum(shapely.get_num_coordinates(lines))
-        half = int(np.searchsorted(nv, nv[-1] / 2)) if len(nv) else 0
         other = Beside(shapely.buffer, lines[half:], r, quad_segs=8)
         left = take_off(_polygons(water), shapely.buffer(lines[:half], r, quad_segs=8))
         left = take_off(left, other.result())
