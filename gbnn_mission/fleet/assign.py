@@ -22,10 +22,17 @@ from gbnn_mission.fleet.separation import Closest, TimedTrack, separate
 from gbnn_mission.geo.gridding import SurveyGrid
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.grid.moves import reachable_mask
-from gbnn_mission.mission.build import MissionOptions
+from gbnn_mission.mission.build import MissionOptions, build_mission
 from gbnn_mission.path.swath import EdgeOptions
-from gbnn_mission.pipeline import (DEFAULT_SPEED_M_S, DEFAULT_SWEEP, GridPlan, plan_on_grid, run_planner,
-                                   track_metres)
+from gbnn_mission.pipeline import (
+    DEFAULT_SPEED_M_S,
+    DEFAULT_SWEEP,
+    GridPlan,
+    plan_on_grid,
+    return_route,
+    run_planner,
+    track_metres,
+)
 
 Cell = tuple[int, int]
 
@@ -95,7 +102,8 @@ class FleetPlan:
 def _assign_runs(parts, starts) -> list[int]:
     """Which run each vehicle takes: the assignment with the least total distance from each
     vehicle's start cell to the nearest cell of its run (Hungarian method)."""
-    from scipy.optimize import linear_sum_assignment  # only here: plan's start-up stays light
+    # only here: plan's start-up stays light
+    from scipy.optimize import linear_sum_assignment
     cost = np.zeros((len(starts), len(parts)))
     for r, m in enumerate(parts):
         ys, xs = np.nonzero(m)
@@ -257,6 +265,20 @@ def divide(grid: SurveyGrid, starts, *, launch_latlons, options: MissionOptions 
     vehicles = tuple(VehiclePlan(v.index, v.start, v.launch_latlon, v.part, v.plan, v.swept, v.track, d)
                      for v, d in zip(best, delays))
     return FleetPlan(grid, vehicles, method, float(separation_m), closest, todo, done)
+
+
+def missions_home(grid: SurveyGrid, vp: VehiclePlan, options: MissionOptions, home) -> tuple:
+    """``vp``'s missions, with ``end = "rtl"`` rebuilt to return to (lat, lon) ``home``, its dock
+    (:func:`divide` plans from each vehicle's position and takes that as its launch point)."""
+    missions = vp.plan.missions
+    if options.end != "rtl" or home is None or tuple(home) == tuple(vp.launch_latlon):
+        return missions
+    cells = vp.plan.route.cells
+    back = return_route(grid, vp.plan.result.free, tuple(int(c) for c in cells[-1]), home)
+    # the track the plan sails (its route finished to the water's edges, ending at the route's
+    # last cell with an rtl end), not the route's cells alone
+    track = vp.plan.track if vp.plan.track is not None else cells
+    return tuple(build_mission(track, grid, options, launch_latlon=home, return_cells=back))
 
 
 def nearest_free_cell(grid: SurveyGrid, free: np.ndarray, lat: float, lon: float) -> Cell:

@@ -150,3 +150,24 @@ def reweight(weights, durations, *, power: float = 0.5) -> list[float]:
 
 __all__ = ["METHODS", "lane_order", "tour_order", "split_order", "even_counts", "rebalance",
            "geodesic_distance", "spread_seeds", "weighted_voronoi", "reweight"]
+
+
+def give_freed(owner: np.ndarray, freed: np.ndarray, indices, cells) -> np.ndarray | None:
+    """``owner`` [y, x] (each cell's vehicle index, -1 for none) with the cells of ``freed``
+    given to the vehicle of ``indices`` whose share is nearest. With no share of any of them,
+    each vehicle's own cell of ``cells`` ((x, y) or None, as ``indices``) is its share first.
+    Returns a new array, or None when no vehicle has a share or a cell on the grid."""
+    from scipy.ndimage import distance_transform_edt
+    out = owner.copy()
+    mask = np.isin(out, list(indices))
+    if not mask.any():
+        for k, c in zip(indices, cells):
+            if c is not None and 0 <= c[0] < mask.shape[1] and 0 <= c[1] < mask.shape[0]:
+                out[c[1], c[0]] = k
+                mask[c[1], c[0]] = True
+    if not mask.any():
+        return None
+    _, (iy, ix) = distance_transform_edt(~mask, return_indices=True)
+    ys, xs = np.nonzero(freed)
+    out[ys, xs] = out[iy[ys, xs], ix[ys, xs]]
+    return out

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -196,6 +196,26 @@ def hold_delay(track: TimedTrack, others, separation_m: float, *, speed_m_s: flo
         if c is None or slack >= 0:
             return float(d), c
     return None, closest(floor_s)[1]
+
+
+def holding_delays(tracks, delays, separation_m: float, *, speed_m_s: float = 1.0):
+    """Launch ``delays`` checked again for vehicles that hold in the water where they are until
+    their launch (a re-division mid-survey; ``tracks`` are counted as waiting): in the order of
+    their delays, each vehicle that comes within ``separation_m`` of another gets the shortest
+    longer delay that keeps it clear (:func:`hold_delay`), or None when none does. Returns (the
+    delays, the changes: (vehicle, delay before, delay after, the other vehicle, closest) for
+    each vehicle whose delay changed, ``closest`` as :func:`hold_delay` gives it)."""
+    tracks = [replace(tr, waits=True) for tr in tracks]
+    delays = list(delays)
+    changes = []
+    for k in sorted(range(len(tracks)), key=lambda i: delays[i]):
+        idx = [j for j in range(len(tracks)) if j != k and delays[j] is not None]
+        d, c = hold_delay(tracks[k], [(tracks[j], delays[j]) for j in idx], separation_m, speed_m_s=speed_m_s,
+                          floor_s=delays[k])
+        if d != delays[k]:
+            changes.append((k, delays[k], d, idx[c[0]] if c is not None else None, c))
+            delays[k] = d
+    return delays, changes
 
 
 def until(track: TimedTrack, t_end: float) -> TimedTrack:

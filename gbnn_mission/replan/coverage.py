@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from gbnn_mission.grid.moves import reachable_mask
+from gbnn_mission.path.swath import SweptWater
 
 #: A track point within this many cells of a centre covers that cell.
 REACH = 0.45
@@ -121,3 +122,39 @@ class CoverageTracker:
             self.covered[ys[new], xs[new]] = True
             self.changed = True
         return n
+
+
+class TrackCoverage:
+    """One vehicle's coverage from its own fixes: the cells its track passes over
+    (:attr:`tracker`) and the water a swath a cell wide sweeps along it (:attr:`swept`, projected
+    metres: a replan's remainder is the water not yet swept, issue 23), neither joined across a
+    break nor across a telemetry gap (:data:`MAX_GAP_S` of the vehicle's clock). ``grid``: a
+    :class:`~gbnn_mission.geo.gridding.SurveyGrid`."""
+
+    def __init__(self, grid):
+        self.grid = grid
+        self.tracker = CoverageTracker(grid.navigable.shape)
+        self.swept = SweptWater(grid.area_m, grid.cell_size)
+        self._t: float | None = None  # the vehicle time of its last fix
+
+    def follow(self, fixes) -> None:
+        """``fixes`` [(lon, lat, sailed, vehicle time s or None)], in order: a fix sailed covers
+        from the one before it, any other breaks the track."""
+        sailed = [f[:2] for f in fixes if f[2]]
+        cells = iter(fixes_to_cells(self.grid, sailed))
+        if sailed:
+            e, n = self.grid.lonlat_to_metres(*np.asarray(sailed, float).T)
+            metres = iter(zip(np.atleast_1d(e).tolist(), np.atleast_1d(n).tolist()))
+        for _, _, sail, t in fixes:
+            if not sail:
+                self.break_track()
+                continue
+            self.tracker.add(*next(cells), t)  # not joined across a telemetry gap
+            if t is not None and self._t is not None and not 0.0 <= t - self._t <= MAX_GAP_S:
+                self.swept.break_track()  # nor is the swept water
+            self._t = t if t is not None else self._t
+            self.swept.add(*next(metres))
+
+    def break_track(self) -> None:
+        self.tracker.break_track()
+        self.swept.break_track()

@@ -157,6 +157,14 @@ class ServiceCore:
     def event(self, kind: str, message: str = "", **extra) -> None:
         self.store.append_event({"t": time.time(), "kind": kind, "message": message, **extra})
 
+    def _report(self, err: Exception, where: str) -> None:
+        """An error a thread goes on after: the event log and last_error say it, the log has the
+        traceback of one that is not ours (a fault, not a refusal)."""
+        if not isinstance(err, GBNNMissionError):
+            log.exception(where)
+        self.last_error = f"{type(err).__name__}: {err}"
+        self.event("error", self.last_error)
+
     def _persist(self, force: bool = False) -> None:
         """Write what changed (obstacles, covered cells, tracks), at most every SAVE_EVERY_S:
         a snapshot under the lock, written after it (an fsync can take a second on a busy disk,
@@ -242,8 +250,5 @@ class ServiceCore:
             try:
                 self._tick()
             except Exception as err:  # reported, never a crash; the vehicles keep holding
-                if not isinstance(err, GBNNMissionError):
-                    log.exception("service control loop")
-                self.last_error = f"{type(err).__name__}: {err}"
-                self.event("error", self.last_error)
+                self._report(err, "service control loop")
                 self._retry_at = time.monotonic() + self.cfg.service.retry_delay_s

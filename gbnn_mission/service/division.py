@@ -25,12 +25,16 @@ from gbnn_mission.errors import (
     TransportError,
 )
 from gbnn_mission.fleet import divide
-from gbnn_mission.fleet.assign import DEFAULT_SEPARATION_CELLS
-from gbnn_mission.fleet.separation import hold_delay, items_track, resting_track, until
+from gbnn_mission.fleet.assign import DEFAULT_SEPARATION_CELLS, missions_home
+from gbnn_mission.fleet.separation import (
+    hold_delay,
+    holding_delays,
+    items_track,
+    resting_track,
+    until,
+)
 from gbnn_mission.grid.moves import reachable_mask
-from gbnn_mission.mission.build import build_mission
 from gbnn_mission.mission.duration import descent_time_s
-from gbnn_mission.pipeline import return_route
 from gbnn_mission.replan.entry import start_cell
 from gbnn_mission.replan.progress import at_surface, moving
 
@@ -192,48 +196,27 @@ class Division:
 
     def _check_holding(self, fp, names, record: dict):
         """``divide`` plans a re-division with each vehicle holding where it is until its launch
-        delay is over; check that again, the waits counted, and where two come within the
-        separation, give the later one the shortest longer delay that keeps it clear
-        (:func:`hold_delay`, the single replans' rule). Returns ``fp`` with those delays; a
-        vehicle no delay keeps clear gets None (it holds and is checked again at its launch,
-        event ``separation-hold``)."""
+        delay is over; check that again, the waits counted (:func:`holding_delays`, the single
+        replans' rule). Returns ``fp`` with those delays; a vehicle no delay keeps clear gets
+        None (it holds and is checked again at its launch, event ``separation-hold``)."""
         sep = fp.separation_m
-        tracks = [dataclasses.replace(vp.track, waits=True) for vp in fp.vehicles]
-        delays: list[float | None] = [vp.delay_s for vp in fp.vehicles]
-        for k in sorted(range(len(tracks)), key=lambda i: delays[i]):
-            idx = [j for j in range(len(tracks)) if j != k and delays[j] is not None]
-            d, c = hold_delay(tracks[k], [(tracks[j], delays[j]) for j in idx], sep,
-                              speed_m_s=self.options.speed or 1.0, floor_s=delays[k])
-            if d == delays[k]:
-                continue
+        delays, changes = holding_delays([vp.track for vp in fp.vehicles], [vp.delay_s for vp in fp.vehicles], sep,
+                                         speed_m_s=self.options.speed or 1.0)
+        for k, before, d, other, c in changes:
             if d is None:
                 record["holding_separation_m"] = c[1]
                 self.event("separation-hold", f"{record['reason']}: {names[k]} would come within {c[1]:.1f} m "
-                           f"of {names[idx[c[0]]]} (separation {sep:g} m) at {c[2]:.0f} s with any launch delay; "
+                           f"of {names[other]} (separation {sep:g} m) at {c[2]:.0f} s with any launch delay; "
                            "it holds, checked again at its launch", vehicle=names[k],
-                           pair=[names[k], names[idx[c[0]]]], distance_m=c[1], time_s=c[2])
+                           pair=[names[k], names[other]], distance_m=c[1], time_s=c[2])
             else:
-                self.event("separation-delay", f"{record['reason']}: {names[k]}'s launch delay {delays[k]:.0f} s -> "
+                self.event("separation-delay", f"{record['reason']}: {names[k]}'s launch delay {before:.0f} s -> "
                            f"{d:.0f} s, to stay {sep:g} m clear of the others while it holds", vehicle=names[k],
                            delay_s=d)
-            delays[k] = d
-        if delays == [vp.delay_s for vp in fp.vehicles]:
+        if not changes:
             return fp
         return dataclasses.replace(fp, vehicles=tuple(dataclasses.replace(vp, delay_s=d)
                                                       for vp, d in zip(fp.vehicles, delays)))
-
-    def _missions(self, v, vp):
-        """``vp``'s missions, with ``end = "rtl"`` rebuilt to return to ``v``'s dock (``divide``
-        plans from each vehicle's position and takes that as its launch point)."""
-        missions = vp.plan.missions
-        if self.options.end != "rtl" or v.home is None or tuple(v.home) == tuple(vp.launch_latlon):
-            return missions
-        cells = vp.plan.route.cells
-        back = return_route(self.grid, vp.plan.result.free, tuple(int(c) for c in cells[-1]), v.home)
-        # the track the plan sails (its route finished to the water's edges, ending at the route's
-        # last cell with an rtl end), not the route's cells alone
-        track = vp.plan.track if vp.plan.track is not None else cells
-        return tuple(build_mission(track, self.grid, self.options, launch_latlon=v.home, return_cells=back))
 
     def _hold_for_division(self, v):
         """Hold ``v``; (lat, lon) where it holds, or None (it could not be stopped: it drops out)."""
@@ -254,7 +237,7 @@ class Division:
             return time.monotonic()
         marks: dict[str, float] = {}
         try:
-            missions = self._missions(v, vp)
+            missions = missions_home(self.grid, vp, self.options, v.home)
             self._hand_over(v, missions, route_cells=vp.plan.route.cells, path=np.asarray(path), reason=reason,
                             planned_on=planned_on, marks=marks, delay=vp.delay_s, since=marks.get("upload"),
                             record={"cells": int(vp.part.sum()), "launch_delay_s": vp.delay_s})

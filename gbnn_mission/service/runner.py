@@ -1,23 +1,11 @@
 """The replanning service: connect, plan, upload, start, then track and replan until done, for
 one vehicle (a ``[vehicle]`` table) or a fleet (``[[vehicle]]`` entries). One vehicle is a fleet
-of one: every behaviour below exists once and runs per vehicle (:class:`~.vehicle.Vehicle`).
-
-- **Start**: connect every vehicle, divide the survey from where they are (:mod:`.division`: one
-  vehicle takes every cell), hand each its mission, confirm the start.
-- **Coverage**: one map, the union of every vehicle's tracked cells and those restored.
-- **A part done** (its last survey waypoint reached): the vehicle's own cells left are replanned
-  from where it is, or it is done; the service is done when every vehicle is.
-- **Obstacles** (API, watched folder, every vehicle's sonar): a vehicle whose remaining mission
-  crosses a new one is braked and replanned (a horizon ahead, planned while it brakes); one being
-  replanned or handed over is checked once that ends, and a new mission crossing obstacles that
-  came during its upload is not resumed (``resume-withheld``). Cells freed go to the share of the
-  vehicle whose cells are nearest.
-- **The link**: lost and restored as the transport says; once back the vehicle is read back and
-  kept on its mission if it still sails ours, else held and replanned. **A disarm** not commanded
-  is reported; after a GCS failsafe the vehicle is armed again, else it waits for someone to.
-- **Dropping out** (a fleet, while another vehicle can take its share): silent for
-  ``fleet.silent_s``, a failsafe text, or a disarm that waits: its cells are divided among the
-  others. It comes back after ``fleet.rejoin_s`` heard, armed, with no failsafe text.
+of one: every behaviour exists once and runs per vehicle (:class:`~.vehicle.Vehicle`): the start
+and the division of the cells (:mod:`.division`), one coverage map of every vehicle's track, a
+part's end, the obstacles of the API, the watched folder and every vehicle's sonar (a vehicle
+whose mission crosses one is braked and replanned: :mod:`.handover`), a lost link and its
+resync, a disarm not commanded, a fleet's dropouts and rejoins. docs/service.md describes each,
+docs/fleet.md what only a fleet does.
 
 Threads (all stopped by :meth:`Service.stop`, every wait bounded): the control loop, a pool for
 the vehicles' replans and hand-overs, each transport's reader and heartbeat, the HTTP server
@@ -26,7 +14,6 @@ the vehicles' replans and hand-overs, each transport's reader and heartbeat, the
 
 from __future__ import annotations
 
-import logging
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -36,12 +23,9 @@ import numpy as np
 import shapely
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gbnn_mission.errors import (
-    GBNNMissionError,
-    InputError,
-    TransportError,
-)
+from gbnn_mission.errors import InputError, TransportError
 from gbnn_mission.export import views
+from gbnn_mission.fleet.partition import give_freed
 from gbnn_mission.fleet.report import vehicle_colour
 from gbnn_mission.path.route import route_clear
 from gbnn_mission.path.swath import cell_squares
@@ -57,7 +41,6 @@ from gbnn_mission.service.state import StateStore
 from gbnn_mission.service.vehicle import GCS_FAILSAFE, Vehicle
 from gbnn_mission.transport import ArduSubMode, connect, differences, handoff
 
-log = logging.getLogger("gbnn_mission.service")
 #: how long stop() waits for the vehicles' running jobs (hand-overs) to end, wall seconds
 STOP_JOBS_S = 20.0
 #: the service's own states; otherwise it is its only vehicle's, or "running" for a fleet
@@ -292,10 +275,7 @@ class Service(ServiceCore, Division, HandOver):
         try:
             fn(*args, **kw)
         except Exception as err:  # a job's failure is reported; the loop goes on
-            if not isinstance(err, GBNNMissionError):
-                log.exception("service job")
-            self.last_error = f"{type(err).__name__}: {err}"
-            self.event("error", self.last_error)
+            self._report(err, "service job")
         finally:
             self._wake.set()
 
@@ -559,23 +539,14 @@ class Service(ServiceCore, Division, HandOver):
 
     def _give_freed(self, freed: np.ndarray, active) -> set[int]:
         """Cells ``freed`` go to the active vehicle whose share is nearest; returns their indices."""
-        from scipy.ndimage import distance_transform_edt
         with self._lock:
-            mask = np.isin(self.owner, [v.index for v in active])
-            if not mask.any():
-                for v in active:
-                    p = v.position()
-                    x, y = self.grid.lonlat_to_cell(p[1], p[0]) if p else (-1, -1)
-                    if 0 <= x < mask.shape[1] and 0 <= y < mask.shape[0]:
-                        self.owner[y, x] = v.index
-                        mask[y, x] = True
-            if not mask.any():
+            cells = [None if (p := v.position()) is None else self.grid.lonlat_to_cell(p[1], p[0]) for v in active]
+            owner = give_freed(self.owner, freed, [v.index for v in active], cells)
+            if owner is None:
                 return set()
-            _, (iy, ix) = distance_transform_edt(~mask, return_indices=True)
-            ys, xs = np.nonzero(freed)
-            self.owner[ys, xs] = self.owner[iy[ys, xs], ix[ys, xs]]
+            self.owner[:] = owner  # in place: the owner map is the service's one
             self.owner_history.append((time.monotonic(), self.owner.copy()))
-            return {int(k) for k in np.unique(self.owner[ys, xs]) if k >= 0}
+            return {int(k) for k in np.unique(owner[freed]) if k >= 0}
 
     def _mission_clear(self, v: Vehicle, free: np.ndarray) -> bool:
         """``v``'s mission avoids the obstacles: its route's cells, and its own legs from where it

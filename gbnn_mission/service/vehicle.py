@@ -4,10 +4,12 @@ of these and drives each the same way; a vehicle never plans.
 
 What it follows, from its transport's reader thread:
 - every GLOBAL_POSITION_INT, with whether it sailed the survey then (armed, AUTO, a mission of
-  ours running): the track and the cells its own fixes pass over (a :class:`CoverageTracker` of
-  its own, so two vehicles' fixes are never joined, nor two fixes across a telemetry gap);
-- MISSION_CURRENT and MISSION_ITEM_REACHED: the end of its part (:mod:`gbnn_mission.replan.progress`), the REACHEDs
-  kept a while, since a short part can be sailed before it is made current;
+  ours running): the track, and the cells and water its own fixes pass over (a
+  :class:`~gbnn_mission.replan.coverage.TrackCoverage` of its own, so two vehicles' fixes are
+  never joined, nor two fixes across a telemetry gap);
+- MISSION_CURRENT and MISSION_ITEM_REACHED: the end of its part
+  (:mod:`gbnn_mission.replan.progress`), the REACHEDs kept a while, since a short part can be
+  sailed before it is made current;
 - OBSTACLE_DISTANCE: its sonar scans (``service.sonar``);
 - STATUSTEXT: a failsafe text (``fleet.failsafe_texts``, not the GCS failsafe, which the disarm
   rules handle) drops it out of a fleet.
@@ -24,13 +26,11 @@ import threading
 import time
 from collections import deque
 
-import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
 from gbnn_mission.fleet.report import vehicle_colour
-from gbnn_mission.path.swath import SweptWater
-from gbnn_mission.replan.coverage import MAX_GAP_S, CoverageTracker, fixes_to_cells
+from gbnn_mission.replan.coverage import TrackCoverage
 from gbnn_mission.replan.obstacle_map import SonarScans
 from gbnn_mission.replan.progress import (
     FINISH_MARGIN_M,
@@ -68,11 +68,10 @@ class Vehicle:
         self.link = None
         self.home: tuple[float, float] | None = cfg.dock_latlon
         self.wp_radius_m = WPNAV_RADIUS_M
-        self.tracker = CoverageTracker(grid.navigable.shape)
-        #: the water its track swept while it sailed its parts (projected metres, a swath a cell
-        #: wide), beside the cells: a replan's remainder is the water not yet swept (issue 23)
-        self.swept = SweptWater(grid.area_m, grid.cell_size)
-        self._swept_t: float | None = None  # the vehicle time of its last fix
+        #: the cells its fixes passed over while it sailed its parts (tracker) and the water it
+        #: swept (swept): its own, so two vehicles' fixes are never joined
+        self.coverage = TrackCoverage(grid)
+        self.tracker, self.swept = self.coverage.tracker, self.coverage.swept
         self.track: list[tuple] = [tuple(p) for p in store.load_track()]
         self.track_buf: list[tuple] = []
         self.sonar = SonarScans()
@@ -257,28 +256,13 @@ class Vehicle:
         with self._tlock:
             fixes, self._fixes = self._fixes, []
             if st is None or st.lat is None or self.dropped:
-                self.tracker.break_track()
-                self.swept.break_track()
-            sailed = [f[1:3] for f in fixes if f[4]]
-            cells = iter(fixes_to_cells(self.grid, sailed))
-            if sailed:
-                e, n = self.grid.lonlat_to_metres(*np.asarray(sailed, float).T)
-                metres = iter(zip(np.atleast_1d(e).tolist(), np.atleast_1d(n).tolist()))
-            for t, lon, lat, z, surveying, vt in fixes:
+                self.coverage.break_track()
+            for t, lon, lat, z, _, _ in fixes:
                 if t is not None and (not self.track or tuple(self.track[-1][1:3]) != (lon, lat)):
                     self.track.append((t, lon, lat, z))
                     self.track_buf.append((t, lon, lat, z))
-                if surveying and not self.dropped:
-                    self.tracker.add(*next(cells), vt)  # not joined across a telemetry gap
-                    if vt is not None and self._swept_t is not None and not 0.0 <= vt - self._swept_t <= MAX_GAP_S:
-                        self.swept.break_track()  # nor is the swept water
-                    self._swept_t = vt if vt is not None else self._swept_t
-                    self.swept.add(*next(metres))
-                else:
-                    if surveying:
-                        next(cells), next(metres)
-                    self.tracker.break_track()
-                    self.swept.break_track()
+            self.coverage.follow([(lon, lat, surveying and not self.dropped, vt)
+                                  for _, lon, lat, _, surveying, vt in fixes])
 
     def part_finished(self, now: float) -> bool:
         """Its part's last survey waypoint reached while sailing, or the part COMPLETE here."""
@@ -340,8 +324,7 @@ class Vehicle:
                          "hears us while we do not hear it, its GCS failsafe stays off and it may sail on "
                          "(use pymavlink for a fleet: docs/fleet.md)")
         with self._tlock:
-            self.tracker.break_track()
-            self.swept.break_track()
+            self.coverage.break_track()
 
     def swept_water(self):
         """The water its track has swept (projected metres)."""

@@ -119,3 +119,20 @@ def test_more_vehicles_than_cells_is_refused(grid):
     covered[start[1], start[0]] = False
     with pytest.raises(ParameterError, match="2 vehicles for 1 cells"):
         divide(grid, [start, start], launch_latlons=[DOCK, DOCK], options=OPTIONS, covered=covered)
+
+
+def test_an_rtl_share_returns_to_its_own_dock(grid):
+    from gbnn_mission.fleet.assign import missions_home
+    opts = MissionOptions(depth=3, end="rtl")
+    start = entry_cell(grid, *DOCK)
+    fp = divide(grid, [start] * 2, launch_latlons=[DOCK] * 2, options=opts)
+    vp = fp.vehicles[0]
+    assert missions_home(grid, vp, opts, DOCK) is vp.plan.missions  # its launch point is its dock
+    assert missions_home(grid, vp, OPTIONS, (-42.8790, 147.3300)) is vp.plan.missions  # no rtl end
+    home = (-42.87960, 147.33020)  # another dock beside it
+    back = missions_home(grid, vp, opts, home)
+    last = [it for it in back[-1].items if it.has_position][-1]
+    assert (round(last.lat, 6), round(last.lon, 6)) == (round(home[0], 6), round(home[1], 6))
+    assert back[0].items[0].lat == pytest.approx(home[0]) and back[0].items[0].lon == pytest.approx(home[1])
+    for m in back:
+        check_mission_seq(m)

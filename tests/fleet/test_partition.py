@@ -6,8 +6,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gbnn_mission.errors import ParameterError
-from gbnn_mission.fleet.partition import (even_counts, geodesic_distance, lane_order, rebalance, reweight,
-                                          split_order, spread_seeds, tour_order, weighted_voronoi)
+from gbnn_mission.fleet.partition import (
+    even_counts,
+    geodesic_distance,
+    lane_order,
+    rebalance,
+    reweight,
+    split_order,
+    spread_seeds,
+    tour_order,
+    weighted_voronoi,
+)
 
 
 def random_mask(seed, shape=(12, 9)):
@@ -83,3 +92,22 @@ def test_weighted_voronoi_partitions_the_cells(seed, n, w):
 def test_reweight_shrinks_the_slow_part():
     w = reweight([1.0, 1.0], [300.0, 100.0])
     assert w[0] > 1.0 > w[1] and np.mean(w) == pytest.approx(1.0)
+
+
+def test_freed_cells_go_to_the_nearest_share_or_the_nearest_vehicle():
+    from gbnn_mission.fleet.partition import give_freed
+    owner = np.full((3, 8), -1, np.int16)
+    owner[:, :2] = 0
+    owner[:, 6:] = 1
+    freed = np.zeros(owner.shape, bool)
+    freed[1, 2:6] = True
+    got = give_freed(owner, freed, [0, 1], [None, None])
+    assert got[1, 2:4].tolist() == [0, 0] and got[1, 4:6].tolist() == [1, 1]
+    assert (owner[1, 2:6] == -1).all()  # a new array
+    # vehicle 1 is out: its share is no one's, the freed cells go to vehicle 0
+    assert (give_freed(owner, freed, [0], [None])[1, 2:6] == 0).all()
+    # no share at all: each vehicle's own cell is its share first; off the grid it has none
+    empty = np.full(owner.shape, -1, np.int16)
+    got = give_freed(empty, freed, [0, 1], [(0, 1), (99, 1)])
+    assert got[1, 0] == 0 and (got[1, 2:6] == 0).all()
+    assert give_freed(empty, freed, [0, 1], [None, (99, 1)]) is None

@@ -2,6 +2,7 @@
 duration model's error (model_clearance) and the service's launch delays (hold_delay, until)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from gbnn_mission.fleet.separation import (
     delay_steps,
     fleet_closest,
     hold_delay,
+    holding_delays,
     items_track,
     model_clearance,
     resting_track,
@@ -238,3 +240,17 @@ def test_items_track_times_a_mission_as_divide_times_its_plans():
     assert math.isclose(deep.times[-2], TimedTrack.from_points(tr.points, speed_m_s=1.0).duration_s)
     rest = resting_track(_Metres(), (2.0, 5.0))
     assert rest.points.tolist() == [[5.0, 2.0]] and rest.stays and rest.waits and rest.duration_s == 0.0
+
+
+def test_holding_delays_keep_the_vehicles_holding_in_the_water_apart():
+    # a holds at (0, 0) and sails east through (10, 0) at t = 10; b holds at (10, -10) and sails
+    # north through it at the same time: the later in order is delayed until it is clear
+    a = line((0.0, 0.0), (20.0, 0.0), 20.0, waits=False)
+    b = line((10.0, -10.0), (10.0, 10.0), 20.0, waits=False)
+    delays, changes = holding_delays([a, b], [0.0, 0.0], SEP)
+    (k, before, d, other, _), = changes
+    assert before == 0.0 and d > 0 and other == 1 - k and delays[k] == d and delays[other] == 0.0
+    tracks = [replace(a, waits=True), replace(b, waits=True)]
+    assert closest_approach(tracks[k], tracks[other], delay_a=d)[0] >= SEP - 1e-6
+    # apart already: nothing changes
+    assert holding_delays([a, line((0.0, 50.0), (20.0, 50.0), 20.0)], [0.0, 3.0], SEP) == ([0.0, 3.0], [])

@@ -73,3 +73,24 @@ def test_reachable_cells_from_the_vehicles_cells_and_the_covered():
     assert (reachable_cells(free, [(0, 0), (3, 1)], covered) == free).all()
     assert (reachable_cells(free, [(0, 0), (-1, 2)], covered) == free).all()
     assert (reachable_cells(free, [], covered) == free).all()
+
+
+def test_a_track_coverage_is_not_joined_across_a_break_or_a_gap():
+    from gbnn_mission.geo.gridding import grid_survey
+    from gbnn_mission.geo.survey import Survey
+    from gbnn_mission.replan.coverage import TrackCoverage
+    from tests.conftest import EXAMPLES
+    grid = grid_survey(Survey.from_file(EXAMPLES / "harbour.survey.geojson"), cell_size=5)
+    ys, xs = np.nonzero(grid.navigable)
+    row = ys == ys[len(ys) // 2]
+    lane = np.column_stack([xs[row], ys[row]])[:8]
+    assert (np.diff(lane[:, 0]) == 1).all()
+    a, b = grid.cell_to_lonlat(lane[[0, -1]])
+    c = TrackCoverage(grid)
+    c.follow([(*a, True, 0.0), (*b, True, 1.0)])  # a lane sailed in a second: every cell of it
+    assert c.tracker.covered[lane[:, 1], lane[:, 0]].all() and c.swept.swept.length > 0
+    for fixes in ([(*a, True, 0.0), (*b, True, 10.0)],  # a telemetry gap
+                  [(*a, True, 0.0), (*b, False, 0.5), (*b, True, 1.0)]):  # not sailed between
+        c = TrackCoverage(grid)
+        c.follow(fixes)
+        assert c.tracker.covered.sum() == 2 and c.swept.swept.area < 2 * grid.cell_size ** 2

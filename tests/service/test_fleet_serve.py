@@ -269,6 +269,7 @@ def test_a_division_with_end_rtl_returns_each_vehicle_to_its_dock(tmp_path, flee
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
     from gbnn_mission.fleet import divide
+    from gbnn_mission.fleet.assign import missions_home
     docks = [dock(0.0), dock(40.0)]
     cfg = ServiceConfig.from_dict({
         "survey": {"file": str(fleet_files), "cell_size_m": 10.0, "lane_angle": 0.0},
@@ -284,7 +285,7 @@ def test_a_division_with_end_rtl_returns_each_vehicle_to_its_dock(tmp_path, flee
         for v, vp, d in zip(service.vehicles, fp.vehicles, docks):
             planned = vp.plan.missions
             assert abs(planned[-1].items[-1].lat - held[v.index][0]) < 1e-6  # divide's: back to where it held
-            missions = service._missions(v, vp)
+            missions = missions_home(service.grid, vp, service.options, v.home)
             last = missions[-1].items[-1]
             assert last.command == mavlink.MAV_CMD_NAV_LAND
             assert abs(last.lat - d[0]) < 1e-6 and abs(last.lon - d[1]) < 1e-6, "lands at its dock"
