@@ -35,13 +35,26 @@ def fixes_to_cells(grid, lonlat) -> list[tuple[float, float]]:
 
 def reachable_cells(free: np.ndarray, cells, covered: np.ndarray) -> np.ndarray:
     """The cells of ``free`` some vehicle can reach from its cell of ``cells`` [(x, y)], plus
-    those ``covered``: what a coverage rate counts. Every free cell while one of ``cells`` is
-    not free (a vehicle at its dock or inside a clearance) or there is none."""
+    those ``covered``: what a coverage rate counts. A vehicle in a cell that is not free (past a
+    lane's end in a partly-water cell, beside an obstacle in a cell its clearance blocks) reaches
+    what the free cells next to it reach: every replan's part ends in a free cell, but its edge
+    passes sail such cells. Every free cell while one is off the grid (at its dock) or has no free
+    cell next to it (inside a clearance), or there is none."""
     reach = np.zeros_like(free)
+    h, w = free.shape
     for x, y in cells:
-        if not (0 <= x < free.shape[1] and 0 <= y < free.shape[0] and free[y, x]):
+        if not (0 <= x < w and 0 <= y < h):
             return free | (covered & free)
-        reach |= reachable_mask(free, (x, y))
+        if free[y, x]:
+            reach |= reachable_mask(free, (x, y))
+            continue
+        near = [(i, j) for j in range(max(y - 1, 0), min(y + 2, h)) for i in range(max(x - 1, 0), min(x + 2, w))
+                if free[j, i]]
+        if not near:
+            return free | (covered & free)
+        for c in near:
+            if not reach[c[1], c[0]]:
+                reach |= reachable_mask(free, c)
     return (reach if len(cells) else free.copy()) | (covered & free)
 
 

@@ -73,6 +73,14 @@ def test_reachable_cells_from_the_vehicles_cells_and_the_covered():
     assert (reachable_cells(free, [(0, 0), (3, 1)], covered) == free).all()
     assert (reachable_cells(free, [(0, 0), (-1, 2)], covered) == free).all()
     assert (reachable_cells(free, [], covered) == free).all()
+    # a vehicle in a cell that is not free reaches what the free cells next to it reach: beside a
+    # wall two cells thick, the near side only; with no free cell next to it, every free cell
+    free[:, 4] = False
+    covered[:] = False
+    got = reachable_cells(free, [(3, 1)], covered)
+    assert got[:, :3].all() and not got[:, 3:].any()
+    free[:, 1:6] = False
+    assert (reachable_cells(free, [(3, 1)], covered) == free).all()
 
 
 def test_a_track_coverage_is_not_joined_across_a_break_or_a_gap():
