@@ -74,6 +74,14 @@ def mission_items(mission: Mission | None) -> list[dict]:
             for it in mission.items]
 
 
+def status_position(st) -> dict:
+    """Where a vehicle is and what it does, from its reported status ``st``
+    (a :class:`~gbnn_mission.transport.VehicleStatus`), as the service's status JSON shows it."""
+    return {"lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
+            "mode": st.mode_name if st.mode is not None else None, "armed": st.armed,
+            "mission_seq": st.mission_seq, "mission_state": st.mission_state}
+
+
 def tagged(collection: dict, **props) -> dict:
     """``collection``'s features with ``props`` added to each (a fleet's per-vehicle layers)."""
     return {"type": "FeatureCollection", "features": [

@@ -13,6 +13,7 @@ import numpy as np
 
 from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.path.swath import SweptWater
+from gbnn_mission.replan.obstacles import survey_share
 
 #: A track point within this many cells of a centre covers that cell.
 REACH = 0.45
@@ -56,6 +57,16 @@ def reachable_cells(free: np.ndarray, cells, covered: np.ndarray) -> np.ndarray:
             if not reach[c[1], c[0]]:
                 reach |= reachable_mask(free, c)
     return (reach if len(cells) else free.copy()) | (covered & free)
+
+
+def coverage_counts(grid, free: np.ndarray, covered: np.ndarray, reach: np.ndarray) -> dict:
+    """The coverage figures of the service's status: covered, navigable and reachable cells
+    (:func:`reachable_cells`), and the coverage rate."""
+    cov = covered & reach
+    n = int(reach.sum())
+    return {"covered_cells": int(cov.sum()), "navigable_cells": int(free.sum()), "reachable_cells": n,
+            # nothing reachable (obstacles take every cell): the survey's share covered, not 100 %
+            "coverage_rate": float(cov.sum() / n) if n else survey_share(grid, covered)}
 
 
 class CoverageTracker:

@@ -108,6 +108,18 @@ def complete_here(part: Part, st, now: float, radius_m: float) -> bool:
     return now - part.complete_away_at >= COMPLETE_AWAY_S
 
 
+def part_done(part: Part, st, now: float, radius_m: float, *, active_at: float | None) -> bool:
+    """Has ``part`` ended? Its last survey waypoint was reached while sailing (``finished``:
+    :func:`reached_end`), or the mission is COMPLETE (``st``) here (:func:`complete_here`) after a
+    MISSION_CURRENT ACTIVE that came since its read-back matched (``active_at``, monotonic)."""
+    if active_at is not None and active_at >= part.started:
+        # ACTIVE since the read-back matched: a holding vehicle keeps the state it had until
+        # it is resumed, so a COMPLETE after this is this part's end
+        part.seen_active = True
+    return part.finished or (part.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
+                             and complete_here(part, st, now, radius_m))
+
+
 def legs_clear(mission, grid, hazards_m, *, here: tuple[float, float] | None = None, from_seq: int = 1) -> bool:
     """True if no leg of ``mission`` from item ``from_seq`` on (from ``here``, the vehicle's
     (lat, lon), when given) touches ``hazards_m`` (grown obstacles, projected metres), checked

@@ -1,12 +1,7 @@
-"""The service's HTTP API (FastAPI) and the page that shows the survey live: the endpoints,
-and every request it refuses and why (Host, Origin, token, media type, body size, JSON depth),
-are on docs/service-api.md; the Host and Origin rules are :mod:`gbnn_mission.httpguard`. One
-vehicle or a fleet, the same requests: the answers hold one entry or feature per vehicle.
-
-Bound to a loopback address by default; off it the config requires a bearer token, asked on
-every request under ``/api/`` (the live page and its scripts hold no survey data). Nothing in a
-request names a file path: obstacle ids are checked against a tame alphabet and only ever used
-as keys.
+"""The service's HTTP API (FastAPI) and the page that shows the survey live. The endpoints and
+every request refused, and why, are on docs/service-api.md; the Host and Origin rules are
+:mod:`gbnn_mission.httpguard`. Nothing in a request names a file path: obstacle ids are checked
+against a tame alphabet and only ever used as keys.
 """
 
 from __future__ import annotations

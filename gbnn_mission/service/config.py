@@ -25,6 +25,15 @@ from gbnn_mission.httpguard import is_ip, normal_host, normal_origin
 from gbnn_mission.report.tiles import OSM_TILES, Basemap, check_tile_url
 
 
+def _normalised(values: list[str], normal, what: str) -> list[str]:
+    """Each of ``values`` as ``normal`` writes it; one it refuses (None) is not ``what``."""
+    out = [normal(text) for text in values]
+    for text, got in zip(values, out):
+        if got is None:
+            raise ValueError(f"{text!r} is not {what}")
+    return out
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -63,24 +72,20 @@ class VehicleSection(_Strict):
     start: bool = True
     timeout_s: float = Field(default=10.0, gt=0)
     heartbeat_hz: float = Field(default=2.0, gt=0)
-    #: the MAVLink ids the service speaks as (gbnn_mission.transport.base GCS_SYSID/GCS_COMPID):
-    #: sysid 255, ArduSub's SYSID_MYGCS (its GCS failsafe counts only that sysid's heartbeats), and
-    #: compid 195, our own (QGroundControl is 190, MAVProxy 230): see docs/transport.md
+    #: the MAVLink ids we speak as: sysid 255 is ArduSub's SYSID_MYGCS (its GCS failsafe counts only
+    #: that sysid's heartbeats), compid 195 our own (QGroundControl is 190, MAVProxy 230): docs/transport.md
     system_id: int = Field(default=255, ge=1, le=255)
     component_id: int = Field(default=195, ge=1, le=255)
     #: a fleet's vehicle: its name (default v1, v2, ... in the order of the [[vehicle]] entries)
     name: str | None = Field(default=None, pattern=r"^[A-Za-z0-9._-]{1,32}$")
     #: a fleet's vehicle: its dock "LAT,LON" (home for end = "rtl"; default the vehicle's home)
     dock: str | None = None
-    #: no HEARTBEAT from the vehicle for this long (wall seconds): the link is lost, reported in
-    #: the status, the event log and the live page, and reconnected
+    #: no HEARTBEAT from the vehicle for this long (wall seconds): the link is lost, reported, reconnected
     link_timeout_s: float = Field(default=3.0, gt=0)
     #: reconnect attempts back off from 0.5 s, doubling up to this (wall seconds)
     reconnect_max_s: float = Field(default=4.0, gt=0)
-    #: a vehicle that disarmed on its GCS failsafe (its STATUSTEXT says so), or is found disarmed
-    #: once a lost link is back, is armed again and the survey resumed from where it is (an event
-    #: says so); false: wait until someone arms it. Any other disarm (the operator, a leak, the
-    #: battery) always waits until someone arms it
+    #: arm again and resume after a GCS failsafe (its STATUSTEXT says so) or a disarm found after a
+    #: link loss; false: wait. Any other disarm (the operator, a leak, the battery) always waits
     rearm_after_failsafe: bool = True
 
     @field_validator("name")
@@ -116,19 +121,15 @@ class FleetSection(_Strict):
     method: Literal["strips", "tour", "darp"] = "strips"
     #: least distance between two vehicles at the same estimated time (default 2 cell sizes)
     separation_m: float | None = Field(default=None, ge=0)
-    #: no HEARTBEAT from a vehicle for this long (wall seconds): it drops out, while another
-    #: vehicle can take its share (alone, a lost link waits: vehicle.link_timeout_s)
+    #: no HEARTBEAT for this long (wall seconds): it drops out, while another can take its share
     silent_s: float = Field(default=3.0, gt=0)
-    #: a vehicle that dropped out is given a share again once heard this long again, with no
-    #: failsafe text, and armed this long (disarmed: only one out for its link; docs/fleet.md)
+    #: heard, with no failsafe text, and armed this long: a vehicle that dropped out rejoins (docs/fleet.md)
     rejoin_s: float = Field(default=5.0, ge=0)
     #: a STATUSTEXT containing one of these (any case; not the GCS failsafe's) drops the vehicle out
     failsafe_texts: list[str] = ["failsafe"]
-    #: the longest wait between reconnect attempts of every vehicle (caps vehicle.reconnect_max_s),
-    #: and between attempts to connect one that did not answer at start
+    #: the longest wait between reconnects (caps vehicle.reconnect_max_s) and between connect tries
     reconnect_s: float = Field(default=1.0, gt=0)
-    #: balancing rounds of a division (each plans every vehicle's part once; 2 keeps a
-    #: re-division within its 2 s: bench/fleet_serve.py)
+    #: balancing rounds of a division (2 keeps a re-division within its 2 s: bench/fleet_serve.py)
     rounds: int = Field(default=2, ge=1)
 
 
@@ -149,49 +150,32 @@ class ServiceSection(_Strict):
     obstacle_clearance_m: float = Field(default=2.0, ge=0)
     retry_delay_s: float = Field(default=1.0, ge=0)
     retry_max_s: float = Field(default=30.0, gt=0)
-    #: the live page's basemap: a tile URL template (http(s), {z}, {x}, {y}) and its attribution
-    #: as text (default for another URL: "Tiles: HOST")
+    #: the live page's tile URL template ({z}, {x}, {y}) and attribution (another URL's: "Tiles: HOST")
     tiles_url: str = OSM_TILES
     tiles_attribution: str | None = None
-    #: more names the API answers to in the Host header (beside the bound address, and localhost,
-    #: 127.0.0.1 and [::1] when bound to loopback); any other is refused (DNS rebinding)
+    #: more names the API answers to in the Host header; any other is refused (docs/service-api.md)
     allowed_hosts: list[str] = []
-    #: pages of other origins ("https://ops.example:8443") that may call the API from a browser;
-    #: the service's own origin always may, and a request without an Origin header (curl) too
+    #: pages of other origins ("https://ops.example:8443") that may call the API from a browser
     allowed_origins: list[str] = []
-    #: the largest obstacle clearance (buffer_m) taken, metres; default a quarter of the survey's
-    #: smaller extent (gbnn_mission.replan.obstacles.default_max_buffer_m)
+    #: the largest obstacle clearance (buffer_m) taken, m (default: obstacles.default_max_buffer_m)
     max_buffer_m: float | None = Field(default=None, gt=0)
     #: obstacles from the API and the watched folder stored at once (sonar contacts not counted)
     max_obstacles: int = Field(default=1000, ge=1)
-    #: serve the page and the API over HTTPS with this certificate (PEM) and its private key;
-    #: both or neither
+    #: serve the page and the API over HTTPS with this PEM certificate and its key (both or neither)
     tls_cert: Path | None = None
     tls_key: Path | None = None
 
     @field_validator("allowed_hosts")
     @classmethod
     def _allowed_hosts(cls, v: list[str]) -> list[str]:
-        out = []
-        for name in v:
-            bare = normal_host(name)
-            if bare is None:
-                raise ValueError(f"{name!r} is not a host name or address (give it without scheme or "
-                                 "port, e.g. \"survey-pc.local\")")
-            out.append(bare)
-        return out
+        return _normalised(v, normal_host, "a host name or address (give it without scheme or port, e.g. "
+                           "\"survey-pc.local\")")
 
     @field_validator("allowed_origins")
     @classmethod
     def _allowed_origins(cls, v: list[str]) -> list[str]:
-        out = []
-        for text in v:
-            origin = normal_origin(text)
-            if origin is None:
-                raise ValueError(f"{text!r} is not an origin: give scheme://host[:port], e.g. "
-                                 "\"https://ops.example:8443\" (no path)")
-            out.append(origin)
-        return out
+        return _normalised(v, normal_origin, "an origin: give scheme://host[:port], e.g. "
+                           "\"https://ops.example:8443\" (no path)")
 
     @model_validator(mode="after")
     def _tls_pair(self):

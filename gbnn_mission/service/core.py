@@ -1,11 +1,8 @@
-"""What every replanning service holds once, whether it flies one vehicle or a fleet: the survey
-and its grid, the obstacle map and its intake (API, watched folder, sonar), the event log and the
-state folder, the HTTP server, the folder watcher and the control loop's lifecycle.
-
-:class:`ServiceCore` is the base of :class:`gbnn_mission.service.runner.Service` (one vehicle
-or a fleet, the same service). It asks the service for its coverage map
-(``covered``, ``_coverage_changed``), its tracks to append (``_take_tracks``, ``_write_tracks``)
-and its control loop's tick (``_tick``).
+"""What the replanning service holds once, for one vehicle or a fleet: the survey and its grid,
+the obstacle map and its intake (API, watched folder, sonar), the event log and the state folder,
+the HTTP server, the folder watcher and the control loop's lifecycle. :class:`ServiceCore` is the
+base of :class:`gbnn_mission.service.runner.Service`, which gives it its coverage map
+(``covered``, ``_coverage_changed``), its tracks (``_take_tracks``) and the loop's tick (``_tick``).
 """
 
 from __future__ import annotations
@@ -186,7 +183,8 @@ class ServiceCore:
                 self.store.save_obstacles(obstacles)
             if covered is not None:
                 self.store.save_covered(covered)
-            self._write_tracks(tracks)
+            for store, fixes in tracks:
+                store.append_track(fixes)
 
     def survey_geojson(self) -> dict:
         return views.survey_layer(self.grid)

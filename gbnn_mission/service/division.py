@@ -2,11 +2,9 @@
 
 :class:`Division` is the part of :class:`gbnn_mission.service.runner.Service` that divides: at
 the start, when a vehicle drops out or comes back, and when a division failed. One vehicle takes
-every cell and is replanned as any vehicle is (:meth:`Service._replan_vehicle`); several share
-them by :func:`gbnn_mission.fleet.divide` (each cell in one vehicle's share), each handed its
-mission in parallel by the same hand-over. A vehicle sails a new mission only when that keeps it
-``fleet.separation_m`` clear of the others' remaining tracks, else it holds for the shortest
-launch delay that does (:func:`~gbnn_mission.fleet.separation.hold_delay`).
+every cell and is replanned as any vehicle is; several share them by
+:func:`gbnn_mission.fleet.divide`, each handed its mission in parallel by the same hand-over and
+held until it keeps ``fleet.separation_m`` clear of the others (docs/fleet.md).
 """
 
 from __future__ import annotations
@@ -33,8 +31,8 @@ from gbnn_mission.fleet.separation import (
     resting_track,
     until,
 )
-from gbnn_mission.grid.moves import reachable_mask
 from gbnn_mission.mission.duration import descent_time_s
+from gbnn_mission.replan.coverage import reachable_cells
 from gbnn_mission.replan.entry import start_cell
 from gbnn_mission.replan.progress import at_surface, moving
 
@@ -54,9 +52,8 @@ class Division:
 
     def _divide(self, reason: str, *, since: float, at_surface: bool = False, first: bool = False) -> None:
         """Hold every vehicle that takes part, divide the cells left among them from where they
-        hold, and hand each its mission. ``first``: the start-up division; a planning error then
-        propagates (``serve`` says why and nothing is uploaded). Later ones are reported and
-        retried, the vehicles holding."""
+        hold, and hand each its mission. ``first``: the start-up division, whose planning error
+        propagates (nothing is uploaded); a later one's is reported and retried, the vehicles holding."""
         vehicles = self.active()
         if not vehicles:
             self.state = "stalled"
@@ -87,10 +84,7 @@ class Division:
             hazards = self._hazards()
             starts = [start_cell(self.grid, free, hazards, lat, lon, max_transit_m=self.cfg.survey.max_transit_m,
                                  name=v.name) for v, (lat, lon) in keep]
-            reach = np.zeros_like(free)
-            for c in starts:
-                reach |= reachable_mask(free, c)
-            total = int(np.count_nonzero(reach & ~covered))
+            total = int(np.count_nonzero(reachable_cells(free, starts, covered) & ~covered))  # starts are free
             record["cells"] = total
             if total == 0:
                 self._set_owner(lambda o: o.fill(-1))
@@ -129,10 +123,8 @@ class Division:
                 _, pending = wait_futures(pending, timeout=0.05)
                 for v in self.vehicles:
                     v.follow()
-            for v, job in zip(vehicles, jobs):
-                t = job.result()
-                if t is not None:
-                    record["verified_s"][v.name] = round(t - since, 4)
+            record["verified_s"] = {v.name: round(t - since, 4) for v, job in zip(vehicles, jobs)
+                                    if (t := job.result()) is not None}
             if len(record["verified_s"]) == len(jobs):
                 record["all_verified_s"] = max(record["verified_s"].values(), default=0.0)
             record["makespan_s"] = max(((vp.delay_s or 0.0) + vp.duration_s for vp in fp.vehicles), default=0.0)
@@ -195,10 +187,9 @@ class Division:
             self.owner_history.append((time.monotonic(), self.owner.copy()))
 
     def _check_holding(self, fp, names, record: dict):
-        """``divide`` plans a re-division with each vehicle holding where it is until its launch
-        delay is over; check that again, the waits counted (:func:`holding_delays`, the single
-        replans' rule). Returns ``fp`` with those delays; a vehicle no delay keeps clear gets
-        None (it holds and is checked again at its launch, event ``separation-hold``)."""
+        """``fp``'s launch delays checked again with each vehicle's hold where it is counted
+        (:func:`holding_delays`); a vehicle no delay keeps clear gets None (it holds and is
+        checked again at its launch, event ``separation-hold``)."""
         sep = fp.separation_m
         delays, changes = holding_delays([vp.track for vp in fp.vehicles], [vp.delay_s for vp in fp.vehicles], sep,
                                          speed_m_s=self.options.speed or 1.0)
@@ -255,13 +246,10 @@ class Division:
         return DEFAULT_SEPARATION_CELLS * self.grid.cell_size if s is None else float(s)
 
     def remaining_track(self, v):
-        """(TimedTrack from now, delay s) of what ``v`` still sails, or None when it is out of
-        the others' way (at rest at the surface, or not heard). Sailing: from where it is through
-        its mission's items from the one it heads for; waiting: holding where it is (counted
-        when in the water) until its launch, then its mission from item 1; otherwise at rest
-        where it is, for ever. A vehicle gone silent: where it was last heard, sailing what it
-        sailed then, for :data:`LOST_FAILSAFE_S` and its rise after its last HEARTBEAT (then its
-        GCS failsafe has stopped it: docs/fleet.md)."""
+        """(TimedTrack from now, delay s) of what ``v`` still sails (on, or after its launch
+        delay), or None when it is out of the others' way (at rest at the surface, or not heard).
+        A vehicle gone silent sails what it sailed when last heard, for :data:`LOST_FAILSAFE_S`
+        and its rise after its last HEARTBEAT (docs/fleet.md, "Separation")."""
         lost = v.dropped is not None and v.lost_share
         st, c = v.lost_share if lost else (v.status(), v.current)
         if st is None or st.lat is None:
@@ -294,11 +282,9 @@ class Division:
 
     def _separation_delay(self, v, mission, reason: str) -> float | None:
         """The shortest delay (s of ``v``'s clock from now) for which ``v``, holding where it is
-        until then and then sailing ``mission`` from item 1, stays ``fleet.separation_m`` (plus
-        the duration model's measured error, :func:`model_margin_m`) clear of every other
-        vehicle's remaining track (:func:`hold_delay`); None when no delay up to the bound does
-        (event ``separation-hold``; it keeps holding and is checked again). 0 with no other
-        vehicle."""
+        until then and then sailing ``mission`` from item 1, stays ``fleet.separation_m`` and the
+        duration model's error clear of every other vehicle's remaining track (:func:`hold_delay`);
+        None when no delay does (event ``separation-hold``: it holds, checked again)."""
         others = [(o, tr) for o in self._others(v) if (tr := self.remaining_track(o)) is not None]
         if not others:
             return 0.0

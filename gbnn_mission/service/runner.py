@@ -21,7 +21,6 @@ from concurrent.futures import wait as wait_futures
 
 import numpy as np
 import shapely
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import InputError, TransportError
 from gbnn_mission.export import views
@@ -29,9 +28,8 @@ from gbnn_mission.fleet.partition import give_freed
 from gbnn_mission.fleet.report import vehicle_colour
 from gbnn_mission.path.route import route_clear
 from gbnn_mission.path.swath import cell_squares
-from gbnn_mission.replan import obstacles as obs
-from gbnn_mission.replan.coverage import reachable_cells
-from gbnn_mission.replan.progress import at_surface, legs_clear
+from gbnn_mission.replan.coverage import coverage_counts, reachable_cells
+from gbnn_mission.replan.progress import at_surface, legs_clear, moving
 from gbnn_mission.replan.remainder import HORIZON_MOVES, warm_up
 from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.core import ServiceCore
@@ -141,10 +139,6 @@ class Service(ServiceCore, Division, HandOver):
             v.track_buf = []
         return out
 
-    def _write_tracks(self, tracks) -> None:
-        for store, buf in tracks:
-            store.append_track(buf)
-
     # -- status and views ---------------------------------------------------------------------
 
     def reachable(self, free: np.ndarray | None = None) -> np.ndarray:
@@ -167,9 +161,6 @@ class Service(ServiceCore, Division, HandOver):
         with self._lock:
             free = self.free()
             covered = self.covered()
-            reach = self.reachable(free)
-            cov = covered & reach
-            n = int(reach.sum())
             shares = self.shares(free, covered)
             total = sum(shares.values())
             vehicles = [v.entry(shares[v.name], total) for v in self.vehicles]
@@ -177,16 +168,12 @@ class Service(ServiceCore, Division, HandOver):
             st = first.status()
             out = {
                 "state": self.state, "mission_version": max((v.version for v in self.vehicles), default=0),
-                "covered_cells": int(cov.sum()), "navigable_cells": int(free.sum()), "reachable_cells": n,
-                # nothing reachable (obstacles take every cell): the survey's share covered, not 100 %
-                "coverage_rate": float(cov.sum() / n) if n else obs.survey_share(self.grid, covered),
+                **coverage_counts(self.grid, free, covered, self.reachable(free)),
                 "obstacles": len(self.obstacles),
                 "last_error": self.last_error,
                 "link": first.link_status(),
-                "vehicle": {} if st is None else {
-                    **{k: vehicles[0].get(k) for k in ("lat", "lon", "z", "heading_deg", "mode", "armed",
-                                                       "mission_seq", "mission_state")},
-                    "last_reached": (first.link.reached() or [None])[-1]},
+                "vehicle": {} if st is None else {**views.status_position(st),
+                                                  "last_reached": (first.link.reached() or [None])[-1]},
                 "vehicles": vehicles,
             }
         out["events"] = self.store.events(20)  # outside the lock the reader thread needs
@@ -350,8 +337,7 @@ class Service(ServiceCore, Division, HandOver):
                 v.pending = v.pending or (why, since)
             elif c is not None:
                 v.say("kept", f"{why}: mission v{c.version}, handed over meanwhile, is clear of it; kept")
-        if (v.state == "uploaded" and c is not None and st.armed and st.mode == ArduSubMode.AUTO
-                and st.mission_state == mavlink.MISSION_STATE_ACTIVE):
+        if v.state == "uploaded" and c is not None and moving(st):
             v.operate = True  # the operator started our mission: from now on we manage it
             v.state = "running"
             v.say("operator-start", f"mission v{c.version} started by the operator; tracking and replanning it")
@@ -375,9 +361,8 @@ class Service(ServiceCore, Division, HandOver):
     # -- the link and the vehicle's own decisions ---------------------------------------------
 
     def _link_watch(self, v: Vehicle, st) -> bool:
-        """Report a lost link (the transport declares it: no HEARTBEAT for vehicle.link_timeout_s,
-        and reconnects) and, once the vehicle is heard again, read back its mode, position and
-        mission before anything else (:meth:`_resync`). True while lost or resynchronising."""
+        """Report a lost link (as the transport declares it) and, once the vehicle is heard again,
+        read it back before anything else (:meth:`_resync`). True while lost or resynchronising."""
         if v.lost():
             if v.state != "link-lost":
                 v.before_loss = v.state
@@ -392,10 +377,9 @@ class Service(ServiceCore, Division, HandOver):
         return False
 
     def _resync(self, v: Vehicle) -> None:
-        """The link is back: the vehicle's state is read back (a fresh fix, its mode, the mission it
-        holds) and compared with ours. A vehicle still armed in AUTO on the mission we gave it
-        sails on; anything else (another mission, disarmed, another mode, a restarted vehicle) is
-        held and given a new remainder from where it is (:meth:`_replan_vehicle`)."""
+        """The link is back: the vehicle's fix, mode and mission are read back. One still armed in
+        AUTO on the mission we gave it sails on; anything else (another mission, disarmed, another
+        mode, a restarted vehicle) is held and replanned from where it is."""
         before = v.before_loss
         t0 = time.monotonic()
         try:
@@ -435,11 +419,9 @@ class Service(ServiceCore, Division, HandOver):
                              since=pending[1] if pending else None)
 
     def _disarm_watch(self, v: Vehicle, st) -> str | None:
-        """An uncommanded disarm (a failsafe: the vehicle's STATUSTEXT says which) is reported as
-        what it is, never taken for a part's end; the survey resumes from where the vehicle is,
-        armed again after a GCS failsafe (vehicle.rearm_after_failsafe), else once someone arms it
-        (in a fleet, the others take its share meanwhile). Returns "" if handled, a dropout cause,
-        or None."""
+        """An uncommanded disarm is reported with the vehicle's STATUSTEXTs, never taken for a part's
+        end (docs/service.md, "A vehicle that disarms by itself"). Returns "" if handled, a dropout
+        cause, or None."""
         was, v.armed_seen = v.armed_seen, bool(st.armed)
         if v.state == "disarmed":
             if st.armed:
@@ -471,8 +453,7 @@ class Service(ServiceCore, Division, HandOver):
 
     def _watch_dropped(self, v: Vehicle) -> None:
         """A vehicle out of the fleet, heard: braked if it still sails (its share was given to the
-        others). It rejoins by :meth:`Vehicle.may_rejoin` (a disarmed one is armed by the
-        division's hand-over, as at the start, only where that rule allows)."""
+        others). It rejoins by :meth:`Vehicle.may_rejoin` (the division's hand-over arms it)."""
         st = v.status()
         if v.unheard():  # lost, or silent before the transport says so: nothing to brake
             v.back_at = time.monotonic()  # counted from when it is heard again
@@ -513,8 +494,7 @@ class Service(ServiceCore, Division, HandOver):
 
     def _obstacles_changed(self) -> None:
         """Ask for a replan of every vehicle whose remaining mission crosses a new obstacle (one
-        being replanned or handed over is checked once that ends), and give cells freed by a
-        removed one to the vehicle whose share is nearest."""
+        being replanned or handed over: once that ends); give freed cells to the nearest share."""
         with self._lock:
             self._dirty = False
             reason = self._dirty_reason

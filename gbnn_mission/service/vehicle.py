@@ -2,20 +2,10 @@
 primitives. A single ``[vehicle]`` is a fleet of one: the service (:mod:`.runner`) holds a list
 of these and drives each the same way; a vehicle never plans.
 
-What it follows, from its transport's reader thread:
-- every GLOBAL_POSITION_INT, with whether it sailed the survey then (armed, AUTO, a mission of
-  ours running): the track, and the cells and water its own fixes pass over (a
-  :class:`~gbnn_mission.replan.coverage.TrackCoverage` of its own, so two vehicles' fixes are
-  never joined, nor two fixes across a telemetry gap);
-- MISSION_CURRENT and MISSION_ITEM_REACHED: the end of its part
-  (:mod:`gbnn_mission.replan.progress`), the REACHEDs kept a while, since a short part can be
-  sailed before it is made current;
-- OBSTACLE_DISTANCE: its sonar scans (``service.sonar``);
-- STATUSTEXT: a failsafe text (``fleet.failsafe_texts``, not the GCS failsafe, which the disarm
-  rules handle) drops it out of a fleet.
-
-The link itself is watched by the transport (``vehicle.link_timeout_s``, reconnects with a
-back-off up to ``vehicle.reconnect_max_s``: :mod:`gbnn_mission.transport.base`).
+Its transport's reader thread hands it every message (:meth:`Vehicle._on_message`: fixes,
+MISSION_CURRENT and MISSION_ITEM_REACHED, sonar scans, a failsafe STATUSTEXT; docs/service.md,
+"Threads and the control loop"). The link itself is watched by the transport
+(``vehicle.link_timeout_s``, reconnects with a back-off up to ``vehicle.reconnect_max_s``).
 """
 
 from __future__ import annotations
@@ -29,6 +19,7 @@ from collections import deque
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gbnn_mission.errors import TransportError
+from gbnn_mission.export.views import status_position
 from gbnn_mission.fleet.report import vehicle_colour
 from gbnn_mission.replan.coverage import TrackCoverage
 from gbnn_mission.replan.obstacle_map import SonarScans
@@ -36,7 +27,7 @@ from gbnn_mission.replan.progress import (
     FINISH_MARGIN_M,
     WPNAV_RADIUS_M,
     Part,
-    complete_here,
+    part_done,
     reached_end,
 )
 from gbnn_mission.service.config import FleetSection, VehicleSection
@@ -135,10 +126,13 @@ class Vehicle:
         """Connect (bounded by the transport's own timeouts), wait for a fix, set the acceptance
         radius, learn home. Raises :class:`TransportError` / :class:`InputError`."""
         v = self.cfg
+        # a fleet's fleet.reconnect_s caps every vehicle's back-off (its key from before the
+        # transport reconnected by itself)
+        reconnect_max_s = min(v.reconnect_max_s, self.fleet.reconnect_s) if self.in_fleet else v.reconnect_max_s
         with self._connect_lock if v.transport == "mavsdk" else contextlib.nullcontext():
             link = self._connect_fn(v.connect, v.transport, heartbeat_hz=v.heartbeat_hz, system_id=v.system_id,
                                     component_id=v.component_id, link_timeout_s=v.link_timeout_s,
-                                    reconnect_max_s=self._reconnect_max_s(), **self._topts)
+                                    reconnect_max_s=reconnect_max_s, **self._topts)
         try:
             st = link.wait_status(lambda s: s.lat is not None, v.timeout_s)
             if self.acceptance_radius_m:  # before the first upload: nothing half-done
@@ -158,12 +152,6 @@ class Vehicle:
             if not home:
                 self.say("home-unknown", f"the vehicle reports no home; its position at connect "
                          f"({st.lat:.7f},{st.lon:.7f}) is taken as home (an rtl end returns there)")
-
-    def _reconnect_max_s(self) -> float:
-        # a fleet's fleet.reconnect_s caps every vehicle's back-off (its key from before the
-        # transport reconnected by itself)
-        v = self.cfg
-        return min(v.reconnect_max_s, self.fleet.reconnect_s) if self.in_fleet else v.reconnect_max_s
 
     def status(self):
         return self.link.status() if self.link is not None else None
@@ -267,13 +255,8 @@ class Vehicle:
     def part_finished(self, now: float) -> bool:
         """Its part's last survey waypoint reached while sailing, or the part COMPLETE here."""
         st, c = self.status(), self.current
-        if c is not None and self.active_at is not None and self.active_at >= c.started:
-            # ACTIVE since the read-back matched: a holding vehicle keeps the state it had until
-            # it is resumed, so a COMPLETE after this is this part's end
-            c.seen_active = True
         return (self.state == "running" and c is not None and st is not None
-                and (c.finished or (c.seen_active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
-                                    and complete_here(c, st, now, self.wp_radius_m + FINISH_MARGIN_M))))
+                and part_done(c, st, now, self.wp_radius_m + FINISH_MARGIN_M, active_at=self.active_at))
 
     # -- hand-over primitives -----------------------------------------------------------------
 
@@ -332,12 +315,9 @@ class Vehicle:
             return self.swept.swept
 
     def may_rejoin(self) -> bool:
-        """A vehicle that dropped out may take a share again: heard without a break for
-        ``fleet.rejoin_s`` since it dropped out (or its link came back), no failsafe text in that
-        time, and armed for ``rejoin_s`` (by someone else: a vehicle a leak or the battery disarmed
-        is never armed unasked). Disarmed, only one that was out for its link: not connected at
-        the start, or silent (then found disarmed, as its GCS failsafe does, with
-        ``vehicle.rearm_after_failsafe``); the division's hand-over arms it, as at the start."""
+        """A vehicle that dropped out may take a share again: heard, with no failsafe text, and
+        armed (disarmed: only one out for its link) for ``fleet.rejoin_s``; a vehicle a leak or
+        the battery disarmed is never armed unasked (docs/fleet.md, "Dropping out and rejoining")."""
         if self.dropped is None or self.link is None or self.running_job() or self.unheard():
             return False
         now = time.monotonic()
@@ -360,14 +340,10 @@ class Vehicle:
         self.state = "idle"
 
     def entry(self, share_cells: int, share_of: int) -> dict:
-        """This vehicle in ``status()["vehicles"]``: name, colour, position, state, mission
-        version, share (cells assigned and still to cover, and that as a fraction of every
-        vehicle's) and its link."""
+        """This vehicle in ``status()["vehicles"]``: name, colour, position, state, mission version,
+        share (cells assigned and still to cover, and as a fraction of ``share_of``) and its link."""
         st = self.status()
-        pos = {} if st is None else {
-            "lat": st.lat, "lon": st.lon, "z": st.z, "heading_deg": st.heading_deg,
-            "mode": st.mode_name if st.mode is not None else None, "armed": st.armed,
-            "mission_seq": st.mission_seq, "mission_state": st.mission_state}
+        pos = {} if st is None else status_position(st)
         return {"name": self.name, "colour": vehicle_colour(self.index), "state": self.state,
                 "mission_version": self.current.version if self.current else self.version,
                 "share_cells": share_cells, "share": share_cells / share_of if share_of else 0.0,
@@ -386,11 +362,5 @@ class Vehicle:
                 "reconnects": link.reconnects}
 
     def where_words(self) -> str:
-        """What is known of it after a failed hand-over, in words: never "holding" unless the
-        vehicle itself last said so."""
-        st = self.link.status()
-        if self.lost():
-            return (f"the link is lost; the vehicle was last reported {st.mode_name}, "
-                    f"{'armed' if st.armed else 'disarmed'} (it holds only if POSHOLD took)")
-        state = f"the vehicle reports {st.mode_name}, {'armed' if st.armed else 'disarmed'}"
-        return state + (": it is left holding" if st.mode == ArduSubMode.POSHOLD else "")
+        """What is known of it after a failed hand-over (:func:`handoff.where_words`)."""
+        return handoff.where_words(self.link.status(), lost=self.lost())

@@ -3,13 +3,9 @@
 Every ``*.geojson`` file in the folder is an obstacle layer named by its file: a new or changed
 file replaces that layer's obstacles, a deleted file removes them. Polling (every ``interval`` s,
 on modification time and size) needs no extra dependency and works on network file systems,
-where inotify does not.
-
-A file that cannot be used, whatever the reason (unreadable, not UTF-8, invalid or too deeply
-nested JSON, a bad geometry, over a limit, or a fault of ours), is reported once as a
-``watch-error`` event naming the file and why, and its previous obstacles are kept; the watcher
-goes on with the other files, and reads the file again when it changes. The watcher's thread
-never ends on a file.
+where inotify does not. A file that cannot be used, whatever the reason, is reported once and
+its previous obstacles kept; the thread never ends on a file (docs/service-api.md, "The watched
+folder").
 """
 
 from __future__ import annotations

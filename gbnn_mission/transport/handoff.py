@@ -34,7 +34,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gbnn_mission.errors import TransportError
 from gbnn_mission.transport.base import ArduSubMode
 
-
 #: Seconds of the vehicle's speed at the POSHOLD switch that it still travels while braking:
 #: the mock brakes with a 0.75 s time constant; the SITL went 0.8 m on from 0.84 m/s (0.95 s).
 BRAKE_S = 0.85
@@ -147,6 +146,17 @@ def resume(link, *, seq: int = 1) -> None:
         link.set_mode(ArduSubMode.POSHOLD)  # never set-current in GUIDED
     link.set_current(seq, reset=st.mission_state == mavlink.MISSION_STATE_COMPLETE)
     link.set_mode(ArduSubMode.AUTO)
+
+
+def where_words(status, *, lost: bool) -> str:
+    """What is known of a vehicle after a failed hand-over, in words, from its last reported
+    ``status`` and whether its link is ``lost``: never "holding" unless the vehicle itself last
+    said so."""
+    if lost:
+        return (f"the link is lost; the vehicle was last reported {status.mode_name}, "
+                f"{'armed' if status.armed else 'disarmed'} (it holds only if POSHOLD took)")
+    state = f"the vehicle reports {status.mode_name}, {'armed' if status.armed else 'disarmed'}"
+    return state + (": it is left holding" if status.mode == ArduSubMode.POSHOLD else "")
 
 
 def hand_over(link, mission, *, progress=None, marks: dict | None = None):

@@ -62,3 +62,13 @@ def test_survey_layer_tagged_and_merged(grid):
     tagged = views.tagged(layer, vehicle="v1")
     assert all(f["properties"]["vehicle"] == "v1" for f in tagged["features"])
     assert len(views.merged([layer, tagged])["features"]) == 2 * len(layer["features"])
+
+
+def test_status_position():
+    from gbnn_mission.transport import ArduSubMode
+    from gbnn_mission.transport.base import VehicleStatus
+    st = VehicleStatus(armed=True, mode=ArduSubMode.AUTO, lat=-42.9, lon=147.3, z=-2.0, heading_deg=90.0,
+                       mission_seq=3, mission_state=3)
+    assert views.status_position(st) == {"lat": -42.9, "lon": 147.3, "z": -2.0, "heading_deg": 90.0, "mode": "AUTO",
+                                         "armed": True, "mission_seq": 3, "mission_state": 3}
+    assert views.status_position(VehicleStatus())["mode"] is None

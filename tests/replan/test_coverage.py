@@ -102,3 +102,14 @@ def test_a_track_coverage_is_not_joined_across_a_break_or_a_gap():
         c = TrackCoverage(grid)
         c.follow(fixes)
         assert c.tracker.covered.sum() == 2 and c.swept.swept.area < 2 * grid.cell_size ** 2
+
+
+def test_coverage_counts_of_the_reachable_cells():
+    from gbnn_mission.replan.coverage import coverage_counts
+    free = np.ones((2, 5), bool)
+    reach = free.copy()
+    reach[:, 4] = False
+    covered = np.zeros_like(free)
+    covered[0, :] = True  # one covered cell is out of reach: not counted
+    got = coverage_counts(None, free, covered, reach)
+    assert got == {"covered_cells": 4, "navigable_cells": 10, "reachable_cells": 8, "coverage_rate": 0.5}

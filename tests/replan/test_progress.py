@@ -58,3 +58,19 @@ def test_the_end_of_a_part_needs_an_armed_vehicle_at_its_last_waypoint():
     assert reached_end(part, 1, at, 4.0) == (False, None)
     assert complete_here(part, at, 0.0, 4.0) and not complete_here(part, disarmed, 0.0, 4.0)
     assert not complete_here(part, far, 10.0, 4.0) and complete_here(part, far, 12.5, 4.0)  # 2 s away
+
+
+def test_a_part_is_done_at_its_end_or_complete_there_after_an_active_since_its_read_back():
+    from gbnn_mission.replan.progress import part_done
+    mission = _mission([(0, 0), (0, 30)])
+    lat, lon = _ll(0, 30)
+    complete = VehicleStatus(armed=True, mode=ArduSubMode.AUTO, lat=lat, lon=lon, mission_state=5)
+    part = Part(1, mission, np.zeros((0, 2)), 10.0, last_wp=(2, lat, lon))
+    # a COMPLETE the vehicle still held from before the read-back (at 10 s) is not this part's
+    assert not part_done(part, complete, 11.0, 4.0, active_at=None)
+    assert not part_done(part, complete, 11.0, 4.0, active_at=9.0)
+    assert part_done(part, complete, 11.0, 4.0, active_at=10.5) and part.seen_active
+    sailing = complete.with_fields({"mission_state": 3})
+    assert not part_done(part, sailing, 11.0, 4.0, active_at=10.5)
+    part.finished = True  # its last waypoint reached while sailing
+    assert part_done(part, sailing, 11.0, 4.0, active_at=None)

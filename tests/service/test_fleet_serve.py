@@ -21,7 +21,13 @@ from gbnn_mission.service.config import ServiceConfig
 from gbnn_mission.service.runner import Service
 from gbnn_mission.transport import ArduSubMode
 from sitl.mock_vehicle import MockVehicle
-from tests.service.conftest import HOME, M_LAT, inside_clearance, polygon_feature, sim_sleep
+from tests.service.conftest import (
+    HOME,
+    M_LAT,
+    inside_clearance,
+    polygon_feature,
+    sim_sleep,
+)
 
 pytestmark = pytest.mark.slow
 

@@ -193,3 +193,13 @@ def test_a_vehicle_that_reports_another_mode_after_the_brake_is_braked_again_the
         handoff.hold(link)
     assert e.value.result == "NOT_HELD" and "AUTO" in str(e.value)
     assert link.brakes == 1 + handoff.REBRAKES
+
+
+def test_where_words_say_holding_only_when_the_vehicle_last_said_poshold():
+    from gbnn_mission.transport.base import VehicleStatus
+    held = VehicleStatus(armed=True, mode=ArduSubMode.POSHOLD)
+    auto = VehicleStatus(armed=False, mode=ArduSubMode.AUTO)
+    assert handoff.where_words(held, lost=False) == "the vehicle reports POSHOLD, armed: it is left holding"
+    assert handoff.where_words(auto, lost=False) == "the vehicle reports AUTO, disarmed"
+    lost = handoff.where_words(held, lost=True)
+    assert lost.startswith("the link is lost; the vehicle was last reported POSHOLD, armed") and "only if" in lost
