@@ -26,7 +26,7 @@ from pathlib import Path
 from gbnn_mission.native.digest import sources_digest
 
 #: The signature version the Python side expects (gbnn.h GBNN_ABI).
-ABI = 4
+ABI = 5
 
 _HERE = Path(__file__).resolve().parent
 _why: list[str] = []

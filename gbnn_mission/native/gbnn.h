@@ -6,7 +6,7 @@
 
 /* Bumped whenever a function's signature changes: the loader refuses a library built from other
  * sources (gbnn_mission/native/__init__.py ABI). */
-#define GBNN_ABI 4
+#define GBNN_ABI 5
 
 long long gbnn_abi(void);
 

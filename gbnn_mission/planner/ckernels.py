@@ -40,6 +40,8 @@ _SIGNATURES = {
     "gbnn_dag_search": [_P, _I, _I, _I, _I, _P, _P, _P, _P],
     "gbnn_dag_fill": [_I, _P, _I, _P, _P, _P, _I, _I, _I, _P, _I, _I],
     "gbnn_path_turns": [_P, _P, _I, _I],
+    "gbnn_run": [_P, _I, _I, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _I, _P, _I, _I, _P, _P,
+                 _P, _P, _P, _I, _P, _P],
 }
 
 
@@ -86,6 +88,21 @@ _sweep, _replay, _escape = _F["gbnn_sweep"], _F["gbnn_replay"], _F["gbnn_escape"
 _replay_bound, _escape_certified = _F["gbnn_replay_bound"], _F["gbnn_escape_certified"]
 _replay_escape = _F["gbnn_replay_escape"]
 _dag_search, _dag_fill, _path_turns = _F["gbnn_dag_search"], _F["gbnn_dag_fill"], _F["gbnn_path_turns"]
+_run = _F["gbnn_run"]
+
+#: run's statuses besides DONE and LIMIT (native/driver.c): the deadlock records are full; the
+#: path buffers or the log must grow before the next escape; no path to an uncovered cell; an
+#: escape left its DAG
+FULL, GROW, NO_PATH, LOST = 10, 11, 12, 13
+
+
+class Settings(ctypes.Structure):
+    """native/driver.c Settings: the planner's sizes and constants, as run takes them."""
+
+    _fields_ = [(name, ctypes.c_int64) for name in (
+        "advance", "use_templates", "ntmpl", "lane_cov", "ext_cells", "r", "nw", "bounds_ok", "margin",
+        "history", "cap_margin", "cap_history", "bound_margin", "bound_history")] + [
+        (name, ctypes.c_double) for name in ("bound_slope", "bound_gain", "budget", "beta", "E")]
 
 
 #: id -> (array, pointer) of the arrays seen lately: a planner passes the same buffers at every
@@ -246,3 +263,22 @@ def dag_reach(dag, dy0, dx0, r=1):
 
 def path_turns(px, py, first, last):
     return int(_path_turns(_ptr(px, np.int32), _ptr(py, np.int32), int(first), int(last)))
+
+
+def run(state, regs, settings, tmpl, cy, turn, ox, oy, ow, bound_shape, px, py, kinds, overlaps, log,
+        soft, sweep_ok, dist, queue, mark, dead, out):
+    """native/driver.c gbnn_run: the planner's loop (planner/fast.py _advance_inner with its
+    escapes) in C, from a state with no escape open and no freed cell, until done or ``soft``
+    moves (with no escape open), or a status of :data:`FULL`, :data:`GROW`, :data:`NO_PATH` or
+    :data:`LOST`. ``dead`` ((k, 8) int64) receives the deadlock records; ``out`` (5 int64): their
+    number, then the escape's cell and the vehicle's for NO_PATH and LOST. Returns the status."""
+    h, w = state.shape
+    st = _check(_run(
+        _ptr(state, np.uint8), h, w, _ptr(regs, np.int64), ctypes.byref(settings), _ptr(tmpl, np.int64),
+        _ptr(cy, np.float64), _ptr(turn, np.float64), _ptr(ox, np.int64), _ptr(oy, np.int64),
+        _ptr(ow, np.float64), _ptr(bound_shape, np.float64), _ptr(px, np.int32), _ptr(py, np.int32),
+        _ptr(kinds, np.uint8), _ptr(overlaps, np.bool_), px.shape[0], _ptr(log, np.int32), log.shape[1],
+        int(soft), _ptr(sweep_ok, np.bool_), _ptr(dist, np.int32), _ptr(queue, np.int32),
+        _ptr(mark, np.uint8), _ptr(dead, np.int64), dead.shape[0], _ptr(out, np.int64),
+        out[1:].ctypes.data), "run")
+    return st

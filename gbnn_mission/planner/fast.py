@@ -31,7 +31,12 @@ landscape is replayed as above, on the window and history the escape started wit
 made since), which is the window the numba kernels replay: the moves are theirs, to the last
 near tie. Window updates skip the cells the escape can no longer read (within 2 D' + 2 of the
 vehicle with D' moves at most to go), which changes no move either.
-Inner loops are compiled with numba (planner/kernels.py); per move there is no O(map) work.
+Inner loops are compiled with numba (planner/kernels.py); per move there is no O(map) work. On
+the C engine, :meth:`FastGBNNPlanner.run` (without ``max_steps``) runs the loop itself in C too
+(native/driver.c: the sweeps and each whole escape, the same kernel calls as the Python loop below),
+which spares the Python bookkeeping and the ctypes calls of each escape; ``step`` and
+``run(max_steps=...)``, and the moves after a map change until its freed cells are behind, run the
+Python loop (an escape there may stop at the step limit and go on at the next call).
 The kernels are loaded once per process, when the first planner is built, and that time is
 reported as ``kernel_load_seconds``, apart from ``planning_seconds`` (:func:`_load_kernels`). On
 small maps the fast mode runs on numpy instead (planner/__init__.py ENGINES).
@@ -81,6 +86,10 @@ BOUND_EDGE = 3
 BOUND_TRIES, BOUND_RETRY = 1, 3.5
 #: Below this many cells x moves, landscape snapshots replay the whole history (exact).
 EXACT_SNAPSHOT = 5e7
+#: Moves between progress reports of :meth:`FastGBNNPlanner.run`.
+CHUNK = 1 << 18
+#: Deadlock records the C loop (native/driver.c) writes per call before it returns to Python.
+DEADLOCK_RECORDS = 512
 
 
 #: The warm-up map of :func:`_load_kernels`: a pocket, so that an escape replays its landscape.
@@ -198,6 +207,10 @@ class FastGBNNPlanner(CoveragePlanner):
                                       BOUND_RETRY, BOUND_TRIES], dtype=np.float64)
         self._scratch = None
         self._fresh: dict[int, None] = {}
+        self._settings = None   # the C loop's (ckernels.Settings), made at its first run
+        #: how each escape on bounds of the landscape ended (C engine: the kernel's status; one
+        #: of UNCERTAIN fell back to the landscape): which moves the bounds decided, for tests
+        self.bound_statuses: list[int] = []
         self._ready = True
 
     # -- buffers that stand for base's lists --------------------------------------------------
@@ -282,9 +295,12 @@ class FastGBNNPlanner(CoveragePlanner):
         """Step until done (or ``max_steps`` moves); see :meth:`CoveragePlanner.run`.
         ``snapshot_step``: the landscape after that many moves is replayed into the result."""
         limit = self.n_moves + (max_steps if max_steps is not None else 20 * self.state.size + 10)
-        chunk = 1 << 18
+        chunk = CHUNK
+        # the C engine runs the whole loop in C (native/driver.c) when it may finish an escape past
+        # a chunk's end: with no max_steps (a chunk's end only times the progress report)
+        whole = self.engine == "c" and max_steps is None
         while self.n_moves < limit and not self.done:
-            self._advance(min(limit, self.n_moves + chunk))
+            self._advance(min(limit, self.n_moves + chunk), whole=whole)
             if progress is not None:
                 reach = int(np.count_nonzero(self._reachable))
                 progress(reach - self._uncovered, reach)
@@ -295,10 +311,10 @@ class FastGBNNPlanner(CoveragePlanner):
             snap = (snapshot_step, self.landscape_at(snapshot_step))
         return self.result(snapshot=snap)
 
-    def _advance(self, limit: int) -> None:
+    def _advance(self, limit: int, whole: bool = False) -> None:
         t0 = time.perf_counter()
         try:
-            self._advance_inner(limit)
+            self._advance_inner(limit, whole)
         finally:
             self._sync_out()
             self._elapsed += time.perf_counter() - t0
@@ -317,9 +333,12 @@ class FastGBNNPlanner(CoveragePlanner):
             log[:, :nlog] = self._log[:, :nlog]
             self._log = log
 
-    def _advance_inner(self, limit: int) -> None:
+    def _advance_inner(self, limit: int, whole: bool = False) -> None:
         regs = self._regs
         while regs[7] > 0 and regs[5] < limit:
+            if whole and not self._fresh and self._escape is None:
+                self._run_c(limit)
+                continue
             n = int(regs[5])
             n_max = min(limit, n + 1) if self._fresh else limit
             self._grow(n_max)
@@ -335,6 +354,45 @@ class FastGBNNPlanner(CoveragePlanner):
                 self._escape_moves(n_max)
             if regs[5] > n:
                 self._fresh = {}
+
+    def _run_c(self, limit: int) -> None:
+        """:meth:`_advance_inner` in C (native/driver.c gbnn_run, the same calls of the same
+        kernels): sweeps and whole escapes until done or ``limit`` moves, with no escape open and
+        no freed cell (the caller checks). Escapes may run past ``limit``."""
+        k = self._k
+        if self._settings is None:
+            p, wl = self.params, self._win
+            self._settings = k.Settings(
+                advance=self.advance, use_templates=int(self.use_templates), ntmpl=self._tmpl.shape[0],
+                lane_cov=int(self._lane_cov), ext_cells=EXTENSION_CELLS, r=wl.r, nw=wl.ow.shape[0],
+                bounds_ok=int(self._bounds_ok), margin=MARGIN, history=HISTORY, cap_margin=CAP_MARGIN,
+                cap_history=CAP_HISTORY, bound_margin=BOUND_MARGIN, bound_history=BOUND_HISTORY,
+                bound_slope=BOUND_SLOPE, bound_gain=BOUND_GAIN, budget=float(self.budget),
+                beta=float(p.beta), E=float(p.E))
+            self._dead = np.empty((DEADLOCK_RECORDS, 8), dtype=np.int64)
+            self._out = np.zeros(5, dtype=np.int64)
+        if self._scratch is None:
+            n = self.state.size
+            self._scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32),
+                             np.zeros(n, dtype=np.uint8))
+        self._grow(limit)
+        wl = self._win
+        st = k.run(self.state, self._regs, self._settings, self._tmpl, self._cy, self._turn, wl.ox, wl.oy,
+                   wl.ow, self._bound_shape, self._px, self._py, self._kinds, self._over, self._log, limit,
+                   self._sweep_ok, *self._scratch, self._dead, self._out)
+        out = self._out
+        for x, y, step, geo, steps, over, turns, bst in self._dead[:int(out[0])].tolist():
+            self.deadlocks.append(Deadlock(cell=(x, y), step=step, kind="geodesic" if geo else "landscape",
+                                           steps=steps, overlap_steps=over, turns=turns))
+            if bst >= 0:
+                self.bound_statuses.append(bst)
+        if st == k.GROW:   # an escape might not fit in the path buffers or the log
+            self._grow(len(self._px))
+        elif st == k.NO_PATH:
+            raise PlanningError(f"internal error: no path from {(int(out[1]), int(out[2]))} to an uncovered cell")
+        elif st == k.LOST:
+            raise PlanningError(f"internal error: the escape from {(int(out[1]), int(out[2]))} left its DAG at "
+                                f"({out[3]}, {out[4]})")
 
     def _fresh_activities(self):
         """Activities of freed cells next to the vehicle, as the last update left them."""
@@ -416,6 +474,7 @@ class FastGBNNPlanner(CoveragePlanner):
         if st == k.STUCK:
             raise PlanningError(f"internal error: the escape from {esc['cell']} left its DAG at "
                                 f"({regs[0]}, {regs[1]})")
+        self.bound_statuses.append(int(st))
         if st != k.UNCERTAIN:
             return st
         win["bounded"] = False

@@ -105,17 +105,18 @@ def test_bounds_close_in_on_the_landscape_as_the_history_grows():
 
 
 class Calls:
-    """Counts the certified escapes and how they ended."""
+    """Counts the certified escapes and how they ended (each planner's ``bound_statuses``, which
+    the C loop of native/driver.c and the Python loop of planner/fast.py both keep)."""
 
     def __init__(self, monkeypatch):
         self.status = []
-        real = ckernels.escape_certified
+        real = FastGBNNPlanner.run
 
-        def counted(*a, **k):
-            out = real(*a, **k)
-            self.status.append(out[0])
+        def counted(planner, *a, **k):
+            out = real(planner, *a, **k)
+            self.status.extend(planner.bound_statuses)
             return out
-        monkeypatch.setattr(ckernels, "escape_certified", counted)
+        monkeypatch.setattr(FastGBNNPlanner, "run", counted)
 
 
 def _plan(grid, sweep, **kw):
@@ -202,3 +203,82 @@ def test_the_escape_replay_is_the_replay_where_the_escape_reads(radius):
                 assert np.array_equal(part[sl], full[sl]), (y, x, d, i, j)
     assert deep >= 4  # some escapes were long enough to leave cells out
 
+
+
+def _c_loop_and_python_loop(grid, sweep, **kw):
+    """The plan of the C loop (native/driver.c: run() without max_steps) and of the Python loop
+    (planner/fast.py _advance_inner: run() with max_steps), with their bounds' statuses."""
+    a, b = FastGBNNPlanner(grid, sweep=sweep, engine="c", **kw), FastGBNNPlanner(grid, sweep=sweep, engine="c", **kw)
+    ra, rb = a.run(), b.run(max_steps=10**9)
+    return (ra, a.bound_statuses), (rb, b.bound_statuses)
+
+
+@pytest.mark.parametrize("sweep", ["paper", "lanes"])
+@pytest.mark.parametrize("case", ["default", "capped", "loose bounds"])
+def test_the_c_loop_makes_the_python_loops_moves(monkeypatch, sweep, case):
+    grid, kw = blocks(120, 60, 5), {}
+    if case == "capped":
+        kw = {"budget": 0}   # every escape on windows that follow the vehicle
+    if case == "loose bounds":  # many escapes fall back to the landscape
+        for name, value in (("BOUND_MARGIN", 1), ("BOUND_SLOPE", 0.1), ("BOUND_HISTORY", 1), ("BOUND_TRIES", 0)):
+            monkeypatch.setattr(fast, name, value)
+    (a, sa), (b, sb) = _c_loop_and_python_loop(grid, sweep, **kw)
+    assert_same_plan(a, b)
+    assert sa == sb
+    if case == "default":
+        assert sa and sa.count(ckernels.UNCERTAIN) < len(sa)   # the bounds decided escapes
+    if case == "loose bounds":
+        assert sa.count(ckernels.UNCERTAIN) > len(sa) // 4
+    if case == "capped":
+        assert sa == [] and max(d.steps for d in a.deadlocks) > 64 // 3  # windows replayed on the way
+
+
+def test_the_c_loop_after_map_changes_gives_numbas_plan():
+    # the C loop takes over once the freed cells are behind (fast.py run: no escape open, no freed
+    # cell), from the state the Python loop left
+    grid = blocks(70, 25, 6)
+    rng = np.random.default_rng(6)
+    free = np.argwhere(grid.free)
+    block = [(int(x), int(y)) for y, x in free[rng.choice(len(free), 40, replace=False)]]
+    plans = []
+    for engine in ("c", "numba"):
+        p = FastGBNNPlanner(grid, engine=engine)
+        for _ in range(700):
+            p.step()
+        p.add_obstacles([c for c in block if c != p.position])
+        for _ in range(5):
+            p.step()
+        p.remove_obstacles(block[:20])
+        plans.append(p.run())
+    assert_same_plan(*plans)
+
+
+def test_the_c_loop_grows_its_buffers_and_records(monkeypatch):
+    # path buffers grown only as far as asked (an escape then does not fit: GROW), more
+    # deadlocks than a call's records (FULL), progress reports every 40 moves (LIMIT): the C loop
+    # returns to Python for each and goes on
+    statuses = []
+    real_run, real_grow = ckernels.run, FastGBNNPlanner._grow
+
+    def counted(*a, **k):
+        statuses.append(real_run(*a, **k))
+        return statuses[-1]
+
+    def tight(planner, need):
+        if need + 2 > len(planner._px):
+            for name in ("_px", "_py", "_kinds", "_over"):
+                setattr(planner, name, np.resize(getattr(planner, name), need + 2))
+        planner._grow_log(8)
+    monkeypatch.setattr(ckernels, "run", counted)
+    monkeypatch.setattr(FastGBNNPlanner, "_grow", tight)
+    monkeypatch.setattr(fast, "CHUNK", 40)
+    monkeypatch.setattr(fast, "DEADLOCK_RECORDS", 2)
+    grid = blocks(60, 30, 9)
+    p = FastGBNNPlanner(grid, sweep="lanes", engine="c")
+    for name in ("_px", "_py", "_kinds", "_over"):
+        setattr(p, name, getattr(p, name)[:24].copy())
+    seen = []
+    r = p.run(progress=lambda done, reach: seen.append(done))
+    assert_same_plan(r, FastGBNNPlanner(grid, sweep="lanes", engine="numba").run())
+    assert {ckernels.GROW, ckernels.FULL, ckernels.LIMIT} <= set(statuses) and statuses[-1] == ckernels.DONE
+    assert len(seen) > r.total_steps // 80 and seen == sorted(seen)

@@ -1,0 +1,238 @@
+/* The fast planner's loop in C: planner/fast.py FastGBNNPlanner._advance_inner and its escape
+ * (_escape_moves, _escape_dag, _bounded_moves, _replay, _close_escape), statement for statement,
+ * calling the kernels of kernels.c as the Python loop calls them through ctypes. On the 2 km
+ * survey the Python loop made about 1,800 kernel calls, each with 20-35 arguments to convert
+ * (11 us for the sweep's), and its own bookkeeping per escape: about 10% of the planner's time.
+ *
+ * gbnn_run plans from a state with no escape open and no freed cell (fast.py calls it from run()
+ * only then) until coverage is done, or, with no escape open, `soft` moves are made (a progress
+ * report) or the deadlock records are full; it returns to Python before an escape that might not
+ * fit in the path buffers or the log (GROW: Python grows them and calls again; the sweep at a
+ * deadlock makes no move, so it finds the same deadlock again). Deadlock records: 8 int64 each
+ * (cell x, cell y, step, kind, steps, overlap steps, turns, bounds), kind 0 landscape, 1 geodesic;
+ * bounds: how its escape on bounds of the landscape ended (gbnn_escape_certified's status; -1: it
+ * had none), which fast.py keeps in bound_statuses. */
+#include <stdint.h>
+#include <stdlib.h>
+
+#include "gbnn.h"
+
+enum { LIMIT = 0, DONE = 1, DEADLOCK = 2, ADJACENT = 3, STUCK = 4, EDGE = 5, FRONTIER = 6,
+       UNCERTAIN = 7 };
+/* gbnn_run's own statuses (besides DONE and LIMIT) */
+enum { RUN_FULL = 10, RUN_GROW = 11, RUN_NO_PATH = 12, RUN_STUCK = 13, RUN_MEMORY = -1 };
+
+int64_t gbnn_sweep(uint8_t *state, int64_t h, int64_t w, int64_t *regs, int64_t advance,
+                   int64_t use_templates, int64_t escape_open, const int64_t *tmpl, int64_t ntmpl,
+                   const double *cy, const int64_t *fresh_idx, const double *fresh_act, int64_t nfresh,
+                   int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
+                   int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok, int64_t lane_cov,
+                   int64_t ext_cells);
+int64_t gbnn_replay_escape(const uint8_t *state, int64_t h, int64_t w, const int32_t *log,
+                           int64_t log_cap, int64_t nlog, int64_t y0, int64_t y1, int64_t x0,
+                           int64_t x1, int64_t t, int64_t history, int64_t r, const int64_t *ox,
+                           const int64_t *oy, const double *ow, int64_t nw, double beta, double E,
+                           double *x_out, double *ival_out, const int64_t *reach, int64_t depth,
+                           int64_t d);
+int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
+                    int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, double *x, const double *ival,
+                    int64_t hh, int64_t ww, int64_t ly0, int64_t lx0, const int64_t *bounds, int64_t r,
+                    const int64_t *ox, const int64_t *oy, const double *ow, int64_t nw, double beta,
+                    double E, const double *turn, int32_t *px, int32_t *py, uint8_t *kinds,
+                    uint8_t *overlaps, int32_t *log, int64_t log_cap, int64_t n_max,
+                    const uint8_t *sweep_ok, int64_t *out2, const int64_t *reach, int64_t depth);
+int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
+                              int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth,
+                              int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
+                              int64_t nw, double beta, double E, const double *turn, int32_t *px,
+                              int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
+                              int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
+                              const double *shape, int64_t *out2, const int64_t *reach);
+int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, int64_t sy,
+                        int32_t *dist, int32_t *queue, uint8_t *mark, int64_t *info);
+void gbnn_dag_fill(int64_t w, const int32_t *queue, int64_t n, int32_t *dist, uint8_t *mark,
+                   int32_t *dag, int64_t dw, int64_t y0, int64_t x0, int64_t *reach, int64_t depth,
+                   int64_t r);
+int64_t gbnn_path_turns(const int32_t *px, const int32_t *py, int64_t first, int64_t last);
+
+/* The planner's settings (fast.py's constants and its per-planner tables), as gbnn_run takes them. */
+typedef struct {
+    int64_t advance, use_templates, ntmpl, lane_cov, ext_cells, r, nw, bounds_ok;
+    int64_t margin, history, cap_margin, cap_history; /* fast.MARGIN, HISTORY, CAP_MARGIN, CAP_HISTORY */
+    int64_t bound_margin, bound_history;             /* fast.BOUND_MARGIN, BOUND_HISTORY */
+    double bound_slope, bound_gain, budget, beta, E;  /* fast.BOUND_SLOPE, BOUND_GAIN, budget */
+} Settings;
+
+/* fast.py _box: the window of cells within m of (x, y), clipped to the map. */
+static void box_of(int64_t y, int64_t x, int64_t m, int64_t h, int64_t w, int64_t *b) {
+    b[0] = y - m > 0 ? y - m : 0;
+    b[1] = y + m + 1 < h ? y + m + 1 : h;
+    b[2] = x - m > 0 ? x - m : 0;
+    b[3] = x + m + 1 < w ? x + m + 1 : w;
+}
+
+typedef struct {
+    int32_t *dag;
+    int64_t dh, dw, dy0, dx0, depth, *reach;
+    int64_t margin, history, inner, bounded, sx, sy, start_step;
+    double *x, *ival;          /* the landscape window (NULL: none replayed yet) */
+    int64_t ly0, lx0, hh, ww, bounds[4];
+} Win;
+
+static void win_free(Win *v) {
+    free(v->dag); free(v->reach); free(v->x); free(v->ival);
+    v->dag = NULL; v->reach = NULL; v->x = NULL; v->ival = NULL;
+}
+
+/* fast.py _replay: the landscape on the window around (px_, py_) that v asks for, with `extra`
+ * moves more of history; only the cells the escape can read (gbnn_replay_escape). */
+static int64_t win_replay(Win *v, int64_t px_, int64_t py_, int64_t extra, uint8_t *state, int64_t h,
+                          int64_t w, const int64_t *regs, const int32_t *log, int64_t log_cap,
+                          const int64_t *ox, const int64_t *oy, const double *ow, const Settings *S) {
+    int64_t b[4];
+    box_of(py_, px_, v->margin, h, w, b);
+    int64_t x0 = regs[0], y0 = regs[1];
+    int64_t d = v->dag[(y0 - v->dy0) * v->dw + x0 - v->dx0];
+    int64_t hh = b[1] - b[0], ww = b[3] - b[2], r = S->r;
+    free(v->x); free(v->ival);
+    v->x = malloc(sizeof(double) * (hh + 2 * r) * (ww + 2 * r));
+    v->ival = malloc(sizeof(double) * (hh * ww > 0 ? hh * ww : 1));
+    if (!v->x || !v->ival) return RUN_MEMORY;
+    int64_t e = gbnn_replay_escape(state, h, w, log, log_cap, regs[6], b[0], b[1], b[2], b[3], regs[5],
+                                   v->history + extra, r, ox, oy, ow, S->nw, S->beta, S->E, v->x, v->ival,
+                                   v->reach, v->depth, d);
+    if (e < 0) return RUN_MEMORY;
+    int64_t k = v->inner; /* capped windows: replay again before the vehicle nears an inner edge */
+    v->bounds[0] = b[0] == 0 ? 0 : k;
+    v->bounds[1] = b[1] == h ? hh : hh - k;
+    v->bounds[2] = b[2] == 0 ? 0 : k;
+    v->bounds[3] = b[3] == w ? ww : ww - k;
+    v->ly0 = b[0];
+    v->lx0 = b[2];
+    v->hh = hh;
+    v->ww = ww;
+    return 0;
+}
+
+int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Settings *S,
+                 const int64_t *tmpl, const double *cy, const double *turn, const int64_t *ox,
+                 const int64_t *oy, const double *ow, const double *bound_shape, int32_t *px, int32_t *py,
+                 uint8_t *kinds, uint8_t *overlaps, int64_t cap, int32_t *log, int64_t log_cap,
+                 int64_t soft, const uint8_t *sweep_ok, int32_t *dist, int32_t *queue, uint8_t *mark,
+                 int64_t *dead, int64_t dead_cap, int64_t *ndead, int64_t *where) {
+    int64_t nd = 0, status = LIMIT;
+    *ndead = 0;
+    for (;;) {
+        if (regs[7] <= 0) { status = DONE; break; }
+        if (regs[5] >= soft || regs[5] + 2 > cap) { status = LIMIT; break; }
+        int64_t n_max = soft < cap - 2 ? soft : cap - 2;
+        int64_t st = gbnn_sweep(state, h, w, regs, S->advance, S->use_templates, 0, tmpl, S->ntmpl, cy,
+                                NULL, NULL, 0, px, py, kinds, overlaps, log, log_cap, n_max, sweep_ok,
+                                S->lane_cov, S->ext_cells);
+        if (st == DONE) { status = DONE; break; }
+        if (st != DEADLOCK) { status = st == LIMIT && regs[6] >= log_cap ? RUN_GROW : st; break; }
+        if (nd >= dead_cap) { status = RUN_FULL; break; }
+        /* the escape (fast.py _escape_moves), from its DAG (_escape_dag) */
+        int64_t cx = regs[0], cyy = regs[1], n0 = regs[5];
+        int64_t info[5] = {0};
+        int64_t cells = gbnn_dag_search(state, h, w, cx, cyy, dist, queue, mark, info);
+        if (cells == 0) { where[0] = cx; where[1] = cyy; status = RUN_NO_PATH; break; }
+        Win v = {0};
+        v.dy0 = info[0];
+        v.dx0 = info[2];
+        v.dh = info[1] - info[0] + 1;
+        v.dw = info[3] - info[2] + 1;
+        v.depth = info[4];
+        v.dag = malloc(sizeof(int32_t) * v.dh * v.dw);
+        v.reach = malloc(sizeof(int64_t) * 4 * (v.depth + 1));
+        if (!v.dag || !v.reach) { win_free(&v); status = RUN_MEMORY; break; }
+        for (int64_t q = 0; q < v.dh * v.dw; q++) v.dag[q] = -1;
+        gbnn_dag_fill(w, queue, cells, dist, mark, v.dag, v.dw, v.dy0, v.dx0, v.reach, v.depth, S->r);
+        if (n0 + v.depth + 2 > cap || regs[6] + 8 > log_cap) {
+            /* the escape's moves (at most its depth) might not fit: Python grows the buffers and
+             * calls again, and the sweep finds this deadlock again */
+            win_free(&v);
+            status = RUN_GROW;
+            break;
+        }
+        v.margin = v.depth + S->margin;
+        v.history = 5 * v.depth / 2 + S->history;
+        v.sx = cx;
+        v.sy = cyy;
+        v.start_step = n0;
+        int64_t lb[4];
+        box_of(cyy, cx, v.margin, h, w, lb);
+        double area = (double)((lb[1] - lb[0]) * (lb[3] - lb[2]));
+        int64_t steps = v.history < n0 + 1 ? v.history : n0 + 1;
+        if (area * (double)(steps + v.depth) > S->budget) {
+            v.margin = S->cap_margin;
+            v.history = S->cap_history;
+            v.inner = S->cap_margin / 3;
+        } else if (S->bounds_ok) {
+            int64_t bb[4];
+            box_of(cyy, cx, v.depth + S->bound_margin, h, w, bb);
+            int64_t bhist = (int64_t)(S->bound_slope * (double)v.depth) + S->bound_history;
+            double barea = (double)((bb[1] - bb[0]) * (bb[3] - bb[2]));
+            int64_t bh = bhist < n0 + 1 ? bhist : n0 + 1;
+            if (2 * barea * (double)(bh + v.depth) * S->bound_gain < area * (double)(steps + v.depth))
+                v.bounded = 1;
+        }
+        int64_t esteps = 0, eover = 0, geodesic = 0, est = LIMIT, bst = -1;
+        for (;;) {
+            int64_t o2[2] = {0, 0};
+            if (v.bounded) { /* _bounded_moves */
+                est = gbnn_escape_certified(state, h, w, regs, v.dag, v.dh, v.dw, v.dy0, v.dx0, v.depth, S->r,
+                                            ox, oy, ow, S->nw, S->beta, S->E, turn, px, py, kinds, overlaps,
+                                            log, log_cap, cap - 2, sweep_ok, bound_shape, o2, v.reach);
+                if (est < 0) break;
+                bst = est;
+                esteps += o2[0];
+                eover += o2[0] - (est == FRONTIER);
+                geodesic |= o2[1] > 0;
+                if (est != UNCERTAIN) break;
+                v.bounded = 0;
+                int64_t e = win_replay(&v, v.sx, v.sy, regs[5] - v.start_step, state, h, w, regs, log, log_cap,
+                                       ox, oy, ow, S);
+                if (e < 0) { est = e; break; }
+                continue;
+            }
+            if (v.x == NULL) {
+                int64_t e = win_replay(&v, regs[0], regs[1], 0, state, h, w, regs, log, log_cap, ox, oy, ow, S);
+                if (e < 0) { est = e; break; }
+            }
+            est = gbnn_escape(state, h, w, regs, v.dag, v.dh, v.dw, v.dy0, v.dx0, v.x, v.ival, v.hh, v.ww,
+                              v.ly0, v.lx0, v.bounds, S->r, ox, oy, ow, S->nw, S->beta, S->E, turn, px, py,
+                              kinds, overlaps, log, log_cap, cap - 2, sweep_ok, o2, v.reach, v.depth);
+            if (est < 0) break;
+            esteps += o2[0];
+            eover += o2[0] - (est == FRONTIER);
+            geodesic |= o2[1] > 0;
+            if (est != EDGE) break;
+            free(v.x); /* the vehicle nears the window's edge: replay one around it */
+            v.x = NULL;
+        }
+        win_free(&v);
+        if (est < 0) { status = RUN_MEMORY; break; }
+        if (est == STUCK) { where[0] = cx; where[1] = cyy; where[2] = regs[0]; where[3] = regs[1]; status = RUN_STUCK; break; }
+        if (est != FRONTIER && est != ADJACENT) {
+            /* (LIMIT: the buffers were checked above, so never) */
+            where[0] = cx; where[1] = cyy; where[2] = regs[0]; where[3] = regs[1];
+            status = RUN_STUCK;
+            break;
+        }
+        /* _close_escape (an ADJACENT escape is closed by the next sweep in fast.py, before it
+         * moves: the same record) */
+        int64_t n = regs[5], si = n0;
+        int64_t *rec = dead + 8 * nd++;
+        rec[0] = cx;
+        rec[1] = cyy;
+        rec[2] = n0;
+        rec[3] = geodesic;
+        rec[4] = esteps;
+        rec[5] = eover;
+        rec[6] = n - si >= 1 ? gbnn_path_turns(px, py, si - 1 > 0 ? si - 1 : 0, n) : 0;
+        rec[7] = bst;
+    }
+    *ndead = nd;
+    return status;
+}
