@@ -18,12 +18,12 @@ import numpy as np
 import shapely
 
 from gbnn_mission.errors import GeometryError, MissionError, TransportError
+from gbnn_mission.export import views
 from gbnn_mission.mission.duration import CROSS_TRACK_M
 from gbnn_mission.path.route import route_clear
+from gbnn_mission.replan.progress import Part, last_waypoint, legs_clear
 from gbnn_mission.replan.remainder import replan
-from gbnn_mission.service import views
 from gbnn_mission.service.division import SEPARATION_RETRY_S
-from gbnn_mission.service.part import Part, last_waypoint, legs_clear
 from gbnn_mission.service.vehicle import Vehicle
 from gbnn_mission.transport import ArduSubMode, handoff
 from gbnn_mission.transport.rangefinder import check_rangefinder, terrain_altitudes
