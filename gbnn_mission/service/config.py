@@ -135,10 +135,9 @@ class FleetSection(_Strict):
 
 class ServiceSection(_Strict):
     state_dir: Path = Path("state")
-    #: replans judge the remainder by the water the tracks have not swept (docs/swath.md); off
-    #: by default until a SITL failure with it is understood (a replan ended done at 0.45 of the
-    #: cells, twice in the clean clone's SITL tier, never alone)
-    replan_by_water: bool = False
+    #: replans judge the remainder by the water the tracks have not swept (docs/swath.md); false:
+    #: by the cells not yet covered (quicker uploads, the edges round new obstacles left)
+    replan_by_water: bool = True
     host: str = "127.0.0.1"
     port: int = Field(default=8765, ge=0, le=65535)
     token: str | None = None

@@ -1,7 +1,7 @@
 """A replan's remainder is the water not yet swept by the vehicle's own track (issue 23): an
 obstacle posted mid-survey replans the rest, and at the end the vehicle's true track, grown by half
 the lane spacing, sweeps the navigable water (the survey minus the obstacle grown by its clearance)
-to its edges, the lanes it left mid-way included (``service.replan_by_water``, off by default)."""
+to its edges, the lanes it left mid-way included (``service.replan_by_water``, the default)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def _share(service, mock) -> float:
 
 
 def test_after_an_obstacle_replan_the_vehicles_track_sweeps_the_water_to_its_edges(tmp_path, survey_file, mock):
-    service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S, replan_by_water=True))
+    service = Service(make_config(tmp_path, survey_file, mock, speed_m_s=FAST_M_S))
     try:
         service.start()
         wait(lambda: service.status()["coverage_rate"] > 0.3, 60, "a third covered")
