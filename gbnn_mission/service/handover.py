@@ -281,19 +281,21 @@ class HandOver:
             return
         if v.dropped is not None:
             return
-        v.attempts += 1
-        delay = min(self.cfg.service.retry_delay_s * v.attempts, self.cfg.service.retry_max_s)
-        v.retry_at = time.monotonic() + delay
-        v.state = "held"
-        v.last_error = str(err)
+        delay = self._back_off(v, err)
         v.say("handoff-failed", f"{reason}: {err}; {v.where_words()}; retry in {delay:.1f} s",
               result=err.result, call=err.call)
 
     def _plan_failed(self, v: Vehicle, reason: str, err: Exception) -> None:
+        delay = self._back_off(v, err)
+        v.say("plan-failed", f"{reason}: {err}; the vehicle is left holding (the old mission is not resumed); "
+              f"retry in {delay:.1f} s")
+
+    def _back_off(self, v: Vehicle, err: Exception) -> float:
+        """One more failed attempt: ``v`` holds and is retried after a delay growing with each
+        (``service.retry_delay_s`` times the attempts, at most ``retry_max_s``); returns it."""
         v.attempts += 1
         delay = min(self.cfg.service.retry_delay_s * v.attempts, self.cfg.service.retry_max_s)
         v.retry_at = time.monotonic() + delay
         v.state = "held"
         v.last_error = str(err)
-        v.say("plan-failed", f"{reason}: {err}; the vehicle is left holding (the old mission is not resumed); "
-              f"retry in {delay:.1f} s")
+        return delay
