@@ -11,11 +11,24 @@
  * deadlock makes no move, so it finds the same deadlock again). Deadlock records: 8 int64 each
  * (cell x, cell y, step, kind, steps, overlap steps, turns, bounds), kind 0 landscape, 1 geodesic;
  * bounds: how its escape on bounds of the landscape ended (gbnn_escape_certified's status; -1: it
- * had none), which fast.py keeps in bound_statuses. */
+ * had none), which fast.py keeps in bound_statuses. secs (5 doubles) gets the seconds spent in
+ * the sweeps, the DAG searches, the escapes on bounds, the landscape replays and the escapes on
+ * the landscape added to it. */
+#define _POSIX_C_SOURCE 199309L
 #include <stdint.h>
 #include <stdlib.h>
+#include <time.h>
 
 #include "gbnn.h"
+
+/* secs[]: where gbnn_run's time went, for bench/planner_time.py (a clock read per kernel call) */
+enum { T_SWEEP = 0, T_DAG = 1, T_BOUNDS = 2, T_REPLAY = 3, T_ESCAPE = 4 };
+
+static double now_s(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
 
 enum { LIMIT = 0, DONE = 1, DEADLOCK = 2, ADJACENT = 3, STUCK = 4, EDGE = 5, FRONTIER = 6,
        UNCERTAIN = 7 };
@@ -80,7 +93,7 @@ typedef struct {
 } Win;
 
 static void win_free(Win *v) {
-    free(v->dag); free(v->reach); free(v->x); free(v->ival);
+    tmp_free(v->dag); tmp_free(v->reach); tmp_free(v->x); tmp_free(v->ival);
     v->dag = NULL; v->reach = NULL; v->x = NULL; v->ival = NULL;
 }
 
@@ -94,9 +107,10 @@ static int64_t win_replay(Win *v, int64_t px_, int64_t py_, int64_t extra, uint8
     int64_t x0 = regs[0], y0 = regs[1];
     int64_t d = v->dag[(y0 - v->dy0) * v->dw + x0 - v->dx0];
     int64_t hh = b[1] - b[0], ww = b[3] - b[2], r = S->r;
-    free(v->x); free(v->ival);
-    v->x = malloc(sizeof(double) * (hh + 2 * r) * (ww + 2 * r));
-    v->ival = malloc(sizeof(double) * (hh * ww > 0 ? hh * ww : 1));
+    tmp_free(v->x);
+    tmp_free(v->ival);
+    v->x = tmp_alloc(sizeof(double) * (hh + 2 * r) * (ww + 2 * r));
+    v->ival = tmp_alloc(sizeof(double) * (hh * ww > 0 ? hh * ww : 1));
     if (!v->x || !v->ival) return RUN_MEMORY;
     int64_t e = gbnn_replay_escape(state, h, w, log, log_cap, regs[6], b[0], b[1], b[2], b[3], regs[5],
                                    v->history + extra, r, ox, oy, ow, S->nw, S->beta, S->E, v->x, v->ival,
@@ -119,16 +133,20 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
                  const int64_t *oy, const double *ow, const double *bound_shape, int32_t *px, int32_t *py,
                  uint8_t *kinds, uint8_t *overlaps, int64_t cap, int32_t *log, int64_t log_cap,
                  int64_t soft, const uint8_t *sweep_ok, int32_t *dist, int32_t *queue, uint8_t *mark,
-                 int64_t *dead, int64_t dead_cap, int64_t *ndead, int64_t *where) {
+                 int64_t *dead, int64_t dead_cap, int64_t *ndead, int64_t *where, double *secs) {
     int64_t nd = 0, status = LIMIT;
     *ndead = 0;
+    gbnn_scratch_begin(); /* (scratch.c: the escapes' buffers are reused, not faulted in again) */
     for (;;) {
         if (regs[7] <= 0) { status = DONE; break; }
         if (regs[5] >= soft || regs[5] + 2 > cap) { status = LIMIT; break; }
         int64_t n_max = soft < cap - 2 ? soft : cap - 2;
+        double t0 = now_s();
         int64_t st = gbnn_sweep(state, h, w, regs, S->advance, S->use_templates, 0, tmpl, S->ntmpl, cy,
                                 NULL, NULL, 0, px, py, kinds, overlaps, log, log_cap, n_max, sweep_ok,
                                 S->lane_cov, S->ext_cells);
+        double t1 = now_s();
+        secs[T_SWEEP] += t1 - t0;
         if (st == DONE) { status = DONE; break; }
         if (st != DEADLOCK) { status = st == LIMIT && regs[6] >= log_cap ? RUN_GROW : st; break; }
         if (nd >= dead_cap) { status = RUN_FULL; break; }
@@ -143,11 +161,13 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
         v.dh = info[1] - info[0] + 1;
         v.dw = info[3] - info[2] + 1;
         v.depth = info[4];
-        v.dag = malloc(sizeof(int32_t) * v.dh * v.dw);
-        v.reach = malloc(sizeof(int64_t) * 4 * (v.depth + 1));
+        v.dag = tmp_alloc(sizeof(int32_t) * v.dh * v.dw);
+        v.reach = tmp_alloc(sizeof(int64_t) * 4 * (v.depth + 1));
         if (!v.dag || !v.reach) { win_free(&v); status = RUN_MEMORY; break; }
         for (int64_t q = 0; q < v.dh * v.dw; q++) v.dag[q] = -1;
         gbnn_dag_fill(w, queue, cells, dist, mark, v.dag, v.dw, v.dy0, v.dx0, v.reach, v.depth, S->r);
+        t0 = now_s();
+        secs[T_DAG] += t0 - t1;
         if (n0 + v.depth + 2 > cap || regs[6] + 8 > log_cap) {
             /* the escape's moves (at most its depth) might not fit: Python grows the buffers and
              * calls again, and the sweep finds this deadlock again */
@@ -184,6 +204,9 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
                 est = gbnn_escape_certified(state, h, w, regs, v.dag, v.dh, v.dw, v.dy0, v.dx0, v.depth, S->r,
                                             ox, oy, ow, S->nw, S->beta, S->E, turn, px, py, kinds, overlaps,
                                             log, log_cap, cap - 2, sweep_ok, bound_shape, o2, v.reach);
+                t1 = now_s();
+                secs[T_BOUNDS] += t1 - t0;
+                t0 = t1;
                 if (est < 0) break;
                 bst = est;
                 esteps += o2[0];
@@ -193,22 +216,31 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
                 v.bounded = 0;
                 int64_t e = win_replay(&v, v.sx, v.sy, regs[5] - v.start_step, state, h, w, regs, log, log_cap,
                                        ox, oy, ow, S);
+                t1 = now_s();
+                secs[T_REPLAY] += t1 - t0;
+                t0 = t1;
                 if (e < 0) { est = e; break; }
                 continue;
             }
             if (v.x == NULL) {
                 int64_t e = win_replay(&v, regs[0], regs[1], 0, state, h, w, regs, log, log_cap, ox, oy, ow, S);
+                t1 = now_s();
+                secs[T_REPLAY] += t1 - t0;
+                t0 = t1;
                 if (e < 0) { est = e; break; }
             }
             est = gbnn_escape(state, h, w, regs, v.dag, v.dh, v.dw, v.dy0, v.dx0, v.x, v.ival, v.hh, v.ww,
                               v.ly0, v.lx0, v.bounds, S->r, ox, oy, ow, S->nw, S->beta, S->E, turn, px, py,
                               kinds, overlaps, log, log_cap, cap - 2, sweep_ok, o2, v.reach, v.depth);
+            t1 = now_s();
+            secs[T_ESCAPE] += t1 - t0;
+            t0 = t1;
             if (est < 0) break;
             esteps += o2[0];
             eover += o2[0] - (est == FRONTIER);
             geodesic |= o2[1] > 0;
             if (est != EDGE) break;
-            free(v.x); /* the vehicle nears the window's edge: replay one around it */
+            tmp_free(v.x); /* the vehicle nears the window's edge: replay one around it */
             v.x = NULL;
         }
         win_free(&v);
@@ -233,6 +265,7 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
         rec[6] = n - si >= 1 ? gbnn_path_turns(px, py, si - 1 > 0 ? si - 1 : 0, n) : 0;
         rec[7] = bst;
     }
+    gbnn_scratch_end();
     *ndead = nd;
     return status;
 }

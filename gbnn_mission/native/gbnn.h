@@ -2,6 +2,7 @@
 #ifndef GBNN_H
 #define GBNN_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 /* Bumped whenever a function's signature changes: the loader refuses a library built from other
@@ -39,5 +40,13 @@ int64_t gbnn_pool_size(void);
 void gbnn_pool_step(const StepJob *job);
 /* threads.c: no more updates for now (the end of a replay or an escape): helpers may sleep. */
 void gbnn_pool_sleep(void);
+
+/* scratch.c: the kernels' temporary buffers (malloc, calloc and free, or blocks kept for reuse
+ * between gbnn_scratch_begin and gbnn_scratch_end, which gbnn_run calls). */
+void *tmp_alloc(size_t bytes);
+void *tmp_calloc(size_t count, size_t size);
+void tmp_free(void *p);
+void gbnn_scratch_begin(void);
+void gbnn_scratch_end(void);
 
 #endif

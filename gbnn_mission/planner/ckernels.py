@@ -41,7 +41,7 @@ _SIGNATURES = {
     "gbnn_dag_fill": [_I, _P, _I, _P, _P, _P, _I, _I, _I, _P, _I, _I],
     "gbnn_path_turns": [_P, _P, _I, _I],
     "gbnn_run": [_P, _I, _I, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _I, _P, _I, _I, _P, _P,
-                 _P, _P, _P, _I, _P, _P],
+                 _P, _P, _P, _I, _P, _P, _P],
 }
 
 
@@ -266,12 +266,14 @@ def path_turns(px, py, first, last):
 
 
 def run(state, regs, settings, tmpl, cy, turn, ox, oy, ow, bound_shape, px, py, kinds, overlaps, log,
-        soft, sweep_ok, dist, queue, mark, dead, out):
+        soft, sweep_ok, dist, queue, mark, dead, out, secs):
     """native/driver.c gbnn_run: the planner's loop (planner/fast.py _advance_inner with its
     escapes) in C, from a state with no escape open and no freed cell, until done or ``soft``
     moves (with no escape open), or a status of :data:`FULL`, :data:`GROW`, :data:`NO_PATH` or
     :data:`LOST`. ``dead`` ((k, 8) int64) receives the deadlock records; ``out`` (5 int64): their
-    number, then the escape's cell and the vehicle's for NO_PATH and LOST. Returns the status."""
+    number, then the escape's cell and the vehicle's for NO_PATH and LOST; ``secs`` (5 float64):
+    the seconds of the sweeps, DAG searches, escapes on bounds, landscape replays and escapes on the
+    landscape are added to it. Returns the status."""
     h, w = state.shape
     st = _check(_run(
         _ptr(state, np.uint8), h, w, _ptr(regs, np.int64), ctypes.byref(settings), _ptr(tmpl, np.int64),
@@ -280,5 +282,5 @@ def run(state, regs, settings, tmpl, cy, turn, ox, oy, ow, bound_shape, px, py, 
         _ptr(kinds, np.uint8), _ptr(overlaps, np.bool_), px.shape[0], _ptr(log, np.int32), log.shape[1],
         int(soft), _ptr(sweep_ok, np.bool_), _ptr(dist, np.int32), _ptr(queue, np.int32),
         _ptr(mark, np.uint8), _ptr(dead, np.int64), dead.shape[0], _ptr(out, np.int64),
-        out[1:].ctypes.data), "run")
+        out[1:].ctypes.data, _ptr(secs, np.float64)), "run")
     return st

@@ -211,6 +211,9 @@ class FastGBNNPlanner(CoveragePlanner):
         #: how each escape on bounds of the landscape ended (C engine: the kernel's status; one
         #: of UNCERTAIN fell back to the landscape): which moves the bounds decided, for tests
         self.bound_statuses: list[int] = []
+        #: seconds the C loop spent in its sweeps, DAG searches, escapes on bounds, landscape
+        #: replays and escapes on the landscape (bench/planner_time.py prints them)
+        self.c_loop_seconds = np.zeros(5)
         self._ready = True
 
     # -- buffers that stand for base's lists --------------------------------------------------
@@ -375,11 +378,13 @@ class FastGBNNPlanner(CoveragePlanner):
             n = self.state.size
             self._scratch = (np.full(n, -1, dtype=np.int32), np.empty(n, dtype=np.int32),
                              np.zeros(n, dtype=np.uint8))
-        self._grow(limit)
+        # room for a few moves (the C loop stops where the buffers end, and before an escape
+        # that might not fit): grown when nearly full, not to the chunk's end
+        self._grow(int(self._regs[5]) + 2)
         wl = self._win
         st = k.run(self.state, self._regs, self._settings, self._tmpl, self._cy, self._turn, wl.ox, wl.oy,
                    wl.ow, self._bound_shape, self._px, self._py, self._kinds, self._over, self._log, limit,
-                   self._sweep_ok, *self._scratch, self._dead, self._out)
+                   self._sweep_ok, *self._scratch, self._dead, self._out, self.c_loop_seconds)
         out = self._out
         for x, y, step, geo, steps, over, turns, bst in self._dead[:int(out[0])].tolist():
             self.deadlocks.append(Deadlock(cell=(x, y), step=step, kind="geodesic" if geo else "landscape",
@@ -569,6 +574,14 @@ class FastGBNNPlanner(CoveragePlanner):
     def params_dict(self) -> dict:
         return {**self.params.as_dict(), "mode": "fast", "engine": self.engine, "templates": self.use_templates}
 
+    def _path_array(self, n: int) -> np.ndarray:
+        """The path's n + 1 cells as an (n + 1, 2) int64 array, written column by column (no
+        int32 copy of it first)."""
+        path = np.empty((n + 1, 2), dtype=np.int64)
+        path[:, 0] = self._px[:n + 1]
+        path[:, 1] = self._py[:n + 1]
+        return path
+
     def result(self, *, snapshot=None) -> PlanResult:
         """The plan so far. The fast mode keeps no landscape: ``activity`` is None unless a
         ``snapshot`` (step, array) is given, e.g. ``(n, self.landscape_at())``."""
@@ -580,7 +593,7 @@ class FastGBNNPlanner(CoveragePlanner):
             snapshot = (n, None)
         codes, flags = self._kinds[:n].copy(), self._over[:n].copy()
         return PlanResult(
-            path=np.stack([self._px[:n + 1], self._py[:n + 1]], axis=1).astype(np.int64),
+            path=self._path_array(n),
             kinds=LazyTuple(codes, MOVE_KINDS), overlaps=LazyTuple(flags),
             free=free, covered=covered, reachable=reachable,
             deadlocks=tuple(self.deadlocks), activity=snapshot[1], activity_step=snapshot[0],

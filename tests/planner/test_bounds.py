@@ -264,15 +264,15 @@ def test_the_c_loop_grows_its_buffers_and_records(monkeypatch):
         statuses.append(real_run(*a, **k))
         return statuses[-1]
 
-    def tight(planner, need):
+    def tight(planner, need):   # 16 moves of room: deeper escapes do not fit
         if need + 2 > len(planner._px):
             for name in ("_px", "_py", "_kinds", "_over"):
-                setattr(planner, name, np.resize(getattr(planner, name), need + 2))
+                setattr(planner, name, np.resize(getattr(planner, name), need + 18))
         planner._grow_log(8)
     monkeypatch.setattr(ckernels, "run", counted)
     monkeypatch.setattr(FastGBNNPlanner, "_grow", tight)
     monkeypatch.setattr(fast, "CHUNK", 40)
-    monkeypatch.setattr(fast, "DEADLOCK_RECORDS", 2)
+    monkeypatch.setattr(fast, "DEADLOCK_RECORDS", 1)
     grid = blocks(60, 30, 9)
     p = FastGBNNPlanner(grid, sweep="lanes", engine="c")
     for name in ("_px", "_py", "_kinds", "_over"):
