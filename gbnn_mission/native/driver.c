@@ -35,39 +35,6 @@ enum { LIMIT = 0, DONE = 1, DEADLOCK = 2, ADJACENT = 3, STUCK = 4, EDGE = 5, FRO
 /* gbnn_run's own statuses (besides DONE and LIMIT) */
 enum { RUN_FULL = 10, RUN_GROW = 11, RUN_NO_PATH = 12, RUN_STUCK = 13, RUN_MEMORY = -1 };
 
-int64_t gbnn_sweep(uint8_t *state, int64_t h, int64_t w, int64_t *regs, int64_t advance,
-                   int64_t use_templates, int64_t escape_open, const int64_t *tmpl, int64_t ntmpl,
-                   const double *cy, const int64_t *fresh_idx, const double *fresh_act, int64_t nfresh,
-                   int32_t *px, int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
-                   int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok, int64_t lane_cov,
-                   int64_t ext_cells);
-int64_t gbnn_replay_escape(const uint8_t *state, int64_t h, int64_t w, const int32_t *log,
-                           int64_t log_cap, int64_t nlog, int64_t y0, int64_t y1, int64_t x0,
-                           int64_t x1, int64_t t, int64_t history, int64_t r, const int64_t *ox,
-                           const int64_t *oy, const double *ow, int64_t nw, double beta, double E,
-                           double *x_out, double *ival_out, const int64_t *reach, int64_t depth,
-                           int64_t d);
-int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
-                    int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, double *x, const double *ival,
-                    int64_t hh, int64_t ww, int64_t ly0, int64_t lx0, const int64_t *bounds, int64_t r,
-                    const int64_t *ox, const int64_t *oy, const double *ow, int64_t nw, double beta,
-                    double E, const double *turn, int32_t *px, int32_t *py, uint8_t *kinds,
-                    uint8_t *overlaps, int32_t *log, int64_t log_cap, int64_t n_max,
-                    const uint8_t *sweep_ok, int64_t *out2, const int64_t *reach, int64_t depth);
-int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
-                              int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth,
-                              int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
-                              int64_t nw, double beta, double E, const double *turn, int32_t *px,
-                              int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
-                              int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
-                              const double *shape, int64_t *out2, const int64_t *reach);
-int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, int64_t sy,
-                        int32_t *dist, int32_t *queue, uint8_t *mark, int64_t *info);
-void gbnn_dag_fill(int64_t w, const int32_t *queue, int64_t n, int32_t *dist, uint8_t *mark,
-                   int32_t *dag, int64_t dw, int64_t y0, int64_t x0, int64_t *reach, int64_t depth,
-                   int64_t r);
-int64_t gbnn_path_turns(const int32_t *px, const int32_t *py, int64_t first, int64_t last);
-
 /* The planner's settings (fast.py's constants and its per-planner tables), as gbnn_run takes them. */
 typedef struct {
     int64_t advance, use_templates, ntmpl, lane_cov, ext_cells, r, nw, bounds_ok;
@@ -93,7 +60,7 @@ typedef struct {
 } Win;
 
 static void win_free(Win *v) {
-    tmp_free(v->dag); tmp_free(v->reach); tmp_free(v->x); tmp_free(v->ival);
+    free(v->dag); free(v->reach); free(v->x); free(v->ival);
     v->dag = NULL; v->reach = NULL; v->x = NULL; v->ival = NULL;
 }
 
@@ -107,10 +74,10 @@ static int64_t win_replay(Win *v, int64_t px_, int64_t py_, int64_t extra, uint8
     int64_t x0 = regs[0], y0 = regs[1];
     int64_t d = v->dag[(y0 - v->dy0) * v->dw + x0 - v->dx0];
     int64_t hh = b[1] - b[0], ww = b[3] - b[2], r = S->r;
-    tmp_free(v->x);
-    tmp_free(v->ival);
-    v->x = tmp_alloc(sizeof(double) * (hh + 2 * r) * (ww + 2 * r));
-    v->ival = tmp_alloc(sizeof(double) * (hh * ww > 0 ? hh * ww : 1));
+    free(v->x);
+    free(v->ival);
+    v->x = malloc(sizeof(double) * (hh + 2 * r) * (ww + 2 * r));
+    v->ival = malloc(sizeof(double) * (hh * ww > 0 ? hh * ww : 1));
     if (!v->x || !v->ival) return RUN_MEMORY;
     int64_t e = gbnn_replay_escape(state, h, w, log, log_cap, regs[6], b[0], b[1], b[2], b[3], regs[5],
                                    v->history + extra, r, ox, oy, ow, S->nw, S->beta, S->E, v->x, v->ival,
@@ -136,7 +103,6 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
                  int64_t *dead, int64_t dead_cap, int64_t *ndead, int64_t *where, double *secs) {
     int64_t nd = 0, status = LIMIT;
     *ndead = 0;
-    gbnn_scratch_begin(); /* (scratch.c: the escapes' buffers are reused, not faulted in again) */
     for (;;) {
         if (regs[7] <= 0) { status = DONE; break; }
         if (regs[5] >= soft || regs[5] + 2 > cap) { status = LIMIT; break; }
@@ -161,8 +127,8 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
         v.dh = info[1] - info[0] + 1;
         v.dw = info[3] - info[2] + 1;
         v.depth = info[4];
-        v.dag = tmp_alloc(sizeof(int32_t) * v.dh * v.dw);
-        v.reach = tmp_alloc(sizeof(int64_t) * 4 * (v.depth + 1));
+        v.dag = malloc(sizeof(int32_t) * v.dh * v.dw);
+        v.reach = malloc(sizeof(int64_t) * 4 * (v.depth + 1));
         if (!v.dag || !v.reach) { win_free(&v); status = RUN_MEMORY; break; }
         for (int64_t q = 0; q < v.dh * v.dw; q++) v.dag[q] = -1;
         gbnn_dag_fill(w, queue, cells, dist, mark, v.dag, v.dw, v.dy0, v.dx0, v.reach, v.depth, S->r);
@@ -240,7 +206,7 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
             eover += o2[0] - (est == FRONTIER);
             geodesic |= o2[1] > 0;
             if (est != EDGE) break;
-            tmp_free(v.x); /* the vehicle nears the window's edge: replay one around it */
+            free(v.x); /* the vehicle nears the window's edge: replay one around it */
             v.x = NULL;
         }
         win_free(&v);
@@ -265,7 +231,6 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
         rec[6] = n - si >= 1 ? gbnn_path_turns(px, py, si - 1 > 0 ? si - 1 : 0, n) : 0;
         rec[7] = bst;
     }
-    gbnn_scratch_end();
     *ndead = nd;
     return status;
 }

@@ -520,7 +520,7 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
     }
     uint8_t *touched = NULL; /* bounds: the pad cells whose code changed since t0 */
     if (bound != BOUND_NONE) {
-        touched = tmp_calloc(H * W, 1);
+        touched = calloc(H * W, 1);
         if (!touched) return ERR_MEMORY;
         for (int64_t j = lo; j < nlog; j++) {
             int64_t c = lc[j], fy = c / w, fx = c % w;
@@ -528,14 +528,14 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
                 touched[(fy - y0 + r) * W + fx - x0 + r] = 1;
         }
     }
-    int64_t *ev = tmp_alloc(sizeof(int64_t) * 3 * (ne > 0 ? ne : 1)); /* t, flat window index, new code */
-    int8_t *ev_o = tmp_alloc(ne > 0 ? ne : 1);
-    int8_t *codes = tmp_alloc(hh * ww > 0 ? hh * ww : 1);
-    double *y = tmp_alloc(sizeof(double) * H * W);
-    double *xp = tmp_alloc(sizeof(double) * H * W);
-    double *yp = tmp_alloc(sizeof(double) * H * W);
+    int64_t *ev = malloc(sizeof(int64_t) * 3 * (ne > 0 ? ne : 1)); /* t, flat window index, new code */
+    int8_t *ev_o = malloc(ne > 0 ? ne : 1);
+    int8_t *codes = malloc(hh * ww > 0 ? hh * ww : 1);
+    double *y = malloc(sizeof(double) * H * W);
+    double *xp = malloc(sizeof(double) * H * W);
+    double *yp = malloc(sizeof(double) * H * W);
     if (!ev || !ev_o || !codes || !y || !xp || !yp) {
-        tmp_free(ev); tmp_free(ev_o); tmp_free(codes); tmp_free(y); tmp_free(xp); tmp_free(yp); tmp_free(touched);
+        free(ev); free(ev_o); free(codes); free(y); free(xp); free(yp); free(touched);
         return ERR_MEMORY;
     }
     int64_t e = 0;
@@ -617,7 +617,7 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
             int64_t c = ev[3 * e + 2];
             ival[ev[3 * e + 1]] = c > 0 ? E : (c < 0 ? -E : 0.0);
         }
-    tmp_free(ev); tmp_free(ev_o); tmp_free(codes); tmp_free(y); tmp_free(xp); tmp_free(yp); tmp_free(touched);
+    free(ev); free(ev_o); free(codes); free(y); free(xp); free(yp); free(touched);
     gbnn_pool_sleep();
     return 0;
 }
@@ -682,9 +682,9 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
     const int64_t W = ww + 2 * r, HW = (hh + 2 * r) * W;
     /* the escape reads and updates the positive parts alone: the cells it weighs are never
      * obstacles, and their activities, at or above 0, are their positive parts */
-    double *xp = tmp_alloc(sizeof(double) * HW), *y2p = tmp_alloc(sizeof(double) * HW);
+    double *xp = malloc(sizeof(double) * HW), *y2p = malloc(sizeof(double) * HW);
     if (!xp || !y2p) {
-        tmp_free(xp); tmp_free(y2p);
+        free(xp); free(y2p);
         return ERR_MEMORY;
     }
     for (int64_t q = 0; q < HW; q++) xp[q] = pos(x[q]);
@@ -732,7 +732,7 @@ int64_t gbnn_escape(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const i
         if (fresh) { status = FRONTIER; break; }
     }
     if (moves > 0) memcpy(x, curp, sizeof(double) * HW); /* (an obstacle's -1 is then 0) */
-    tmp_free(xp); tmp_free(y2p);
+    free(xp); free(y2p);
     gbnn_pool_sleep();
     out2[0] = moves;
     out2[1] = geo;
@@ -765,7 +765,7 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
     const int64_t W = ww + 2 * r, HW = (hh + 2 * r) * W;
     out2[0] = out2[1] = 0;
     /* positive parts alone, as in gbnn_escape: the candidates are never obstacles */
-    double *buf = tmp_alloc(sizeof(double) * HW * 4);
+    double *buf = malloc(sizeof(double) * HW * 4);
     if (!buf) return ERR_MEMORY;
     double *lop = buf, *lo2p = buf + HW, *hip = buf + 2 * HW, *hi2p = buf + 3 * HW;
     for (int64_t q = 0; q < HW; q++) {
@@ -835,7 +835,7 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         s = hcp; hcp = hnp; hnp = s;
         if (fresh) { status = FRONTIER; break; }
     }
-    tmp_free(buf);
+    free(buf);
     gbnn_pool_sleep();
     out2[0] = moves;
     out2[1] = geo;
@@ -868,10 +868,10 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         int64_t x0 = cx - mg > 0 ? cx - mg : 0, x1 = cx + mg + 1 < w ? cx + mg + 1 : w;
         int64_t hh = y1 - y0, ww = x1 - x0, HW = (hh + 2 * r) * (ww + 2 * r);
         int64_t hist = (int64_t)(slope * f * (double)left + hist0 * f);
-        double *lo = tmp_alloc(sizeof(double) * HW), *hi = tmp_alloc(sizeof(double) * HW),
-               *ival = tmp_alloc(sizeof(double) * hh * ww);
+        double *lo = malloc(sizeof(double) * HW), *hi = malloc(sizeof(double) * HW),
+               *ival = malloc(sizeof(double) * hh * ww);
         if (!lo || !hi || !ival) {
-            tmp_free(lo); tmp_free(hi); tmp_free(ival);
+            free(lo); free(hi); free(ival);
             return ERR_MEMORY;
         }
         int64_t t = regs[5], nlog = regs[6];
@@ -880,7 +880,7 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         int64_t e2 = e1 < 0 ? e1 : replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r,
                                           ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, &R, dnow);
         if (e1 < 0 || e2 < 0) {
-            tmp_free(lo); tmp_free(hi); tmp_free(ival);
+            free(lo); free(hi); free(ival);
             return ERR_MEMORY;
         }
         const int64_t bounds[4] = {y0 == 0 ? 0 : edge, y1 == h ? hh : hh - edge,
@@ -889,7 +889,7 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         status = escape_bounded(state, h, w, regs, dag, dh, dw, dy0, dx0, &R, lo, hi, ival, hh, ww, y0, x0,
                                 bounds, r, ox, oy, ow, nw, beta, E, turn, px, py, kinds, overlaps, log,
                                 log_cap, n_max, sweep_ok, o2);
-        tmp_free(lo); tmp_free(hi); tmp_free(ival);
+        free(lo); free(hi); free(ival);
         if (status < 0) return status;
         moves += o2[0];
         geo += o2[1];
