@@ -1,6 +1,6 @@
 """Benchmark: the one service (issue 24) against the code before it, in the same run.
 
-    python bench/against.py [--base REV] [--rounds N] [--repeat K] [--quick]
+    python bench/against.py [--base REV] [--rounds N] [--repeat K] [--quick] [--by-cells]
 
 Runs ``bench/replan_latency.py`` (obstacle posted -> new mission resumed, one vehicle) and
 ``bench/fleet_serve.py`` (a fleet's re-division after a dropout) of the base revision (default:
@@ -10,7 +10,9 @@ child processes, ``--rounds`` times each (``--repeat`` runs inside each, their m
 warmed the same way by the scripts themselves (each plans and starts its survey before it times
 anything). Prints each figure's median over the rounds on both sides and their ratio (now /
 before; the issue's target: no worse, <= 1 within the noise the rounds show). ``--quick``: the
-harbour and the box only (no 2 km square, no bundled harbour fleet).
+harbour and the box only (no 2 km square, no bundled harbour fleet). ``--by-cells``: this tree's
+replans by the cells not yet covered, as the code before replanned (``replan_latency.py
+--by-cells``), instead of by the water not yet swept (a longer mission after an obstacle).
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ import tempfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import build_kernels  # noqa: E402
 #: (script, its arguments, the figures of a table row in order, the first column's width)
 SCRIPTS = {
     "replan_latency.py": (["cells", "start", "POSHOLD", "planning", "stopped", "upload+verify", "resumed",
@@ -70,6 +74,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--by-cells", action="store_true", help="this tree's replans by cells, as before")
     args = ap.parse_args(argv)
     base = args.base or base_revision()
     extra = ["--repeat", str(args.repeat)] + (["--quick"] if args.quick else [])
@@ -78,22 +83,24 @@ def main(argv=None) -> int:
         subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(wt), base],
                        check=True, capture_output=True)
         try:
-            for f in (REPO / "gbnn_mission" / "native").glob("_gbnn*.so"):  # the compiled kernels
-                (wt / "gbnn_mission" / "native" / f.name).write_bytes(f.read_bytes())
+            build_kernels(wt)   # its own compiled kernels, from its own sources
             sides = {"before": wt, "now": REPO}
             got = {(s, k): [] for s in SCRIPTS for k in sides}
             for k in range(args.rounds):
                 for script in SCRIPTS:
                     for side, root in sides.items():
-                        got[script, side].append(run(root, script, extra))
-                report(got, base, k + 1, args.repeat)  # after every round: a long run keeps what it got
+                        by_cells = args.by_cells and side == "now" and script == "replan_latency.py"
+                        mine = ["--by-cells"] if by_cells else []
+                        got[script, side].append(run(root, script, extra + mine))
+                report(got, base, k + 1, args.repeat, args.by_cells)  # after every round: a long run keeps what it got
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(wt)], capture_output=True)
     return 0
 
 
-def report(got: dict, base: str, rounds: int, repeat: int) -> None:
-    print(f"the one service against {base} (before), {rounds} round(s) alternating, each the median of "
+def report(got: dict, base: str, rounds: int, repeat: int, by_cells: bool = False) -> None:
+    print(f"the one service{' (replans by cells)' if by_cells else ''} against {base} (before), {rounds} "
+          f"round(s) alternating, each the median of "
           f"{repeat} runs; seconds, median over the rounds; ratio now / before (target <= 1)")
     print(f"{'script':18} {'case':34} {'figure':14} {'before':>8} {'now':>8} {'ratio':>6}")
     for script in SCRIPTS:

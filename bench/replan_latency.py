@@ -1,6 +1,7 @@
 """Benchmark: replan latency, from an obstacle posted to the new mission verified and resumed.
 
-    python bench/replan_latency.py [--speedup K] [--repeat N] [--quick] [--transport T] [--json]
+    python bench/replan_latency.py [--speedup K] [--repeat N] [--quick] [--transport T] [--by-cells]
+                                   [--json]
 
 Two surveys: the bundled harbour (Hobart) at 4 m cells, and a 2 km square at 4 m cells
 (500 x 500 cells, the issue's case). For each, the service plans and starts the survey on the
@@ -17,7 +18,8 @@ measured here as the whole add_obstacles call, is added, so each figure is an up
 
 Medians of N, and the planner's own time (planner, route, mission building) beside them. The
 braking is simulated time (about 2 s from 1 m/s: 0.2 s at speed-up 10, 2 s on a real vehicle);
-planning and upload are real wall time. ``--json``: the table, then the 2 km square's two
+planning and upload are real wall time. ``--by-cells``: the service replans by the cells not yet
+covered (``service.replan_by_water = false``) instead of the water not yet swept. ``--json``: the table, then the 2 km square's two
 figures beside their targets as a JSON list of [figure, value, target] rows (bench/run_all.py).
 """
 
@@ -73,12 +75,13 @@ STEPS = (("hold_s", "POSHOLD"), ("items_s", "planning"), ("stopped_s", "stopped"
 
 
 def run_case(name: str, survey: Path, obstacles: list[Path], cell: float, speedup: float, repeat: int,
-             transport: str = "pymavlink") -> dict:
+             transport: str = "pymavlink", by_cells: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         base = {"survey": {"file": str(survey), "obstacles": [str(o) for o in obstacles], "cell_size_m": cell,
                            "clearance_m": 2.0},
                 "mission": {"depth_m": 2.0, "speed_m_s": 1.0},
-                "service": {"state_dir": str(Path(tmp) / "state"), "port": 0, "sonar": False}}
+                "service": {"state_dir": str(Path(tmp) / "state"), "port": 0, "sonar": False,
+                            **({"replan_by_water": False} if by_cells else {})}}
         probe = Service(ServiceConfig.from_dict({**base, "vehicle": {"connect": "tcpout://127.0.0.1:9"}}))
         xs, ys = probe.base_free.T.nonzero()
         lon, lat = probe.grid.cell_to_lonlat([(xs[0], ys[0])])[0]
@@ -131,19 +134,21 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="the harbour case only")
     ap.add_argument("--transport", choices=("pymavlink", "mavsdk"), default="pymavlink")
+    ap.add_argument("--by-cells", action="store_true", help="replan by the cells not yet covered")
     ap.add_argument("--json", action="store_true", help="end with the target rows as JSON (bench/run_all.py)")
     args = ap.parse_args(argv)
     cases = [("harbour, 4 m cells", EXAMPLES / "harbour.survey.geojson", [EXAMPLES / "harbour.obstacles.geojson"], 4.0)]
     tmp = Path(tempfile.mkdtemp())
     if not args.quick:
         cases.append(("2 km square, 4 m cells (500x500)", square_survey(tmp, 47.397742, 8.545594, 2000.0), [], 4.0))
-    print(f"replan latency on the mock (speed-up {args.speedup:g}, {args.transport}), median of {args.repeat}; "
+    print(f"replan latency on the mock (speed-up {args.speedup:g}, {args.transport}, remainder by "
+          f"{'cells' if args.by_cells else 'water'}), median of {args.repeat}; "
           "seconds from the obstacle posted (targets on the 2 km square: resumed <= 1.0 s, planning <= 0.1 s)")
     print(f"{'survey':34} {'cells':>7} {'start':>6} {'POSHOLD':>8} {'planning':>9} {'stopped':>8} "
           f"{'upload+verify':>14} {'resumed':>8} {'planner':>8} {'items':>6} {'braking plans':>14}")
     rows = []
     for name, survey, obstacles, cell in cases:
-        r = run_case(name, survey, obstacles, cell, args.speedup, args.repeat, args.transport)
+        r = run_case(name, survey, obstacles, cell, args.speedup, args.repeat, args.transport, args.by_cells)
         print(f"{r['case']:34} {r['cells']:7d} {r['first_plan_s']:5.1f}s {r['POSHOLD']:7.3f}s "
               f"{r['planning']:8.3f}s {r['stopped']:7.3f}s {r['upload + verify']:13.3f}s {r['resumed']:7.3f}s "
               f"{r['planner']:7.3f}s {r['items']:6d} {r['braking_plans']:>8d} of {r['n']}", flush=True)
