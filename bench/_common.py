@@ -33,6 +33,19 @@ PEER_MAX_UNITS = 250.0
 TURN_DEG = 1.0
 
 
+# -- another revision's tree (bench/swath.py, bench/against.py, bench/planner_time.py) ----------
+
+def build_kernels(tree: Path) -> None:
+    """Build the C kernels of the checkout at ``tree`` (a git worktree of another revision) from its
+    own sources, beside them: a library built from other sources is refused by its loader
+    (gbnn_mission/native/digest.py), which would plan that side on numba instead. Raises
+    RuntimeError when the build fails or leaves no library."""
+    import subprocess
+    out = subprocess.run([PY, "setup.py", "-q", "build_ext", "--inplace"], cwd=tree, capture_output=True, text=True)
+    if out.returncode or not list((Path(tree) / "gbnn_mission" / "native").glob("_gbnn*.so")):
+        raise RuntimeError(f"building the C kernels of {tree} failed:\n{out.stderr[-2000:]}")
+
+
 # -- the generated survey (bench/scale.py, bench/survey_paths.py) ------------------------------
 
 def survey_files(tmp: Path, side_m: float, obstacles: int, seed: int = 2):

@@ -85,21 +85,13 @@ def child(root: Path, runs: int, parts: bool = False) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def build_base(wt: Path) -> None:
-    """The base's C kernels, built in its worktree from its own sources."""
-    out = subprocess.run([C.PY, "setup.py", "-q", "build_ext", "--inplace"], cwd=wt, capture_output=True,
-                         text=True)
-    if out.returncode or not list((wt / "gbnn_mission" / "native").glob("_gbnn*.so")):
-        raise RuntimeError(f"building the base's C kernels failed:\n{out.stderr[-2000:]}")
-
-
 def timing(base: str, repeat: int, runs: int) -> dict:
     with tempfile.TemporaryDirectory() as d:
         wt = Path(d) / "base"
         subprocess.run(["git", "-C", str(C.REPO), "worktree", "add", "--detach", str(wt), base],
                        check=True, capture_output=True)
         try:
-            build_base(wt)
+            C.build_kernels(wt)
             sides = {"before": wt, "now": C.REPO}
             got = {k: [] for k in sides}
             for _ in range(repeat):

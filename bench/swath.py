@@ -289,9 +289,7 @@ def timing(base: str, repeat: int) -> dict:
         subprocess.run(["git", "-C", str(repo), "worktree", "add", "--detach", str(wt), base],
                        check=True, capture_output=True)
         try:
-            so = list((repo / "gbnn_mission" / "native").glob("_gbnn*.so"))
-            for f in so:   # the compiled kernels (unchanged by issue 23), built for this tree
-                (wt / "gbnn_mission" / "native" / f.name).write_bytes(f.read_bytes())
+            C.build_kernels(wt)   # its own compiled kernels, from its own sources
             sides = {"before": wt, "now": repo}
             got = {k: [] for k in sides}
             for _ in range(repeat):
