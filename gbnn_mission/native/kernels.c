@@ -59,12 +59,6 @@ static inline int blocked(const Map *m, int64_t x, int64_t y) {
     return x < 0 || y < 0 || x >= m->w || y >= m->h || AT(m, x, y) == OBS;
 }
 
-static int any_uncovered_mask(const Map *m, int64_t x, int64_t y, const uint8_t *sweep_ok, unsigned mk) {
-    for (int k = 0; k < 8; k++)
-        if (sweep_ok[k] && (mk >> k & 1u) && AT(m, x + DX[k], y + DY[k]) == UNC) return 1;
-    return 0;
-}
-
 static int any_uncovered(const Map *m, int64_t x, int64_t y, const uint8_t *sweep_ok) {
     for (int k = 0; k < 8; k++)
         if (sweep_ok[k] && allowed(m, x, y, k) && AT(m, x + DX[k], y + DY[k]) == UNC) return 1;
@@ -167,6 +161,10 @@ int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restr
                    int64_t lane_cov, int64_t ext_cells) {
     Map mm = {state, h, w}, *m = &mm;
     Out o = {px, py, kinds, overlaps, log, log_cap};
+    /* the moves as bits (bit k: move k): sm those of the sweep, VERT those along the lanes */
+    unsigned sm = 0;
+    for (int k = 0; k < 8; k++) sm |= (unsigned)(sweep_ok[k] != 0) << k;
+    const unsigned VERT = 1u << 3 | 1u << 7;
     for (;;) {
         if (regs[7] == 0) return DONE;
         if (regs[5] >= n_max || regs[6] >= log_cap) return LIMIT;
@@ -179,7 +177,12 @@ int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restr
                 continue;
             }
         }
-        if (!any_uncovered_mask(m, x, y, sweep_ok, mk)) {
+        /* the allowed moves into uncovered cells, and those of them the sweep makes */
+        unsigned unc = 0;
+        for (int k = 0; k < 8; k++)
+            if ((mk >> k & 1u) && AT(m, x + DX[k], y + DY[k]) == UNC) unc |= 1u << k;
+        const unsigned open = unc & sm;
+        if (!open) {
             regs[3] = -1;
             return DEADLOCK;
         }
@@ -191,7 +194,7 @@ int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restr
             if (qx >= 0) {
                 for (int k = 0; k < 8; k++) {
                     if (x + DX[k] == qx && y + DY[k] == qy) {
-                        if (sweep_ok[k] && (mk >> k & 1u) && AT(m, qx, qy) == UNC) move = k;
+                        if (open >> k & 1u) move = k;
                         break;
                     }
                 }
@@ -203,7 +206,7 @@ int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restr
                     int64_t bx = x + row[1], by = y + row[2];
                     if (!blocked(m, bx, by) && !(lane_cov && row[6] == 1 && AT(m, bx, by) == COV)) continue;
                     int k = (int)row[3];
-                    if (!(sweep_ok[k] && (mk >> k & 1u) && AT(m, x + DX[k], y + DY[k]) == UNC)) continue;
+                    if (!(open >> k & 1u)) continue;
                     move = k;
                     if (row[4] != 99) {
                         regs[3] = x + row[4];
@@ -216,38 +219,35 @@ int64_t gbnn_sweep(uint8_t *restrict state, int64_t h, int64_t w, int64_t *restr
         if (move < 0) { /* Eq. 5 over the allowed uncovered neighbours (rule.choose's tie order) */
             regs[3] = -1;
             kind = RULE;
-            double best_s = 0.0;
-            int64_t best_r = 0;
-            int along = 0;
-            if (lane_cov) {
-                static const int ks[2] = {3, 7};
-                for (int q = 0; q < 2; q++) {
-                    int k = ks[q];
-                    if ((mk >> k & 1u) && AT(m, x + DX[k], y + DY[k]) == UNC) along = 1;
-                }
-            }
-            for (int k = 0; k < 8; k++) {
-                if (!sweep_ok[k] || !(mk >> k & 1u)) continue;
-                if (along && DX[k] != 0) continue;
-                int64_t nx = x + DX[k], ny = y + DY[k];
-                if (AT(m, nx, ny) != UNC) continue;
-                double act = 1.0;
-                for (int64_t f = 0; f < nfresh; f++)
-                    if (fresh_idx[f] == ny * w + nx) act = fresh_act[f];
-                double s = act + cy[hh * 8 + k];
-                int64_t r = -(DX[k] * advance);
-                if (lane_cov && DX[k] == 0) r = (regs[8] != 0 && DY[k] == regs[8]) ? 1 : 0;
-                if (move < 0 || s > best_s + TIE_EPS) {
-                    move = k;
-                    best_s = s;
-                    best_r = r;
-                } else {
-                    double dd = s - best_s;
-                    if (dd < 0) dd = -dd;
-                    if (dd <= TIE_EPS && (r < best_r || (r == best_r && k < move))) {
+            /* the lanes sweep: moves along the lanes first, when one is open (to an uncovered
+             * cell, whether or not the sweep moves there) */
+            const unsigned cand = lane_cov && (unc & VERT) ? open & VERT : open;
+            if (cand != 0 && (cand & (cand - 1)) == 0) {
+                move = __builtin_ctz(cand); /* one candidate: it is the choice, whatever its score */
+            } else {
+                double best_s = 0.0;
+                int64_t best_r = 0;
+                for (int k = 0; k < 8; k++) {
+                    if (!(cand >> k & 1u)) continue;
+                    int64_t nx = x + DX[k], ny = y + DY[k];
+                    double act = 1.0;
+                    for (int64_t f = 0; f < nfresh; f++)
+                        if (fresh_idx[f] == ny * w + nx) act = fresh_act[f];
+                    double s = act + cy[hh * 8 + k];
+                    int64_t r = -(DX[k] * advance);
+                    if (lane_cov && DX[k] == 0) r = (regs[8] != 0 && DY[k] == regs[8]) ? 1 : 0;
+                    if (move < 0 || s > best_s + TIE_EPS) {
                         move = k;
                         best_s = s;
                         best_r = r;
+                    } else {
+                        double dd = s - best_s;
+                        if (dd < 0) dd = -dd;
+                        if (dd <= TIE_EPS && (r < best_r || (r == best_r && k < move))) {
+                            move = k;
+                            best_s = s;
+                            best_r = r;
+                        }
                     }
                 }
             }
