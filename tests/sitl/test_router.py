@@ -324,8 +324,11 @@ def test_upload_waits_out_an_abandoned_upload_on_the_sitl(vehicle, sitl_router, 
     check_readback(sent, got)
     busy = [f for kind, _, f in events if kind == "busy"]
     assert busy and {f["call"] for f in busy} == {"upload"} and {f["attempt"] for f in busy} <= {1, attempts}, events
-    retries = [f for kind, _, f in events if kind == "retry" and f.get("call") == "upload" and f.get("attempt", 1) > 1]
-    assert len(retries) <= attempts - 1, events  # any whole-transfer retry is an event
+    # any whole-transfer retry is an event; MAVSDK's transfer finished through MavlinkDirect within
+    # an attempt is one too (``addressed_to``: whose DENIED MissionRaw took), not a whole transfer
+    retries = [f for kind, _, f in events if kind == "retry" and f.get("call") == "upload" and f.get("attempt", 1) > 1
+               and "addressed_to" not in f]
+    assert len(retries) <= attempts - 1, events
     assert not differences(sent, got)
 
 
