@@ -258,7 +258,7 @@ def test_the_c_loop_grows_its_buffers_and_records(monkeypatch):
     # deadlocks than a call's records (FULL), progress reports every 40 moves (LIMIT): the C loop
     # returns to Python for each and goes on
     statuses = []
-    real_run, real_grow = ckernels.run, FastGBNNPlanner._grow
+    real_run = ckernels.run
 
     def counted(*a, **k):
         statuses.append(real_run(*a, **k))
