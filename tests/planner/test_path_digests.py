@@ -42,14 +42,7 @@ def plan_digest(r) -> str:
 
 def random_grid(n: int, obstacles: int, seed: int = 1) -> GridMap:
     """bench/scale.py's map: n x n with ``obstacles`` random rectangles of 2..24 cells a side."""
-    rng = np.random.default_rng(seed)
-    free = np.ones((n, n), dtype=bool)
-    for _ in range(obstacles):
-        x, y = rng.integers(0, n, 2)
-        a, b = rng.integers(2, 25, 2)
-        free[y:y + b, x:x + a] = False
-    free[0, 0] = True
-    return GridMap(free, start=(0, 0), name=f"random-{n}")
+    return _bench_modules()[2].random_grid(n, obstacles, seed)
 
 
 def _survey_grid(survey_file, obstacles, clearance, cell):
@@ -70,16 +63,17 @@ def _bench_modules():
     sys.path.insert(0, str(BENCH))
     try:
         import _common
+        import scale
         import swath
     finally:
         sys.path.remove(str(BENCH))
-    return _common, swath
+    return _common, swath, scale
 
 
 def survey_cases(tmp: Path) -> dict:
     """name -> a function planning it: bench/swath.py's surveys (those present; their files
     written under ``tmp``) and the 2 km square of its planning time."""
-    common, swath = _bench_modules()
+    common, swath, _ = _bench_modules()
     out = {}
     for name, sfile, ofiles, clear, cell in swath.cases(tmp):
         out[f"survey {name}"] = lambda s=sfile, o=ofiles, c=clear, z=cell: _survey_plan(_survey_grid(s, o, c, z))
