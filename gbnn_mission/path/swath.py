@@ -62,6 +62,9 @@ def swath(track, spacing: float) -> BaseGeometry:
     p = np.asarray(track, float).reshape(-1, 2)
     if len(p) == 0:
         return shapely.Polygon()
+    tiny = (p != 0) & (np.abs(p) < 1e-9)
+    if tiny.any():   # GEOS's buffer meets NaN on subnormal coordinates (1e-182 m): nanometres are 0
+        p = np.where(tiny, 0.0, p)
     r = spacing / 2 + ROUNDING_M
     if len(p) == 1 or not np.any(p[1:] != p[:-1]):
         return shapely.Point(p[0]).buffer(r, quad_segs=8)

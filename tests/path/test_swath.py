@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Polygon, box
 
@@ -62,6 +62,9 @@ def surveys(draw):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(surveys())
+# found by Hypothesis in a clean-clone run: subnormal coordinates made GEOS's buffer meet NaN
+@example((box(0, 0, 20, 20), np.array([[0.0, 1.0], [0.0, 1.17129037e-182], [0.0, 3.90625e-3],
+                                       [5.82160722e-201, 0.0]]), 1.0))
 def test_swept_share_matches_an_independent_computation(case):
     water, track, spacing = case
     if water.is_empty or water.area < 1.0:
