@@ -27,8 +27,8 @@ from gbnn_mission.mission.duration import estimate_duration_s
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.metrics import path_metrics
 from gbnn_mission.path.route import Route, build_route, turn_angles
-from gbnn_mission.path.swath import (EdgeOptions, EdgeResult, cell_squares, complete_edges, margin_buffer, sail_area,
-                                    unswept, water_m)
+from gbnn_mission.path.swath import (EdgeOptions, EdgeResult, cell_squares, complete_edges, margin_buffer, pass_shapes,
+                                    sail_area, unswept, water_m)
 from gbnn_mission.planner import plan
 from gbnn_mission.planner.base import SWEEPS, sweep_moves
 from gbnn_mission.planner.result import PlanResult
@@ -175,19 +175,42 @@ class GridPlan:
     edges: EdgeResult | None = None
 
 
+@dataclass(frozen=True)
+class EdgeWater:
+    """The water the edge stage finishes a route to (grid metres): ``water_g``, the sail area
+    ``safe`` inside it, and ``shapes``, the passes' shapes being made on a thread
+    (path/swath.py :func:`pass_shapes`; None without passes)."""
+
+    water_g: object
+    safe: object
+    shapes: object = None
+
+
+def edge_water_of(grid: SurveyGrid, *, free: np.ndarray | None = None, hazards_m=None, edge_margin: float = 0.0,
+                  passes: bool = True) -> EdgeWater:
+    """The survey minus every grown keepout, ``hazards_m`` (obstacles added since, grown,
+    projected metres) and the cells ``free`` lost, in grid metres, its sail area (``edge_margin``
+    inside the survey's edge) and, with ``passes``, its passes' shapes started on a thread: made
+    before the planner runs, while it runs (the C planner and GEOS both run without the GIL)."""
+    water_g = grid.frame.geometry_to_grid(water_m(grid, hazards=hazards_m, free=free))
+    safe = sail_area(water_g, grid.area_grid(), edge_margin=edge_margin)
+    return EdgeWater(water_g, safe, pass_shapes(water_g, safe, grid.cell_size) if passes else None)
+
+
 def edge_track(grid: SurveyGrid, route: Route, *, free: np.ndarray | None = None, hazards_m=None,
                swept_m=None, covered: np.ndarray | None = None, edge_margin: float = 0.0, at_end: bool = True,
-               edges: EdgeOptions = EdgeOptions()) -> EdgeResult:
+               edges: EdgeOptions = EdgeOptions(), water: EdgeWater | None = None) -> EdgeResult:
     """``route`` finished to the water's edges (path/swath.py :func:`complete_edges`), in grid
-    metres: lane ends run on to the edge, passes where water is left unswept. The water is the
-    survey minus every grown keepout, ``hazards_m`` (obstacles added since, grown, projected
-    metres) and the cells ``free`` lost; ``swept_m`` (projected metres; without it, the squares
-    of the ``covered`` cells) was swept already; ``edge_margin``: legs keep that far inside the
-    survey's edge."""
+    metres: lane ends run on to the edge, passes where water is left unswept. The water
+    (``water``, or :func:`edge_water_of` of ``free``, ``hazards_m`` and ``edge_margin``: legs keep
+    that far inside the survey's edge) is the survey minus every grown keepout, ``hazards_m`` and
+    the cells ``free`` lost; ``swept_m`` (projected metres; without it, the squares of the
+    ``covered`` cells) was swept already."""
     s = grid.cell_size
     fr = grid.frame
-    water_g = fr.geometry_to_grid(water_m(grid, hazards=hazards_m, free=free))
-    safe = sail_area(water_g, grid.area_grid(), edge_margin=edge_margin)
+    if water is None:
+        water = edge_water_of(grid, free=free, hazards_m=hazards_m, edge_margin=edge_margin, passes=edges.passes)
+    water_g, safe = water.water_g, water.safe
     pts = (np.asarray(route.cells, float) + 0.5) * s
     swept_g = None if swept_m is None else fr.geometry_to_grid(swept_m)
     if swept_g is None and covered is not None and covered.any():
@@ -195,7 +218,7 @@ def edge_track(grid: SurveyGrid, route: Route, *, free: np.ndarray | None = None
         # count as swept: this vehicle's before a replan, or the fleet's other vehicles' parts
         swept_g = cell_squares(covered, s)
     return complete_edges(pts, route.transit, water_g, safe, s, at_end=at_end, swept_g=swept_g,
-                          options=edges)
+                          options=edges, shapes=water.shapes)
 
 
 def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tuple[float, float],
@@ -215,6 +238,15 @@ def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tup
     vehicle gets its own part, the others' kept a cell away as obstacles are). ``end_at_route``:
     the track ends at the route's last cell (always with a way home), not at an edge pass after
     it: a replan's vehicle then holds in a cell the planner reached, where the next plan starts."""
+    if edge_water is None and swept_m is None and covered is not None and covered.any():
+        # what a vehicle swept is known only by its covered cells: their water was swept when it
+        # sailed them (a plan finished to the edges), so a replan finishes the edges of the rest
+        # only (else each replan would sail the same passes again)
+        edge_water = (grid.navigable if free is None else free) & ~covered
+    # the edge stage's water and its passes' shapes, made while the planner runs
+    water = None if edges is None else edge_water_of(grid, free=free if edge_water is None else edge_water,
+                                                     hazards_m=hazards_m, edge_margin=edge_margin,
+                                                     passes=edges.passes)
     grid_map = GridMap(grid.navigable if free is None else free, name=grid.survey.name)
     result = run_planner(grid_map, start, algorithm=algorithm, sweep=sweep, covered=covered,
                          heading=heading, progress=progress)
@@ -222,15 +254,10 @@ def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tup
     back = None
     if options.end == "rtl":
         back = return_route(grid, result.free, tuple(route.cells[-1]), launch_latlon)
-    if edge_water is None and swept_m is None and covered is not None and covered.any():
-        # what a vehicle swept is known only by its covered cells: their water was swept when it
-        # sailed them (a plan finished to the edges), so a replan finishes the edges of the rest
-        # only (else each replan would sail the same passes again)
-        edge_water = (grid.navigable if free is None else free) & ~covered
     track, done = finished_track(grid, route, sweep=sweep, free=free, covered=covered, hazards_m=hazards_m,
                                  swept_m=swept_m, edge_margin=edge_margin, edges=edges,
                                  edge_water=edge_water, at_end=options.end != "rtl",
-                                 end_at_route=end_at_route or back is not None)
+                                 end_at_route=end_at_route or back is not None, water=water)
     missions = tuple(build_mission(track, grid, options, launch_latlon=launch_latlon,
                                    return_cells=back))
     return GridPlan(result, route, missions, np.asarray(track, float), done)
@@ -240,12 +267,13 @@ def finished_track(grid: SurveyGrid, route: Route, *, sweep: str = DEFAULT_SWEEP
                    free: np.ndarray | None = None, covered: np.ndarray | None = None, hazards_m=None,
                    swept_m=None, edge_margin: float = 0.0, edges: EdgeOptions | None = EdgeOptions(),
                    edge_water: np.ndarray | None = None, at_end: bool = True,
-                   end_at_route: bool = False) -> tuple[np.ndarray, EdgeResult | None]:
+                   end_at_route: bool = False, water: EdgeWater | None = None) -> tuple[np.ndarray, EdgeResult | None]:
     """The track the missions of ``route`` sail, in float cells (for build_mission), and what the
     edge stage did (:func:`edge_track`; None with ``edges=None``: the route's own cells).
     ``at_end``: passes may follow the route's last vertex; ``end_at_route``: the track ends at
-    the route's last cell (a way home or the next horizon starts there). The other parameters
-    are :func:`plan_on_grid`'s."""
+    the route's last cell (a way home or the next horizon starts there); ``water``: the edge
+    stage's water, made already (:func:`edge_water_of`). The other parameters are
+    :func:`plan_on_grid`'s."""
     if edges is None or len(route.cells) < 2:
         return route.cells, None
     if sweep != "lanes":
@@ -254,7 +282,7 @@ def finished_track(grid: SurveyGrid, route: Route, *, sweep: str = DEFAULT_SWEEP
         edges = replace(edges, transits=False)
     done = edge_track(grid, route, free=free if edge_water is None else edge_water, hazards_m=hazards_m,
                       swept_m=swept_m, covered=covered, edge_margin=edge_margin,
-                      at_end=at_end and not end_at_route, edges=edges)
+                      at_end=at_end and not end_at_route, edges=edges, water=water)
     track = done.track / grid.cell_size - 0.5   # float cells: build_mission's cell_to_lonlat
     if end_at_route and not np.allclose(track[-1], route.cells[-1]):
         track = np.vstack([track, route.cells[-1:]])   # back along the lane it ran on

@@ -82,13 +82,15 @@ def _pieces_of(p: np.ndarray) -> np.ndarray:
 
 
 def unswept(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry | None = None,
-            union_first: bool = False) -> BaseGeometry:
+            in_strips: bool = False) -> BaseGeometry:
     """``water`` less the swath of ``track`` (:func:`swath`) and less ``swept`` (water swept
     already): the water left unswept. A long track (over 4 pieces of :data:`SWATH_CHUNK`
     vertices) is buffered in pieces on two threads (GEOS runs without the GIL) and each piece's
     buffer is taken off what the pieces before it left, near it (path/swath_long.py); with
-    ``union_first`` (quicker where much water is left: a route before its lane ends run on) their
-    union is. Either is the same set as the water less the whole swath.
+    ``in_strips`` (quicker where much water is left: a route before its lane ends run on; its
+    lanes along v, ``spacing`` apart), the water is cut in strips across the lanes and each
+    strip's is less the union of the buffers near it. Either is the same set as the water less
+    the whole swath.
 
     >>> round(unswept([(0, 0.5), (6, 0.5)], shapely.box(0, 0, 10, 1), 1.0).area, 3)
     3.592
@@ -99,7 +101,7 @@ def unswept(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry |
         left = shapely.difference(left, swept)
     if len(p) <= 4 * SWATH_CHUNK:
         return shapely.difference(left, swath(p, spacing))
-    return unswept_long(p, left, spacing / 2 + ROUNDING_M, SWATH_CHUNK, union_first=union_first)
+    return unswept_long(p, left, spacing / 2 + ROUNDING_M, SWATH_CHUNK, in_strips=spacing if in_strips else None)
 
 
 def swept_share(track, water: BaseGeometry, spacing: float, *, swept: BaseGeometry | None = None) -> float:
@@ -491,24 +493,23 @@ def _copy(g: BaseGeometry) -> BaseGeometry:
 
 def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry, safe: BaseGeometry,
                    spacing: float, *, at_end: bool = True, swept_g: BaseGeometry | None = None,
-                   options: EdgeOptions = EdgeOptions()) -> EdgeResult:
+                   options: EdgeOptions = EdgeOptions(), shapes=None) -> EdgeResult:
     """The route ``track`` ((N, 2) grid metres: u across the lanes, v along them; ``transit``
     per leg) finished to the edges of ``water_g`` (grid metres; module doc), every new or moved
     leg inside ``safe`` (:func:`sail_area`). ``at_end``: a pass may be sailed after the last
     vertex (not when the route must end where it ends, e.g. before the way home). ``swept_g``:
-    water swept already (a replan's remainder is the water not yet swept).
+    water swept already (a replan's remainder is the water not yet swept). ``shapes``: what the
+    passes are made with (:func:`pass_shapes` of ``water_g`` and ``safe``, started before: a
+    :class:`~gbnn_mission.geo.gridding.Beside` making them while the planner ran); without it
+    they are made here, beside the lane ends.
 
     Returns an :class:`EdgeResult`; when any leg of the result would leave ``safe`` (which the
     checks above do not let happen) the route is returned unchanged."""
     p0 = np.asarray(track, float).reshape(-1, 2)
     transit = np.asarray(transit, bool)
-    # the passes' contours and sail area, made beside the swaths and lane ends below (GEOS runs
-    # without the GIL), from geometries of the thread's own
-    from gbnn_mission.geo.gridding import Beside
-    made = Beside(_pass_geometry, *shapely.from_wkb(shapely.to_wkb([water_g, safe])), spacing) \
-        if options.passes else None
+    made = (shapes or pass_shapes(water_g, safe, spacing)) if options.passes else None
     shapely.prepare(safe)
-    left = unswept(p0, water_g, spacing, swept=swept_g, union_first=True)
+    left = unswept(p0, water_g, spacing, swept=swept_g, in_strips=True)
     p, tr, moved = _extend(p0, transit, safe, spacing, options, left if options.lane_ends == "needed" else None)
     if not _all_inside(p0, p, safe):
         p, tr, moved = p0, transit, 0
@@ -543,6 +544,14 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     if made is not None:
         made.join()
     return EdgeResult(q, moved, passes, _length(q) - _length(p0))
+
+
+def pass_shapes(water_g: BaseGeometry, safe: BaseGeometry, spacing: float):
+    """:func:`_pass_geometry` of ``water_g`` and ``safe`` made on a thread of its own (GEOS runs
+    without the GIL), from geometries of the thread's own: a
+    :class:`~gbnn_mission.geo.gridding.Beside`, whose ``result()`` is (contours, sail area)."""
+    from gbnn_mission.geo.gridding import Beside
+    return Beside(_pass_geometry, *shapely.from_wkb(shapely.to_wkb([water_g, safe])), spacing)
 
 
 def _pass_geometry(water_g: BaseGeometry, safe: BaseGeometry, spacing: float):

@@ -10,10 +10,12 @@ the water, both the same set as the water less the whole swath:
   pieces and the rest is cheap; no union of the pieces' buffers (GEOS merging their long shared
   edges) is made. Each leg is buffered once: a leg sailed before, either way (the way back of an
   out-and-back), adds no water, and buffering a line that doubles back on itself is slow.
-- ``union_first``: the union of the pieces' buffers (in two halves; each leg once, as above) off
-  the water. Quicker where much is left that every piece touches (the route before its lane
-  ends: the band of water along each edge past the lanes' ends is one long piece each buffer
-  would cut again).
+- ``in_strips``: the water cut in strips across the lanes, and in each strip the union of the
+  buffers of the lines within reach of it off its water (the strips on two threads; each leg
+  once, as above). Quicker where much is left that every piece touches (the route before its
+  lane ends: the band of water along each edge past the lanes' ends is one long piece each
+  buffer would cut again), and than one union of every buffer, whose long shared edges GEOS
+  merges slowly. The result comes in pieces cut at the strips' edges.
 """
 
 from __future__ import annotations
@@ -21,6 +23,11 @@ from __future__ import annotations
 import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
+
+#: Strips of the water across the lanes for a route's swath (:func:`_unswept_strips`): 12 took
+#: 0.050-0.055 s on the 2 km survey's route at 2 m, against 0.09 s for one union of its buffers
+#: (two halves on two threads either way).
+STRIPS = 12
 
 
 def _leg_keys(p: np.ndarray) -> np.ndarray:
@@ -103,24 +110,56 @@ def take_off_each(parts: np.ndarray, bufs: np.ndarray) -> np.ndarray:
 
 
 def unswept_long(p: np.ndarray, water: BaseGeometry, r: float, chunk: int, *,
-                 union_first: bool = False) -> BaseGeometry:
+                 in_strips: float | None = None) -> BaseGeometry:
     """``water`` less track ``p`` grown by ``r`` (round joins and ends), for a long track (module
     doc): the pieces' buffers made in two halves, one on a thread of its own (GEOS runs without
-    the GIL). A MultiPolygon, or an empty Polygon when nothing is left."""
+    the GIL); ``in_strips`` (the lanes' spacing, for a track whose lanes run along v): in strips
+    across them (:func:`_unswept_strips`). A MultiPolygon, or an empty Polygon when nothing is left."""
     # imported here, not at the top: this module needs numpy and shapely only
     from gbnn_mission.geo.gridding import Beside
     lines = distinct_runs(p, chunk)
+    if in_strips:
+        return _unswept_strips(lines, water, r, Beside, in_strips)
     # the two halves of about as many vertices each
     nv = np.cumsum(shapely.get_num_coordinates(lines))
     half = int(np.searchsorted(nv, nv[-1] / 2)) if len(nv) else 0
-    if union_first:
-        def union(ps):
-            return shapely.union_all(shapely.buffer(ps, r, quad_segs=8))
-        other = Beside(union, lines[half:])
-        left = shapely.difference(water, union(lines[:half]))
-        left = _polygons(shapely.difference(left, other.result()))
-    else:
-        other = Beside(shapely.buffer, lines[half:], r, quad_segs=8)
-        left = take_off(_polygons(water), shapely.buffer(lines[:half], r, quad_segs=8))
-        left = take_off(left, other.result())
+    other = Beside(shapely.buffer, lines[half:], r, quad_segs=8)
+    left = take_off(_polygons(water), shapely.buffer(lines[:half], r, quad_segs=8))
+    left = take_off(left, other.result())
+    return shapely.multipolygons(left) if len(left) else shapely.Polygon()
+
+
+def _unswept_strips(lines: np.ndarray, water: BaseGeometry, r: float, beside, pitch: float) -> BaseGeometry:
+    """``water`` less ``lines`` grown by ``r``, in :data:`STRIPS` strips across u (the lanes run
+    along v, a ``pitch`` apart; the strips' edges lie on lanes, never on the cells' edges): each
+    strip's water less the union of the buffers of the lines clipped to it (grown by ``r``), the
+    strips in two alternate halves on two threads (``beside``: geo/gridding.py ``Beside``), and
+    the pieces cut by a strip's edge joined again. The same set as the water less the whole
+    swath; quicker where much water is left that every lane's buffer touches (the route before
+    its lane ends run on) than one union of every buffer. A MultiPolygon, or an empty Polygon
+    when nothing is left."""
+    x0, y0, x1, y1 = water.bounds
+    cuts = (np.round(np.linspace(x0, x1, STRIPS + 1)[1:-1] / pitch - 0.5) + 0.5) * pitch
+    cuts = np.unique(cuts[(cuts > x0) & (cuts < x1)])
+    edges = np.r_[x0 - 1.0, cuts, x1 + 1.0]
+
+    def strip(a: float, b: float) -> np.ndarray:
+        part = shapely.intersection(water, shapely.box(a, y0 - 1.0, b, y1 + 1.0))
+        near = shapely.clip_by_rect(lines, a - r - 1e-3, y0 - r - 1.0, b + r + 1e-3, y1 + r + 1.0)
+        near = near[~shapely.is_empty(near)]
+        if part.is_empty or not len(near):
+            return _polygons(part)
+        return _polygons(shapely.difference(part, shapely.union_all(shapely.buffer(near, r, quad_segs=8))))
+
+    def strips(ks) -> list:
+        return [strip(edges[k], edges[k + 1]) for k in ks]
+
+    ks = np.arange(len(edges) - 1)
+    other = beside(strips, ks[1::2])
+    left = np.concatenate(strips(ks[0::2]) + other.result())
+    if len(left) and len(cuts):   # the pieces on a strip's edge, joined across it
+        b = shapely.bounds(left)
+        cut = ((b[:, 0, None] <= cuts + 1e-9) & (b[:, 2, None] >= cuts - 1e-9)).any(axis=1)
+        if cut.any():
+            left = np.r_[left[~cut], _polygons(shapely.union_all(left[cut]))]
     return shapely.multipolygons(left) if len(left) else shapely.Polygon()

@@ -97,15 +97,15 @@ def long_tracks(draw):
     return water, pts, spacing, draw(st.booleans())
 
 
-def check_unswept(water, track, spacing, with_swept, union_first=False):
+def check_unswept(water, track, spacing, with_swept, in_strips=False):
     """:func:`unswept` (the report's and the edge stage's, in pieces on two threads for a long
-    track, taken off one after the other or, ``union_first``, as their union) against the whole
+    track, taken off one after the other or, ``in_strips``, in strips across the lanes) against the whole
     track's swath intersected with the water: the same share to 1e-9 of the water, and the water
     less what is left is the swept water (the report's swath layer)."""
     if water.is_empty or water.area < 1.0:
         return
     swept = shapely.Point(water.centroid).buffer(3 * spacing) if with_swept else None
-    left = unswept(track, water, spacing, swept=swept, union_first=union_first)
+    left = unswept(track, water, spacing, swept=swept, in_strips=in_strips)
     assert left.is_valid
     whole = swept_share(track, water, spacing, swept=swept)
     assert 1.0 - left.area / water.area == pytest.approx(whole, abs=1e-9)
@@ -123,8 +123,8 @@ def test_the_water_left_unswept_is_the_water_less_the_whole_swath(case, with_swe
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(long_tracks(), st.booleans())
-def test_the_water_a_long_track_leaves_is_the_water_less_the_whole_swath(case, union_first):
-    check_unswept(*case, union_first=union_first)
+def test_the_water_a_long_track_leaves_is_the_water_less_the_whole_swath(case, in_strips):
+    check_unswept(*case, in_strips=in_strips)
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
