@@ -137,23 +137,22 @@ def build_mission(path_cells, survey_grid, options: MissionOptions = MissionOpti
     cells = np.asarray(path_cells).reshape(-1, 2)
     if len(cells) == 0:
         raise MissionError(f"{options.name}: the path is empty; nothing to turn into a mission")
-    ll = survey_grid.cell_to_lonlat(cells[turning_points(cells)])
-    wps = [(lat, lon) for lon, lat in np.asarray(ll, float).tolist()]  # Python floats, as float() of each
-    home = launch_latlon if launch_latlon is not None else wps[0]
+    ll = np.asarray(survey_grid.cell_to_lonlat(cells[turning_points(cells)]), float).reshape(-1, 2)
+    wps = ll[:, ::-1]   # (lat, lon) rows
+    home = launch_latlon if launch_latlon is not None else tuple(wps[0].tolist())
     if options.end == "rtl":
         if return_cells is None:
             raise MissionError(f"{options.name}: --end rtl needs the route back home (ArduSub skips "
                                "a RETURN_TO_LAUNCH item); plan it with gbnn_mission.pipeline")
         back = np.asarray(return_cells).reshape(-1, 2)
         if len(back):
-            wps += [(lat, lon) for lon, lat in np.asarray(survey_grid.cell_to_lonlat(back), float).tolist()]
-        wps.append((float(home[0]), float(home[1])))
+            wps = np.vstack([wps, np.asarray(survey_grid.cell_to_lonlat(back), float).reshape(-1, 2)[:, ::-1]])
+        wps = np.vstack([wps, [(float(home[0]), float(home[1]))]])
     return split_waypoints(wps, home, options)
 
 
-def split_waypoints(wps: list[tuple[float, float]], home: tuple[float, float],
-                    options: MissionOptions) -> list[Mission]:
-    """(lat, lon) waypoints -> mission parts under ``options.max_items`` each."""
+def split_waypoints(wps, home: tuple[float, float], options: MissionOptions) -> list[Mission]:
+    """(lat, lon) waypoints ((N, 2) floats) -> mission parts under ``options.max_items`` each."""
     per_part = options.max_items - options._overhead + 1  # waypoints, when the end item is absent
     total = len(wps) + options._overhead
     if total > options.max_items and not options.split:
@@ -182,14 +181,14 @@ def _part(wps, home, o: MissionOptions, last: bool, k: int, n: int) -> Mission:
                                  param1=mavcodes.SPEED_TYPE_GROUNDSPEED, param2=float(o.speed),
                                  param3=-1.0))
     if o._descent and k == 0:  # the depth frame down to where the rangefinder reads the seabed
-        lat, lon = wps[0]
+        lat, lon = wps[0].tolist()
         items.append(MissionItem.waypoint(len(items), lat, lon, -float(o.descent_depth),
                                           frame=mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                                           acceptance_radius=o.acceptance_radius))
     first, z, frame, radius = len(items), o.z, o.frame, o.acceptance_radius
     items += MissionItem.waypoints(first, wps, z, frame=frame, acceptance_radius=radius)
     if last:
-        lat, lon = wps[-1]
+        lat, lon = wps[-1].tolist()
         if o.end in ("surface", "rtl"):  # rtl: the last waypoint is home (build_mission)
             items.append(MissionItem(seq=len(items), frame=mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                                      command=mavcodes.MAV_CMD_NAV_LAND, x=deg_to_e7(lat),

@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from operator import attrgetter
+
+import numpy as np
 
 from gbnn_mission.errors import MissionError
 from gbnn_mission.mission import mavcodes
 
 MISSION_TYPE = mavcodes.MAV_MISSION_TYPE_MISSION
+_seq, _current = attrgetter("seq"), attrgetter("current")
 
 
 def deg_to_e7(deg: float) -> int:
@@ -78,18 +82,31 @@ class MissionItem:
     def waypoints(cls, first_seq: int, latlons, z: float, *,
                   frame: int = mavcodes.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                   acceptance_radius: float = 0.0, hold_s: float = 0.0) -> list["MissionItem"]:
-        """:meth:`waypoint` of each (lat, lon) of ``latlons``, numbered from ``first_seq``: the
-        same items (and the same error for the first number that is not finite), in one pass."""
-        isfinite = math.isfinite
-        if not (isfinite(z) and all(isfinite(v) for p in latlons for v in p)):
-            for i, (lat, lon) in enumerate(latlons):  # raises for the first one, as waypoint() does
+        """:meth:`waypoint` of each (lat, lon) of ``latlons`` (Python or numpy float64s),
+        numbered from ``first_seq``: the same items (and the same error for the first number that
+        is not finite), made in bulk for a mission of thousands."""
+        ll = np.asarray(latlons, dtype=float).reshape(-1, 2)
+        if not (math.isfinite(z) and np.isfinite(ll).all()):
+            for i, (lat, lon) in enumerate(ll.tolist()):  # raises for the first one, as waypoint() does
                 cls.waypoint(first_seq + i, lat, lon, z, frame=frame,
                              acceptance_radius=acceptance_radius, hold_s=hold_s)
-        cmd = mavcodes.MAV_CMD_NAV_WAYPOINT
-        # deg_to_e7 in place; positional: seq, frame, command, param1-4, x, y, z
-        return [cls(first_seq + i, frame, cmd, hold_s, acceptance_radius, 0.0, 0.0,
-                    int(round(lat * 1e7)), int(round(lon * 1e7)), z)
-                for i, (lat, lon) in enumerate(latlons)]
+        # deg_to_e7 of each: the same product, and rint rounds half to even as round() does
+        x, y = np.rint(ll * 1e7).astype(np.int64).T.tolist()
+        fields = dict(cls(0, frame, mavcodes.MAV_CMD_NAV_WAYPOINT, hold_s, acceptance_radius, z=z).__dict__)
+        out = []
+        for seq, e7x, e7y in zip(range(first_seq, first_seq + len(x)), x, y):
+            one = fields.copy()
+            one["seq"], one["x"], one["y"] = seq, e7x, e7y
+            out.append(cls._of_fields(one))
+        return out
+
+    @classmethod
+    def _of_fields(cls, fields: dict) -> "MissionItem":
+        """The item whose fields are ``fields`` (every field, in their order): what ``cls(**fields)``
+        makes, without its frozen ``__init__``'s one ``object.__setattr__`` per field."""
+        item = object.__new__(cls)
+        object.__setattr__(item, "__dict__", fields)
+        return item
 
 
 @dataclass(frozen=True)
@@ -106,9 +123,9 @@ class Mission:
     def __post_init__(self) -> None:
         items = tuple(self.items)
         object.__setattr__(self, "items", items)
-        for i, it in enumerate(items):
-            if it.seq != i:
-                raise MissionError(f"{self.name}: item {i} has seq {it.seq}; seq must run 0..{len(items) - 1}")
+        if list(map(_seq, items)) != list(range(len(items))):
+            i, it = next((i, it) for i, it in enumerate(items) if it.seq != i)
+            raise MissionError(f"{self.name}: item {i} has seq {it.seq}; seq must run 0..{len(items) - 1}")
 
     def __len__(self) -> int:
         return len(self.items)
@@ -121,6 +138,11 @@ class Mission:
     def from_items(cls, items, *, name: str = "mission", meta: dict | None = None) -> "Mission":
         """Renumber ``items`` 0..N-1 (and set ``current`` on item 0 only: MAVSDK's rule)."""
         # items already numbered (the mission builder makes them so) are kept as they are
-        out = tuple(it if it.seq == i and it.current == (i == 0) else
-                    replace(it, seq=i, current=1 if i == 0 else 0) for i, it in enumerate(items))
+        items = tuple(items)
+        if list(map(_seq, items)) == list(range(len(items))) and \
+                list(map(_current, items)) == [1] + [0] * (len(items) - 1):
+            out = items
+        else:
+            out = tuple(it if it.seq == i and it.current == (i == 0) else
+                        replace(it, seq=i, current=1 if i == 0 else 0) for i, it in enumerate(items))
         return cls(out, name=name, meta=dict(meta or {}))
