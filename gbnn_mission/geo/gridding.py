@@ -360,8 +360,8 @@ def grid_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
     # without the GIL; each thread has geometries of its own): they meet in nav
     touched = None if keepout is None else Beside(touching_cells, frame.geometry_to_grid(keepout), s, (h, w))
     try:
-        nav = centres_inside(area_g, s, (h, w))
-        near = _near_boundary_cells(nav, area_g, s)
+        nav, crossing = _centres_inside(area_g, s, (h, w))
+        near = _near_boundary_cells(nav, area_g, s, crossing=crossing)
     finally:
         if touched is not None:
             touched.join()
@@ -397,12 +397,20 @@ def centres_inside(area_g: BaseGeometry, s: float, shape) -> np.ndarray:
     """Mask [y, x] of the cells whose centre ((x + 0.5) s, (y + 0.5) s) ``area_g`` contains
     (``shapely.contains_xy``; grid-frame metres, ``area_g`` prepared). Exactly that test, made
     one by one only for the cells of the blocks across the boundary (:func:`_blocks`)."""
+    return _centres_inside(area_g, s, shape)[0]
+
+
+def _centres_inside(area_g: BaseGeometry, s: float, shape) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`centres_inside`, and the mask [y, x] of the cells of the finest blocks whose closed
+    square meets ``area_g``'s boundary (the blocks neither inside nor disjoint: a block holding a
+    boundary point intersects ``area_g`` and is not properly inside it, nor is the coarser block
+    holding it)."""
     h, w = shape
     nav, unsure = _blocks(area_g, s, 0, w, 0, h, inside=shapely.contains_properly)
     nav = nav.copy()
     ys, xs = np.nonzero(unsure)
     nav[ys, xs] = shapely.contains_xy(area_g, (xs + 0.5) * s, (ys + 0.5) * s)
-    return nav
+    return nav, unsure
 
 
 # Orthogonal moves, and diagonal moves with the two cells they pass (no corner cutting).
@@ -430,15 +438,38 @@ def _near_boundary(boundary: BaseGeometry, s: float, dist: float, shape,
     return _mark(gx, gy, 0, 0, sizes[-1], shape)
 
 
-def _near_boundary_cells(nav: np.ndarray, area_g: BaseGeometry, s: float) -> tuple[np.ndarray, np.ndarray]:
+def _near_boundary_cells(nav: np.ndarray, area_g: BaseGeometry, s: float, *,
+                         crossing: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(xs, ys) of the ``nav`` cells whose centre is within 0.75 s of ``area_g``'s boundary, in
     row-major order: the cells :func:`_drop_legs_leaving` visits (of a ``nav`` that has since
-    lost cells, those still navigable)."""
+    lost cells, those still navigable). ``crossing``: the cells of the blocks across the
+    boundary (:func:`_centres_inside`), from which the cells to test are found without block
+    tests of their own, when ``area_g`` lies inside the grid."""
     boundary = area_g.boundary
     shapely.prepare(boundary)
-    ys, xs = np.nonzero(nav & _near_boundary(boundary, s, s * 0.75, nav.shape))
+    h, w = nav.shape
+    minx, miny, maxx, maxy = area_g.bounds
+    if crossing is not None and minx >= 0 and miny >= 0 and maxx <= w * s and maxy <= h * s:
+        # a centre within 0.75 s of a boundary point has that point in its cell's closed square
+        # grown by a quarter cell, so in its own or a neighbour's square: a cell of a block
+        # holding a boundary point (every such block is one of ``crossing``'s)
+        candidates = _grown_by_a_cell(crossing)
+    else:
+        candidates = _near_boundary(boundary, s, s * 0.75, nav.shape)
+    ys, xs = np.nonzero(nav & candidates)
     near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
     return xs[near], ys[near]
+
+
+def _grown_by_a_cell(mask: np.ndarray) -> np.ndarray:
+    """``mask`` ([y, x] bool) and the 8 neighbours of each of its cells."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    rows = out.copy()
+    out[:, 1:] |= rows[:, :-1]
+    out[:, :-1] |= rows[:, 1:]
+    return out
 
 
 def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float, *, near=None) -> None:
@@ -507,8 +538,9 @@ def with_edge_margin(grid: SurveyGrid, margin_m: float) -> SurveyGrid:
     # quarter come at most 0.5 % nearer (path/swath.py margin_buffer)
     area_g = grid.area_grid().buffer(-_INSET_M - float(margin_m) / math.cos(math.pi / 64))
     shapely.prepare(area_g)
-    nav = grid.navigable & centres_inside(area_g, s, grid.navigable.shape)
-    _drop_legs_leaving(nav, area_g, s)
+    inside, crossing = _centres_inside(area_g, s, grid.navigable.shape)
+    nav = grid.navigable & inside
+    _drop_legs_leaving(nav, area_g, s, near=_near_boundary_cells(nav, area_g, s, crossing=crossing))
     if not nav.any():
         raise GeometryError(f"{grid.survey.name}: no navigable cell is {margin_m:g} m inside the "
                             "survey's edge; lower --edge-margin")

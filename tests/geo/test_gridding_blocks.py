@@ -131,6 +131,13 @@ def test_blockwise_tests_match_cell_by_cell(case):
     assert np.array_equal(nav, ref_centres_inside(area, s, shape))
     a, b = nav.copy(), nav.copy()
     legs = ref_leg_answers(nav, area, s)
+    # the cells near the boundary, found from the blocks across it or by block tests of their own
+    crossing = G._centres_inside(area, s, shape)[1]
+    for near in (G._near_boundary_cells(nav, area, s), G._near_boundary_cells(nav, area, s, crossing=crossing)):
+        mask = np.zeros(shape, bool)
+        mask[near[1], near[0]] = True
+        assert np.array_equal(mask, legs[0])
+        assert np.array_equal(near[1] * shape[1] + near[0], np.flatnonzero(mask))   # row-major
     ref_drop_legs_leaving(a, area, s, legs)
     G._drop_legs_leaving(b, area, s)
     assert np.array_equal(a, b)
