@@ -171,7 +171,7 @@ class SurveyGrid:
         h, w = within.shape
         sure, unsure = _blocks(area_g, s, 0, w, 0, h, inside=shapely.contains_properly)
         whole = within & sure
-        ys, xs = np.nonzero(within & unsure)   # row-major
+        ys, xs = cells_where(within & unsure)   # row-major
         boxes = shapely.box(xs * s, ys * s, (xs + 1) * s, (ys + 1) * s)
         inner = shapely.contains_properly(area_g, boxes)
         whole[ys[inner], xs[inner]] = True
@@ -207,6 +207,13 @@ class CellAreas:
     edge: np.ndarray
 
 
+def cells_where(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ys, xs) of the True cells of the 2-D ``mask``, in row-major order: ``np.nonzero(mask)``,
+    found through the flat indices (numpy's 2-D nonzero takes several times longer on a grid of
+    a million cells)."""
+    return np.divmod(np.flatnonzero(mask), mask.shape[1])
+
+
 def _grow(geom: BaseGeometry, clearance: float) -> BaseGeometry:
     return geom.buffer(clearance, quad_segs=16) if clearance > 0 else geom
 
@@ -232,7 +239,7 @@ def touching_cells(geom_grid: BaseGeometry, s: float, shape) -> np.ndarray:
         sure, unsure = _blocks(part, s, x0, x1 + 1, y0, y1 + 1, inside=shapely.covers)
         win = out[y0:y1 + 1, x0:x1 + 1]
         win |= sure
-        ys, xs = np.nonzero(unsure)
+        ys, xs = cells_where(unsure)
         gx, gy = xs + x0, ys + y0
         win[ys, xs] |= shapely.intersects(part, shapely.box(gx * s, gy * s, (gx + 1) * s, (gy + 1) * s))
     return out
@@ -408,7 +415,7 @@ def _centres_inside(area_g: BaseGeometry, s: float, shape) -> tuple[np.ndarray, 
     h, w = shape
     nav, unsure = _blocks(area_g, s, 0, w, 0, h, inside=shapely.contains_properly)
     nav = nav.copy()
-    ys, xs = np.nonzero(unsure)
+    ys, xs = cells_where(unsure)
     nav[ys, xs] = shapely.contains_xy(area_g, (xs + 0.5) * s, (ys + 0.5) * s)
     return nav, unsure
 
@@ -456,7 +463,7 @@ def _near_boundary_cells(nav: np.ndarray, area_g: BaseGeometry, s: float, *,
         candidates = _grown_by_a_cell(crossing)
     else:
         candidates = _near_boundary(boundary, s, s * 0.75, nav.shape)
-    ys, xs = np.nonzero(nav & candidates)
+    ys, xs = cells_where(nav & candidates)
     near = shapely.dwithin(boundary, shapely.points((xs + 0.5) * s, (ys + 0.5) * s), s * 0.75)
     return xs[near], ys[near]
 
@@ -495,7 +502,7 @@ def _drop_legs_leaving(nav: np.ndarray, area_g: BaseGeometry, s: float, *, near=
     cx, cy = np.where(inb, nx, 0), np.where(inb, ny, 0)
     diag = np.all(_DIRS != 0, axis=1)[None, :]
     cand = inb & nav[cy, cx] & (~diag | (nav[ys[:, None], cx] & nav[cy, xs[:, None]]))
-    ci, di = np.nonzero(cand)
+    ci, di = cells_where(cand)
     leaves = np.zeros(cand.shape, dtype=bool)
     if len(ci):
         a = np.column_stack([(xs[ci] + .5) * s, (ys[ci] + .5) * s])

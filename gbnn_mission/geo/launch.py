@@ -21,7 +21,7 @@ from shapely.geometry import LineString, Point
 from shapely.geometry.base import BaseGeometry
 
 from gbnn_mission.errors import GeometryError, ParameterError
-from gbnn_mission.geo.gridding import SurveyGrid
+from gbnn_mission.geo.gridding import SurveyGrid, cells_where
 
 Cell = tuple[int, int]
 
@@ -130,7 +130,7 @@ def launch_entry(grid: SurveyGrid, lat: float, lon: float, *, free: np.ndarray |
         raise GeometryError(f"{where} is {outside:.0f} m from the survey area, farther than "
                             f"{limit} {max_transit_m:g} m; launch closer or raise {limit}")
     mask = grid.navigable if free is None else free
-    ys, xs = np.nonzero(mask)
+    ys, xs = cells_where(mask)
     if len(xs) == 0:
         raise GeometryError(f"{where}: the survey has no navigable cell to sail to")
     cells = np.column_stack([xs, ys])

@@ -172,3 +172,13 @@ def _grid_like(area_g, s, shape):
 def test_identity_frame_is_the_identity():
     g = _grid_like(shapely.box(0, 0, 10, 10), 1.0, (10, 10))
     assert g.frame.geometry_to_grid(g.area_m).equals_exact(g.area_m, 0.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 40), st.integers(0, 40), st.floats(0, 1), st.integers(0, 2**32 - 1), st.booleans())
+def test_cells_where_is_nonzero(h, w, density, seed, view):
+    mask = np.random.default_rng(seed).random((h + 3, w + 3)) < density
+    mask = mask[1:h + 1, 2:w + 2] if view else mask[:h, :w]   # a view, not contiguous, or not
+    got, want = G.cells_where(mask), np.nonzero(mask)
+    for a, b in zip(got, want):
+        assert np.array_equal(a, b) and a.dtype == b.dtype
