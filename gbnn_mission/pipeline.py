@@ -91,7 +91,7 @@ def make_route(grid: SurveyGrid, result: PlanResult, sweep: str = DEFAULT_SWEEP,
     passable = result.free if sweep == "lanes" else None
     return build_route(result.path, result.move_kind_codes, passable, overlaps=result.move_overlaps,
                        leg_ok=leg_check(grid, edge_margin=edge_margin) if passable is not None else None,
-                       see_through=~grid.navigable)
+                       see_through=~grid.navigable, steps=(result.steps, result.step_codes))
 
 
 def _home_cell(grid: SurveyGrid, free: np.ndarray, lat: float, lon: float, *, candidates: int = 400):

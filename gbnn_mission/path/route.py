@@ -133,7 +133,7 @@ def _swept_again(seg: np.ndarray, after: np.ndarray, after_transit=b"") -> bool:
 
 def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
                 overlaps=None, leg_ok: Callable[[np.ndarray, np.ndarray], bool] | None = None,
-                see_through: np.ndarray | None = None) -> Route:
+                see_through: np.ndarray | None = None, steps=None) -> Route:
     """The route of a plan: ``path`` (N, 2) cells, ``kinds`` the N - 1 move kinds (strings, or
     an integer array of indices into MOVE_KINDS: PlanResult.move_kind_codes), ``overlaps``
     (optional; bools or a bool array) for each move whether its cell was covered already.
@@ -149,12 +149,16 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
     exactly, e.g. those outside the survey) and ``leg_ok`` are given, so that a lane-to-lane
     connection along a boundary may cross the squares of cells that are not navigable but whose
     water is. Without ``passable`` the route is the cell path with straight runs merged.
+    ``steps``: (the path's N - 1 steps, their :func:`unit_step_codes`) when made already
+    (PlanResult.steps and .step_codes, which the plan's metrics read too), else computed here.
     """
     path = np.asarray(path, dtype=np.int64).reshape(-1, 2)
     if len(path) == 0:
         return Route(path, np.zeros(0, bool), np.zeros(0, np.int64))
-    d = path[1:] - path[:-1]
-    step = unit_step_codes(d)
+    if steps is None:
+        d = path[1:] - path[:-1]
+        steps = (d, unit_step_codes(d))
+    d, step = steps
     # zero-length moves (BNN's stays) are no legs
     moved = step != 0 if step is not None else (d[:, 0] != 0) | (d[:, 1] != 0)
     if isinstance(kinds, np.ndarray) and kinds.dtype.kind in "ui":
