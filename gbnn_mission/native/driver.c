@@ -11,9 +11,17 @@
  * deadlock makes no move, so it finds the same deadlock again). Deadlock records: 8 int64 each
  * (cell x, cell y, step, kind, steps, overlap steps, turns, bounds), kind 0 landscape, 1 geodesic;
  * bounds: how its escape on bounds of the landscape ended (gbnn_escape_certified's status; -1: it
- * had none), which fast.py keeps in bound_statuses. secs (5 doubles) gets the seconds spent in
+ * had none), which fast.py keeps in bound_statuses. secs (7 doubles) gets the seconds spent in
  * the sweeps, the DAG searches, the escapes on bounds, the landscape replays and the escapes on
- * the landscape added to it. */
+ * the landscape added to it, and two counts: the capped escapes' moves decided by bounds, and
+ * their windows replayed after the bounds did not decide.
+ *
+ * One departure from the Python loop, which makes the same moves: an escape past the work budget
+ * (capped windows that follow the vehicle) takes each window that starts within bound_shape[6]
+ * moves of the DAG's end on bounds of its landscape (kernels.c gbnn_escape_capped) when
+ * S->bounds_ok has bit 2, and replays the window only if they do not decide a move (the moves
+ * are the window's landscape's: the Python loop replays every window). Its record's bounds stay
+ * -1. */
 #define _POSIX_C_SOURCE 199309L
 #include <stdint.h>
 #include <stdlib.h>
@@ -31,13 +39,14 @@ static double now_s(void) {
 }
 
 enum { LIMIT = 0, DONE = 1, DEADLOCK = 2, ADJACENT = 3, STUCK = 4, EDGE = 5, FRONTIER = 6,
-       UNCERTAIN = 7 };
+       UNCERTAIN = 7, WINDOW = 8 };
 /* gbnn_run's own statuses (besides DONE and LIMIT) */
 enum { RUN_FULL = 10, RUN_GROW = 11, RUN_NO_PATH = 12, RUN_STUCK = 13, RUN_MEMORY = -1 };
 
 /* The planner's settings (fast.py's constants and its per-planner tables), as gbnn_run takes them. */
 typedef struct {
-    int64_t advance, use_templates, ntmpl, lane_cov, ext_cells, r, nw, bounds_ok;
+    int64_t advance, use_templates, ntmpl, lane_cov, ext_cells, r, nw;
+    int64_t bounds_ok;                               /* 1: bounds; 3: and capped windows on bounds */
     int64_t margin, history, cap_margin, cap_history; /* fast.MARGIN, HISTORY, CAP_MARGIN, CAP_HISTORY */
     int64_t bound_margin, bound_history;             /* fast.BOUND_MARGIN, BOUND_HISTORY */
     double bound_slope, bound_gain, budget, beta, E;  /* fast.BOUND_SLOPE, BOUND_GAIN, budget */
@@ -55,6 +64,7 @@ typedef struct {
     int32_t *dag;
     int64_t dh, dw, dy0, dx0, depth, *reach;
     int64_t margin, history, inner, bounded, sx, sy, start_step;
+    int64_t capped_bounds;     /* a capped escape on bounds of its windows (gbnn_escape_capped) */
     double *x, *ival;          /* the landscape window (NULL: none replayed yet) */
     int64_t ly0, lx0, hh, ww, bounds[4];
 } Win;
@@ -154,6 +164,7 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
             v.margin = S->cap_margin;
             v.history = S->cap_history;
             v.inner = S->cap_margin / 3;
+            v.capped_bounds = (S->bounds_ok & 2) != 0;
         } else if (S->bounds_ok) {
             int64_t bb[4];
             box_of(cyy, cx, v.depth + S->bound_margin, h, w, bb);
@@ -164,8 +175,44 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
                 v.bounded = 1;
         }
         int64_t esteps = 0, eover = 0, geodesic = 0, est = LIMIT, bst = -1;
+        int64_t seg[6], seg_x = 0, seg_y = 0, seg_t = 0, seg_open = 0, seg_try = 0; /* the capped window */
         for (;;) {
             int64_t o2[2] = {0, 0};
+            /* a capped window taken near the frontier: on bounds of its landscape first */
+            if (v.capped_bounds && v.x == NULL && !seg_open)
+                seg_try = v.depth - v.dag[(regs[1] - v.dy0) * v.dw + regs[0] - v.dx0] <= (int64_t)bound_shape[6];
+            if (v.capped_bounds && v.x == NULL && seg_try) {
+                if (!seg_open) { /* the window gbnn_escape would replay here (win_replay) */
+                    box_of(regs[1], regs[0], v.margin, h, w, seg);
+                    seg[4] = regs[5] - v.history > -1 ? regs[5] - v.history : -1;
+                    seg[5] = v.inner;
+                    seg_x = regs[0];
+                    seg_y = regs[1];
+                    seg_t = regs[5];
+                    seg_open = 1;
+                }
+                est = gbnn_escape_capped(state, h, w, regs, v.dag, v.dh, v.dw, v.dy0, v.dx0, v.depth, S->r, ox,
+                                         oy, ow, S->nw, S->beta, S->E, turn, px, py, kinds, overlaps, log,
+                                         log_cap, cap - 2, sweep_ok, bound_shape, o2, v.reach, seg);
+                t1 = now_s();
+                secs[T_BOUNDS] += t1 - t0;
+                t0 = t1;
+                if (est < 0) break;
+                esteps += o2[0];
+                eover += o2[0] - (est == FRONTIER);
+                geodesic |= o2[1] > 0;
+                secs[5] += (double)o2[0];
+                if (est == WINDOW) { seg_open = 0; continue; }
+                if (est != UNCERTAIN) break;
+                /* the bounds do not decide: the window's landscape, as gbnn_escape has it now */
+                secs[6] += 1.0;
+                int64_t e = win_replay(&v, seg_x, seg_y, regs[5] - seg_t, state, h, w, regs, log, log_cap,
+                                       ox, oy, ow, S);
+                t1 = now_s();
+                secs[T_REPLAY] += t1 - t0;
+                t0 = t1;
+                if (e < 0) { est = e; break; }
+            }
             if (v.bounded) { /* _bounded_moves */
                 est = gbnn_escape_certified(state, h, w, regs, v.dag, v.dh, v.dw, v.dy0, v.dx0, v.depth, S->r,
                                             ox, oy, ow, S->nw, S->beta, S->E, turn, px, py, kinds, overlaps,
@@ -208,6 +255,7 @@ int64_t gbnn_run(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const Sett
             if (est != EDGE) break;
             free(v.x); /* the vehicle nears the window's edge: replay one around it */
             v.x = NULL;
+            seg_open = 0;
         }
         win_free(&v);
         if (est < 0) { status = RUN_MEMORY; break; }

@@ -67,6 +67,13 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
                               int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
                               int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok,
                               const double *shape, int64_t *out2, const int64_t *reach);
+int64_t gbnn_escape_capped(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
+                           int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth, int64_t r,
+                           const int64_t *ox, const int64_t *oy, const double *ow, int64_t nw, double beta,
+                           double E, const double *turn, int32_t *px, int32_t *py, uint8_t *kinds,
+                           uint8_t *overlaps, int32_t *log, int64_t log_cap, int64_t n_max,
+                           const uint8_t *sweep_ok, const double *shape, int64_t *out2,
+                           const int64_t *reach, const int64_t *seg);
 int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, int64_t sy,
                         int32_t *dist, int32_t *queue, uint8_t *mark, int64_t *info);
 void gbnn_dag_fill(int64_t w, const int32_t *queue, int64_t n, int32_t *dist, uint8_t *mark,

@@ -15,7 +15,7 @@
 #include "gbnn.h"
 
 enum { LIMIT = 0, DONE = 1, DEADLOCK = 2, ADJACENT = 3, STUCK = 4, EDGE = 5, FRONTIER = 6,
-       UNCERTAIN = 7 };
+       UNCERTAIN = 7, WINDOW = 8 };
 enum { RULE = 0, TEMPLATE = 1, LANDSCAPE = 2, GEODESIC = 3, EXTENSION = 4 };
 enum { UNC = 0, COV = 1, OBS = 2 };
 enum { ERR_MEMORY = -1 };
@@ -494,6 +494,35 @@ static void reach_clip(const Reach *R, int64_t d, int64_t k, int64_t ly0, int64_
     clip[3] = e[3] - a - lx0 + 1;
 }
 
+/* An upper bound of a capped window's landscape (gbnn_escape_capped) rather than of the faithful
+ * one. The capped window B (map rows y0..y1-1, columns x0..x1-1) was replayed from t0 with every
+ * covered cell at exactly 0, and pads fixed at 1 (uncovered) or 0. Call a cell of B old when it
+ * was covered or an obstacle at t0 and its input has not changed since, and let D be the number
+ * of updates an activity takes from the nearest other cell of B, or uncovered cell of its pad, to
+ * it (ceil(Chebyshev / r); dist, over B padded by r, is D, or DIST_FAR with no such cell). An
+ * update gives a covered cell g(s) = beta s < q M (M its neighbours' largest positive part, q =
+ * beta sum W (1 + 1e-9) when sum W < 1, so s < 1) and an obstacle's positive part is 0; so at
+ * t0 + j an old cell is exactly 0 when D > j, and at most q^D when D <= j (induction on j; every
+ * activity is at most 1). The upper bound starts the old covered cells at that (qpow[D] = q^D
+ * rounded up), and holds its pads that are old at their largest value until now. */
+#define DIST_FAR (1 << 29)
+typedef struct {
+    int64_t y0, y1, x0, x1, t0;
+    const int32_t *dist;  /* (y1 - y0 + 2r) x (x1 - x0 + 2r) */
+    const double *qpow;   /* qpow[k], k <= nq */
+    int64_t nq;
+} Capped;
+
+/* The bound of an old cell of the capped window at map (y, x) at time tt, or -1 when the cell is
+ * not old (or outside the window). */
+static inline double capped_at(const Capped *c, int64_t y, int64_t x, int64_t tt, int64_t r) {
+    if (y < c->y0 || y >= c->y1 || x < c->x0 || x >= c->x1) return -1.0;
+    int64_t d = c->dist[(y - c->y0 + r) * (c->x1 - c->x0 + 2 * r) + x - c->x0 + r];
+    if (d <= 0) return -1.0;
+    if (d > tt - c->t0) return 0.0;
+    return d <= c->nq ? c->qpow[d] : c->qpow[c->nq];
+}
+
 /* kernels.replay: the landscape x(t) on rows y0..y1-1, columns x0..x1-1, replayed over the last
  * `history` moves. Writes the padded activities into x_out ((y1-y0+2r) x (x1-x0+2r)) and the
  * window's input as it is now into ival_out ((y1-y0) x (x1-x0)). Returns 0, or ERR_MEMORY. */
@@ -501,7 +530,7 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
                       int64_t nlog, int64_t y0, int64_t y1, int64_t x0, int64_t x1, int64_t t,
                       int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                       int64_t nw, double beta, double E, double *x_out, double *ival_out, int64_t bound,
-                      const Reach *reach, int64_t d_at) {
+                      const Reach *reach, int64_t d_at, const Capped *cap) {
     CAT(bound == BOUND_NONE ? 0 : 1);
     const int32_t *lt = log, *lc = log + log_cap, *lo_ = log + 2 * log_cap, *ln = log + 3 * log_cap;
     const int64_t hh = y1 - y0, ww = x1 - x0, W = ww + 2 * r, H = hh + 2 * r;
@@ -566,6 +595,14 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
             if (bound == BOUND_NONE) x[q] = s == UNC ? 1.0 : 0.0;
             else if (bound == BOUND_LOWER) x[q] = s == UNC && !touched[q] && t0 >= 0 ? 1.0 : 0.0;
             else x[q] = s == OBS && !touched[q] ? 0.0 : 1.0;
+            if (cap != NULL && bound == BOUND_UPPER && (i < y0 || i >= y1 || j < x0 || j >= x1)) {
+                if (i < cap->y0 || i >= cap->y1 || j < cap->x0 || j >= cap->x1) {
+                    x[q] = s == UNC ? 1.0 : 0.0; /* the capped window's own pad: fixed */
+                } else {
+                    double u = capped_at(cap, i, j, t, r); /* old: its largest value since t0 */
+                    if (u >= 0.0) x[q] = s == OBS ? 0.0 : u;
+                }
+            }
         }
     double *ival = ival_out;
     /* a covered cell's activity lies in [0, beta sum W]: the upper bound starts it at that
@@ -578,6 +615,10 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
         for (int64_t j = 0; j < ww; j++) {
             int8_t c = codes[i * ww + j];
             double start = bound == BOUND_UPPER && c == 0 ? ceiling : (double)c;
+            if (cap != NULL && bound == BOUND_UPPER && c == 0) {
+                double u = capped_at(cap, y0 + i, x0 + j, t0, r);
+                if (u >= 0.0) start = u;
+            }
             x[(i + r) * W + j + r] = t0 >= 0 ? start : 0.0;
             ival[i * ww + j] = c > 0 ? E : (c < 0 ? -E : 0.0);
         }
@@ -627,7 +668,7 @@ int64_t gbnn_replay(const uint8_t *state, int64_t h, int64_t w, const int32_t *l
                     int64_t history, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                     int64_t nw, double beta, double E, double *x_out, double *ival_out) {
     return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                  beta, E, x_out, ival_out, BOUND_NONE, NULL, 0);
+                  beta, E, x_out, ival_out, BOUND_NONE, NULL, 0, NULL);
 }
 
 /* gbnn_replay for an escape from a cell of layer d of its DAG (of that depth, whose reach
@@ -641,7 +682,7 @@ int64_t gbnn_replay_escape(const uint8_t *state, int64_t h, int64_t w, const int
                            int64_t d) {
     const Reach R = {depth, r, reach};
     return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                  beta, E, x_out, ival_out, BOUND_NONE, &R, d);
+                  beta, E, x_out, ival_out, BOUND_NONE, &R, d, NULL);
 }
 
 /* A bound of the faithful landscape x(t) on the window: the replay of gbnn_replay started from,
@@ -661,7 +702,7 @@ int64_t gbnn_replay_bound(const uint8_t *state, int64_t h, int64_t w, const int3
                           double *x_out, double *ival_out, int64_t bound) {
     if (bound != BOUND_LOWER && bound != BOUND_UPPER) return ERR_MEMORY - 1;
     return replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, history, r, ox, oy, ow, nw,
-                  beta, E, x_out, ival_out, bound, NULL, 0);
+                  beta, E, x_out, ival_out, bound, NULL, 0, NULL);
 }
 
 /* kernels.escape: deadlock escape moves over the DAG, one window update after each move. x (the
@@ -757,7 +798,8 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
                             const int64_t *bounds, int64_t r, const int64_t *ox, const int64_t *oy, const double *ow,
                             int64_t nw, double beta, double E, const double *turn, int32_t *px,
                             int32_t *py, uint8_t *kinds, uint8_t *overlaps, int32_t *log,
-                            int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok, int64_t *out2) {
+                            int64_t log_cap, int64_t n_max, const uint8_t *sweep_ok, int64_t *out2,
+                            const int64_t *win) {
     CAT(3);
     Map mm = {state, h, w}, *m = &mm;
     Out o = {px, py, kinds, overlaps, log, log_cap};
@@ -785,6 +827,15 @@ static int64_t escape_bounded(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         int nc = 0, ks[8];
         double clo[8], chi[8], ct[8];
         int edge = 0;
+        if (win != NULL) { /* a candidate near the capped window's edge: gbnn_escape stops there */
+            for (int k = 0; k < 8 && !edge; k++) {
+                if (!allowed(m, cx, cy_, k)) continue;
+                int64_t i = cy_ + DY[k], j = cx + DX[k];
+                if (i - dy0 < 0 || j - dx0 < 0 || i - dy0 >= dh || j - dx0 >= dw || dag[(i - dy0) * dw + j - dx0] != d) continue;
+                if (i < win[0] || i >= win[1] || j < win[2] || j >= win[3]) edge = 1;
+            }
+            if (edge) { status = WINDOW; break; }
+        }
         for (int k = 0; k < 8; k++) {
             if (!allowed(m, cx, cy_, k)) continue;
             int64_t i = cy_ + DY[k] - dy0, j = cx + DX[k] - dx0;
@@ -876,9 +927,9 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         }
         int64_t t = regs[5], nlog = regs[6];
         int64_t e1 = replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r, ox, oy, ow, nw,
-                            beta, E, lo, ival, BOUND_LOWER, &R, dnow);
+                            beta, E, lo, ival, BOUND_LOWER, &R, dnow, NULL);
         int64_t e2 = e1 < 0 ? e1 : replay(state, h, w, log, log_cap, nlog, y0, y1, x0, x1, t, hist, r,
-                                          ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, &R, dnow);
+                                          ox, oy, ow, nw, beta, E, hi, ival, BOUND_UPPER, &R, dnow, NULL);
         if (e1 < 0 || e2 < 0) {
             free(lo); free(hi); free(ival);
             return ERR_MEMORY;
@@ -888,7 +939,7 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         int64_t o2[2];
         status = escape_bounded(state, h, w, regs, dag, dh, dw, dy0, dx0, &R, lo, hi, ival, hh, ww, y0, x0,
                                 bounds, r, ox, oy, ow, nw, beta, E, turn, px, py, kinds, overlaps, log,
-                                log_cap, n_max, sweep_ok, o2);
+                                log_cap, n_max, sweep_ok, o2, NULL);
         free(lo); free(hi); free(ival);
         if (status < 0) return status;
         moves += o2[0];
@@ -902,6 +953,159 @@ int64_t gbnn_escape_certified(uint8_t *state, int64_t h, int64_t w, int64_t *reg
         }
         break;
     }
+    out2[0] = moves;
+    out2[1] = geo;
+    return status;
+}
+
+/* The escape on bounds of a capped window's landscape (past the work budget: planner/fast.py
+ * CAP_MARGIN, CAP_HISTORY), from the vehicle's cell on. The moves are those of gbnn_escape on
+ * the window seg[0..3] (map rows y0..y1-1, columns x0..x1-1), replayed from seg[4] (at least -1),
+ * which stops when a candidate lies within seg[5] cells of the window's edge (but the map's):
+ * bounds of that landscape decide them without replaying it. They are replayed as
+ * gbnn_escape_certified's (shape), on boxes clipped to the window, from no earlier than its start:
+ * the lower bound as there, the upper one from the Capped start (replay). Both hold for the same
+ * reasons as for the faithful landscape: the update is monotone, and their starts and pads are at
+ * or below, at or above the window's own. Returns WINDOW when a candidate nears the window's
+ * edge (gbnn_escape returns EDGE there, and the caller takes the window around the vehicle),
+ * UNCERTAIN when the bounds do not decide (the caller replays the window's landscape, as
+ * gbnn_escape would have it now), or escape_bounded's status; out2: moves made, geodesic moves. */
+int64_t gbnn_escape_capped(uint8_t *state, int64_t h, int64_t w, int64_t *regs, const int32_t *dag,
+                           int64_t dh, int64_t dw, int64_t dy0, int64_t dx0, int64_t depth, int64_t r,
+                           const int64_t *ox, const int64_t *oy, const double *ow, int64_t nw, double beta,
+                           double E, const double *turn, int32_t *px, int32_t *py, uint8_t *kinds,
+                           uint8_t *overlaps, int32_t *log, int64_t log_cap, int64_t n_max,
+                           const uint8_t *sweep_ok, const double *shape, int64_t *out2,
+                           const int64_t *reach, const int64_t *seg) {
+    const int64_t sy0 = seg[0], sy1 = seg[1], sx0 = seg[2], sx1 = seg[3], st0 = seg[4], kin = seg[5];
+    const int64_t win[4] = {sy0 == 0 ? 0 : sy0 + kin, sy1 == h ? h : sy1 - kin,
+                            sx0 == 0 ? 0 : sx0 + kin, sx1 == w ? w : sx1 - kin};
+    const double margin = shape[0], slope = shape[1], hist0 = shape[2], retry = shape[4];
+    const int64_t edge = (int64_t)shape[3], tries = (int64_t)shape[5];
+    out2[0] = out2[1] = 0;
+    /* D over the window padded by r: the sources are the window's cells that were not covered
+     * or an obstacle at st0 or changed since, and the uncovered cells of its pad */
+    const int64_t SH = sy1 - sy0 + 2 * r, SW = sx1 - sx0 + 2 * r, nq = SH + SW;
+    int32_t *dist = malloc(sizeof(int32_t) * SH * SW);
+    uint8_t *touched = calloc(SH * SW, 1);
+    double *qpow = malloc(sizeof(double) * (nq + 1));
+    if (!dist || !touched || !qpow) {
+        free(dist); free(touched); free(qpow);
+        return ERR_MEMORY;
+    }
+    const int32_t *lt = log, *lc = log + log_cap;
+    int64_t nlog = regs[6], lo = 0, hi = nlog;
+    while (lo < hi) {
+        int64_t mid = (lo + hi) / 2;
+        if (lt[mid] <= st0) lo = mid + 1;
+        else hi = mid;
+    }
+    for (int64_t j = lo; j < nlog; j++) {
+        int64_t c = lc[j], fy = c / w - sy0 + r, fx = c % w - sx0 + r;
+        if (fy >= 0 && fy < SH && fx >= 0 && fx < SW) touched[fy * SW + fx] = 1;
+    }
+    const int32_t FAR = DIST_FAR;
+    for (int64_t pi = 0; pi < SH; pi++)
+        for (int64_t pj = 0; pj < SW; pj++) {
+            int64_t y = sy0 - r + pi, x = sx0 - r + pj;
+            int src = 0;
+            if (y >= 0 && y < h && x >= 0 && x < w) {
+                uint8_t st = state[y * w + x];
+                if (y >= sy0 && y < sy1 && x >= sx0 && x < sx1)
+                    src = touched[pi * SW + pj] || st == UNC;
+                else
+                    src = st == UNC;
+            }
+            dist[pi * SW + pj] = src ? 0 : FAR;
+        }
+    for (int64_t pi = 0; pi < SH; pi++) /* Chebyshev distances: two passes */
+        for (int64_t pj = 0; pj < SW; pj++) {
+            int32_t *d = dist + pi * SW + pj, b = *d;
+            if (b == 0) continue;
+            if (pj > 0 && d[-1] + 1 < b) b = d[-1] + 1;
+            if (pi > 0) {
+                const int32_t *u = d - SW;
+                if (u[0] + 1 < b) b = u[0] + 1;
+                if (pj > 0 && u[-1] + 1 < b) b = u[-1] + 1;
+                if (pj + 1 < SW && u[1] + 1 < b) b = u[1] + 1;
+            }
+            *d = b;
+        }
+    for (int64_t pi = SH - 1; pi >= 0; pi--)
+        for (int64_t pj = SW - 1; pj >= 0; pj--) {
+            int32_t *d = dist + pi * SW + pj, b = *d;
+            if (b == 0) continue;
+            if (pj + 1 < SW && d[1] + 1 < b) b = d[1] + 1;
+            if (pi + 1 < SH) {
+                const int32_t *u = d + SW;
+                if (u[0] + 1 < b) b = u[0] + 1;
+                if (pj > 0 && u[-1] + 1 < b) b = u[-1] + 1;
+                if (pj + 1 < SW && u[1] + 1 < b) b = u[1] + 1;
+            }
+            *d = b;
+        }
+    for (int64_t q = 0; q < SH * SW; q++) /* in updates: an update reaches r cells */
+        if (dist[q] > 0 && dist[q] < FAR) dist[q] = (int32_t)((dist[q] + r - 1) / r);
+    double wsum = 0.0;
+    for (int64_t k = 0; k < nw; k++) wsum += ow[k];
+    /* q = beta sum W, rounded up with room for the rounding of the sums (as the ceiling) when
+     * sum W < 1 (then s < 1 and g(s) = beta s); otherwise only the exact zeros are used */
+    const double qq = wsum * (1.0 + 1e-9) < 1.0 ? beta * wsum * (1.0 + 1e-9) : 1.0;
+    qpow[0] = 1.0;
+    for (int64_t k = 1; k <= nq; k++) qpow[k] = qq < 1.0 ? qpow[k - 1] * qq : 1.0;
+    free(touched);
+    const Capped C = {sy0, sy1, sx0, sx1, st0, dist, qpow, nq};
+    const Reach R = {depth, r, reach};
+    int64_t moves = 0, geo = 0, status = STUCK, tried = 0;
+    double f = 1.0;
+    for (;;) {
+        int64_t cx = regs[0], cy_ = regs[1];
+        int64_t dnow = dag[(cy_ - dy0) * dw + cx - dx0], left = depth - dnow;
+        int64_t mg = left + (int64_t)(margin * f);
+        int64_t y0 = cy_ - mg > sy0 ? cy_ - mg : sy0, y1 = cy_ + mg + 1 < sy1 ? cy_ + mg + 1 : sy1;
+        int64_t x0 = cx - mg > sx0 ? cx - mg : sx0, x1 = cx + mg + 1 < sx1 ? cx + mg + 1 : sx1;
+        int64_t hh = y1 - y0, ww = x1 - x0, HW = (hh + 2 * r) * (ww + 2 * r);
+        int64_t t = regs[5];
+        int64_t hist = (int64_t)(slope * f * (double)left + hist0 * f);
+        if (hist > t - st0) hist = t - st0; /* from no earlier than the window's start */
+        double *lb = malloc(sizeof(double) * HW), *ub = malloc(sizeof(double) * HW),
+               *ival = malloc(sizeof(double) * hh * ww);
+        if (!lb || !ub || !ival) {
+            free(lb); free(ub); free(ival);
+            status = ERR_MEMORY;
+            break;
+        }
+        int64_t nl = regs[6];
+        int64_t e1 = replay(state, h, w, log, log_cap, nl, y0, y1, x0, x1, t, hist, r, ox, oy, ow, nw,
+                            beta, E, lb, ival, BOUND_LOWER, &R, dnow, NULL);
+        int64_t e2 = e1 < 0 ? e1 : replay(state, h, w, log, log_cap, nl, y0, y1, x0, x1, t, hist, r,
+                                          ox, oy, ow, nw, beta, E, ub, ival, BOUND_UPPER, &R, dnow, &C);
+        if (e1 < 0 || e2 < 0) {
+            free(lb); free(ub); free(ival);
+            status = ERR_MEMORY;
+            break;
+        }
+        /* the box's edge: none where it is the window's (its pad is the window's own) */
+        const int64_t bounds[4] = {y0 == sy0 ? 0 : edge, y1 == sy1 ? hh : hh - edge,
+                                   x0 == sx0 ? 0 : edge, x1 == sx1 ? ww : ww - edge};
+        int64_t o2[2];
+        status = escape_bounded(state, h, w, regs, dag, dh, dw, dy0, dx0, &R, lb, ub, ival, hh, ww, y0, x0,
+                                bounds, r, ox, oy, ow, nw, beta, E, turn, px, py, kinds, overlaps, log,
+                                log_cap, n_max, sweep_ok, o2, win);
+        free(lb); free(ub); free(ival);
+        if (status < 0) break;
+        moves += o2[0];
+        geo += o2[1];
+        if (status == EDGE && o2[0] > 0) continue;
+        if (status == UNCERTAIN || status == EDGE) {
+            if (tried >= tries) { status = UNCERTAIN; break; }
+            tried++;
+            f *= retry;
+            continue;
+        }
+        break;
+    }
+    free(dist); free(qpow);
     out2[0] = moves;
     out2[1] = geo;
     return status;

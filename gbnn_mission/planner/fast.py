@@ -84,6 +84,15 @@ BOUND_EDGE = 3
 #: of their value (measured on the 1000x1000 map): a bound resolves that with about 25 updates
 #: of history, which a retry at 2 times did not reach.
 BOUND_TRIES, BOUND_RETRY = 1, 3.5
+#: Escapes past the work budget (capped windows), C loop only (native/driver.c): a window taken
+#: this close to the frontier (the DAG's depth left, in moves) is first tried on bounds of its
+#: landscape (kernels.c gbnn_escape_capped, the bounds' sizes above), and replayed only when they
+#: do not decide; one farther out is replayed. Nearer the frontier the bounds decide most moves
+#: on boxes much smaller than the window (on the 2 km survey 30 or 35 took the fewest cells: 147.5 M
+#: in all against 150.2 M at 25 and 153.6 M at 45; every window on bounds 166.6 M, none 161.5 M).
+CAPPED_BOUND_LEFT = 32
+#: Whether the C loop tries capped windows on bounds at all (CAPPED_BOUND_LEFT).
+CAPPED_BOUNDED = True
 #: Below this many cells x moves, landscape snapshots replay the whole history (exact).
 EXACT_SNAPSHOT = 5e7
 #: Moves between progress reports of :meth:`FastGBNNPlanner.run`.
@@ -204,7 +213,7 @@ class FastGBNNPlanner(CoveragePlanner):
         self._bounds_ok = (engine == "c" and p.E >= 1.0 and p.E > p.weight_sum()
                            and all(w > 0 for w in self._win.ow))
         self._bound_shape = np.array([BOUND_MARGIN, BOUND_SLOPE, BOUND_HISTORY, BOUND_EDGE,
-                                      BOUND_RETRY, BOUND_TRIES], dtype=np.float64)
+                                      BOUND_RETRY, BOUND_TRIES, CAPPED_BOUND_LEFT], dtype=np.float64)
         self._scratch = None
         self._fresh: dict[int, None] = {}
         self._settings = None   # the C loop's (ckernels.Settings), made at its first run
@@ -212,8 +221,10 @@ class FastGBNNPlanner(CoveragePlanner):
         #: of UNCERTAIN fell back to the landscape): which moves the bounds decided, for tests
         self.bound_statuses: list[int] = []
         #: seconds the C loop spent in its sweeps, DAG searches, escapes on bounds, landscape
-        #: replays and escapes on the landscape (bench/planner_time.py prints them)
-        self.c_loop_seconds = np.zeros(5)
+        #: replays and escapes on the landscape (bench/planner_time.py prints them); then two
+        #: counts: the capped escapes' moves decided by bounds, and their windows replayed after
+        #: the bounds did not decide (CAPPED_BOUND_LEFT)
+        self.c_loop_seconds = np.zeros(7)
         self._ready = True
 
     # -- buffers that stand for base's lists --------------------------------------------------
@@ -368,7 +379,8 @@ class FastGBNNPlanner(CoveragePlanner):
             self._settings = k.Settings(
                 advance=self.advance, use_templates=int(self.use_templates), ntmpl=self._tmpl.shape[0],
                 lane_cov=int(self._lane_cov), ext_cells=EXTENSION_CELLS, r=wl.r, nw=wl.ow.shape[0],
-                bounds_ok=int(self._bounds_ok), margin=MARGIN, history=HISTORY, cap_margin=CAP_MARGIN,
+                bounds_ok=int(self._bounds_ok) * (1 + 2 * int(CAPPED_BOUNDED)),  # 2: capped windows too
+                margin=MARGIN, history=HISTORY, cap_margin=CAP_MARGIN,
                 cap_history=CAP_HISTORY, bound_margin=BOUND_MARGIN, bound_history=BOUND_HISTORY,
                 bound_slope=BOUND_SLOPE, bound_gain=BOUND_GAIN, budget=float(self.budget),
                 beta=float(p.beta), E=float(p.E))
