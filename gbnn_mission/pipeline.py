@@ -10,7 +10,6 @@ place, :func:`run_planner`, so the planning mode and the sweep can be switched.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from operator import attrgetter
 
 import numpy as np
 import shapely
@@ -348,18 +347,14 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
 
 
 def map_layers(grid: SurveyGrid, missions, launch_latlon, *, swept: "SweptFigures | None" = None) -> MapLayers:
-    track = [(launch_latlon[1], launch_latlon[0])]
-    for m in missions:
-        for it in m.items[1:]:
-            if it.has_position and (it.lon, it.lat) != track[-1]:
-                track.append((it.lon, it.lat))
-    keep = tuple(Keepout(grid.geometry_to_lonlat(k.geometry), k.label, k.clearance_m, k.source, k.cause)
-                 for k in grid.keepouts)
-    extra = {} if swept is None else {"swath": grid.geometry_to_lonlat(swept.swept_m),
-                                      "unswept": grid.geometry_to_lonlat(swept.unswept_m),
-                                      "swept_share": swept.share}
-    return MapLayers(grid.survey.name, grid.survey.area, keep, tuple(track), tuple(missions), grid.epsg,
-                     **extra)
+    lat, lon = _positions(missions, launch_latlon)
+    track = ((launch_latlon[1], launch_latlon[0]), *zip(lon[1:].tolist(), lat[1:].tolist()))
+    # every geometry to lon/lat in one transform: the keepouts, then the swept and unswept water
+    shown = [k.geometry for k in grid.keepouts] + ([] if swept is None else [swept.swept_m, swept.unswept_m])
+    ll = grid.geometries_to_lonlat(shown)
+    keep = tuple(Keepout(g, k.label, k.clearance_m, k.source, k.cause) for g, k in zip(ll, grid.keepouts))
+    extra = {} if swept is None else {"swath": ll[-2], "unswept": ll[-1], "swept_share": swept.share}
+    return MapLayers(grid.survey.name, grid.survey.area, keep, track, tuple(missions), grid.epsg, **extra)
 
 
 def _ring(ring) -> tuple:
@@ -398,16 +393,14 @@ def covered_area_m2(grid: SurveyGrid, covered: np.ndarray, cell_areas=None) -> f
 
 
 def _item_fields(missions, *fields: str) -> list[np.ndarray]:
-    """The ``fields`` (float arrays) of every item of ``missions`` but each part's home: read
-    at C speed (``attrgetter``), not through a Python frame per item."""
-    items = [it for m in missions for it in m.items[1:]]
-    return [np.fromiter(map(attrgetter(f), items), dtype=float, count=len(items)) for f in fields]
+    """The ``fields`` (float arrays) of every item of ``missions`` but each part's home
+    (:meth:`Mission.column`: read at C speed once per part and field)."""
+    return [np.concatenate([m.column(f)[1:] for m in missions]) if missions else np.zeros(0) for f in fields]
 
 
-def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
-    """The waypoint track the missions sail, in projected metres: the launch point, then every
-    positioned item of every part (a part starts where the last ended: that point once; points
-    within 1 cm of the last are one point)."""
+def _positions(missions, launch_latlon) -> tuple[np.ndarray, np.ndarray]:
+    """(lat, lon) of the launch point, then of every positioned item of every part but a point
+    equal to the one before (a part starts where the last ended: that point once)."""
     command, x, y = _item_fields(missions, "command", "x", "y")
     # MissionItem.has_position, item by item, and its lat / lon (x / 1e7: the same division)
     at = (command < mavcodes.MAV_CMD_NAV_LAST) & (command != mavcodes.MAV_CMD_NAV_RETURN_TO_LAUNCH) \
@@ -417,7 +410,14 @@ def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
     # a point equal to the one before is no new point (the one before was kept, or was equal
     # to the point kept before it)
     new = np.r_[True, (lat[1:] != lat[:-1]) | (lon[1:] != lon[:-1])]
-    lat, lon = lat[new], lon[new]
+    return lat[new], lon[new]
+
+
+def track_metres(grid: SurveyGrid, missions, launch_latlon) -> np.ndarray:
+    """The waypoint track the missions sail, in projected metres: the launch point, then every
+    positioned item of every part (a part starts where the last ended: that point once; points
+    within 1 cm of the last are one point)."""
+    lat, lon = _positions(missions, launch_latlon)
     e, n = grid.lonlat_to_metres(lon, lat)
     pts = np.column_stack([np.atleast_1d(e), np.atleast_1d(n)])
     # the launch point at a cell centre and the first waypoint differ by the 1e-7 degree rounding

@@ -140,6 +140,11 @@ class SurveyGrid:
     def geometry_to_lonlat(self, geom: BaseGeometry) -> BaseGeometry:
         return shapely.transform(geom, lambda c: np.column_stack(self.metres_to_lonlat(c[:, 0], c[:, 1])))
 
+    def geometries_to_lonlat(self, geoms) -> np.ndarray:
+        """:meth:`geometry_to_lonlat` of each of ``geoms`` (an array of geometries), their
+        coordinates transformed in one call."""
+        return self.geometry_to_lonlat(np.asarray(geoms, dtype=object))
+
     # -- obstacles ---------------------------------------------------------------------------
 
     def blocked_cells(self, geometry_lonlat: BaseGeometry, clearance_m: float = 0.0) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from operator import attrgetter
 
 import numpy as np
@@ -129,6 +130,21 @@ class Mission:
 
     def __len__(self) -> int:
         return len(self.items)
+
+    def column(self, name: str) -> np.ndarray:
+        """The field ``name`` of every item (home first) as a read-only float array: read at C
+        speed (``attrgetter``) the first time, then kept (the report, the track and the map
+        read the same fields of thousands of items)."""
+        col = self._columns.get(name)
+        if col is None:
+            col = np.fromiter(map(attrgetter(name), self.items), dtype=float, count=len(self.items))
+            col.setflags(write=False)
+            self._columns[name] = col
+        return col
+
+    @cached_property
+    def _columns(self) -> dict[str, np.ndarray]:
+        return {}
 
     @property
     def home(self) -> MissionItem | None:

@@ -68,3 +68,13 @@ def test_mission_names_the_first_item_out_of_order():
     wps = MissionItem.waypoints(0, [(-42.0, 147.0)] * 4, -2.0)
     with pytest.raises(MissionError, match="item 2 has seq 3; seq must run 0..3"):
         Mission((wps[0], wps[1], wps[3], wps[2]))
+
+
+def test_column_is_each_items_field_as_floats_kept():
+    m = Mission.from_items([MissionItem.waypoint(0, -42.0, 147.0, 0.0).with_seq(0),
+                            *MissionItem.waypoints(1, [(-42.5, 147.25), (-42.75, 147.5)], -2.5)])
+    for name in ("x", "y", "z", "command", "seq"):
+        col = m.column(name)
+        assert col.dtype == float and col.tolist() == [float(getattr(it, name)) for it in m.items]
+        assert m.column(name) is col and not col.flags.writeable
+    assert Mission(()).column("x").shape == (0,)
