@@ -358,7 +358,8 @@ def map_layers(grid: SurveyGrid, missions, launch_latlon, *, swept: "SweptFigure
 
 
 def _ring(ring) -> tuple:
-    return tuple((float(lat), float(lon)) for lon, lat in list(ring.coords)[:-1])
+    c = shapely.get_coordinates(ring)[:-1]
+    return tuple(zip(c[:, 1].tolist(), c[:, 0].tolist()))
 
 
 def plan_fence(grid: SurveyGrid, launch_latlon, *, first_cell=None) -> PlanFence:
@@ -375,15 +376,13 @@ def plan_fence(grid: SurveyGrid, launch_latlon, *, first_cell=None) -> PlanFence
             corridor = leg.buffer(max(grid.cell_size, 5.0), quad_segs=4)
             area = shapely.union(area, grid.geometry_to_lonlat(corridor))
     inc = tuple(_ring(p.exterior) for p in shapely.get_parts(area))
-    exc, circles = [], []
-    for k in grid.keepouts:
-        if k.source is not None and k.source.geom_type == "Point" and k.clearance_m > 0:
-            circles.append((k.source.y, k.source.x, k.clearance_m))
-            continue
-        for part in shapely.get_parts(grid.geometry_to_lonlat(k.geometry.buffer(0) if
-                                                              k.geometry.area else k.geometry.buffer(0.1))):
-            exc.append(_ring(part.exterior))
-    return PlanFence(inc, tuple(exc), tuple(circles), ((launch_latlon[0], launch_latlon[1], 0.0),))
+    circle = [k.source is not None and k.source.geom_type == "Point" and k.clearance_m > 0 for k in grid.keepouts]
+    circles = tuple((k.source.y, k.source.x, k.clearance_m) for k, c in zip(grid.keepouts, circle) if c)
+    shapes = [k.geometry for k, c in zip(grid.keepouts, circle) if not c]
+    # each as its buffer(0), a line or a point without clearance grown by 10 cm; to lon/lat at once
+    grown = shapely.buffer(np.asarray(shapes, dtype=object), [0.0 if g.area else 0.1 for g in shapes], quad_segs=16)
+    exc = tuple(_ring(p.exterior) for p in shapely.get_parts(grid.geometries_to_lonlat(grown)))
+    return PlanFence(inc, exc, circles, ((launch_latlon[0], launch_latlon[1], 0.0),))
 
 
 def covered_area_m2(grid: SurveyGrid, covered: np.ndarray, cell_areas=None) -> float:
