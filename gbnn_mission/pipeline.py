@@ -17,7 +17,7 @@ import shapely
 from gbnn_mission.export.layers import MapLayers
 from gbnn_mission.export.qgc_plan import PlanFence
 from gbnn_mission.geo.gridding import MAX_CELLS, Beside, Keepout, SurveyGrid, grid_survey, with_edge_margin
-from gbnn_mission.geo.launch import DEFAULT_MAX_TRANSIT_M, leg_from_outside_ok, launch_entry
+from gbnn_mission.geo.launch import DEFAULT_MAX_TRANSIT_M, default_launch, launch_entry, leg_from_outside_ok
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.grid.gridmap import GridMap
 from gbnn_mission.mission import mavcodes
@@ -322,10 +322,7 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
     grid = grid_survey(survey, cell_size=cell_size, lane_angle=lane_angle, crs=crs, max_cells=max_cells)
     grid = with_edge_margin(grid, edge_margin)
     if start_latlon is None:
-        xs, ys = np.nonzero(grid.navigable.T)  # x-major: first lane, lowest cell
-        start = (int(xs[0]), int(ys[0]))
-        lon, lat = grid.cell_to_lonlat([start])[0]
-        start_latlon = (float(lat), float(lon))
+        start, start_latlon = default_launch(grid)
     else:
         start = launch_entry(grid, *start_latlon, max_transit_m=max_transit_m).cell
     # the report's covered area needs, for each cell across the survey's edge, its square's

@@ -143,6 +143,20 @@ def launch_entry(grid: SurveyGrid, lat: float, lon: float, *, free: np.ndarray |
     return Launch(c, float(math.hypot(ce - e, cn - n)), outside)
 
 
+def default_launch(grid: SurveyGrid) -> tuple[Cell, tuple[float, float]]:
+    """The launch point when none is given, as (cell, (lat, lon)): the centre of the first
+    navigable cell in lane order (the lowest cell of the first lane that has one). Raises
+    :class:`GeometryError` when no cell is navigable."""
+    nav = grid.navigable
+    lanes = nav.any(axis=0)
+    if not lanes.any():
+        raise GeometryError(f"{grid.survey.name}: the survey has no navigable cell to launch from")
+    x = int(np.argmax(lanes))
+    cell = (x, int(np.argmax(nav[:, x])))
+    lon, lat = grid.cell_to_lonlat([cell])[0]
+    return cell, (float(lat), float(lon))
+
+
 def entry_cell(grid: SurveyGrid, lat: float, lon: float, **kw) -> Cell:
     """The first cell of :func:`launch_entry` (kept for callers that need only the cell)."""
     return launch_entry(grid, lat, lon, **kw).cell
