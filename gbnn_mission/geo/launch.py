@@ -75,26 +75,53 @@ def leg_from_outside_ok(area: BaseGeometry, p, q) -> bool:
     return len(out) == 0 or (len(out) == 1 and out[0].distance(Point(p)) < 1e-6)
 
 
-def _first_clear(grid: SurveyGrid, e: float, n: float, cells: np.ndarray, keep: BaseGeometry,
-                 blocked=None) -> int | None:
-    """Index into ``cells`` (nearest first) of the first whose leg from (e, n) is clear."""
-    centres = grid.cell_to_metres(cells)
+def _nearest_first(grid: SurveyGrid, mask: np.ndarray, e: float, n: float, batch: int = 512):
+    """The cells of ``mask`` ([y, x] bool) as (cells (k, 2) x, y, their centres in metres),
+    ``batch`` at a time, nearest (e, n) first: the order of a stable sort of every cell's
+    distance (ties in row-major order). Found in windows around the point, four times wider
+    each round, so that a million cells are neither measured nor sorted when the nearest few
+    hundred hold the answer."""
+    s, (h, w) = grid.cell_size, mask.shape
+    u, v = (float(c) for c in grid.frame.to_grid(e, n))
+    reach, done = 32.0 * s, -np.inf
+    while True:
+        x0, x1 = max(0, math.floor((u - reach) / s) - 1), min(w, math.ceil((u + reach) / s) + 1)
+        y0, y1 = max(0, math.floor((v - reach) / s) - 1), min(h, math.ceil((v + reach) / s) + 1)
+        whole = x0 == 0 and y0 == 0 and x1 == w and y1 == h
+        ys, xs = cells_where(mask[y0:y1, x0:x1])
+        cells = np.column_stack([xs + x0, ys + y0])   # row-major, as over the whole mask
+        centres = grid.cell_to_metres(cells)
+        d = np.hypot(centres[:, 0] - e, centres[:, 1] - n)
+        # a centre outside the window is more than ``reach`` from the point across or along the
+        # lanes, so farther in metres than ``bound`` (rounding of the frame's rotation aside)
+        bound = np.inf if whole else reach * (1 - 1e-9) - 1e-6
+        new = np.flatnonzero((d > done) & (d <= bound))
+        order = new[np.argsort(d[new], kind="stable")]
+        for lo in range(0, len(order), batch):
+            idx = order[lo:lo + batch]
+            yield cells[idx], centres[idx]
+        if whole:
+            return
+        done, reach = bound, reach * 4
+
+
+def _first_clear(grid: SurveyGrid, e: float, n: float, mask: np.ndarray, keep: BaseGeometry,
+                 blocked=None) -> tuple[int, int] | None:
+    """The cell of ``mask`` nearest (e, n) whose leg from there is clear, or None."""
     area = grid.area_m
     shapely.prepare(area)
     if not keep.is_empty:
         shapely.prepare(keep)
-    order = np.argsort(np.hypot(centres[:, 0] - e, centres[:, 1] - n), kind="stable")
-    for lo in range(0, len(order), 512):  # nearest first, a batch of legs at a time
-        idx = order[lo:lo + 512]
-        legs = shapely.linestrings(np.stack([np.broadcast_to([e, n], (len(idx), 2)), centres[idx]], axis=1))
-        ok = ~shapely.intersects(keep, legs) if not keep.is_empty else np.ones(len(idx), bool)
+    for cells, centres in _nearest_first(grid, mask, e, n):  # a batch of legs at a time
+        legs = shapely.linestrings(np.stack([np.broadcast_to([e, n], (len(cells), 2)), centres], axis=1))
+        ok = ~shapely.intersects(keep, legs) if not keep.is_empty else np.ones(len(cells), bool)
         inside = shapely.covers(area, legs)
         for j in np.flatnonzero(ok):
-            if not inside[j] and not leg_from_outside_ok(area, (e, n), tuple(centres[idx[j]])):
+            if not inside[j] and not leg_from_outside_ok(area, (e, n), tuple(centres[j])):
                 continue
             if blocked is not None and blocked(legs[j]):
                 continue
-            return int(idx[j])
+            return (int(cells[j, 0]), int(cells[j, 1]))
     return None
 
 
@@ -130,15 +157,12 @@ def launch_entry(grid: SurveyGrid, lat: float, lon: float, *, free: np.ndarray |
         raise GeometryError(f"{where} is {outside:.0f} m from the survey area, farther than "
                             f"{limit} {max_transit_m:g} m; launch closer or raise {limit}")
     mask = grid.navigable if free is None else free
-    ys, xs = cells_where(mask)
-    if len(xs) == 0:
+    if not mask.any():
         raise GeometryError(f"{where}: the survey has no navigable cell to sail to")
-    cells = np.column_stack([xs, ys])
-    i = _first_clear(grid, e, n, cells, keep, blocked)
-    if i is None:
+    c = _first_clear(grid, e, n, mask, keep, blocked)
+    if c is None:
         raise GeometryError(f"{where}: no navigable cell can be reached in a straight leg clear of "
                             "the obstacles (and, inside the survey, of its edge); move the launch point")
-    c = (int(cells[i, 0]), int(cells[i, 1]))
     ce, cn = grid.cell_to_metres([c])[0]
     return Launch(c, float(math.hypot(ce - e, cn - n)), outside)
 
