@@ -1113,21 +1113,287 @@ int64_t gbnn_escape_capped(uint8_t *state, int64_t h, int64_t w, int64_t *regs, 
 
 /* ---- the shortest-path DAG --------------------------------------------------------------- */
 
+/* The deep searches' A* (gbnn_dag_search). The DAG is the set of cells on shortest paths from
+ * the vehicle to the nearest uncovered cells, D moves away: every one of them has g + h <= D for
+ * any h at most the distance to the uncovered cells, so a search that visits the cells in order
+ * of g + h, while it is at most D, finds the same D, the same distances on every such cell and
+ * the same DAG as the breadth-first search, from fewer cells when h is close. h here: the
+ * Chebyshev distance to the blocks of HB x HB cells holding an uncovered cell (a lower bound of
+ * the moves to one, and it changes by at most 1 a move, so g + h never decreases along a search
+ * that takes the least g + h first and a cell it takes has its least g). */
+#define HB_SHIFT 4
+#define HB (1 << HB_SHIFT)
+/* The breadth-first search turns to A* past this depth: its blocks cost a pass over the map
+ * (0.15-0.3 ms), and a cell it visits about twice a breadth-first one. On the 2 km survey it
+ * visits 0.9 M cells where breadth first visits 2.5 M (40: 0.7 M, 100: 1.2 M). */
+#define ASTAR_DEPTH 64
+
+typedef struct {
+    int32_t *a;
+    int64_t n, cap;
+} Vec;
+
+static int vec_push(Vec *v, int32_t x) {
+    if (v->n == v->cap) {
+        int64_t cap = v->cap ? 2 * v->cap : 256;
+        int32_t *a = realloc(v->a, sizeof(int32_t) * cap);
+        if (!a) return ERR_MEMORY;
+        v->a = a;
+        v->cap = cap;
+    }
+    v->a[v->n++] = x;
+    return 0;
+}
+
+/* The blocks: bd[b] the Chebyshev distance in blocks to the nearest block with an uncovered cell
+ * (0: it has one; DIST_FAR: none has), and which of the blocks at that distance have one: bits
+ * 0-3 the sides (rows +k, -k, columns +k, -k, the other coordinate strictly within), 4-7 the
+ * corners (+k +k, +k -k, -k +k, -k -k). */
+typedef struct {
+    int64_t nbh, nbw;
+    int32_t *bd;
+    uint8_t *fl;
+} Blocks;
+
+static int64_t blocks_make(const uint8_t *state, int64_t h, int64_t w, Blocks *B) {
+    const int64_t nbh = (h + HB - 1) >> HB_SHIFT, nbw = (w + HB - 1) >> HB_SHIFT, nb = nbh * nbw;
+    B->nbh = nbh;
+    B->nbw = nbw;
+    B->bd = malloc(sizeof(int32_t) * nb);
+    B->fl = calloc(nb, 1);
+    uint8_t *occ = calloc(nb, 1);
+    int32_t *rowp = malloc(sizeof(int32_t) * nbh * (nbw + 1)), *colp = malloc(sizeof(int32_t) * nbw * (nbh + 1));
+    if (!B->bd || !B->fl || !occ || !rowp || !colp) {
+        free(occ); free(rowp); free(colp);
+        return ERR_MEMORY;
+    }
+    for (int64_t y = 0; y < h; y++) { /* a block's 16 bytes at a time (vectorised) */
+        const uint8_t *row = state + y * w;
+        uint8_t *o = occ + (y >> HB_SHIFT) * nbw;
+        int64_t jb = 0;
+        for (; (jb + 1) * HB <= w; jb++) {
+            const uint8_t *p = row + jb * HB;
+            unsigned z = 0;
+            for (int k = 0; k < HB; k++) z |= p[k] == UNC;
+            o[jb] |= (uint8_t)z;
+        }
+        for (int64_t x = jb * HB; x < w; x++)
+            if (row[x] == UNC) o[x >> HB_SHIFT] = 1;
+    }
+    const int32_t FAR = DIST_FAR;
+    int32_t *bd = B->bd;
+    for (int64_t q = 0; q < nb; q++) bd[q] = occ[q] ? 0 : FAR;
+    for (int64_t i = 0; i < nbh; i++) /* Chebyshev distances: two passes */
+        for (int64_t j = 0; j < nbw; j++) {
+            int32_t *d = bd + i * nbw + j, b = *d;
+            if (b == 0) continue;
+            if (j > 0 && d[-1] + 1 < b) b = d[-1] + 1;
+            if (i > 0) {
+                const int32_t *u = d - nbw;
+                if (u[0] + 1 < b) b = u[0] + 1;
+                if (j > 0 && u[-1] + 1 < b) b = u[-1] + 1;
+                if (j + 1 < nbw && u[1] + 1 < b) b = u[1] + 1;
+            }
+            *d = b;
+        }
+    for (int64_t i = nbh - 1; i >= 0; i--)
+        for (int64_t j = nbw - 1; j >= 0; j--) {
+            int32_t *d = bd + i * nbw + j, b = *d;
+            if (b == 0) continue;
+            if (j + 1 < nbw && d[1] + 1 < b) b = d[1] + 1;
+            if (i + 1 < nbh) {
+                const int32_t *u = d + nbw;
+                if (u[0] + 1 < b) b = u[0] + 1;
+                if (j > 0 && u[-1] + 1 < b) b = u[-1] + 1;
+                if (j + 1 < nbw && u[1] + 1 < b) b = u[1] + 1;
+            }
+            *d = b;
+        }
+    for (int64_t i = 0; i < nbh; i++) { /* prefix counts along the block rows and columns */
+        rowp[i * (nbw + 1)] = 0;
+        for (int64_t j = 0; j < nbw; j++) rowp[i * (nbw + 1) + j + 1] = rowp[i * (nbw + 1) + j] + occ[i * nbw + j];
+    }
+    for (int64_t j = 0; j < nbw; j++) {
+        colp[j * (nbh + 1)] = 0;
+        for (int64_t i = 0; i < nbh; i++) colp[j * (nbh + 1) + i + 1] = colp[j * (nbh + 1) + i] + occ[i * nbw + j];
+    }
+    for (int64_t i = 0; i < nbh; i++)
+        for (int64_t j = 0; j < nbw; j++) {
+            int64_t k = bd[i * nbw + j];
+            if (k == 0 || k >= FAR) continue;
+            unsigned f = 0;
+            int64_t lo = j - k + 1 > 0 ? j - k + 1 : 0, hi = j + k - 1 < nbw - 1 ? j + k - 1 : nbw - 1;
+            if (lo <= hi) { /* rows i + k and i - k, columns strictly within */
+                if (i + k < nbh && rowp[(i + k) * (nbw + 1) + hi + 1] - rowp[(i + k) * (nbw + 1) + lo] > 0) f |= 1u;
+                if (i - k >= 0 && rowp[(i - k) * (nbw + 1) + hi + 1] - rowp[(i - k) * (nbw + 1) + lo] > 0) f |= 2u;
+            }
+            lo = i - k + 1 > 0 ? i - k + 1 : 0;
+            hi = i + k - 1 < nbh - 1 ? i + k - 1 : nbh - 1;
+            if (lo <= hi) { /* columns j + k and j - k, rows strictly within */
+                if (j + k < nbw && colp[(j + k) * (nbh + 1) + hi + 1] - colp[(j + k) * (nbh + 1) + lo] > 0) f |= 4u;
+                if (j - k >= 0 && colp[(j - k) * (nbh + 1) + hi + 1] - colp[(j - k) * (nbh + 1) + lo] > 0) f |= 8u;
+            }
+            if (i + k < nbh && j + k < nbw && occ[(i + k) * nbw + j + k]) f |= 16u;
+            if (i + k < nbh && j - k >= 0 && occ[(i + k) * nbw + j - k]) f |= 32u;
+            if (i - k >= 0 && j + k < nbw && occ[(i - k) * nbw + j + k]) f |= 64u;
+            if (i - k >= 0 && j - k >= 0 && occ[(i - k) * nbw + j - k]) f |= 128u;
+            B->fl[i * nbw + j] = (uint8_t)f;
+        }
+    free(occ); free(rowp); free(colp);
+    return 0;
+}
+
+/* h: the Chebyshev distance from cell (x, y) to the blocks with an uncovered cell. Those at the
+ * nearest block distance k >= 1 are the nearest: a block k away is (k - 1) HB + 1 to k HB cells
+ * away, one k + 1 away more than k HB. A side block's distance is across its rows (or columns),
+ * the other coordinate being at most (k - 1) HB apart; a corner's the larger of the two. */
+static inline int64_t blocks_h(const Blocks *B, int64_t y, int64_t x) {
+    const int64_t b = (y >> HB_SHIFT) * B->nbw + (x >> HB_SHIFT), k = B->bd[b];
+    if (k == 0) return 0;
+    const int64_t oi = y & (HB - 1), oj = x & (HB - 1), kb = k << HB_SHIFT;
+    const int64_t s = kb - oi, n = kb - HB + oi + 1, e = kb - oj, ww = kb - HB + oj + 1;
+    const unsigned f = B->fl[b];
+    int64_t best = INT64_MAX;
+    if (f & 1u) best = s < best ? s : best;
+    if (f & 2u) best = n < best ? n : best;
+    if (f & 4u) best = e < best ? e : best;
+    if (f & 8u) best = ww < best ? ww : best;
+    if (f & 16u) { int64_t v = s > e ? s : e; best = v < best ? v : best; }
+    if (f & 32u) { int64_t v = s > ww ? s : ww; best = v < best ? v : best; }
+    if (f & 64u) { int64_t v = n > e ? n : e; best = v < best ? v : best; }
+    if (f & 128u) { int64_t v = n > ww ? n : ww; best = v < best ? v : best; }
+    return best;
+}
+
+/* gbnn_dag_search's A*, from its breadth-first search's state: the cells queue[0..head) taken, at
+ * their distances, and queue[head..tail) the layer at `depth` (none uncovered). Visits in order of
+ * g + h (buckets of equal g + h), appending each new cell to queue; marks the DAG cells (mark = 1)
+ * when an uncovered cell is found (at distance *D; -1 when none is reachable). *tail_: the new
+ * tail (every cell visited, each once, also on ERR_MEMORY). Returns 0, or ERR_MEMORY. */
+static int64_t dag_astar(const uint8_t *state, int64_t h, int64_t w, int32_t *dist, int32_t *queue,
+                         uint8_t *mark, int64_t head, int64_t *tail_, int64_t depth, int64_t *D) {
+    int64_t tail = *tail_;
+    Map mm = {(uint8_t *)state, h, w}, *m = &mm;
+    Blocks B = {0, 0, NULL, NULL};
+    Vec *bk = NULL, st = {NULL, 0, 0};
+    int64_t nbk = 0, status = ERR_MEMORY, found = -1, pending = 0;
+    *D = -1;
+    if (blocks_make(state, h, w, &B) < 0) goto done;
+#define PUSH(c_, g_, f_) do { /* an entry: the cell and its distance then */ \
+        int64_t f__ = (f_); \
+        if (f__ >= nbk) { \
+            int64_t nn = f__ + 64 > 2 * nbk ? f__ + 64 : 2 * nbk; \
+            Vec *b2 = realloc(bk, sizeof(Vec) * nn); \
+            if (!b2) goto done; \
+            memset(b2 + nbk, 0, sizeof(Vec) * (nn - nbk)); \
+            bk = b2; nbk = nn; \
+        } \
+        if (vec_push(&bk[f__], (int32_t)(c_)) < 0 || vec_push(&bk[f__], (int32_t)(g_)) < 0) goto done; \
+        pending++; \
+    } while (0)
+    int64_t fmin = INT64_MAX;
+    for (int64_t q = head; q < tail; q++) {
+        int64_t c = queue[q], y = c / w, x = c - y * w, hc = blocks_h(&B, y, x);
+        if (hc >= DIST_FAR) continue; /* no uncovered cell at all: nothing to find */
+        PUSH(c, depth, depth + hc);
+        fmin = depth + hc < fmin ? depth + hc : fmin;
+    }
+    for (int64_t f = fmin; pending > 0 && f < nbk; f++) {
+        if (found >= 0 && f > found) break;
+        Vec *v = &bk[f];
+        while (v->n > 0) {
+            v->n -= 2;
+            int64_t c = v->a[v->n], g = v->a[v->n + 1];
+            pending--;
+            if (dist[c] != g) continue; /* an older entry: c was reached sooner since */
+            int64_t y = (int32_t)c / (int32_t)w, x = c - y * w;
+            if (state[c] == UNC) {
+                if (found < 0) found = g;
+                continue;
+            }
+            if (found >= 0 && g >= found) continue;
+            unsigned mk = move_mask(m, x, y);
+            for (int k = 0; k < 8; k++) {
+                if (!(mk >> k & 1u)) continue;
+                int64_t n = c + DY[k] * w + DX[k], nd = g + 1;
+                if (dist[n] != -1 && dist[n] <= nd) continue;
+                if (dist[n] == -1) queue[tail++] = (int32_t)n;
+                dist[n] = (int32_t)nd;
+                int64_t ny = y + DY[k], nx = x + DX[k];
+                PUSH(n, nd, nd + blocks_h(&B, ny, nx));
+            }
+        }
+    }
+#undef PUSH
+    if (found >= 0) { /* the DAG: back from the uncovered cells at D, as gbnn_dag_search marks it */
+        for (int64_t q = 0; q < tail; q++) {
+            int64_t c = queue[q];
+            if (state[c] == UNC && dist[c] == found) {
+                mark[c] = 1;
+                if (vec_push(&st, (int32_t)c) < 0) goto done;
+            }
+        }
+        while (st.n > 0) {
+            int64_t c = st.a[--st.n];
+            int64_t y = (int32_t)c / (int32_t)w, x = c - y * w, dc = dist[c];
+            unsigned mk = move_mask(m, x, y);
+            for (int k = 0; k < 8; k++) {
+                if (mk >> k & 1u) {
+                    int64_t n = c + DY[k] * w + DX[k];
+                    if (dist[n] == dc - 1 && !mark[n]) {
+                        mark[n] = 1;
+                        if (vec_push(&st, (int32_t)n) < 0) goto done;
+                    }
+                }
+            }
+        }
+    }
+    *D = found;
+    status = 0;
+done:
+    *tail_ = tail;
+    for (int64_t i = 0; i < nbk; i++) free(bk[i].a);
+    free(bk); free(st.a); free(B.bd); free(B.fl);
+    return status;
+}
+
 /* kernels.shortest_path_dag, first half of kernels.escape_dag: the breadth-first search from
- * (sx, sy) and the marking of the DAG cells. dist (all -1), queue and mark (all 0) are flat
+ * (sx, sy) (A* past ASTAR_DEPTH: the same cells at the same depths) and the marking of the DAG
+ * cells. dist (all -1), queue and mark (all 0) are flat
  * scratch of the map's size. On return queue[0..n) holds the n DAG cells (flat indices, in
  * queue order) with their depths still in dist; every other cell's dist is -1 again and its
  * mark 0 (gbnn_dag_fill restores the rest). info receives ymin, ymax, xmin, xmax, depth.
  * Returns n (0: no uncovered cell is reachable). */
+static int64_t dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, int64_t sy,
+                          int32_t *dist, int32_t *queue, uint8_t *mark, int64_t *info, int use_astar);
+
 int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, int64_t sy,
                         int32_t *dist, int32_t *queue, uint8_t *mark, int64_t *info) {
+    return dag_search(state, h, w, sx, sy, dist, queue, mark, info, 1);
+}
+
+static int64_t dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, int64_t sy,
+                          int32_t *dist, int32_t *queue, uint8_t *mark, int64_t *info, int use_astar) {
     Map mm = {(uint8_t *)state, h, w}, *m = &mm;
     int64_t s = sy * w + sx;
     dist[s] = 0;
     queue[0] = (int32_t)s;
     int64_t head = 0, tail = 1, depth = 0;
-    int found = 0;
+    int found = 0, astar = 0;
     while (head < tail && !found) {
+        if (use_astar && depth >= ASTAR_DEPTH) { /* deep: on by A* (dag_astar), which marks the DAG */
+            int64_t D;
+            if (dag_astar(state, h, w, dist, queue, mark, head, &tail, depth, &D) < 0) {
+                for (int64_t q = 0; q < tail; q++) { /* out of memory: again, breadth first */
+                    dist[queue[q]] = -1;
+                    mark[queue[q]] = 0;
+                }
+                return dag_search(state, h, w, sx, sy, dist, queue, mark, info, 0);
+            }
+            found = D >= 0;
+            astar = 1;
+            break;
+        }
         int64_t layer_end = tail;
         while (head < layer_end) {
             int64_t c = queue[head++];
@@ -1147,7 +1413,7 @@ int64_t gbnn_dag_search(const uint8_t *state, int64_t h, int64_t w, int64_t sx, 
 #ifdef GBNN_COUNT
     gbnn_cnt[4] += (double)tail;
 #endif
-    if (found) {
+    if (found && !astar) {
         for (int64_t q = head; q < tail; q++) {
             int64_t c = queue[q];
             if (state[c] == UNC) mark[c] = 1;
