@@ -197,8 +197,9 @@ def build_route(path: np.ndarray, kinds, passable: np.ndarray | None = None, *,
     pending = []   # (slot in out_t, from, to, transit) of the pulled legs leg_ok must decide
     i, n = 0, len(cells) - 1
     special = (np.flatnonzero(is_transit | is_ext) if passable is not None else np.zeros(0, np.int64)).tolist()
-    # bytes: the move loop below reads single flags, far faster than from numpy arrays
-    tr_b, ext_b, fresh_b = is_transit.tobytes(), is_ext.tobytes(), fresh.tobytes()
+    # memoryviews: the move loop below reads single flags, far faster than from numpy arrays
+    # (and without copies of the million flags)
+    tr_b, ext_b, fresh_b = (memoryview(np.ascontiguousarray(a)) for a in (is_transit, is_ext, fresh))
     si = 0
     while i < n:
         si = bisect_left(special, i, si)
