@@ -26,8 +26,10 @@ from gbnn_mission.mission.duration import estimate_duration_s
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.metrics import path_metrics
 from gbnn_mission.path.route import Route, build_route, turn_angles
-from gbnn_mission.path.swath import (EdgeOptions, EdgeResult, cell_squares, complete_edges, margin_buffer, pass_shapes,
-                                    sail_area, unswept, water_m)
+from gbnn_mission.path.swath import (ROUNDING_M, SWATH_CHUNK, EdgeOptions, EdgeResult, cell_squares, complete_edges,
+                                    margin_buffer, pass_shapes, sail_area, unswept, water_m)
+from gbnn_mission.path.swath_long import polygons_of
+from gbnn_mission.path.swath_update import left_after
 from gbnn_mission.planner import plan
 from gbnn_mission.planner.base import SWEEPS, sweep_moves
 from gbnn_mission.planner.result import PlanResult
@@ -335,7 +337,7 @@ def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "
                           algorithm=algorithm, progress=progress, edges=edges, edge_margin=edge_margin)
     finally:
         areas.join()
-    swept = measure_swept(grid, track_metres(grid, gp.missions, start_latlon))
+    swept = measure_swept(grid, track_metres(grid, gp.missions, start_latlon), gp.edges)
     layers = map_layers(grid, gp.missions, start_latlon, swept=swept)
     return SurveyPlan(grid, gp.result, start_latlon, gp.missions, layers,
                       plan_fence(grid, start_latlon, first_cell=start),
@@ -452,17 +454,57 @@ class SweptFigures:
     water_m2: float
 
 
-def measure_swept(grid: SurveyGrid, track_m: np.ndarray) -> SweptFigures:
+def measure_swept(grid: SurveyGrid, track_m: np.ndarray, edges: EdgeResult | None = None) -> SweptFigures:
     """:class:`SweptFigures` of the exported track ``track_m`` (projected metres): the water
     left unswept (path/swath.py :func:`unswept`), its share, and the water swept as the water
-    less what is left (the same set as the water within the swath)."""
+    less what is left (the same set as the water within the swath). With ``edges`` (what the
+    edge stage did on the grid's own water, :func:`water_m`, with nothing swept before): from
+    the water its track left (:func:`exported_left`), not from the whole swath again."""
     water = water_m(grid)
-    left = unswept(track_m, water, grid.cell_size)
+    left = unswept(track_m, water, grid.cell_size) if edges is None or edges.left is None \
+        else exported_left(grid, track_m, edges, water)
     share = 1.0 if water.area == 0 else 1.0 - float(left.area / water.area)
     parts = shapely.get_parts(left)
     pieces = parts[(shapely.get_type_id(parts) == 3) & (shapely.area(parts) >= 1e-4)]
     return SweptFigures(shapely.difference(water, left), shapely.multipolygons(pieces) if len(pieces) else shapely.Polygon(),
                         share, float(water.area))
+
+
+def exported_left(grid: SurveyGrid, track_m: np.ndarray, edges: EdgeResult, water) -> object:
+    """The water (projected metres) the exported track ``track_m`` leaves, from the water the
+    edge stage's track left (``edges.left``, grid metres): a waypoint within 2 cm of a vertex of
+    that track is that vertex (the 1e-7 degree rounding of the waypoints undone: the swath's
+    radius has 1.2 cm for it, path/swath.py ROUNDING_M), and the legs the export added (the
+    launch point's, the way home) or merged (collinear waypoints) are taken off or put back
+    (path/swath_update.py :func:`left_after`). The water :func:`unswept` of the track so placed
+    leaves (to the polygons of round ends, and within 2 cm of the swath's edge)."""
+    fr = grid.frame
+    planned = np.asarray(edges.track, float)
+    tg = snapped(np.column_stack(fr.to_grid(track_m[:, 0], track_m[:, 1])), planned, 0.02)
+    parts = left_after(polygons_of(edges.left), planned, tg, fr.geometry_to_grid(water),
+                       grid.cell_size / 2 + ROUNDING_M, SWATH_CHUNK, close=0.02)
+    return fr.geometry_from_grid(shapely.multipolygons(parts) if len(parts) else shapely.Polygon())
+
+
+def snapped(pts: np.ndarray, to: np.ndarray, within: float) -> np.ndarray:
+    """``pts`` ((N, 2)), each point within ``within`` of a point of ``to`` ((M, 2)) moved onto
+    the nearest such one (the candidates of each found by its coordinate along the first axis)."""
+    pts = np.array(pts, float)
+    if not len(pts) or not len(to):
+        return pts
+    o = np.argsort(to[:, 0], kind="stable")
+    xs = to[o, 0]
+    lo = np.searchsorted(xs, pts[:, 0] - within, side="left")
+    n = np.searchsorted(xs, pts[:, 0] + within, side="right") - lo
+    i = np.repeat(np.arange(len(pts)), n)
+    j = o[np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + np.repeat(lo, n)]
+    d = np.hypot(*(to[j] - pts[i]).T)
+    keep = d <= within
+    i, j, d = i[keep], j[keep], d[keep]
+    best = np.lexsort((d, i))
+    first = best[np.r_[True, i[best][1:] != i[best][:-1]]] if len(best) else best
+    pts[i[first]] = to[j[first]]
+    return pts
 
 
 def swept_figures(swept: SweptFigures, *, edge_margin: float = 0.0) -> dict:

@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from shapely.geometry import shape
@@ -97,3 +98,12 @@ def test_track_and_waypoint_count_are_those_item_by_item(options):
     assert got.tobytes() == want.tobytes() and len(got) > 10
     n_wp = sum(sum(1 for it in m.items[1:] if it.command == mavlink.MAV_CMD_NAV_WAYPOINT) for m in p.missions)
     assert p.report["waypoint_count"] == n_wp - (len(p.missions) - 1)
+
+
+def test_snapped_moves_a_point_onto_the_nearest_vertex_within_reach_only():
+    from gbnn_mission.pipeline import snapped
+    to = np.array([[0.0, 0.0], [0.0, 0.015], [5.0, 5.0]])
+    pts = np.array([[0.004, 0.011], [5.03, 5.0], [0.001, -0.001], [9.0, 9.0]])
+    got = snapped(pts, to, 0.02)
+    assert got.tolist() == [[0.0, 0.015], [5.03, 5.0], [0.0, 0.0], [9.0, 9.0]]
+    assert snapped(pts, np.zeros((0, 2)), 0.02).tolist() == pts.tolist()

@@ -11,7 +11,7 @@ import pytest
 from gbnn_mission.geo.survey import Survey
 from gbnn_mission.mission.build import MissionOptions
 from gbnn_mission.path.swath import water_m
-from gbnn_mission.pipeline import plan_survey, track_metres
+from gbnn_mission.pipeline import measure_swept, plan_survey, track_metres
 from tests.checkers import check_legs_clear
 from tests.conftest import EXAMPLES
 from tests.path.test_swath import independent_share
@@ -64,6 +64,12 @@ def test_each_survey_sweeps_its_water_to_the_edges(name, cell, shared_scenarios,
     share = independent_share(track, water_m(g), cell)
     assert share >= target, f"{name} at {cell:g} m: {share:.4f} of the water swept (target {target})"
     assert r["swept_share"] == pytest.approx(share, abs=1e-3)
+    # the report's water left comes from the edge stage's (path/swath_update.py), with the
+    # waypoints' 1e-7 degree rounding undone: the exported track's whole swath leaves the same
+    # water to the 1 cm the rounding moves a waypoint
+    whole = measure_swept(g, track)
+    assert r["swept_share"] == pytest.approx(whole.share, abs=1e-6)
+    assert r["unswept_water_m2"] == pytest.approx(whole.water_m2 * (1 - whole.share), abs=1e-6 * whole.water_m2)
     # before issue 23 the same survey swept less: the centres' route, kept by edges=None
     old = plan_survey(survey, cell_size=cell, options=MissionOptions(depth=3), edges=None)
     assert old.report["swept_share"] < r["swept_share"]

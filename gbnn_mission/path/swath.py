@@ -25,7 +25,8 @@ The figures: docs/swath.md, from bench/swath.py.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import shapely
@@ -34,7 +35,8 @@ from shapely.geometry.base import BaseGeometry
 from gbnn_mission.path.insertion import apply as _apply
 from gbnn_mission.path.insertion import insertions as _insertions
 from gbnn_mission.path.local import Local
-from gbnn_mission.path.swath_long import distinct_runs, take_off_each, unswept_long
+from gbnn_mission.path.swath_long import distinct_runs, polygons_of, take_off_each, unswept_long
+from gbnn_mission.path.swath_update import left_after
 
 #: The swath's radius is half the spacing plus this (m): the exported waypoints are rounded to
 #: 1e-7 degree (at most 1.1 cm), so two lanes exactly one spacing apart may sweep a 1 cm sliver
@@ -171,12 +173,24 @@ class EdgeOptions:
 @dataclass(frozen=True)
 class EdgeResult:
     """The track (grid metres, (N, 2) u, v) and what was done: ``extended`` lane ends,
-    ``passes`` inserted, ``added_m`` path added."""
+    ``passes`` inserted, ``added_m`` path added; :attr:`left`, made when first asked for."""
 
     track: np.ndarray
     extended: int
     passes: int
     added_m: float
+    #: () -> the polygons of :attr:`left` (None: not known)
+    leaves: object = field(default=None, repr=False, compare=False)
+
+    @cached_property
+    def left(self) -> BaseGeometry | None:
+        """The water the track leaves (grid metres; of the water less what was swept already), as
+        :func:`unswept` of the track (to the polygons of round ends, and within 2 cm of the
+        swath's edge: path/swath_update.py); None if not known."""
+        if self.leaves is None:
+            return None
+        parts = self.leaves()
+        return shapely.multipolygons(parts) if len(parts) else shapely.Polygon()
 
 
 def _length(p: np.ndarray) -> float:
@@ -363,10 +377,11 @@ def _reach_inside(pts: np.ndarray, sgn: np.ndarray, reach: float, safe: BaseGeom
     return out
 
 
-def _pieces(left: BaseGeometry, spacing: float) -> np.ndarray:
-    """The polygons of ``left`` of at least :data:`MIN_PIECE_CELLS` of a cell."""
-    parts = shapely.get_parts(left)
-    return parts[(shapely.get_type_id(parts) == 3) & (shapely.area(parts) >= MIN_PIECE_CELLS * spacing * spacing)]
+def _pieces(left, spacing: float) -> np.ndarray:
+    """The polygons of ``left`` (a geometry or an array of polygons) of at least
+    :data:`MIN_PIECE_CELLS` of a cell."""
+    parts = polygons_of(left)
+    return parts[shapely.area(parts) >= MIN_PIECE_CELLS * spacing * spacing]
 
 
 def _contours(water_g, spacing: float):
@@ -516,10 +531,12 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     if p is not p0:
         left = unswept(p, water_g, spacing, swept=swept_g)
     q, passes = p, 0
+    parts = polygons_of(left)
+    gone = []   # the legs the passes took out (the transits they replaced, the legs they split)
     contours = safe_in = None
     # passes, then passes for what those left (a pass beside a piece may leave a corner of it)
     for _ in range(ROUNDS if options.passes else 0):
-        pieces = _pieces(left, spacing)
+        pieces = _pieces(parts, spacing)
         if not len(pieces):
             break
         if contours is None:
@@ -532,18 +549,24 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
         if not _all_inside(q, q2, safe):
             break
         # the water left less the swath of the new legs (a pass's, its connections'), each
-        # piece less those near it (path/swath_long.py take_off_each); the legs a pass replaces
-        # were transits, over water the lanes sweep. Only the pieces big enough for a pass are
-        # kept: a piece of a difference lies in a piece before it
-        left = shapely.multipolygons(take_off_each(pieces, swaths_of_new(q, q2, spacing)))
+        # piece less those near it (path/swath_long.py take_off_each). The passes of the next
+        # round are for what that leaves of the pieces big enough for one (a piece of a
+        # difference lies in a piece before it); the legs a pass took out were transits, over
+        # water the lanes mostly sweep, and what only they swept comes back below
+        parts = take_off_each(parts, swaths_of_new(q, q2, spacing))
+        gone.append(_new_legs(q2, q))
         q, tr, passes = q2, tr2, passes + len(ins)
     # a vertex within 2 cm of the one before would be the same waypoint once rounded to 1e-7
     # degree: dropped (the legs then move by under 2 cm, within the sail area's 5 cm inset)
     keep = np.r_[True, np.hypot(*np.diff(q, axis=0).T) > 0.02] if len(q) > 1 else np.ones(len(q), bool)
-    q = q[keep]
+    q1, q = q, q[keep]
     if made is not None:
         made.join()
-    return EdgeResult(q, moved, passes, _length(q) - _length(p0))
+
+    def leaves():   # the water the finished track leaves (path/swath_update.py), for the report
+        return left_after(parts, q1, q, water_g, spacing / 2 + ROUNDING_M, SWATH_CHUNK, swept=swept_g,
+                          gone=np.concatenate(gone) if gone else None, close=0.02)
+    return EdgeResult(q, moved, passes, _length(q) - _length(p0), leaves)
 
 
 def pass_shapes(water_g: BaseGeometry, safe: BaseGeometry, spacing: float):

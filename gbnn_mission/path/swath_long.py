@@ -30,7 +30,7 @@ from shapely.geometry.base import BaseGeometry
 STRIPS = 12
 
 
-def _leg_keys(p: np.ndarray) -> np.ndarray:
+def leg_keys(p: np.ndarray) -> np.ndarray:
     """Each leg of ``p`` as 32 bytes: its two ends in one order (either way round the same;
     + 0.0: -0.0 is 0.0)."""
     a, b = p[:-1], p[1:]
@@ -47,16 +47,24 @@ def distinct_runs(p: np.ndarray, chunk: int, *, before: np.ndarray | None = None
     if len(p) < 2:
         return np.zeros(0, dtype=object)
     a, b = p[:-1], p[1:]
-    key = _leg_keys(p)
+    key = leg_keys(p)
     _, first = np.unique(key, return_index=True)
     keep = np.zeros(len(a), bool)
     keep[first] = True
     keep &= np.any(a != b, axis=1)
     if before is not None and len(before) > 1:
-        keep &= ~np.isin(key, _leg_keys(np.asarray(before, float)))
+        keep &= ~np.isin(key, leg_keys(np.asarray(before, float)))
     idx = np.flatnonzero(keep)
     if not len(idx):   # no leg of any length: the track is one point, over and over
         return np.array([shapely.Point(p[0])], dtype=object) if before is None else np.zeros(0, dtype=object)
+    return runs_of(p, idx, chunk)
+
+
+def runs_of(p: np.ndarray, idx: np.ndarray, chunk: int) -> np.ndarray:
+    """The legs ``idx`` (sorted, unique) of track ``p`` as lines, a run of consecutive legs a
+    line of at most ``chunk`` legs."""
+    if not len(idx):
+        return np.zeros(0, dtype=object)
     brk = np.r_[True, np.diff(idx) != 1]
     run = np.cumsum(brk) - 1
     brk |= (np.arange(len(idx)) - np.flatnonzero(brk)[run]) % chunk == 0
@@ -66,7 +74,8 @@ def distinct_runs(p: np.ndarray, chunk: int, *, before: np.ndarray | None = None
                     dtype=object)
 
 
-def _polygons(g) -> np.ndarray:
+def polygons_of(g) -> np.ndarray:
+    """The polygons of ``g`` (a geometry or an array of them), none empty."""
     parts = shapely.get_parts(g)
     return parts[(shapely.get_type_id(parts) == 3) & ~shapely.is_empty(parts)]
 
@@ -82,7 +91,7 @@ def take_off(parts: np.ndarray, bufs) -> np.ndarray:
         near = (bnd[:, 0] <= x1) & (bnd[:, 2] >= x0) & (bnd[:, 1] <= y1) & (bnd[:, 3] >= y0)
         if not near.any():
             continue
-        new = _polygons(shapely.difference(shapely.multipolygons(parts[near]), b))
+        new = polygons_of(shapely.difference(shapely.multipolygons(parts[near]), b))
         parts = np.r_[parts[~near], new]
         bnd = np.r_[bnd[~near], shapely.bounds(new).reshape(-1, 4)]
     return parts
@@ -106,7 +115,7 @@ def take_off_each(parts: np.ndarray, bufs: np.ndarray) -> np.ndarray:
     for j in range(int(per.max())):
         k = nth == j
         out[pi[k]] = shapely.difference(out[pi[k]], bufs[bi[k]])
-    return _polygons(out)
+    return polygons_of(out)
 
 
 def unswept_long(p: np.ndarray, water: BaseGeometry, r: float, chunk: int, *,
@@ -124,7 +133,7 @@ def unswept_long(p: np.ndarray, water: BaseGeometry, r: float, chunk: int, *,
     nv = np.cumsum(shapely.get_num_coordinates(lines))
     half = int(np.searchsorted(nv, nv[-1] / 2)) if len(nv) else 0
     other = Beside(shapely.buffer, lines[half:], r, quad_segs=8)
-    left = take_off(_polygons(water), shapely.buffer(lines[:half], r, quad_segs=8))
+    left = take_off(polygons_of(water), shapely.buffer(lines[:half], r, quad_segs=8))
     left = take_off(left, other.result())
     return shapely.multipolygons(left) if len(left) else shapely.Polygon()
 
@@ -148,8 +157,8 @@ def _unswept_strips(lines: np.ndarray, water: BaseGeometry, r: float, beside, pi
         near = shapely.clip_by_rect(lines, a - r - 1e-3, y0 - r - 1.0, b + r + 1e-3, y1 + r + 1.0)
         near = near[~shapely.is_empty(near)]
         if part.is_empty or not len(near):
-            return _polygons(part)
-        return _polygons(shapely.difference(part, shapely.union_all(shapely.buffer(near, r, quad_segs=8))))
+            return polygons_of(part)
+        return polygons_of(shapely.difference(part, shapely.union_all(shapely.buffer(near, r, quad_segs=8))))
 
     def strips(ks) -> list:
         return [strip(edges[k], edges[k + 1]) for k in ks]
@@ -161,5 +170,5 @@ def _unswept_strips(lines: np.ndarray, water: BaseGeometry, r: float, beside, pi
         b = shapely.bounds(left)
         cut = ((b[:, 0, None] <= cuts + 1e-9) & (b[:, 2, None] >= cuts - 1e-9)).any(axis=1)
         if cut.any():
-            left = np.r_[left[~cut], _polygons(shapely.union_all(left[cut]))]
+            left = np.r_[left[~cut], polygons_of(shapely.union_all(left[cut]))]
     return shapely.multipolygons(left) if len(left) else shapely.Polygon()
