@@ -251,7 +251,7 @@ def touching_cells(geom_grid: BaseGeometry, s: float, shape) -> np.ndarray:
 
 
 #: Sides (cells) of the blocks the cell tests are first made on, coarse to fine (see :func:`_blocks`).
-_BLOCKS = (16, 4)
+_BLOCKS = (64, 16, 4)
 
 
 def _blocks(geom: BaseGeometry, s: float, x0: int, x1: int, y0: int, y1: int, *, inside,
