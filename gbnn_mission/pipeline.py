@@ -26,10 +26,8 @@ from gbnn_mission.mission.duration import estimate_duration_s
 from gbnn_mission.mission.items import Mission
 from gbnn_mission.path.metrics import path_metrics
 from gbnn_mission.path.route import Route, build_route, turn_angles
-from gbnn_mission.path.swath import (ROUNDING_M, SWATH_CHUNK, EdgeOptions, EdgeResult, cell_squares, complete_edges,
-                                    margin_buffer, pass_shapes, sail_area, unswept, water_m)
-from gbnn_mission.path.swath_long import polygons_of
-from gbnn_mission.path.swath_update import left_after
+from gbnn_mission.path.swath import (EdgeOptions, EdgeResult, cell_squares, complete_edges, margin_buffer, pass_shapes,
+                                    sail_area, unswept, water_m)
 from gbnn_mission.planner import plan
 from gbnn_mission.planner.base import SWEEPS, sweep_moves
 from gbnn_mission.planner.result import PlanResult
@@ -461,8 +459,8 @@ def measure_swept(grid: SurveyGrid, track_m: np.ndarray, edges: EdgeResult | Non
     edge stage did on the grid's own water, :func:`water_m`, with nothing swept before): from
     the water its track left (:func:`exported_left`), not from the whole swath again."""
     water = water_m(grid)
-    left = unswept(track_m, water, grid.cell_size) if edges is None or edges.left is None \
-        else exported_left(grid, track_m, edges, water)
+    left = unswept(track_m, water, grid.cell_size) if edges is None or edges.leaves is None \
+        else exported_left(grid, track_m, edges)
     share = 1.0 if water.area == 0 else 1.0 - float(left.area / water.area)
     parts = shapely.get_parts(left)
     pieces = parts[(shapely.get_type_id(parts) == 3) & (shapely.area(parts) >= 1e-4)]
@@ -470,20 +468,17 @@ def measure_swept(grid: SurveyGrid, track_m: np.ndarray, edges: EdgeResult | Non
                         share, float(water.area))
 
 
-def exported_left(grid: SurveyGrid, track_m: np.ndarray, edges: EdgeResult, water) -> object:
+def exported_left(grid: SurveyGrid, track_m: np.ndarray, edges: EdgeResult) -> object:
     """The water (projected metres) the exported track ``track_m`` leaves, from the water the
-    edge stage's track left (``edges.left``, grid metres): a waypoint within 2 cm of a vertex of
-    that track is that vertex (the 1e-7 degree rounding of the waypoints undone: the swath's
-    radius has 1.2 cm for it, path/swath.py ROUNDING_M), and the legs the export added (the
-    launch point's, the way home) or merged (collinear waypoints) are taken off or put back
-    (path/swath_update.py :func:`left_after`). The water :func:`unswept` of the track so placed
-    leaves (to the polygons of round ends, and within 2 cm of the swath's edge)."""
+    edge stage's track left (:meth:`EdgeResult.left_of`, grid metres): a waypoint within 2 cm of
+    a vertex of that track is that vertex (the 1e-7 degree rounding of the waypoints undone: the
+    swath's radius has 1.2 cm for it, path/swath.py ROUNDING_M), and the legs the export added
+    (the launch point's, the way home) or merged (collinear waypoints) are taken off or put back
+    (path/swath_update.py). The water :func:`unswept` of the track so placed leaves (to the
+    polygons of round ends, and within 2 cm of the swath's edge)."""
     fr = grid.frame
-    planned = np.asarray(edges.track, float)
-    tg = snapped(np.column_stack(fr.to_grid(track_m[:, 0], track_m[:, 1])), planned, 0.02)
-    parts = left_after(polygons_of(edges.left), planned, tg, fr.geometry_to_grid(water),
-                       grid.cell_size / 2 + ROUNDING_M, SWATH_CHUNK, close=0.02)
-    return fr.geometry_from_grid(shapely.multipolygons(parts) if len(parts) else shapely.Polygon())
+    tg = snapped(np.column_stack(fr.to_grid(track_m[:, 0], track_m[:, 1])), np.asarray(edges.track, float), 0.02)
+    return fr.geometry_from_grid(edges.left_of(tg))
 
 
 def snapped(pts: np.ndarray, to: np.ndarray, within: float) -> np.ndarray:

@@ -179,18 +179,24 @@ class EdgeResult:
     extended: int
     passes: int
     added_m: float
-    #: () -> the polygons of :attr:`left` (None: not known)
+    #: track -> the polygons of the water it leaves, for a track with the legs of this one but a
+    #: few (None: not known)
     leaves: object = field(default=None, repr=False, compare=False)
+
+    def left_of(self, track: np.ndarray) -> BaseGeometry | None:
+        """The water ``track`` leaves (grid metres; of the water less what was swept already), a
+        track with this one's legs but a few (the exported one: the launch point's leg, the way
+        home, collinear waypoints merged), as :func:`unswept` of it (to the polygons of round
+        ends, and within 2 cm of the swath's edge: path/swath_update.py); None if not known."""
+        if self.leaves is None:
+            return None
+        parts = self.leaves(np.asarray(track, float))
+        return shapely.multipolygons(parts) if len(parts) else shapely.Polygon()
 
     @cached_property
     def left(self) -> BaseGeometry | None:
-        """The water the track leaves (grid metres; of the water less what was swept already), as
-        :func:`unswept` of the track (to the polygons of round ends, and within 2 cm of the
-        swath's edge: path/swath_update.py); None if not known."""
-        if self.leaves is None:
-            return None
-        parts = self.leaves()
-        return shapely.multipolygons(parts) if len(parts) else shapely.Polygon()
+        """The water this track leaves (:meth:`left_of`)."""
+        return self.left_of(self.track)
 
 
 def _length(p: np.ndarray) -> float:
@@ -563,8 +569,8 @@ def complete_edges(track: np.ndarray, transit: np.ndarray, water_g: BaseGeometry
     if made is not None:
         made.join()
 
-    def leaves():   # the water the finished track leaves (path/swath_update.py), for the report
-        return left_after(parts, q1, q, water_g, spacing / 2 + ROUNDING_M, SWATH_CHUNK, swept=swept_g,
+    def leaves(after):   # the water a track like the finished one leaves (path/swath_update.py)
+        return left_after(parts, q1, after, water_g, spacing / 2 + ROUNDING_M, SWATH_CHUNK, swept=swept_g,
                           gone=np.concatenate(gone) if gone else None, close=0.02)
     return EdgeResult(q, moved, passes, _length(q) - _length(p0), leaves)
 

@@ -70,8 +70,11 @@ def runs_of(p: np.ndarray, idx: np.ndarray, chunk: int) -> np.ndarray:
     brk |= (np.arange(len(idx)) - np.flatnonzero(brk)[run]) % chunk == 0
     starts = np.flatnonzero(brk)
     ends = np.r_[starts[1:], len(idx)]
-    return np.array([shapely.LineString(p[idx[s]:idx[e - 1] + 2]) for s, e in zip(starts.tolist(), ends.tolist())],
-                    dtype=object)
+    # each run's vertices, from its first leg's start to its last leg's end, in one array
+    first, last = idx[starts], idx[ends - 1] + 1
+    n = last - first + 1
+    at = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + np.repeat(first, n)
+    return shapely.linestrings(p[at], indices=np.repeat(np.arange(len(n)), n))
 
 
 def polygons_of(g) -> np.ndarray:

@@ -58,21 +58,23 @@ def changes(draw):
             mid = np.array([(a[0] + b[0]) / 2, edge + (-0.4 if edge else 0.4) * s])
             gone.append([a, b])
             after = np.insert(after, k + 1, [mid], axis=0)
+    moved = 0.0   # the length of the legs at a vertex moved by under 2 cm
     if "nudge" in kinds:
         k = int(rng.integers(0, len(after)))
         ang = rng.uniform(0, 2 * math.pi)
         after[k] = after[k] + 0.019 * np.array([math.cos(ang), math.sin(ang)])
+        moved = sum(float(np.hypot(*(after[j + 1] - after[j]))) for j in (k - 1, k) if 0 <= j < len(after) - 1)
     if "cut" in kinds and len(after) > 4:
         after = np.delete(after, int(rng.integers(1, len(after) - 1)), axis=0)
     if "launch" in kinds:
         after = np.vstack([[rng.uniform(-2 * s, w + 2 * s), -rng.uniform(0, 3 * s)], after])
-    return water, before, after, s, np.asarray(gone, float).reshape(-1, 2, 2), kinds
+    return water, before, after, s, np.asarray(gone, float).reshape(-1, 2, 2), moved
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(changes())
 def test_the_water_a_changed_track_leaves_is_the_water_less_its_whole_swath(case):
-    water, before, after, s, gone, kinds = case
+    water, before, after, s, gone, moved = case
     r = s / 2 + ROUNDING_M
     was = polygons_of(unswept(before, water, s))
     got = left_after(was, before, after, water, r, SWATH_CHUNK, gone=gone, close=0.02)
@@ -80,9 +82,10 @@ def test_the_water_a_changed_track_leaves_is_the_water_less_its_whole_swath(case
     assert left.is_valid
     whole = unswept(after, water, s)
     # the two differ by the polygons of round ends (each a 32-gon: 2 % of a disc between two of
-    # them at most) where a run of legs ends, and by a 2 cm band where a vertex moved
+    # them at most) where a run of legs ends, and where a vertex moved by under 2 cm by the band
+    # between its legs' swaths before and after (2 cm at the vertex, none at their far ends)
     changed = len(gone) + 8
-    slack = changed * 0.02 * r * r + (0.02 * 4 * r if "nudge" in kinds else 0.0) + 1e-9
+    slack = changed * 0.02 * r * r + 0.02 * (moved + 4 * r) + 1e-9
     assert left.area == pytest.approx(whole.area, abs=slack)
     assert shapely.intersection(left, swath(after, s)).area <= slack
     assert shapely.difference(left, water).area <= 1e-9
