@@ -464,8 +464,8 @@ def measure_swept(grid: SurveyGrid, track_m: np.ndarray, edges: EdgeResult | Non
     share = 1.0 if water.area == 0 else 1.0 - float(left.area / water.area)
     parts = shapely.get_parts(left)
     pieces = parts[(shapely.get_type_id(parts) == 3) & (shapely.area(parts) >= 1e-4)]
-    return SweptFigures(shapely.difference(water, left), shapely.multipolygons(pieces) if len(pieces) else shapely.Polygon(),
-                        share, float(water.area))
+    return SweptFigures(shapely.difference(water, left),
+                        shapely.multipolygons(pieces) if len(pieces) else shapely.Polygon(), share, float(water.area))
 
 
 def exported_left(grid: SurveyGrid, track_m: np.ndarray, edges: EdgeResult) -> object:

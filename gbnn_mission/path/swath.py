@@ -484,7 +484,7 @@ def _passes_of(pieces: np.ndarray, contours, safe, safe_in, spacing: float) -> l
     r = spacing / 2 + ROUNDING_M
     parts = [c for _, ps in cands for c in ps]
     owner = np.repeat(np.arange(len(cands)), [len(ps) for _, ps in cands])
-    geoms = np.array([shapely.LineString(c) if len(c) > 1 else shapely.Point(c[0]) for c in parts], dtype=object)
+    geoms = _geoms_of(parts)
     bufs = shapely.buffer(geoms, r, quad_segs=8)
     grid = np.full((len(cands), int(np.bincount(owner).max())), None, dtype=object)
     first = np.r_[0, np.cumsum(np.bincount(owner))[:-1]]
@@ -501,6 +501,22 @@ def _passes_of(pieces: np.ndarray, contours, safe, safe_in, spacing: float) -> l
             continue
         good = k[score[k] >= 0.999 * top]
         out.extend(cands[int(good[np.argmin(length[good])])][1])
+    return out
+
+
+def _geoms_of(parts: list[np.ndarray]) -> np.ndarray:
+    """Each coordinate array of ``parts`` as a LineString (a Point for one coordinate), made in
+    one call of each kind."""
+    n = np.array([len(c) for c in parts])
+    out = np.empty(len(parts), dtype=object)
+    line = n > 1
+    if line.any():
+        k = np.flatnonzero(line)
+        out[k] = shapely.linestrings(np.concatenate([parts[i] for i in k.tolist()]),
+                                     indices=np.repeat(np.arange(len(k)), n[k]))
+    if (~line).any():
+        k = np.flatnonzero(~line)
+        out[k] = shapely.points(np.concatenate([parts[i] for i in k.tolist()]))
     return out
 
 
