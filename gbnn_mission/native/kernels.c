@@ -381,6 +381,12 @@ static inline int cell_active(const double *x, const double *ival, int64_t pi, i
     return !(iv > 0 ? v == 1.0 : (iv < 0 ? v == -1.0 : v == 0.0));
 }
 
+/* cell_active of an interior cell of activity v and input iv, without branches */
+static inline unsigned run_active(double v, double iv) {
+    const double fixed = iv > 0 ? 1.0 : (iv < 0 ? -1.0 : 0.0);
+    return (unsigned)(v > 0.0) | (unsigned)(v != fixed);
+}
+
 static Active active_start(const double *x, const double *ival, int64_t hh, int64_t ww, const Net *n,
                            double E) {
     double wsum = 0.0;
@@ -390,11 +396,43 @@ static Active active_start(const double *x, const double *ival, int64_t hh, int6
     const int64_t r = n->r, W = ww + 2 * r, H = hh + 2 * r;
     for (int64_t pi = 0; pi < H; pi++) { /* each row's first and last active cell */
         int64_t first = -1, last = -1;
-        for (int64_t pj = 0; pj < W && first < 0; pj++)
-            if (cell_active(x, ival, pi, pj, hh, ww, r)) first = pj;
+        if (pi >= r && pi < hh + r) { /* the interior, 8 cells at a time (cell_active, unrolled) */
+            const double *xr = x + pi * W + r, *iv = ival + (pi - r) * ww;
+            for (int64_t pj = 0; pj < r && first < 0; pj++)
+                if (cell_active(x, ival, pi, pj, hh, ww, r)) first = pj;
+            int64_t j = 0;
+            for (; first < 0 && j + 8 <= ww; j += 8) {
+                unsigned any = 0;
+                for (int k = 0; k < 8; k++) any |= run_active(xr[j + k], iv[j + k]);
+                if (!any) continue;
+                for (int k = 0; k < 8; k++)
+                    if (run_active(xr[j + k], iv[j + k])) { first = r + j + k; break; }
+            }
+            for (int64_t pj = r + j; pj < W && first < 0; pj++)
+                if (cell_active(x, ival, pi, pj, hh, ww, r)) first = pj;
+        } else {
+            for (int64_t pj = 0; pj < W && first < 0; pj++)
+                if (cell_active(x, ival, pi, pj, hh, ww, r)) first = pj;
+        }
         if (first < 0) continue;
-        for (int64_t pj = W - 1; pj >= first && last < 0; pj--)
-            if (cell_active(x, ival, pi, pj, hh, ww, r)) last = pj;
+        if (pi >= r && pi < hh + r) { /* from the right: the pad, then 8 cells at a time */
+            const double *xr = x + pi * W + r, *iv = ival + (pi - r) * ww;
+            for (int64_t pj = W - 1; pj >= ww + r && pj >= first && last < 0; pj--)
+                if (cell_active(x, ival, pi, pj, hh, ww, r)) last = pj;
+            int64_t j = ww; /* interior columns j - 8 .. j - 1 next */
+            for (; last < 0 && j - 8 >= 0 && r + j - 8 >= first; j -= 8) {
+                unsigned any = 0;
+                for (int k = 1; k <= 8; k++) any |= run_active(xr[j - k], iv[j - k]);
+                if (!any) continue;
+                for (int k = 1; k <= 8; k++)
+                    if (run_active(xr[j - k], iv[j - k])) { last = r + j - k; break; }
+            }
+            for (int64_t pj = r + j - 1; pj >= first && last < 0; pj--)
+                if (cell_active(x, ival, pi, pj, hh, ww, r)) last = pj;
+        } else {
+            for (int64_t pj = W - 1; pj >= first && last < 0; pj--)
+                if (cell_active(x, ival, pi, pj, hh, ww, r)) last = pj;
+        }
         active_add(&a, pi, first);
         active_add(&a, pi, last);
     }
