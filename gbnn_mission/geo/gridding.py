@@ -263,7 +263,10 @@ def _blocks(geom: BaseGeometry, s: float, x0: int, x1: int, y0: int, y1: int, *,
     Blocks of ``sizes[0]`` cells are tested first; those neither inside nor disjoint are split
     into blocks of the next size, and so on (each size divides the one before). A cell's square
     (and centre) lies in its block's square, so what holds for every point of a block's square
-    holds for its cells: the blocks save tests, they never change one."""
+    holds for its cells: the blocks save tests, they never change one. A size whose one block
+    holds all the cells is skipped (an obstacle's window is often smaller than the first size)."""
+    while len(sizes) > 1 and x1 - x0 <= sizes[0] and y1 - y0 <= sizes[0]:
+        sizes = sizes[1:]
     shape = (y1 - y0, x1 - x0)
     sure = np.zeros(shape, dtype=bool)
     unsure = sure
