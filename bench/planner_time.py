@@ -7,13 +7,17 @@ cells: 1,002 x 998 cells, 974,677 navigable) is gridded once per child process, 
 ``gbnn_mission.pipeline.run_planner`` (the pipeline's one planner call, from plan_survey's start
 cell) is timed on it: once to warm up, then ``--runs`` times. Children of this tree and of
 ``--base`` (checked out in a git worktree, its C kernels built there from its own sources)
-alternate, ``--repeat`` each; the figure is the median of every timed run of a side. Both sides
+alternate, ``--repeat`` each; the figure is the median of every timed run of a side, in wall time
+and in the planning thread's CPU time (``time.thread_time``: less moved by a busy machine, whose
+other processes take the cores in turn, though not by their share of the caches). Both sides
 must make the same path (digest of path, move kinds and overlaps; tests/planner/test_path_digests.py
 pins it).
 
 Then, in one more child of this tree, where the planner's time goes: the same plans, with the
 seconds the C loop (native/driver.c) spent in each kind of kernel call
-(``FastGBNNPlanner.c_loop_seconds``), the rest being the planner's set-up, its result and Python.
+(``FastGBNNPlanner.c_loop_seconds``), the rest being the planner's set-up, its result and Python,
+and how its escapes past the work budget went (the moves bounds of their windows decided, and the
+windows replayed after they did not).
 """
 
 from __future__ import annotations
@@ -52,7 +56,7 @@ start = (int(xs[0]), int(ys[0]))
 gm = GridMap(grid.navigable, name=grid.survey.name)
 r = P.run_planner(gm, start)   # warm: kernels loaded, first-touch pages
 times = []
-split = {}
+split, counts = {}, {}
 if parts:   # the C loop's own clock per kernel (FastGBNNPlanner.c_loop_seconds)
     from gbnn_mission.planner.fast import FastGBNNPlanner
     real = FastGBNNPlanner.run
@@ -61,18 +65,24 @@ if parts:   # the C loop's own clock per kernel (FastGBNNPlanner.c_loop_seconds)
         out = real(planner, *a, **k)
         for label, v in zip(labels, planner.c_loop_seconds.tolist()):
             split[label] = split.get(label, 0.0) + v
+        for name, v in zip(("capped moves on bounds", "capped windows replayed"),
+                           planner.c_loop_seconds[5:7].tolist()):
+            counts[name] = counts.get(name, 0.0) + v
         return out
     FastGBNNPlanner.run = counted
+cpu = []
 for _ in range(runs):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     r = P.run_planner(gm, start)
     times.append(time.perf_counter() - t0)
+    cpu.append(time.thread_time() - c0)
 h = hashlib.sha256(np.ascontiguousarray(r.path, dtype=np.int64).tobytes())
 h.update(np.ascontiguousarray(r.move_kind_codes, dtype=np.uint8).tobytes())
 h.update(np.ascontiguousarray(r.move_overlaps, dtype=np.uint8).tobytes())
-print(json.dumps({"times": times, "digest": h.hexdigest()[:16], "steps": int(r.total_steps),
+print(json.dumps({"times": times, "cpu": cpu, "digest": h.hexdigest()[:16], "steps": int(r.total_steps),
                   "deadlocks": len(r.deadlocks), "engine": r.params.get("engine"),
-                  "split": {k: v / runs for k, v in split.items()}}))
+                  "split": {k: v / runs for k, v in split.items()},
+                  "counts": {k: v / runs for k, v in counts.items()}}))
 """
 
 
@@ -102,8 +112,10 @@ def timing(base: str, repeat: int, runs: int) -> dict:
                            capture_output=True)
     split = child(C.REPO, runs, parts=True)
     med = {k: float(np.median([t for g in v for t in g["times"]])) for k, v in got.items()}
+    cpu = {k: float(np.median([t for g in v for t in g["cpu"]])) for k, v in got.items()}
     digests = {k: {g["digest"] for g in v} for k, v in got.items()}
     return {"base": base, "repeat": repeat, "runs": runs, "before_s": med["before"], "now_s": med["now"],
+            "before_cpu_s": cpu["before"], "now_cpu_s": cpu["now"],
             "same_path": digests["before"] == digests["now"] and len(digests["now"]) == 1,
             "engines": sorted({g["engine"] for v in got.values() for g in v}),
             "steps": got["now"][0]["steps"], "deadlocks": got["now"][0]["deadlocks"], "split": split,
@@ -118,10 +130,16 @@ def fmt(t: dict) -> str:
     lines = [f"Planner time, 2 km square at 2 m (run_planner, {t['steps']:,} moves, {t['deadlocks']} deadlocks; "
              f"warmed, median of {t['repeat']} x {t['runs']} runs, alternate processes, engine "
              f"{'/'.join(t['engines'])}): before ({t['base']}) {t['before_s']:.3f} s, now {t['now_s']:.3f} s, "
-             f"ratio {t['now_s'] / t['before_s']:.2f}; "
+             f"ratio {t['now_s'] / t['before_s']:.2f} (the planner thread's CPU time {t['before_cpu_s']:.3f} s -> "
+             f"{t['now_cpu_s']:.3f} s, ratio {t['now_cpu_s'] / t['before_cpu_s']:.2f}); "
              + ("the same path" if t["same_path"] else "THE PATH DIFFERS"),
              f"Where it goes (this tree, the C loop's clock, mean of {t['runs']} runs, {total:.3f} s in all): "
              + ", ".join(f"{k} {v:.3f} s" for k, v in parts) + f", the rest (Python, set-up, result) {rest:.3f} s"]
+    counts = sp.get("counts") or {}
+    if counts:  # (the C loop of native/driver.c since capped windows go on bounds)
+        lines.append("Escapes past the work budget (capped windows): "
+                     f"{counts.get('capped moves on bounds', 0):.0f} moves decided by bounds of their windows, "
+                     f"{counts.get('capped windows replayed', 0):.0f} windows replayed after the bounds did not decide")
     return "\n".join(lines)
 
 

@@ -17,7 +17,9 @@ below float64 rounding (1e-16); on small maps the window is the whole map and th
 complete, which is exact. (Measured: with R = D + 4, T = D + 10 the paths still match on the
 test maps; with R = 1, T = 1 they do not.) A work budget caps R and T
 on long escapes of big maps; there the far end of an escape follows an approximate landscape
-(every candidate is still a shortest-path move, so the escape's length is unchanged).
+(every candidate is still a shortest-path move, so the escape's length is unchanged), and the C
+loop decides the moves of the windows taken near the frontier from bounds of that landscape
+(CAPPED_BOUND_LEFT), replaying the window only when they do not.
 On the C engine most escapes replay no landscape at all: Eq. 1-2 in floating point is monotone
 (positive weights; g, [.]^+ and rounding never decrease), so a replay started from, and padded
 with, values below the faithful ones stays below them at every update, and one from values above
@@ -89,7 +91,7 @@ BOUND_TRIES, BOUND_RETRY = 1, 3.5
 #: landscape (kernels.c gbnn_escape_capped, the bounds' sizes above), and replayed only when they
 #: do not decide; one farther out is replayed. Nearer the frontier the bounds decide most moves
 #: on boxes much smaller than the window (on the 2 km survey 30 or 35 took the fewest cells: 147.5 M
-#: in all against 150.2 M at 25 and 153.6 M at 45; every window on bounds 166.6 M, none 161.5 M).
+#: in all against 150.2 M at 25 and 153.6 M at 45; none on bounds 161.5 M; docs/fast-mode.md).
 CAPPED_BOUND_LEFT = 32
 #: Whether the C loop tries capped windows on bounds at all (CAPPED_BOUND_LEFT).
 CAPPED_BOUNDED = True
