@@ -647,7 +647,8 @@ static int64_t replay(const uint8_t *state, int64_t h, int64_t w, const int32_t 
      * ceiling, with room for the rounding of the sum (a few units in the last place) */
     double ceiling = 0.0;
     for (int64_t k = 0; k < nw; k++) ceiling += ow[k];
-    ceiling = beta * ceiling * (1.0 + 1e-9);
+    /* (when sum W >= 1 a covered cell's s can reach 1, where g(s) is 1, above beta sum W) */
+    ceiling = ceiling * (1.0 + 1e-9) < 1.0 ? beta * ceiling * (1.0 + 1e-9) : 1.0;
     ceiling = ceiling < 1.0 ? ceiling : 1.0;
     for (int64_t i = 0; i < hh; i++)
         for (int64_t j = 0; j < ww; j++) {
