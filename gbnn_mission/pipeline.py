@@ -9,6 +9,8 @@ place, :func:`run_planner`, so the planning mode and the sweep can be switched.
 
 from __future__ import annotations
 
+import functools
+import gc
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -220,6 +222,25 @@ def edge_track(grid: SurveyGrid, route: Route, *, free: np.ndarray | None = None
                           options=edges, shapes=water.shapes)
 
 
+def collector_paused(fn):
+    """``fn`` run with Python's cyclic garbage collector paused (as it was again after it): a plan
+    makes a hundred thousand short-lived geometries and arrays and no reference cycles, and the
+    collections their allocations set off found nothing to free (the 2 km survey's plan: 213-214
+    collections, two of them over every object, 54-81 ms on the loaded 2-core machine). Reference
+    counting frees everything as before. Planning on two threads at once only loses the pause."""
+    @functools.wraps(fn)
+    def paused(*args, **kwargs):
+        was = gc.isenabled()
+        gc.disable()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            if was:
+                gc.enable()
+    return paused
+
+
+@collector_paused
 def plan_on_grid(grid: SurveyGrid, start: tuple[int, int], *, launch_latlon: tuple[float, float],
                  options: MissionOptions = MissionOptions(), free: np.ndarray | None = None,
                  covered: np.ndarray | None = None, heading=None, sweep: str = DEFAULT_SWEEP,
@@ -301,6 +322,7 @@ class SurveyPlan:
     report: dict
 
 
+@collector_paused
 def plan_survey(survey: Survey, *, cell_size: float, lane_angle: float | str = "auto",
                 crs: str | int | None = None, start_latlon: tuple[float, float] | None = None,
                 options: MissionOptions = MissionOptions(), max_cells: int = MAX_CELLS,

@@ -107,3 +107,28 @@ def test_snapped_moves_a_point_onto_the_nearest_vertex_within_reach_only():
     got = snapped(pts, to, 0.02)
     assert got.tolist() == [[0.0, 0.015], [5.03, 5.0], [0.0, 0.0], [9.0, 9.0]]
     assert snapped(pts, np.zeros((0, 2)), 0.02).tolist() == pts.tolist()
+
+
+def test_the_collector_is_paused_while_planning_and_left_as_it_was():
+    import gc
+
+    from gbnn_mission.pipeline import collector_paused
+    seen = []
+
+    @collector_paused
+    def work(fail=False):
+        seen.append(gc.isenabled())
+        if fail:
+            raise ValueError("bad input")
+    assert gc.isenabled()
+    work()
+    assert seen == [False] and gc.isenabled()
+    with pytest.raises(ValueError):
+        work(fail=True)
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        work()
+        assert not gc.isenabled()   # a caller's own pause is kept
+    finally:
+        gc.enable()
