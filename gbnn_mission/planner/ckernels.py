@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import weakref
 
 import numpy as np
 
@@ -105,24 +106,34 @@ class Settings(ctypes.Structure):
         (name, ctypes.c_double) for name in ("bound_slope", "bound_gain", "budget", "beta", "E")]
 
 
-#: id -> (array, pointer) of the arrays seen lately: a planner passes the same buffers at every
-#: call, and ``ndarray.ctypes.data`` costs microseconds (a tenth of a second on a million-cell
-#: plan). Holding the array keeps its id from being reused; the cache is emptied when it grows.
-_POINTERS: dict[int, tuple[np.ndarray, int]] = {}
+#: id -> (weak reference to the array, pointer) of the arrays seen: a planner passes the same
+#: buffers at every call, and ``ndarray.ctypes.data`` costs microseconds (a tenth of a second on
+#: a million-cell plan). The reference is weak, so that a finished plan's buffers (34 MB on a
+#: million cells) are freed with it, and its entry goes when the array does (an id is reused
+#: only after that; the check that the reference is the array's covers the rest).
+_POINTERS: dict[int, tuple[weakref.ref, int]] = {}
+
+
+def _forget(key: int):
+    """The callback that drops the entry of ``key`` when its array goes (not a newer entry)."""
+    def gone(ref: weakref.ref) -> None:
+        hit = _POINTERS.get(key)
+        if hit is not None and hit[0] is ref:
+            del _POINTERS[key]
+    return gone
 
 
 def _ptr(a: np.ndarray, dtype) -> int:
     """The data pointer of ``a``, which the kernel reads or writes in place."""
-    hit = _POINTERS.get(id(a))
-    if hit is not None and hit[0] is a:
+    key = id(a)
+    hit = _POINTERS.get(key)
+    if hit is not None and hit[0]() is a:
         return hit[1]
     if a.dtype != dtype or not a.flags.c_contiguous:
         raise PlanningError(f"internal error: a kernel array is {a.dtype}, "
                             f"{'' if a.flags.c_contiguous else 'not '}C-contiguous; expected {np.dtype(dtype)}")
-    if len(_POINTERS) > 256:
-        _POINTERS.clear()
     p = a.ctypes.data
-    _POINTERS[id(a)] = (a, p)
+    _POINTERS[key] = (weakref.ref(a, _forget(key)), p)
     return p
 
 

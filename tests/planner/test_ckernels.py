@@ -125,3 +125,32 @@ def test_a_bad_thread_count_is_refused_with_the_variable_named(monkeypatch):
     assert ckernels.threads_wanted() == 2
     monkeypatch.delenv("GBNN_MISSION_THREADS")
     assert ckernels.threads_wanted() == 1
+
+
+def test_a_finished_plans_buffers_are_freed_with_it():
+    # the pointer cache holds its arrays weakly: a plan's path buffers and log (34 MB on a
+    # million cells) went only when 256 arrays had been seen, so a serve that replanned a big
+    # survey grew by them plan after plan
+    import gc
+
+    from gbnn_mission.planner import ckernels
+    g = GridMap.from_file(bundled_grid_maps()[0].parent / "paper-like-30.map")
+    p = FastGBNNPlanner(g, sweep="lanes", engine="c")
+    p.run()
+    seen = [hit[0] for hit in ckernels._POINTERS.values() if hit[0]() is not None]
+    mine = [r for r in seen if any(r() is a for a in (p._px, p._py, p._log, p.state))]
+    assert len(mine) == 4
+    del p
+    gc.collect()
+    assert all(r() is None for r in mine)
+    assert not any(hit[0] in mine for hit in ckernels._POINTERS.values())   # their entries went too
+
+
+def test_a_pointer_is_of_the_array_asked_about():
+    from gbnn_mission.planner import ckernels
+    a = np.arange(8, dtype=np.int32)
+    assert ckernels._ptr(a, np.int32) == a.ctypes.data
+    b = a.copy()
+    assert ckernels._ptr(b, np.int32) == b.ctypes.data != a.ctypes.data
+    with pytest.raises(Exception, match="C-contiguous"):
+        ckernels._ptr(np.arange(8, dtype=np.int32)[::2], np.int32)
