@@ -7,8 +7,8 @@ line; :data:`ROWS` lists them (bench/scale.py: docs/fast-mode.md; bench/startup.
 bench/plan_survey.py --bathymetry: docs/charts.md; bench/link_loss.py: docs/service.md), and
 their rows are printed as one table, each figure beside its target, so that a regression shows.
 bench/plan_grid.py (fast mode), bench/grid_paths.py, bench/survey_paths.py,
-bench/compare_bnn.py, bench/upload.py, bench/replan_latency.py and bench/swath.py (docs/swath.md) are
-run when present and their
+bench/compare_bnn.py, bench/upload.py, bench/replan_latency.py, bench/swath.py (docs/swath.md) and
+bench/plan_memory.py are run when present and their
 output is appended under their names; a missing or failing script is reported and skipped.
 ``--quick`` is passed to bench/scale.py, bench/survey_paths.py and bench/swath.py (smaller maps, no 2 km survey).
 """
@@ -26,7 +26,8 @@ HERE = Path(__file__).resolve().parent
 ROWS = (("scale.py", ["--json"]), ("startup.py", ["--json"]), ("plan_survey.py", ["--json"]),
         ("plan_survey.py", ["--json", "--bathymetry", "--sides", "2000"]), ("link_loss.py", ["--json"]))
 OTHERS = (("plan_grid.py", ["--mode", "fast", "--repeat", "3"]), ("grid_paths.py", []), ("survey_paths.py", []),
-          ("compare_bnn.py", []), ("upload.py", []), ("replan_latency.py", []), ("swath.py", []))
+          ("compare_bnn.py", []), ("upload.py", []), ("replan_latency.py", []), ("swath.py", []),
+          ("plan_memory.py", []))
 #: extra arguments under --quick
 QUICK = {"survey_paths.py": ["--quick"], "swath.py": ["--quick"], "scale.py": ["--quick"], "plan_survey.py": ["--quick"],
          "link_loss.py": ["--repeat", "1", "--races", "5"]}
